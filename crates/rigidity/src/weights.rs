@@ -1,0 +1,286 @@
+//! The state-dependent weights of eq. (11), `W_uv = α_uv β_uv γa_uv γb_uv`, with the
+//! default shapes of math.md and analytic gradients.
+
+use serde::{Deserialize, Serialize};
+
+use crate::potential::positive;
+use crate::{Edge, Framework, RigidityError, Vec3, smoothstep};
+
+/// Shape parameters of the weights, in metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WeightParams {
+    /// Sensing range `D`: γa and the link vanish at and beyond it.
+    pub sensing_range: f64,
+    /// `D_fade`: γa starts to fall below 1 here.
+    pub sensing_fade_start: f64,
+    /// `ℓ_min`: minimum distance to another robot, and minimum line-of-sight clearance.
+    pub min_clearance: f64,
+    /// `ℓ_safe`: above this distance the collision and occlusion factors are 1.
+    pub safe_clearance: f64,
+    /// `ℓ0`: desired inter-agent distance (peak of β).
+    pub formation_distance: f64,
+    /// `σβ`: width of β.
+    pub formation_sigma: f64,
+}
+
+impl Default for WeightParams {
+    fn default() -> Self {
+        Self {
+            sensing_range: 6.0,
+            sensing_fade_start: 4.8,
+            min_clearance: 1.0,
+            safe_clearance: 1.6,
+            formation_distance: 4.0,
+            formation_sigma: 2.0,
+        }
+    }
+}
+
+impl WeightParams {
+    pub fn validate(&self) -> Result<(), RigidityError> {
+        positive("sensing_range", self.sensing_range)?;
+        positive("sensing_fade_start", self.sensing_fade_start)?;
+        positive("min_clearance", self.min_clearance)?;
+        positive("safe_clearance", self.safe_clearance)?;
+        positive("formation_distance", self.formation_distance)?;
+        positive("formation_sigma", self.formation_sigma)?;
+        if self.sensing_fade_start >= self.sensing_range {
+            return Err(RigidityError::InvalidParameter {
+                key: "sensing_fade_start",
+                value: self.sensing_fade_start,
+                reason: "must be < sensing_range (D_fade < D)",
+            });
+        }
+        if self.min_clearance >= self.safe_clearance {
+            return Err(RigidityError::InvalidParameter {
+                key: "min_clearance",
+                value: self.min_clearance,
+                reason: "must be < safe_clearance (l_min < l_safe)",
+            });
+        }
+        if self.safe_clearance >= self.sensing_range {
+            return Err(RigidityError::InvalidParameter {
+                key: "safe_clearance",
+                value: self.safe_clearance,
+                reason: "must be < sensing_range (l_safe < D)",
+            });
+        }
+        Ok(())
+    }
+
+    /// γa(ℓ) = s((D − ℓ)/(D − D_fade)) and dγa/dℓ.
+    pub fn gamma_range(&self, distance: f64) -> (f64, f64) {
+        let width = self.sensing_range - self.sensing_fade_start;
+        let (value, ds) = smoothstep((self.sensing_range - distance) / width);
+        (value, -ds / width)
+    }
+
+    /// s((ℓ − ℓ_min)/(ℓ_safe − ℓ_min)) and its derivative: γb of a line-of-sight clearance,
+    /// and each factor of the collision term c_u.
+    pub fn clearance_factor(&self, clearance: f64) -> (f64, f64) {
+        let width = self.safe_clearance - self.min_clearance;
+        let (value, ds) = smoothstep((clearance - self.min_clearance) / width);
+        (value, ds / width)
+    }
+
+    /// β(ℓ) = exp(−(ℓ − ℓ0)² / (2σβ²)) and dβ/dℓ.
+    pub fn beta(&self, distance: f64) -> (f64, f64) {
+        let offset = distance - self.formation_distance;
+        let sigma2 = self.formation_sigma * self.formation_sigma;
+        let value = (-offset * offset / (2.0 * sigma2)).exp();
+        (value, -offset / sigma2 * value)
+    }
+
+    /// Whether a link `u–v` is sensed (Definition III.1): `ℓ_uv < D` and, where there are
+    /// obstacles, line-of-sight clearance `ℓ_uvo > ℓ_min`. Every weight is exactly zero
+    /// outside this set.
+    pub fn link_sensed(&self, distance: f64, los_clearance: Option<f64>) -> bool {
+        distance < self.sensing_range && los_clearance.is_none_or(|c| c > self.min_clearance)
+    }
+}
+
+/// Distance from a point to the nearest obstacle and its gradient w.r.t. the point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointClearance {
+    pub distance: f64,
+    pub gradient: Vec3,
+}
+
+/// Distance from a segment `[a, b]` to the nearest obstacle and its gradients w.r.t. the
+/// two end points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentClearance {
+    pub distance: f64,
+    pub gradient_a: Vec3,
+    pub gradient_b: Vec3,
+}
+
+/// What the weights need to know of the obstacles. `None`: there is no obstacle at all,
+/// so the clearance factors are 1.
+pub trait Obstacles {
+    fn point_clearance(&self, point: &Vec3) -> Option<PointClearance>;
+    fn segment_clearance(&self, a: &Vec3, b: &Vec3) -> Option<SegmentClearance>;
+}
+
+/// Empty space.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObstacles;
+
+impl Obstacles for NoObstacles {
+    fn point_clearance(&self, _: &Vec3) -> Option<PointClearance> {
+        None
+    }
+    fn segment_clearance(&self, _: &Vec3, _: &Vec3) -> Option<SegmentClearance> {
+        None
+    }
+}
+
+/// The four factors of one pair's weight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Factors {
+    pub alpha: f64,
+    pub beta: f64,
+    pub gamma_range: f64,
+    pub gamma_los: f64,
+}
+
+/// One pair's weight `W_uv` (u < v), its factors, and `∂W_uv/∂p_k` for every agent k.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairWeight {
+    pub u: usize,
+    pub v: usize,
+    pub weight: f64,
+    pub factors: Factors,
+    pub gradient: Vec<Vec3>,
+}
+
+/// Unit vector from `b` to `a` and the distance, with a zero direction for coincident
+/// points (a collision, where every weight is zero anyway).
+fn direction(a: &Vec3, b: &Vec3) -> (f64, Vec3) {
+    let d = a - b;
+    let distance = d.norm();
+    if distance > 1e-12 {
+        (distance, d / distance)
+    } else {
+        (distance, Vec3::zeros())
+    }
+}
+
+/// The collision factor `c_u = Π_{k≠u} s(ℓ_uk) · s(o_u)` (s: the clearance factor) and
+/// its gradient w.r.t. every agent. Every other robot counts as sensed for proximity; a
+/// robot farther than ℓ_safe contributes a factor of exactly 1.
+pub fn collision_factor(
+    params: &WeightParams,
+    positions: &[Vec3],
+    obstacles: &dyn Obstacles,
+    u: usize,
+) -> (f64, Vec<Vec3>) {
+    // Each factor: value, derivative w.r.t. its distance, and that distance's gradient
+    // w.r.t. p_u and (for robots) the other robot k.
+    let mut factors: Vec<(f64, f64, Vec3, Option<usize>)> = Vec::with_capacity(positions.len());
+    for (k, pk) in positions.iter().enumerate() {
+        if k != u {
+            let (distance, unit) = direction(&positions[u], pk);
+            let (value, derivative) = params.clearance_factor(distance);
+            factors.push((value, derivative, unit, Some(k)));
+        }
+    }
+    if let Some(c) = obstacles.point_clearance(&positions[u]) {
+        let (value, derivative) = params.clearance_factor(c.distance);
+        factors.push((value, derivative, c.gradient, None));
+    }
+    let value: f64 = factors.iter().map(|f| f.0).product();
+    let mut gradient = vec![Vec3::zeros(); positions.len()];
+    for (m, &(_, derivative, distance_gradient, other)) in factors.iter().enumerate() {
+        if derivative == 0.0 {
+            continue;
+        }
+        let others: f64 = factors
+            .iter()
+            .enumerate()
+            .filter(|&(q, _)| q != m)
+            .map(|(_, f)| f.0)
+            .product();
+        let g = others * derivative * distance_gradient;
+        gradient[u] += g;
+        if let Some(k) = other {
+            gradient[k] -= g;
+        }
+    }
+    (value, gradient)
+}
+
+/// `W_uv` and its gradient for every pair u < v of the complete graph, computed from true
+/// (or centrally known) positions: the reference the distributed controller approximates.
+pub fn pair_weights(
+    params: &WeightParams,
+    positions: &[Vec3],
+    obstacles: &dyn Obstacles,
+) -> Vec<PairWeight> {
+    let n = positions.len();
+    let collision: Vec<(f64, Vec<Vec3>)> = (0..n)
+        .map(|u| collision_factor(params, positions, obstacles, u))
+        .collect();
+    let mut pairs = Vec::with_capacity(n * (n.saturating_sub(1)) / 2);
+    for u in 0..n {
+        for v in u + 1..n {
+            let (distance, unit) = direction(&positions[u], &positions[v]);
+            let (gamma_range, d_gamma_range) = params.gamma_range(distance);
+            let (beta, d_beta) = params.beta(distance);
+            let (gamma_los, los_grad_u, los_grad_v) =
+                match obstacles.segment_clearance(&positions[u], &positions[v]) {
+                    Some(c) => {
+                        let (value, derivative) = params.clearance_factor(c.distance);
+                        (value, derivative * c.gradient_a, derivative * c.gradient_b)
+                    }
+                    None => (1.0, Vec3::zeros(), Vec3::zeros()),
+                };
+            let (cu, grad_cu) = (collision[u].0, &collision[u].1);
+            let (cv, grad_cv) = (collision[v].0, &collision[v].1);
+            let alpha = cu * cv;
+            let weight = alpha * beta * gamma_range * gamma_los;
+
+            // Product rule. Distance factors move with p_u along `unit`, with p_v against.
+            let distance_part =
+                alpha * gamma_los * (d_beta * gamma_range + beta * d_gamma_range) * unit;
+            let los_part = alpha * beta * gamma_range;
+            let alpha_part = beta * gamma_range * gamma_los;
+            let mut gradient: Vec<Vec3> = (0..n)
+                .map(|k| alpha_part * (cv * grad_cu[k] + cu * grad_cv[k]))
+                .collect();
+            gradient[u] += distance_part + los_part * los_grad_u;
+            gradient[v] += -distance_part + los_part * los_grad_v;
+
+            pairs.push(PairWeight {
+                u,
+                v,
+                weight,
+                factors: Factors {
+                    alpha,
+                    beta,
+                    gamma_range,
+                    gamma_los,
+                },
+                gradient,
+            });
+        }
+    }
+    pairs
+}
+
+/// The weighted framework `(K_n, p, W(p))` of the given pair weights.
+pub fn weighted_framework(
+    positions: Vec<Vec3>,
+    pairs: &[PairWeight],
+) -> Result<Framework, RigidityError> {
+    let edges = pairs
+        .iter()
+        .map(|p| Edge {
+            i: p.u,
+            j: p.v,
+            weight: p.weight,
+        })
+        .collect();
+    Framework::new(positions, edges)
+}
