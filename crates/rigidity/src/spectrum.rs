@@ -23,7 +23,7 @@ impl Spectrum {
     /// deterministic sign: their largest-magnitude entry is positive.
     pub fn of_symmetric(matrix: DMatrix<f64>) -> Self {
         assert!(
-            matrix.is_square() && matrix.nrows() >= 9 && matrix.nrows() % 3 == 0,
+            matrix.is_square() && matrix.nrows() >= 9 && matrix.nrows().is_multiple_of(3),
             "a symmetric rigidity matrix is 3n x 3n with n >= 3"
         );
         let eig = SymmetricEigen::new(matrix);
@@ -107,7 +107,7 @@ impl Spectrum {
 
 /// Splits an interleaved 3n-vector into n 3-vectors.
 pub fn to_blocks(x: &DVector<f64>) -> Vec<Vec3> {
-    assert_eq!(x.len() % 3, 0);
+    assert!(x.len().is_multiple_of(3));
     x.as_slice()
         .chunks_exact(3)
         .map(|c| Vec3::new(c[0], c[1], c[2]))
@@ -116,5 +116,8 @@ pub fn to_blocks(x: &DVector<f64>) -> Vec<Vec3> {
 
 /// Joins n 3-vectors into an interleaved 3n-vector.
 pub fn from_blocks(blocks: &[Vec3]) -> DVector<f64> {
-    DVector::from_iterator(3 * blocks.len(), blocks.iter().flat_map(|b| b.iter().copied()))
+    DVector::from_iterator(
+        3 * blocks.len(),
+        blocks.iter().flat_map(|b| b.iter().copied()),
+    )
 }

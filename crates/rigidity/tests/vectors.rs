@@ -25,7 +25,12 @@ fn vec3s(v: &Value) -> Vec<Vec3> {
         .unwrap()
         .iter()
         .map(|p| {
-            let c: Vec<f64> = p.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            let c: Vec<f64> = p
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
             Vec3::new(c[0], c[1], c[2])
         })
         .collect()
@@ -46,36 +51,58 @@ fn check_case(label: &str, case: &Value) {
     };
 
     let l7 = expected["lambda7"].as_f64().unwrap();
-    assert!(close(spectrum.lambda7(), l7), "{label}: lambda7 {} vs {l7}", spectrum.lambda7());
+    assert!(
+        close(spectrum.lambda7(), l7),
+        "{label}: lambda7 {} vs {l7}",
+        spectrum.lambda7()
+    );
     match expected["lambda8"].as_f64() {
         Some(l8) => {
             let got = spectrum.lambda8().unwrap();
             assert!(close(got, l8), "{label}: lambda8 {got} vs {l8}");
         }
-        None => assert!(spectrum.lambda8().is_none(), "{label}: lambda8 should not exist"),
+        None => assert!(
+            spectrum.lambda8().is_none(),
+            "{label}: lambda8 should not exist"
+        ),
     }
-    assert_eq!(spectrum.rank() as u64, expected["rank"].as_u64().unwrap(), "{label}: rank");
+    assert_eq!(
+        spectrum.rank() as u64,
+        expected["rank"].as_u64().unwrap(),
+        "{label}: rank"
+    );
     assert_eq!(
         spectrum.is_infinitesimally_rigid(),
         expected["infinitesimally_rigid"].as_bool().unwrap(),
         "{label}: verdict"
     );
     match expected["gradient"].is_null() {
-        true => assert!(!spectrum.lambda7_is_simple(), "{label}: lambda7 should not be simple"),
+        true => assert!(
+            !spectrum.lambda7_is_simple(),
+            "{label}: lambda7 should not be simple"
+        ),
         false => {
-            assert!(spectrum.lambda7_is_simple(), "{label}: lambda7 should be simple");
+            assert!(
+                spectrum.lambda7_is_simple(),
+                "{label}: lambda7 should be simple"
+            );
             let want = vec3s(&expected["gradient"]);
-            let got =
-                lambda7_gradient_fixed(&framework, &spectrum.rigidity_eigenvector_blocks());
+            let got = lambda7_gradient_fixed(&framework, &spectrum.rigidity_eigenvector_blocks());
             let err = relative_max_error(&got, &want);
-            assert!(err <= RELATIVE_TOLERANCE, "{label}: gradient relative error {err:e}");
+            assert!(
+                err <= RELATIVE_TOLERANCE,
+                "{label}: gradient relative error {err:e}"
+            );
         }
     }
 }
 
 #[test]
 fn shared_vectors() {
-    let n = check_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../testdata/shared_rigidity_vectors.json"));
+    let n = check_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/shared_rigidity_vectors.json"
+    ));
     assert_eq!(n, 60);
 }
 

@@ -1,0 +1,198 @@
+//! `swarm rigidity` as a user runs it: a real process, JSON in, JSON out, status codes.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+use serde_json::Value;
+
+fn swarm_rigidity(stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .arg("rigidity")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn swarm");
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(stdin.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+const TETRA: &str = "[[0,0,0],[1,0,0],[0,1,0],[0,0,1]]";
+
+#[track_caller]
+fn assert_refused(input: &str, needle: &str) {
+    let out = swarm_rigidity(input);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "input {input}: stderr {stderr}");
+    assert!(out.stdout.is_empty(), "nothing on stdout for bad input");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    assert!(
+        stderr.to_lowercase().contains(&needle.to_lowercase()),
+        "input {input}: expected {needle:?} in {stderr:?}"
+    );
+    assert!(!stderr.contains("panicked"));
+}
+
+#[test]
+fn bad_inputs_exit_2_with_one_clear_line() {
+    assert_refused(
+        r#"{"positions": [[0,0,0],[1,0,0]]}"#,
+        "needs at least 3 agents for lambda7 to exist, got 2",
+    );
+    assert_refused(
+        r#"{"positions": [[0,0,0],[1,0,0],[0,1,NaN]]}"#,
+        "invalid framework JSON",
+    );
+    assert_refused(
+        r#"{"positions": [[0,0,0],[1,0,0],[0,1,1e999]]}"#,
+        "number out of range",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[0,4]]}}"#),
+        "edge 1 (0, 4): agent index 4 is out of range for 4 agents",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[2,2]]}}"#),
+        "edge 1 (2, 2) is a self-loop",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,0]]}}"#),
+        "edge 1 (1, 0) duplicates edge 0",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,2]], "weights": [1, -0.5]}}"#),
+        "weight of edge 1 is -0.5",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,2]], "weights": [1]}}"#),
+        "1 weights given for 2 edges",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "edges": [[0,-1]]}}"#),
+        "invalid value: integer `-1`",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "weight": [1]}}"#),
+        "unknown field `weight`",
+    );
+    assert_refused(
+        r#"{"positions": [[0,0,0],[1,0,0],[0,1]]}"#,
+        "expected an array of length 3",
+    );
+    assert_refused(r#"{"positions": [[0,0,0],"#, "EOF while parsing");
+    assert_refused("", "EOF while parsing");
+}
+
+#[test]
+fn missing_file_exits_2() {
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(["rigidity", "/nonexistent/framework.json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("cannot read /nonexistent/framework.json")
+    );
+}
+
+#[test]
+fn complete_graph_and_unit_weights_are_the_defaults() {
+    let explicit = swarm_rigidity(&format!(
+        r#"{{"positions": {TETRA}, "edges": [[0,1],[0,2],[0,3],[1,2],[1,3],[2,3]], "weights": [1,1,1,1,1,1]}}"#
+    ));
+    let defaulted = swarm_rigidity(&format!(r#"{{"positions": {TETRA}}}"#));
+    assert!(explicit.status.success() && defaulted.status.success());
+    assert_eq!(explicit.stdout, defaulted.stdout);
+}
+
+/// The report of one case of the shared vectors, through the binary.
+#[test]
+fn report_matches_the_shared_vectors() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../testdata/independent_rigidity_vectors.json"
+    ))
+    .unwrap();
+    let doc: Value = serde_json::from_str(&text).unwrap();
+    let mut with_gradient = 0;
+    for case in doc["cases"].as_array().unwrap() {
+        let input = serde_json::json!({
+            "positions": case["positions"], "edges": case["edges"], "weights": case["weights"],
+        });
+        let out = swarm_rigidity(&input.to_string());
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let expected = &case["expected"];
+        let n = case["positions"].as_array().unwrap().len();
+        assert_eq!(report["n"].as_u64().unwrap() as usize, n);
+        assert_eq!(report["eigenvalues"].as_array().unwrap().len(), 3 * n);
+        assert_eq!(report["rank"], expected["rank"]);
+        assert_eq!(
+            report["infinitesimally_rigid"],
+            expected["infinitesimally_rigid"]
+        );
+        let scale = report["eigenvalues"]
+            .as_array()
+            .unwrap()
+            .last()
+            .unwrap()
+            .as_f64()
+            .unwrap()
+            .max(1.0);
+        for key in ["lambda7", "lambda8"] {
+            let (got, want) = (
+                report[key].as_f64().unwrap(),
+                expected[key].as_f64().unwrap(),
+            );
+            assert!(
+                (got - want).abs() <= 1e-7 * want.abs() + 1e-10 * scale,
+                "{key}: {got} vs {want}"
+            );
+        }
+        assert_eq!(report["gradient"].is_null(), expected["gradient"].is_null());
+        if let Some(rows) = expected["gradient"].as_array() {
+            with_gradient += 1;
+            let flat = |v: &Value| -> Vec<f64> {
+                v.as_array()
+                    .unwrap()
+                    .iter()
+                    .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+                    .collect()
+            };
+            let (got, want) = (flat(&report["gradient"]), flat(&Value::Array(rows.clone())));
+            let scale = want.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() <= 1e-7 * scale, "gradient {g} vs {w}");
+            }
+        }
+    }
+    assert!(with_gradient >= 20);
+}
+
+#[test]
+fn help_explains_the_format() {
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(["rigidity", "--help"])
+        .output()
+        .unwrap();
+    let help = String::from_utf8_lossy(&out.stdout);
+    for key in [
+        "positions",
+        "edges",
+        "weights",
+        "lambda7",
+        "gradient",
+        "status 2",
+    ] {
+        assert!(help.contains(key), "--help lacks {key}");
+    }
+}
