@@ -1,0 +1,320 @@
+use rigidity::PotentialParams;
+use rigidity::weights::WeightParams;
+use serde::{Deserialize, Serialize};
+
+pub type Point = [f64; 3];
+
+/// A whole run. Every table has defaults except `agents.positions`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in the run directory's name.
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// Seed of every random source of the run (noise, initial guesses).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Simulated duration, seconds.
+    #[serde(default = "default_duration")]
+    pub duration: f64,
+    pub agents: Agents,
+    #[serde(default)]
+    pub world: WorldConfig,
+    #[serde(default)]
+    pub sensing: Sensing,
+    #[serde(default)]
+    pub weights: WeightParams,
+    #[serde(default)]
+    pub potential: PotentialParams,
+    #[serde(default)]
+    pub estimator: Estimator,
+    #[serde(default)]
+    pub consensus: Consensus,
+    #[serde(default)]
+    pub controller: Controller,
+    #[serde(default)]
+    pub quadrotor: Quadrotor,
+    #[serde(default)]
+    pub rates: Rates,
+    /// Operator input profiles, one per operator-steered agent.
+    #[serde(default)]
+    pub operators: Vec<Operator>,
+}
+
+fn default_name() -> String {
+    "scenario".to_owned()
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_duration() -> f64 {
+    30.0
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Agents {
+    /// Initial positions, metres, one per robot.
+    pub positions: Vec<Point>,
+    /// The special agent `i_c`: measures range and bearing, origin of the common frame.
+    #[serde(default)]
+    pub special: usize,
+    /// Standard deviation of each agent's initial guess of its position relative to the
+    /// special agent, metres (Prop. IV.2: convergence is local).
+    #[serde(default = "default_initial_guess_noise")]
+    pub initial_guess_noise: f64,
+}
+
+fn default_initial_guess_noise() -> f64 {
+    0.2
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldConfig {
+    /// Lower corner of the flight volume, metres; leaving it counts as a collision.
+    pub bounds_min: Point,
+    /// Upper corner of the flight volume, metres.
+    pub bounds_max: Point,
+    /// Height of the floor, metres (a robot below `floor + robot_radius` has collided).
+    pub floor: f64,
+    /// Robot radius, metres: two robots closer than twice this have collided.
+    pub robot_radius: f64,
+    pub boxes: Vec<BoxObstacle>,
+    pub cylinders: Vec<CylinderObstacle>,
+    pub spheres: Vec<SphereObstacle>,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            bounds_min: [-50.0, -50.0, 0.0],
+            bounds_max: [50.0, 50.0, 20.0],
+            floor: 0.0,
+            robot_radius: 0.25,
+            boxes: Vec::new(),
+            cylinders: Vec::new(),
+            spheres: Vec::new(),
+        }
+    }
+}
+
+/// An axis-aligned box.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxObstacle {
+    pub center: Point,
+    pub half_extents: Point,
+}
+
+/// A vertical cylinder (a pillar) from `z_min` to `z_max`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderObstacle {
+    pub center: [f64; 2],
+    pub radius: f64,
+    pub z_min: f64,
+    pub z_max: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereObstacle {
+    pub center: Point,
+    pub radius: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sensing {
+    /// Standard deviation of range noise, metres (one draw per pair and tick, shared by
+    /// both ends, as two-way ranging gives).
+    pub range_noise: f64,
+    /// Standard deviation of the special agent's bearing noise, radians.
+    pub bearing_noise: f64,
+}
+
+impl Default for Sensing {
+    fn default() -> Self {
+        Self {
+            range_noise: 0.0,
+            bearing_noise: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EstimatorMode {
+    /// The paper's eq. (17)/(24) with `T Tᵀ`.
+    Paper,
+    /// The orthogonal projector `T (TᵀT)⁻¹ Tᵀ` with the Gram matrix from consensus.
+    Projected,
+}
+
+impl EstimatorMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Projected => "projected",
+        }
+    }
+}
+
+/// Gains of the power-iteration eigenvector estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EigenGains {
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Estimator {
+    pub mode: EstimatorMode,
+    /// `k_pos`: gain of the range term of the position estimator (1/(m²·s)).
+    pub position_gain: f64,
+    /// `k_anc`: gain of the anchor terms of the position estimator (1/s).
+    pub anchor_gain: f64,
+    /// Gains used when `mode = "projected"`.
+    pub projected: EigenGains,
+    /// Gains used when `mode = "paper"` (needs a shorter step: `rates.agent_hz = 1000`).
+    pub paper: EigenGains,
+}
+
+impl Default for Estimator {
+    fn default() -> Self {
+        Self {
+            mode: EstimatorMode::Projected,
+            position_gain: 0.2,
+            anchor_gain: 10.0,
+            projected: EigenGains {
+                k1: 150.0,
+                k2: 5.0,
+                k3: 150.0,
+            },
+            paper: EigenGains {
+                k1: 15.0,
+                k2: 1.0,
+                k3: 30.0,
+            },
+        }
+    }
+}
+
+impl Estimator {
+    /// The gains of the selected mode.
+    pub fn gains(&self) -> EigenGains {
+        match self.mode {
+            EstimatorMode::Paper => self.paper,
+            EstimatorMode::Projected => self.projected,
+        }
+    }
+}
+
+/// PI average consensus (Freeman et al.).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Consensus {
+    pub gamma: f64,
+    pub k_p: f64,
+    pub k_i: f64,
+}
+
+impl Default for Consensus {
+    fn default() -> Self {
+        Self {
+            gamma: 100.0,
+            k_p: 100.0,
+            k_i: 40.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Controller {
+    /// Saturation of each agent's commanded speed, m/s.
+    pub max_speed: f64,
+    /// Commands are held at zero for this long so the estimators settle first, seconds.
+    pub warmup: f64,
+}
+
+impl Default for Controller {
+    fn default() -> Self {
+        Self {
+            max_speed: 1.0,
+            warmup: 2.0,
+        }
+    }
+}
+
+/// Quadrotor translational model tracking a reference point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Quadrotor {
+    /// Linear drag per unit mass, 1/s.
+    pub drag: f64,
+    /// Largest thrust per unit mass, m/s².
+    pub max_thrust: f64,
+    /// Largest tilt of the thrust from vertical, degrees.
+    pub max_tilt_deg: f64,
+    /// Time constant of the first-order attitude (thrust direction) response, seconds.
+    pub attitude_time_constant: f64,
+    /// Position gain of the tracking controller, 1/s².
+    pub kp: f64,
+    /// Velocity gain of the tracking controller, 1/s.
+    pub kd: f64,
+}
+
+impl Default for Quadrotor {
+    fn default() -> Self {
+        Self {
+            drag: 0.3,
+            max_thrust: 20.0,
+            max_tilt_deg: 35.0,
+            attitude_time_constant: 0.05,
+            kp: 16.0,
+            kd: 8.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Rates {
+    /// Agent step rate (estimators and controller), Hz.
+    pub agent_hz: f64,
+    /// Physics (RK4) rate, Hz; a whole multiple of `agent_hz`.
+    pub physics_hz: f64,
+    /// Time-series logging rate, Hz; `agent_hz` is a whole multiple of it.
+    pub log_hz: f64,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Self {
+            agent_hz: 500.0,
+            physics_hz: 1000.0,
+            log_hz: 50.0,
+        }
+    }
+}
+
+/// How a person steers one robot: a bounded velocity `ξ*` added to its command.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Operator {
+    pub agent: usize,
+    /// Bound on the operator's velocity input, m/s.
+    pub max_speed: f64,
+    /// Scripted waypoints `[t_start, x, y, z]`: from `t_start` on, the operator steers the
+    /// robot towards the point (proportionally, gain 1/s, bounded by `max_speed`).
+    #[serde(default)]
+    pub waypoints: Vec<[f64; 4]>,
+    /// Velocity segments `[t_start, t_end, vx, vy, vz]` (m/s), clipped to `max_speed`.
+    #[serde(default)]
+    pub segments: Vec<[f64; 5]>,
+}

@@ -1,0 +1,95 @@
+//! The scenario configuration: one TOML file describes a run (agents, world, sensing,
+//! weights, potential, estimator, controller, quadrotor model, operators, rates, seed).
+//!
+//! Loading goes through three gates, each refusing with a message that names the key
+//! and the value: TOML syntax and unknown keys (serde), non-finite numbers anywhere in
+//! the tree, and [`Scenario::validate`], which checks values, their consistency, the
+//! start's rigidity (Assumption III.4) and the estimator gain conditions of math.md.
+
+mod config;
+mod overrides;
+mod validate;
+
+pub use config::*;
+pub use overrides::apply_override;
+pub use validate::{StartReport, start_report};
+
+use std::path::Path;
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("--set {assignment}: {message}")]
+    Override { assignment: String, message: String },
+    #[error("{key} = {value}: {reason}")]
+    Invalid {
+        key: String,
+        value: String,
+        reason: String,
+    },
+}
+
+impl ConfigError {
+    pub(crate) fn invalid(
+        key: impl Into<String>,
+        value: impl ToString,
+        reason: impl Into<String>,
+    ) -> Self {
+        Self::Invalid {
+            key: key.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl Scenario {
+    /// Reads, overrides (`KEY=VALUE` with dotted keys), parses and validates a scenario.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: name.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &name, overrides)
+    }
+
+    /// As [`Scenario::load`], from TOML text; `origin` names it in messages.
+    pub fn from_toml_str(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Self, ConfigError> {
+        let mut tree: toml::Table =
+            text.parse()
+                .map_err(|e: toml::de::Error| ConfigError::Parse {
+                    path: origin.to_owned(),
+                    message: e.message().to_owned(),
+                })?;
+        for assignment in overrides {
+            apply_override(&mut tree, assignment)?;
+        }
+        validate::refuse_non_finite(&toml::Value::Table(tree.clone()), "")?;
+        let scenario: Scenario =
+            toml::Value::Table(tree)
+                .try_into()
+                .map_err(|e: toml::de::Error| ConfigError::Parse {
+                    path: origin.to_owned(),
+                    message: e.message().to_owned(),
+                })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// The resolved scenario (defaults filled in) as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serializes")
+    }
+}

@@ -1,0 +1,438 @@
+use rigidity::weights::{Obstacles, pair_weights, weighted_framework};
+use rigidity::{RigidityError, Vec3, null_space_basis};
+
+use crate::{ConfigError, EstimatorMode, Scenario};
+
+const GRAVITY: f64 = 9.81;
+
+/// Refuses NaN and infinities anywhere in the tree (TOML has `nan` and `inf` literals).
+pub(crate) fn refuse_non_finite(value: &toml::Value, path: &str) -> Result<(), ConfigError> {
+    match value {
+        toml::Value::Float(x) if !x.is_finite() => {
+            Err(ConfigError::invalid(path, x, "must be a finite number"))
+        }
+        toml::Value::Table(table) => table.iter().try_for_each(|(k, v)| {
+            let child = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            refuse_non_finite(v, &child)
+        }),
+        toml::Value::Array(items) => items
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| refuse_non_finite(v, &format!("{path}[{i}]"))),
+        _ => Ok(()),
+    }
+}
+
+fn require(
+    ok: bool,
+    key: impl Into<String>,
+    value: impl ToString,
+    reason: &str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(key, value, reason))
+    }
+}
+
+fn positive(key: &str, value: f64) -> Result<(), ConfigError> {
+    require(value > 0.0, key, value, "must be > 0")
+}
+
+fn non_negative(key: &str, value: f64) -> Result<(), ConfigError> {
+    require(value >= 0.0, key, value, "must be >= 0")
+}
+
+fn is_whole_multiple(a: f64, b: f64) -> bool {
+    let ratio = a / b;
+    ratio >= 1.0 - 1e-9 && (ratio - ratio.round()).abs() < 1e-9
+}
+
+/// Rigidity-crate parameter errors, with the table's name in front of the key.
+fn in_table(table: &str, error: RigidityError) -> ConfigError {
+    match error {
+        RigidityError::InvalidParameter { key, value, reason } => {
+            ConfigError::invalid(format!("{table}.{key}"), value, reason)
+        }
+        other => ConfigError::invalid(table, "?", other.to_string()),
+    }
+}
+
+impl Scenario {
+    /// Checks every value on its own and against the others. The start's rigidity and
+    /// the gain conditions need the obstacles: see [`start_report`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        require(
+            !self.name.trim().is_empty() && !self.name.contains('/'),
+            "name",
+            &self.name,
+            "must be non-empty, without '/'",
+        )?;
+        positive("duration", self.duration)?;
+
+        let n = self.agents.positions.len();
+        require(
+            n >= 3,
+            "agents.positions",
+            format!("{n} positions"),
+            "need at least 3 agents for lambda7",
+        )?;
+        require(
+            self.agents.special < n,
+            "agents.special",
+            self.agents.special,
+            &format!("must index one of the {n} agents"),
+        )?;
+        non_negative(
+            "agents.initial_guess_noise",
+            self.agents.initial_guess_noise,
+        )?;
+
+        let w = &self.world;
+        for axis in 0..3 {
+            require(
+                w.bounds_min[axis] < w.bounds_max[axis],
+                format!("world.bounds_min[{axis}]"),
+                w.bounds_min[axis],
+                "must be < world.bounds_max on every axis",
+            )?;
+        }
+        positive("world.robot_radius", w.robot_radius)?;
+        for (k, b) in w.boxes.iter().enumerate() {
+            for axis in 0..3 {
+                positive(
+                    &format!("world.boxes[{k}].half_extents[{axis}]"),
+                    b.half_extents[axis],
+                )?;
+            }
+        }
+        for (k, c) in w.cylinders.iter().enumerate() {
+            positive(&format!("world.cylinders[{k}].radius"), c.radius)?;
+            require(
+                c.z_min < c.z_max,
+                format!("world.cylinders[{k}].z_min"),
+                c.z_min,
+                "must be < z_max",
+            )?;
+        }
+        for (k, s) in w.spheres.iter().enumerate() {
+            positive(&format!("world.spheres[{k}].radius"), s.radius)?;
+        }
+        for (i, p) in self.agents.positions.iter().enumerate() {
+            let inside = (0..3).all(|a| p[a] > w.bounds_min[a] && p[a] < w.bounds_max[a]);
+            require(
+                inside,
+                format!("agents.positions[{i}]"),
+                format!("{p:?}"),
+                "must lie inside world.bounds_min..bounds_max",
+            )?;
+            require(
+                p[2] > w.floor + w.robot_radius,
+                format!("agents.positions[{i}]"),
+                format!("{p:?}"),
+                "must be above world.floor + world.robot_radius",
+            )?;
+            for (j, q) in self.agents.positions.iter().enumerate().skip(i + 1) {
+                let d = (Vec3::from(*p) - Vec3::from(*q)).norm();
+                require(
+                    d > self.weights.min_clearance,
+                    format!("agents.positions[{j}]"),
+                    format!("{q:?}"),
+                    &format!("is {d:.3} m from agent {i}: must be > weights.min_clearance"),
+                )?;
+            }
+        }
+
+        non_negative("sensing.range_noise", self.sensing.range_noise)?;
+        non_negative("sensing.bearing_noise", self.sensing.bearing_noise)?;
+        self.weights
+            .validate()
+            .map_err(|e| in_table("weights", e))?;
+        self.potential
+            .validate()
+            .map_err(|e| in_table("potential", e))?;
+
+        let e = &self.estimator;
+        positive("estimator.position_gain", e.position_gain)?;
+        positive("estimator.anchor_gain", e.anchor_gain)?;
+        for (table, g) in [
+            ("estimator.projected", e.projected),
+            ("estimator.paper", e.paper),
+        ] {
+            positive(&format!("{table}.k1"), g.k1)?;
+            positive(&format!("{table}.k2"), g.k2)?;
+            positive(&format!("{table}.k3"), g.k3)?;
+        }
+        positive("consensus.gamma", self.consensus.gamma)?;
+        positive("consensus.k_p", self.consensus.k_p)?;
+        positive("consensus.k_i", self.consensus.k_i)?;
+        positive("controller.max_speed", self.controller.max_speed)?;
+        non_negative("controller.warmup", self.controller.warmup)?;
+        require(
+            self.controller.warmup < self.duration,
+            "controller.warmup",
+            self.controller.warmup,
+            "must be shorter than duration",
+        )?;
+
+        let q = &self.quadrotor;
+        non_negative("quadrotor.drag", q.drag)?;
+        require(
+            q.max_thrust > GRAVITY,
+            "quadrotor.max_thrust",
+            q.max_thrust,
+            "must exceed gravity (9.81 m/s^2) to hover",
+        )?;
+        require(
+            q.max_tilt_deg > 0.0 && q.max_tilt_deg < 90.0,
+            "quadrotor.max_tilt_deg",
+            q.max_tilt_deg,
+            "must be in (0, 90)",
+        )?;
+        positive("quadrotor.attitude_time_constant", q.attitude_time_constant)?;
+        positive("quadrotor.kp", q.kp)?;
+        positive("quadrotor.kd", q.kd)?;
+
+        let r = &self.rates;
+        positive("rates.agent_hz", r.agent_hz)?;
+        positive("rates.physics_hz", r.physics_hz)?;
+        positive("rates.log_hz", r.log_hz)?;
+        require(
+            is_whole_multiple(r.physics_hz, r.agent_hz),
+            "rates.physics_hz",
+            r.physics_hz,
+            "must be a whole multiple of rates.agent_hz",
+        )?;
+        require(
+            is_whole_multiple(r.agent_hz, r.log_hz),
+            "rates.log_hz",
+            r.log_hz,
+            "must divide rates.agent_hz into a whole number",
+        )?;
+        require(
+            q.attitude_time_constant * r.physics_hz >= 2.0,
+            "rates.physics_hz",
+            r.physics_hz,
+            "too slow for quadrotor.attitude_time_constant (need >= 2 steps per time constant)",
+        )?;
+
+        // Explicit Euler on the consensus filters: their stiffest mode is γ + K_P·λmax(L)
+        // with λmax(L) ≤ n for any graph on n agents.
+        let dt = 1.0 / r.agent_hz;
+        let c = &self.consensus;
+        let stiffness = c.gamma + c.k_p * n as f64;
+        require(
+            stiffness * dt < 2.0,
+            "consensus.k_p",
+            c.k_p,
+            &format!(
+                "with consensus.gamma = {} and rates.agent_hz = {}: (gamma + k_p*n)*dt = {:.2} must be < 2 for a stable explicit step",
+                c.gamma,
+                r.agent_hz,
+                stiffness * dt
+            ),
+        )?;
+
+        let mut seen = Vec::new();
+        for (k, op) in self.operators.iter().enumerate() {
+            require(
+                op.agent < n,
+                format!("operators[{k}].agent"),
+                op.agent,
+                &format!("must index one of the {n} agents"),
+            )?;
+            require(
+                !seen.contains(&op.agent),
+                format!("operators[{k}].agent"),
+                op.agent,
+                "already has an operator",
+            )?;
+            seen.push(op.agent);
+            positive(&format!("operators[{k}].max_speed"), op.max_speed)?;
+            require(
+                op.max_speed <= self.controller.max_speed,
+                format!("operators[{k}].max_speed"),
+                op.max_speed,
+                "must not exceed controller.max_speed",
+            )?;
+            for pair in op.waypoints.windows(2).enumerate() {
+                let (m, w) = pair;
+                require(
+                    w[1][0] >= w[0][0],
+                    format!("operators[{k}].waypoints[{}]", m + 1),
+                    w[1][0],
+                    "start times must not decrease",
+                )?;
+            }
+            for (m, s) in op.segments.iter().enumerate() {
+                require(
+                    s[1] > s[0],
+                    format!("operators[{k}].segments[{m}]"),
+                    format!("{s:?}"),
+                    "t_end must be > t_start",
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    pub fn n(&self) -> usize {
+        self.agents.positions.len()
+    }
+
+    pub fn start_positions(&self) -> Vec<Vec3> {
+        self.agents
+            .positions
+            .iter()
+            .map(|&p| Vec3::from(p))
+            .collect()
+    }
+
+    pub fn is_operator(&self, agent: usize) -> bool {
+        self.operators.iter().any(|o| o.agent == agent)
+    }
+}
+
+/// Rigidity figures of the start, as `swarm check` prints them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartReport {
+    pub lambda7: f64,
+    pub lambda8: f64,
+    pub lambda_max: f64,
+    pub edges: usize,
+    /// `μmin(TᵀT)`, `μmax(TᵀT)` with T about the special agent.
+    pub gram_min: f64,
+    pub gram_max: f64,
+}
+
+/// Checks what needs the world: the start is infinitesimally rigid with λ7 > λmin
+/// (Assumption III.4), the special agent senses two non-collinear neighbours, and the
+/// eigenvector estimator's gains meet the convergence conditions of math.md at the start
+/// (`k1 > k2·λ7`, `k3 > k2·λ7` projected; `k1·μmin(TᵀT) > k2·λ7`, `k3 > k2·λ7` paper),
+/// with a stable explicit step.
+pub fn start_report(
+    scenario: &Scenario,
+    obstacles: &dyn Obstacles,
+) -> Result<StartReport, ConfigError> {
+    let positions = scenario.start_positions();
+    let params = &scenario.weights;
+    let pairs = pair_weights(params, &positions, obstacles);
+    let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
+    let framework = weighted_framework(positions.clone(), &pairs)
+        .map_err(|e| ConfigError::invalid("agents.positions", "?", e.to_string()))?;
+    let spectrum = framework.spectrum();
+    let lambda7 = spectrum.lambda7();
+    let lambda8 = spectrum.lambda8().unwrap_or(f64::NAN);
+    let lambda_min = scenario.potential.lambda_min;
+    if !spectrum.is_infinitesimally_rigid() {
+        return Err(ConfigError::invalid(
+            "agents.positions",
+            format!("start with lambda7 = {lambda7:.4e}, {edges} edges"),
+            "the start is not infinitesimally rigid (Assumption III.4)",
+        ));
+    }
+    require(
+        lambda7 > lambda_min,
+        "agents.positions",
+        format!("start with lambda7 = {lambda7:.4}"),
+        &format!(
+            "lambda7 must exceed potential.lambda_min = {lambda_min} at the start (Assumption III.4)"
+        ),
+    )?;
+
+    let special = scenario.agents.special;
+    let sensed: Vec<Vec3> = pairs
+        .iter()
+        .filter(|p| p.weight > 0.0 && (p.u == special || p.v == special))
+        .map(|p| positions[p.u + p.v - special] - positions[special])
+        .collect();
+    let non_collinear = sensed.iter().enumerate().any(|(k, a)| {
+        sensed[k + 1..]
+            .iter()
+            .any(|b| a.cross(b).norm() > 0.1 * a.norm() * b.norm())
+    });
+    require(
+        non_collinear,
+        "agents.special",
+        special,
+        &format!(
+            "the special agent senses {} neighbours at the start; it needs two non-collinear ones",
+            sensed.len()
+        ),
+    )?;
+
+    let t = null_space_basis(&positions, &positions[special]);
+    let gram = (t.transpose() * &t).symmetric_eigenvalues();
+    let gram_min = gram.min();
+    let gram_max = gram.max();
+    let gains = scenario.estimator.gains();
+    let mode = scenario.estimator.mode;
+    let table = format!("estimator.{}", mode.as_str());
+    let k2l = gains.k2 * lambda7;
+    let dt = 1.0 / scenario.rates.agent_hz;
+    match mode {
+        EstimatorMode::Projected => {
+            require(
+                gains.k1 > k2l,
+                format!("{table}.k1"),
+                gains.k1,
+                &format!("must exceed k2*lambda7 = {k2l:.3} at the start (lambda7 = {lambda7:.3})"),
+            )?;
+        }
+        EstimatorMode::Paper => {
+            let k1mu = gains.k1 * gram_min;
+            require(
+                k1mu > k2l,
+                format!("{table}.k1"),
+                gains.k1,
+                &format!(
+                    "k1*mu_min(T'T) = {k1mu:.3} must exceed k2*lambda7 = {k2l:.3} at the start (mu_min = {gram_min:.3}, lambda7 = {lambda7:.3}); otherwise lambda7_hat converges to k1*mu_min/k2 (math.md)"
+                ),
+            )?;
+        }
+    }
+    require(
+        gains.k3 > k2l,
+        format!("{table}.k3"),
+        gains.k3,
+        &format!("must exceed k2*lambda7 = {k2l:.3} at the start (lambda7 = {lambda7:.3})"),
+    )?;
+    // Linearised about the rigidity eigenvector, the estimator decays along eigenvector k
+    // of 𝓡 at k2·(λ_k − λ7) and along the null space at k1·μ − k2·λ7 (μ = 1 projected,
+    // μ ∈ spec(TᵀT) paper): the explicit step needs max(k1·μmax, k2·λmax)·dt < 2.
+    let k1_stiffness = match mode {
+        EstimatorMode::Projected => gains.k1,
+        EstimatorMode::Paper => gains.k1 * gram_max,
+    };
+    let stiffness = k1_stiffness.max(gains.k2 * spectrum.lambda_max());
+    require(
+        stiffness * dt < 2.0,
+        "rates.agent_hz",
+        scenario.rates.agent_hz,
+        &format!(
+            "too slow for the {} estimator: max(k1*{}, k2*lambda_max)*dt = {:.2} must be < 2 for a stable explicit step (lambda_max = {:.2})",
+            mode.as_str(),
+            if mode == EstimatorMode::Paper {
+                "mu_max(T'T)"
+            } else {
+                "1"
+            },
+            stiffness * dt,
+            spectrum.lambda_max()
+        ),
+    )?;
+
+    Ok(StartReport {
+        lambda7,
+        lambda8,
+        lambda_max: spectrum.lambda_max(),
+        edges,
+        gram_min,
+        gram_max,
+    })
+}

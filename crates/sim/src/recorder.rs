@@ -1,0 +1,220 @@
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use rigidity::weights::{pair_weights, weighted_framework};
+
+use crate::summary::{max, mean, percentile};
+use crate::{ExitReason, SimError, Simulation, Summary};
+use scenario::Scenario;
+
+/// Samples the truth against the agents' estimates at the log rate, accumulates the
+/// summary, and writes `config.toml`, `rigidity.csv` and `summary.json`.
+pub struct Recorder {
+    scenario: Scenario,
+    dir: PathBuf,
+    rigidity_csv: csv::Writer<BufWriter<File>>,
+    lambda7: Vec<f64>,
+    gap: Vec<f64>,
+    e_lambda: Vec<f64>,
+    e_lambda_rel: Vec<f64>,
+    position_error: Vec<f64>,
+    position_error_max: f64,
+    tracking_error: Vec<f64>,
+    tracking_error_max: f64,
+    edges_min: u64,
+    edges_max: u64,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
+    move |source| SimError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+impl Recorder {
+    pub fn create(scenario: &Scenario, dir: &Path) -> Result<Self, SimError> {
+        let config_path = dir.join("config.toml");
+        std::fs::write(&config_path, scenario.to_toml()).map_err(io(&config_path))?;
+        let csv_path = dir.join("rigidity.csv");
+        let file = File::create(&csv_path).map_err(io(&csv_path))?;
+        let mut rigidity_csv = csv::Writer::from_writer(BufWriter::new(file));
+        let mut header: Vec<String> = [
+            "t_s",
+            "lambda7",
+            "lambda8",
+            "lambda_gap",
+            "edges",
+            "e_lambda",
+            "e_lambda_rel",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        header.extend((0..scenario.n()).map(|i| format!("lambda7_hat_{i}")));
+        rigidity_csv
+            .write_record(&header)
+            .map_err(|source| SimError::Csv {
+                path: csv_path.clone(),
+                source,
+            })?;
+        Ok(Self {
+            scenario: scenario.clone(),
+            dir: dir.to_owned(),
+            rigidity_csv,
+            lambda7: Vec::new(),
+            gap: Vec::new(),
+            e_lambda: Vec::new(),
+            e_lambda_rel: Vec::new(),
+            position_error: Vec::new(),
+            position_error_max: f64::NAN,
+            tracking_error: Vec::new(),
+            tracking_error_max: f64::NAN,
+            edges_min: u64::MAX,
+            edges_max: 0,
+        })
+    }
+
+    /// One logged instant: truth now against the estimates the agents broadcast last.
+    pub fn log(&mut self, sim: &Simulation) -> Result<(), SimError> {
+        let world = sim.world();
+        let time = world.time();
+        let positions = world.positions();
+        let pairs = pair_weights(&self.scenario.weights, &positions, world.obstacles());
+        let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
+        let spectrum = weighted_framework(positions.clone(), &pairs)
+            .expect("world positions are finite")
+            .spectrum();
+        let lambda7 = spectrum.lambda7();
+        let lambda8 = spectrum.lambda8().expect("n >= 3");
+        let states = sim.broadcasts();
+        let e_lambda = mean(
+            &states
+                .iter()
+                .map(|s| (lambda7 - s.lambda7_hat).abs())
+                .collect::<Vec<_>>(),
+        );
+        let e_lambda_rel = e_lambda / lambda7;
+
+        let special = self.scenario.agents.special;
+        let errors: Vec<f64> = (0..positions.len())
+            .filter(|&i| i != special)
+            .map(|i| {
+                let estimated = states[i].position - states[special].position;
+                let real = positions[i] - positions[special];
+                (estimated - real).norm()
+            })
+            .collect();
+        let tracking = mean(
+            &world
+                .references()
+                .iter()
+                .zip(&positions)
+                .map(|(r, p)| (r - p).norm())
+                .collect::<Vec<_>>(),
+        );
+
+        self.lambda7.push(lambda7);
+        self.gap.push(lambda8 - lambda7);
+        self.tracking_error.push(tracking);
+        self.tracking_error_max = self.tracking_error_max.max(tracking);
+        if time >= self.scenario.controller.warmup {
+            self.e_lambda.push(e_lambda);
+            self.e_lambda_rel.push(e_lambda_rel);
+            self.position_error.push(mean(&errors));
+            self.position_error_max = self.position_error_max.max(max(&errors));
+        }
+
+        let mut row = vec![
+            format!("{time:.6}"),
+            lambda7.to_string(),
+            lambda8.to_string(),
+            (lambda8 - lambda7).to_string(),
+            edges.to_string(),
+            e_lambda.to_string(),
+            e_lambda_rel.to_string(),
+        ];
+        row.extend(states.iter().map(|s| s.lambda7_hat.to_string()));
+        let path = self.dir.join("rigidity.csv");
+        self.rigidity_csv
+            .write_record(&row)
+            .map_err(|source| SimError::Csv { path, source })
+    }
+
+    /// Per-tick figures that are cheap: the sensed edge count.
+    pub fn after_tick(&mut self, sim: &Simulation) {
+        let edges = sim.world().sensed().iter().filter(|&&s| s).count() as u64;
+        self.edges_min = self.edges_min.min(edges);
+        self.edges_max = self.edges_max.max(edges);
+    }
+
+    /// Flushes the CSV and writes `summary.json`.
+    pub fn finish(
+        mut self,
+        sim: &Simulation,
+        wall_s: f64,
+        exit: &ExitReason,
+    ) -> Result<Summary, SimError> {
+        let csv_path = self.dir.join("rigidity.csv");
+        self.rigidity_csv.flush().map_err(io(&csv_path))?;
+        let world = sim.world();
+        let lambda_min = self.scenario.potential.lambda_min;
+        let below = self.lambda7.iter().filter(|&&l| l <= lambda_min).count();
+        let duration_s = world.time();
+        let summary = Summary {
+            scenario: self.scenario.name.clone(),
+            seed: self.scenario.seed,
+            estimator: self.scenario.estimator.mode.as_str().to_owned(),
+            completed: *exit == ExitReason::Completed,
+            exit_reason: exit.describe(),
+            lambda_min,
+            lambda7_min: self.lambda7.iter().copied().fold(f64::INFINITY, f64::min),
+            lambda7_below_min_fraction: below as f64 / self.lambda7.len().max(1) as f64,
+            lambda_gap_min: self.gap.iter().copied().fold(f64::INFINITY, f64::min),
+            e_lambda_mean: mean(&self.e_lambda),
+            e_lambda_p95: percentile(&self.e_lambda, 0.95),
+            e_lambda_rel_mean: mean(&self.e_lambda_rel),
+            e_lambda_rel_p95: percentile(&self.e_lambda_rel, 0.95),
+            position_error_mean: mean(&self.position_error),
+            position_error_max: self.position_error_max,
+            tracking_error_mean: mean(&self.tracking_error),
+            tracking_error_max: self.tracking_error_max,
+            min_pair_distance: world.min_pair_distance(),
+            collisions: world.collisions().len() as u64,
+            edges_min: self.edges_min,
+            edges_max: self.edges_max,
+            edge_losses: world.edge_losses(),
+            edge_gains: world.edge_gains(),
+            duration_s,
+            wall_s,
+            realtime_factor: duration_s / wall_s.max(1e-9),
+        };
+        let events_path = self.dir.join("events.csv");
+        let mut events = csv::Writer::from_path(&events_path).map_err(|source| SimError::Csv {
+            path: events_path.clone(),
+            source,
+        })?;
+        let csv_err = |source| SimError::Csv {
+            path: events_path.clone(),
+            source,
+        };
+        events
+            .write_record(["t_s", "event", "detail"])
+            .map_err(csv_err)?;
+        for c in world.collisions() {
+            events
+                .write_record([
+                    format!("{:.6}", c.time),
+                    "collision".to_owned(),
+                    c.what.clone(),
+                ])
+                .map_err(csv_err)?;
+        }
+        events.flush().map_err(io(&events_path))?;
+        let path = self.dir.join("summary.json");
+        let text = serde_json::to_string_pretty(&summary).expect("summary serializes");
+        std::fs::write(&path, text + "\n").map_err(io(&path))?;
+        Ok(summary)
+    }
+}

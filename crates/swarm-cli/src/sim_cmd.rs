@@ -1,0 +1,177 @@
+//! `swarm check` and `swarm sim`: scenario validation and the in-process closed loop.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+const OVERRIDE_HELP: &str = "Override a config key by its dotted path, validated like the file \
+(repeatable): e.g. --set estimator.mode=paper --set rates.agent_hz=1000 --set sensing.range_noise=0.02";
+
+#[derive(Args)]
+#[command(
+    about = "Validate a scenario config and print the start's rigidity figures",
+    long_about = "Validates a scenario TOML exactly as `swarm sim` does: unknown keys, NaN or infinite \
+numbers, negative or inconsistent values, a start that is not infinitesimally rigid with lambda7 > \
+potential.lambda_min (Assumption III.4), a special agent without two non-collinear neighbours, and \
+estimator gains that break the convergence conditions (k1 > k2*lambda7 and k3 > k2*lambda7 for the \
+projected estimator, k1*mu_min(T'T) > k2*lambda7 for the paper's) or an unstable explicit step. \
+Prints the start's lambda7, lambda8 and edge count. Exit status 2 with one line naming the key \
+and value when the config is refused."
+)]
+pub struct CheckArgs {
+    /// Scenario TOML file.
+    config: PathBuf,
+    #[arg(long = "set", value_name = "KEY=VALUE", help = OVERRIDE_HELP)]
+    overrides: Vec<String>,
+}
+
+#[derive(Args)]
+#[command(
+    about = "Run a scenario in one process (world and every agent in lockstep), as fast as the machine allows",
+    long_about = "Runs the closed loop of the paper in one process: the world (quadrotor dynamics, sensing) \
+and every agent's pipeline (position estimator, PI consensus, eigenvector estimator, controller) in \
+lockstep. Writes the run directory: config.toml (resolved), rigidity.csv (t_s, true lambda7, lambda8, \
+gap, edge count, e_lambda, e_lambda_rel, every agent's lambda7_hat) and summary.json. Shows a progress \
+bar on a terminal. Ctrl-C ends the run early with every file written (summary.json has \
+\"completed\": false)."
+)]
+pub struct SimArgs {
+    /// Scenario TOML file.
+    config: PathBuf,
+    /// Simulated duration in seconds (same as --set duration=S).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Seed of every random source (same as --set seed=N).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run directory; default runs/<scenario>-<UTC timestamp>/.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    #[arg(long = "set", value_name = "KEY=VALUE", help = OVERRIDE_HELP)]
+    overrides: Vec<String>,
+}
+
+pub fn check(args: &CheckArgs) -> Result<()> {
+    let (scenario, report) = sim::load_checked(&args.config, &args.overrides)?;
+    println!("{}: ok", args.config.display());
+    println!("scenario       {}", scenario.name);
+    println!(
+        "agents         {} (special {}, operators {:?})",
+        scenario.n(),
+        scenario.agents.special,
+        scenario
+            .operators
+            .iter()
+            .map(|o| o.agent)
+            .collect::<Vec<_>>()
+    );
+    println!("estimator      {}", scenario.estimator.mode.as_str());
+    println!("start lambda7  {:.6}", report.lambda7);
+    println!("start lambda8  {:.6}", report.lambda8);
+    println!("start edges    {}", report.edges);
+    println!(
+        "mu(T'T)        {:.4} .. {:.4}",
+        report.gram_min, report.gram_max
+    );
+    Ok(())
+}
+
+pub fn run(args: &SimArgs) -> Result<()> {
+    let mut overrides = args.overrides.clone();
+    if let Some(d) = args.duration {
+        overrides.push(format!("duration={d}"));
+    }
+    if let Some(s) = args.seed {
+        overrides.push(format!("seed={s}"));
+    }
+    let (scenario, report) = sim::load_checked(&args.config, &overrides)?;
+    let out = match &args.out {
+        Some(dir) => dir.clone(),
+        None => Path::new("runs").join(format!("{}-{}", scenario.name, utc_stamp())),
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("cannot install the Ctrl-C handler")?;
+    }
+    eprintln!(
+        "swarm sim: {} ({} agents, {} estimator, {} s, seed {}), start lambda7 {:.3}, run directory {}",
+        scenario.name,
+        scenario.n(),
+        scenario.estimator.mode.as_str(),
+        scenario.duration,
+        scenario.seed,
+        report.lambda7,
+        out.display()
+    );
+    let summary = sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: &out,
+            progress: std::io::stderr().is_terminal(),
+            stop: &stop,
+        },
+    )?;
+    let status = &summary.exit_reason;
+    println!(
+        "{status}: {} s simulated in {:.2} s ({:.0}x real time)",
+        summary.duration_s, summary.wall_s, summary.realtime_factor
+    );
+    println!(
+        "lambda7 min {:.3} (lambda_min {}), below min {:.1}% | gap min {:.3}",
+        summary.lambda7_min,
+        summary.lambda_min,
+        100.0 * summary.lambda7_below_min_fraction,
+        summary.lambda_gap_min
+    );
+    println!(
+        "e_lambda rel mean {:.2}% p95 {:.2}% | position error mean {:.3} m max {:.3} m | tracking mean {:.4} m max {:.4} m",
+        100.0 * summary.e_lambda_rel_mean,
+        100.0 * summary.e_lambda_rel_p95,
+        summary.position_error_mean,
+        summary.position_error_max,
+        summary.tracking_error_mean,
+        summary.tracking_error_max
+    );
+    println!(
+        "edges {}..{}, {} lost, {} gained | min pair distance {:.3} m | collisions {}",
+        summary.edges_min,
+        summary.edges_max,
+        summary.edge_losses,
+        summary.edge_gains,
+        summary.min_pair_distance,
+        summary.collisions
+    );
+    println!("run directory: {}", out.display());
+    Ok(())
+}
+
+/// `YYYYMMDDTHHMMSSZ` of now, for run directory names.
+fn utc_stamp() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}

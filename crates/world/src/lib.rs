@@ -1,0 +1,11 @@
+//! The simulated world: the only holder of ground truth. Robots are quadrotors tracking
+//! a reference point that integrates the agent's velocity command (eq. 3); sensing is
+//! computed from the real quadrotor positions.
+
+mod obstacles;
+mod quadrotor;
+mod world;
+
+pub use obstacles::ObstacleMap;
+pub use quadrotor::{QuadrotorState, hover_state, rk4_step};
+pub use world::{Collision, World, pair_index};

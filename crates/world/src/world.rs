@@ -1,0 +1,304 @@
+use agent_pipeline::{LinkMeasurement, Measurements};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
+use rigidity::Vec3;
+use rigidity::weights::Obstacles;
+use scenario::{Operator, Scenario};
+
+use crate::{ObstacleMap, QuadrotorState, hover_state, rk4_step};
+
+/// Index of pair `u < v` in the lexicographic list of the complete graph on `n` agents.
+pub fn pair_index(u: usize, v: usize, n: usize) -> usize {
+    debug_assert!(u < v && v < n);
+    u * (2 * n - u - 1) / 2 + (v - u - 1)
+}
+
+/// A collision event: the first tick of a contact.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Collision {
+    pub time: f64,
+    /// `"robots 2-4"`, `"robot 3 - obstacle"`, `"robot 3 - floor"`, `"robot 3 - bounds"`.
+    pub what: String,
+}
+
+/// Seed offset of the world's noise stream, so that it differs from the agents' streams
+/// drawn from the same scenario seed.
+const WORLD_STREAM: u64 = 0x05EE_D0F0_A11D;
+
+pub struct World {
+    scenario: Scenario,
+    obstacles: ObstacleMap,
+    references: Vec<Vec3>,
+    robots: Vec<QuadrotorState>,
+    rng: StdRng,
+    tick: u64,
+    time: f64,
+    dt: f64,
+    substeps: usize,
+    sensed: Vec<bool>,
+    sensed_initialised: bool,
+    edge_losses: u64,
+    edge_gains: u64,
+    in_contact: Vec<bool>,
+    collisions: Vec<Collision>,
+    min_pair_distance: f64,
+}
+
+impl World {
+    /// The world of a validated scenario, robots hovering at their start positions.
+    pub fn new(scenario: &Scenario) -> Self {
+        let n = scenario.n();
+        let start = scenario.start_positions();
+        let substeps = (scenario.rates.physics_hz / scenario.rates.agent_hz).round() as usize;
+        let mut world = Self {
+            obstacles: ObstacleMap::new(&scenario.world, scenario.weights.safe_clearance),
+            references: start.clone(),
+            robots: start.iter().map(|&p| hover_state(p)).collect(),
+            rng: StdRng::seed_from_u64(scenario.seed ^ WORLD_STREAM),
+            tick: 0,
+            time: 0.0,
+            dt: 1.0 / scenario.rates.agent_hz,
+            substeps,
+            sensed: vec![false; n * (n - 1) / 2],
+            sensed_initialised: false,
+            edge_losses: 0,
+            edge_gains: 0,
+            in_contact: vec![false; n * (n - 1) / 2 + 4 * n],
+            collisions: Vec::new(),
+            min_pair_distance: f64::INFINITY,
+            scenario: scenario.clone(),
+        };
+        world.check_contacts();
+        world
+    }
+
+    pub fn obstacles(&self) -> &ObstacleMap {
+        &self.obstacles
+    }
+
+    pub fn n(&self) -> usize {
+        self.robots.len()
+    }
+
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Real quadrotor positions.
+    pub fn positions(&self) -> Vec<Vec3> {
+        self.robots.iter().map(|r| r.position).collect()
+    }
+
+    pub fn velocities(&self) -> Vec<Vec3> {
+        self.robots.iter().map(|r| r.velocity).collect()
+    }
+
+    /// Reference points `p_i` the quadrotors track.
+    pub fn references(&self) -> &[Vec3] {
+        &self.references
+    }
+
+    pub fn edge_losses(&self) -> u64 {
+        self.edge_losses
+    }
+
+    pub fn edge_gains(&self) -> u64 {
+        self.edge_gains
+    }
+
+    /// Sensed links of the last [`World::sense`], per pair in lexicographic order.
+    pub fn sensed(&self) -> &[bool] {
+        &self.sensed
+    }
+
+    pub fn collisions(&self) -> &[Collision] {
+        &self.collisions
+    }
+
+    pub fn min_pair_distance(&self) -> f64 {
+        self.min_pair_distance
+    }
+
+    /// What every robot senses now, from the real positions: range (noisy) for every
+    /// pair within range D with line-of-sight clearance > ℓ_min, the clearance and its
+    /// gradient, the robot's own obstacle clearance, the special agent's relative
+    /// positions (noisy range and bearing), and the operators' inputs.
+    pub fn sense(&mut self) -> Vec<Measurements> {
+        let n = self.n();
+        let positions = self.positions();
+        let params = self.scenario.weights;
+        let sensing = self.scenario.sensing;
+        let special = self.scenario.agents.special;
+        let mut out: Vec<Measurements> = (0..n)
+            .map(|i| Measurements {
+                tick: self.tick,
+                time: self.time,
+                obstacle_clearance: self
+                    .obstacles
+                    .point_clearance(&positions[i])
+                    .map(|c| (c.distance, c.gradient)),
+                ..Measurements::default()
+            })
+            .collect();
+        for u in 0..n {
+            for v in u + 1..n {
+                let distance = (positions[u] - positions[v]).norm();
+                let los = if distance < params.sensing_range {
+                    self.obstacles
+                        .segment_clearance(&positions[u], &positions[v])
+                } else {
+                    None
+                };
+                let sensed = params.link_sensed(distance, los.map(|c| c.distance));
+                let k = pair_index(u, v, n);
+                if self.sensed_initialised && sensed != self.sensed[k] {
+                    if sensed {
+                        self.edge_gains += 1
+                    } else {
+                        self.edge_losses += 1
+                    }
+                }
+                self.sensed[k] = sensed;
+                if !sensed {
+                    continue;
+                }
+                let range = (distance + sensing.range_noise * self.normal()).max(1e-3);
+                let (clearance, grad_u, grad_v) = match los {
+                    Some(c) => (Some(c.distance), c.gradient_a, c.gradient_b),
+                    None => (None, Vec3::zeros(), Vec3::zeros()),
+                };
+                out[u].links.push(LinkMeasurement {
+                    partner: v,
+                    range,
+                    los_clearance: clearance,
+                    los_gradient: grad_u,
+                });
+                out[v].links.push(LinkMeasurement {
+                    partner: u,
+                    range,
+                    los_clearance: clearance,
+                    los_gradient: grad_v,
+                });
+                if u == special || v == special {
+                    let (from, to) = if u == special { (u, v) } else { (v, u) };
+                    let relative = self.bearing_measurement(
+                        positions[to] - positions[from],
+                        range,
+                        sensing.bearing_noise,
+                    );
+                    out[special].relative_positions.push((to, relative));
+                }
+            }
+        }
+        self.sensed_initialised = true;
+        for m in &mut out {
+            m.links.sort_by_key(|l| l.partner);
+        }
+        out[special].relative_positions.sort_by_key(|r| r.0);
+        for op in &self.scenario.operators {
+            out[op.agent].operator_input = operator_input(op, self.time, &positions[op.agent]);
+        }
+        out
+    }
+
+    fn normal(&mut self) -> f64 {
+        StandardNormal.sample(&mut self.rng)
+    }
+
+    /// `range` along the true direction turned by Gaussian bearing noise.
+    fn bearing_measurement(&mut self, true_offset: Vec3, range: f64, bearing_noise: f64) -> Vec3 {
+        let unit = true_offset.normalize();
+        if bearing_noise == 0.0 {
+            return range * unit;
+        }
+        let noise = Vec3::new(self.normal(), self.normal(), self.normal()) * bearing_noise;
+        let perpendicular = noise - unit * unit.dot(&noise);
+        range * (unit + perpendicular).normalize()
+    }
+
+    /// Applies one velocity command per robot for one agent period: the reference points
+    /// integrate it (eq. 3) and the quadrotors track them, RK4 at the physics rate.
+    pub fn step(&mut self, commands: &[Vec3]) {
+        assert_eq!(commands.len(), self.n());
+        let h = self.dt / self.substeps as f64;
+        let model = self.scenario.quadrotor;
+        for ((robot, reference), command) in self
+            .robots
+            .iter_mut()
+            .zip(&mut self.references)
+            .zip(commands)
+        {
+            for _ in 0..self.substeps {
+                *robot = rk4_step(&model, robot, reference, command, h);
+                *reference += h * command;
+            }
+        }
+        self.tick += 1;
+        self.time = self.tick as f64 * self.dt;
+        self.check_contacts();
+    }
+
+    fn check_contacts(&mut self) {
+        let n = self.n();
+        let positions = self.positions();
+        let radius = self.scenario.world.robot_radius;
+        let w = &self.scenario.world;
+        let mut contacts: Vec<(usize, bool, String)> = Vec::new();
+        for u in 0..n {
+            for v in u + 1..n {
+                let distance = (positions[u] - positions[v]).norm();
+                self.min_pair_distance = self.min_pair_distance.min(distance);
+                contacts.push((
+                    pair_index(u, v, n),
+                    distance < 2.0 * radius,
+                    format!("robots {u}-{v}"),
+                ));
+            }
+        }
+        let base = n * (n - 1) / 2;
+        for (i, p) in positions.iter().enumerate() {
+            let obstacle = self
+                .obstacles
+                .point_clearance(p)
+                .is_some_and(|c| c.distance < radius);
+            let floor = p.z < w.floor + radius;
+            let outside = (0..3).any(|a| p[a] < w.bounds_min[a] || p[a] > w.bounds_max[a]);
+            contacts.push((base + 3 * i, obstacle, format!("robot {i} - obstacle")));
+            contacts.push((base + 3 * i + 1, floor, format!("robot {i} - floor")));
+            contacts.push((base + 3 * i + 2, outside, format!("robot {i} - bounds")));
+        }
+        for (slot, touching, what) in contacts {
+            if touching && !self.in_contact[slot] {
+                self.collisions.push(Collision {
+                    time: self.time,
+                    what,
+                });
+            }
+            self.in_contact[slot] = touching;
+        }
+    }
+}
+
+/// A scripted operator: the velocity segments active at `time` plus a proportional pull
+/// (1/s) towards the latest waypoint whose start time has come, clipped to `max_speed`.
+fn operator_input(op: &Operator, time: f64, position: &Vec3) -> Vec3 {
+    let mut velocity = Vec3::zeros();
+    for s in &op.segments {
+        if time >= s[0] && time < s[1] {
+            velocity += Vec3::new(s[2], s[3], s[4]);
+        }
+    }
+    if let Some(w) = op.waypoints.iter().rev().find(|w| w[0] <= time) {
+        velocity += Vec3::new(w[1], w[2], w[3]) - position;
+    }
+    let speed = velocity.norm();
+    if speed > op.max_speed {
+        velocity *= op.max_speed / speed;
+    }
+    velocity
+}
