@@ -77,13 +77,20 @@ impl Scenario {
             apply_override(&mut tree, assignment)?;
         }
         validate::refuse_non_finite(&toml::Value::Table(tree.clone()), "")?;
-        let scenario: Scenario =
-            toml::Value::Table(tree)
-                .try_into()
-                .map_err(|e: toml::de::Error| ConfigError::Parse {
+        let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(tree))
+            .map_err(|e: serde_path_to_error::Error<toml::de::Error>| {
+                let at = e.path().to_string();
+                let message = e.inner().message().to_owned();
+                ConfigError::Parse {
                     path: origin.to_owned(),
-                    message: e.message().to_owned(),
-                })?;
+                    // `.` is the root: the message alone says it (a missing top-level key).
+                    message: if at == "." {
+                        message
+                    } else {
+                        format!("{at}: {message}")
+                    },
+                }
+            })?;
         scenario.validate()?;
         Ok(scenario)
     }

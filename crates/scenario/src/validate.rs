@@ -329,22 +329,7 @@ pub fn start_report(
     let lambda7 = spectrum.lambda7();
     let lambda8 = spectrum.lambda8().unwrap_or(f64::NAN);
     let lambda_min = scenario.potential.lambda_min;
-    if !spectrum.is_infinitesimally_rigid() {
-        return Err(ConfigError::invalid(
-            "agents.positions",
-            format!("start with lambda7 = {lambda7:.4e}, {edges} edges"),
-            "the start is not infinitesimally rigid (Assumption III.4)",
-        ));
-    }
-    require(
-        lambda7 > lambda_min,
-        "agents.positions",
-        format!("start with lambda7 = {lambda7:.4}"),
-        &format!(
-            "lambda7 must exceed potential.lambda_min = {lambda_min} at the start (Assumption III.4)"
-        ),
-    )?;
-
+    // Checked before rigidity, which implies it in 3-D: the more specific message first.
     let special = scenario.agents.special;
     let sensed: Vec<Vec3> = pairs
         .iter()
@@ -363,6 +348,22 @@ pub fn start_report(
         &format!(
             "the special agent senses {} neighbours at the start; it needs two non-collinear ones",
             sensed.len()
+        ),
+    )?;
+
+    if !spectrum.is_infinitesimally_rigid() {
+        return Err(ConfigError::invalid(
+            "agents.positions",
+            format!("start with lambda7 = {lambda7:.4e}, {edges} edges"),
+            "the start is not infinitesimally rigid (Assumption III.4)",
+        ));
+    }
+    require(
+        lambda7 > lambda_min,
+        "agents.positions",
+        format!("start with lambda7 = {lambda7:.4}"),
+        &format!(
+            "lambda7 must exceed potential.lambda_min = {lambda_min} at the start (Assumption III.4)"
         ),
     )?;
 

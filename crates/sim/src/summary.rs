@@ -10,26 +10,39 @@ pub struct Summary {
     pub completed: bool,
     /// `completed`, `stopped` (Ctrl-C) or `diverged at t = … s`.
     pub exit_reason: String,
+    #[serde(deserialize_with = "nan_if_null")]
     pub lambda_min: f64,
     /// Smallest true λ7 at the logged instants.
+    #[serde(deserialize_with = "nan_if_null")]
     pub lambda7_min: f64,
     /// Fraction of logged instants with true λ7 ≤ λmin.
+    #[serde(deserialize_with = "nan_if_null")]
     pub lambda7_below_min_fraction: f64,
     /// Smallest λ8 − λ7.
+    #[serde(deserialize_with = "nan_if_null")]
     pub lambda_gap_min: f64,
     /// Mean of `e_λ = mean_i |λ7 − λ̂7_i|` (eq. 35).
+    #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_p95: f64,
     /// `e_λ / λ7`, mean and 95th percentile.
+    #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_rel_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_rel_p95: f64,
     /// `‖(p̂_i − p̂_c) − (p_i − p_c)‖` over agents i ≠ c (c the special agent), metres.
+    #[serde(deserialize_with = "nan_if_null")]
     pub position_error_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub position_error_max: f64,
     /// `mean_i ‖p_i − p_i,real‖` (eq. 36), metres.
+    #[serde(deserialize_with = "nan_if_null")]
     pub tracking_error_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub tracking_error_max: f64,
     /// Smallest distance between two robots at any tick, metres.
+    #[serde(deserialize_with = "nan_if_null")]
     pub min_pair_distance: f64,
     pub collisions: u64,
     pub edges_min: u64,
@@ -37,9 +50,18 @@ pub struct Summary {
     pub edge_losses: u64,
     pub edge_gains: u64,
     /// Simulated seconds.
+    #[serde(deserialize_with = "nan_if_null")]
     pub duration_s: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub wall_s: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub realtime_factor: f64,
+}
+
+/// A figure with no samples (e.g. a run stopped during the warm-up) is NaN, which JSON
+/// writes as `null`; read it back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(deserializer)?.unwrap_or(f64::NAN))
 }
 
 /// Mean of the values (NaN for none).

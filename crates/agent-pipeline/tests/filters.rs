@@ -1,0 +1,328 @@
+//! Each filter of the pipeline against a centralized computation.
+
+use agent_pipeline::{
+    Agent, AgentConfig, AgentState, CHANNELS, LinkMeasurement, Measurements,
+    pi_consensus_derivative,
+};
+use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
+use rigidity::{Vec3, null_space_basis};
+use scenario::{EstimatorMode, Scenario};
+
+/// Ring of 6 with two chords: connected, not complete.
+const GRAPH: [(usize, usize); 8] = [
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (4, 5),
+    (5, 0),
+    (0, 3),
+    (1, 4),
+];
+
+fn neighbours(i: usize) -> Vec<usize> {
+    GRAPH
+        .iter()
+        .filter_map(|&(a, b)| {
+            if a == i {
+                Some(b)
+            } else if b == i {
+                Some(a)
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// Runs the PI filter of every node for `t_end` seconds on input `u(i, t)` (first
+/// channel only) and returns (z, w) per node.
+fn run_consensus(u: impl Fn(usize, f64) -> f64, t_end: f64) -> (Vec<f64>, Vec<f64>) {
+    let (gamma, k_p, k_i, dt) = (100.0, 100.0, 40.0, 1e-3);
+    let n = 6;
+    let mut z: Vec<[f64; CHANNELS]> = (0..n)
+        .map(|i| {
+            let mut c = [0.0; CHANNELS];
+            c[0] = u(i, 0.0);
+            c
+        })
+        .collect();
+    let mut w = vec![[0.0; CHANNELS]; n];
+    let steps = (t_end / dt).round() as usize;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let mut next = (z.clone(), w.clone());
+        for i in 0..n {
+            let mut input = [0.0; CHANNELS];
+            input[0] = u(i, t);
+            let nb = neighbours(i);
+            let (dz, dw) = pi_consensus_derivative(
+                gamma,
+                k_p,
+                k_i,
+                1,
+                &input,
+                &z[i],
+                &w[i],
+                nb.iter().map(|&j| (&z[j], &w[j])),
+            );
+            next.0[i][0] += dt * dz[0];
+            next.1[i][0] += dt * dw[0];
+        }
+        (z, w) = next;
+    }
+    (
+        z.iter().map(|c| c[0]).collect(),
+        w.iter().map(|c| c[0]).collect(),
+    )
+}
+
+#[test]
+fn pi_consensus_tracks_the_average_of_a_constant_input() {
+    let inputs = [3.0, -1.0, 7.5, 0.25, 2.0, -4.0];
+    let average = inputs.iter().sum::<f64>() / 6.0;
+    let (z, w) = run_consensus(|i, _| inputs[i], 2.0);
+    for (i, zi) in z.iter().enumerate() {
+        assert!(
+            (zi - average).abs() < 1e-6,
+            "node {i}: z = {zi}, average {average}"
+        );
+    }
+    // The integrator state is its own: it sums to zero and holds the disagreement of the
+    // inputs (γ(u_i − z_i) = −K_I Σ_j (w_i − w_j) at equilibrium), so it is not z.
+    assert!(w.iter().sum::<f64>().abs() < 1e-9);
+    for i in 0..6 {
+        let lw: f64 = neighbours(i).iter().map(|&j| w[i] - w[j]).sum();
+        assert!(
+            (100.0 * (inputs[i] - z[i]) + 40.0 * lw).abs() < 1e-4,
+            "node {i}: equilibrium of w"
+        );
+        assert!((w[i] - z[i]).abs() > 1e-3, "w must not be a copy of z");
+    }
+}
+
+#[test]
+fn pi_consensus_tracks_the_average_of_a_ramp() {
+    let offsets = [1.0, -2.0, 0.5, 4.0, -1.5, 3.0];
+    let slopes = [0.5, -0.2, 1.0, 0.3, 0.0, 0.6];
+    let t_end = 3.0;
+    let (z, _) = run_consensus(|i, t| offsets[i] + slopes[i] * t, t_end);
+    let average = (0..6).map(|i| offsets[i] + slopes[i] * t_end).sum::<f64>() / 6.0;
+    // A ramp is tracked with an error proportional to the slopes over γ (a lag of the
+    // common mode plus a residual from the slopes' disagreement), not of order one.
+    let max_slope = slopes.iter().fold(0.0_f64, |m, s| m.max(s.abs()));
+    let bound = 2.0 * max_slope / 100.0;
+    for (i, zi) in z.iter().enumerate() {
+        assert!(
+            (zi - average).abs() < bound,
+            "node {i}: z = {zi}, average {average}, bound {bound}"
+        );
+    }
+}
+
+/// A static framework: jittered octahedron, no obstacles, perfect ranges, all pairs
+/// within range sensed.
+fn static_scenario(mode: &str, extra: &str) -> Scenario {
+    let text = format!(
+        r#"
+name = "static"
+duration = 20.0
+[agents]
+positions = [[2.84, -1.36, 5.26], [-2.4, 0.46, 1.8], [-1.2, 2.16, 4.87], [1.59, -2.16, 1.76], [-1.72, -1.83, 4.82], [1.52, 1.78, 1.8]]
+special = 0
+[estimator]
+mode = "{mode}"
+[controller]
+warmup = 19.0
+{extra}
+"#
+    );
+    Scenario::from_toml_str(&text, "static", &[]).expect("valid")
+}
+
+fn measurements(positions: &[Vec3], i: usize, tick: u64, dt: f64, special: usize) -> Measurements {
+    let mut m = Measurements {
+        tick,
+        time: tick as f64 * dt,
+        ..Measurements::default()
+    };
+    for (j, pj) in positions.iter().enumerate() {
+        let range = (positions[i] - pj).norm();
+        if j != i && range < 6.0 {
+            m.links.push(LinkMeasurement {
+                partner: j,
+                range,
+                los_clearance: None,
+                los_gradient: Vec3::zeros(),
+            });
+            if i == special {
+                m.relative_positions.push((j, pj - positions[i]));
+            }
+        }
+    }
+    m
+}
+
+/// Steps every agent in lockstep on the static framework.
+fn run_agents(
+    scenario: &Scenario,
+    guesses: &[Vec3],
+    eigen_guesses: &[Vec3],
+    seconds: f64,
+) -> Vec<AgentState> {
+    let positions = scenario.start_positions();
+    let mut agents: Vec<Agent> = (0..6)
+        .map(|i| {
+            Agent::new(
+                AgentConfig::from_scenario(scenario, i),
+                guesses[i],
+                eigen_guesses[i],
+            )
+        })
+        .collect();
+    let dt = 1.0 / scenario.rates.agent_hz;
+    let mut states: Vec<AgentState> = agents.iter().map(|a| *a.state()).collect();
+    for tick in 0..(seconds / dt) as u64 {
+        let previous = states.clone();
+        for (i, agent) in agents.iter_mut().enumerate() {
+            let out = agent.step(
+                dt,
+                &measurements(&positions, i, tick, dt, scenario.agents.special),
+                &previous,
+            );
+            assert_eq!(
+                out.command,
+                Vec3::zeros(),
+                "warm-up holds the command at zero"
+            );
+            states[i] = out.state;
+        }
+    }
+    states
+}
+
+fn truth_relative(scenario: &Scenario) -> Vec<Vec3> {
+    let p = scenario.start_positions();
+    p.iter().map(|q| q - p[scenario.agents.special]).collect()
+}
+
+fn eigen_guesses() -> Vec<Vec3> {
+    (0..6)
+        .map(|i| {
+            Vec3::new(
+                1.0 + 0.3 * i as f64,
+                -0.7 + 0.2 * i as f64,
+                0.4 - 0.5 * i as f64,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn position_estimator_recovers_a_rigid_placement_from_a_perturbed_start() {
+    let scenario = static_scenario("projected", "");
+    let truth = truth_relative(&scenario);
+    let offsets = [
+        Vec3::new(0.2, -0.1, 0.15),
+        Vec3::new(-0.25, 0.2, 0.1),
+        Vec3::new(0.1, 0.3, -0.2),
+        Vec3::new(-0.15, -0.2, 0.25),
+        Vec3::new(0.3, 0.05, -0.1),
+        Vec3::new(-0.1, -0.25, -0.2),
+    ];
+    let guesses: Vec<Vec3> = truth.iter().zip(offsets).map(|(t, o)| t + o).collect();
+    let states = run_agents(&scenario, &guesses, &eigen_guesses(), 8.0);
+    for (i, s) in states.iter().enumerate() {
+        let error = ((s.position - states[0].position) - truth[i]).norm();
+        assert!(error < 1e-4, "agent {i}: relative position error {error} m");
+    }
+}
+
+/// λ7 and the eigenvector of `swarm rigidity`'s math for the static framework's weights.
+fn central_spectrum(scenario: &Scenario) -> (f64, Vec<Vec3>) {
+    let p = scenario.start_positions();
+    let pairs = pair_weights(&scenario.weights, &p, &NoObstacles);
+    let spectrum = weighted_framework(p, &pairs).unwrap().spectrum();
+    assert!(spectrum.lambda7_is_simple());
+    (spectrum.lambda7(), spectrum.rigidity_eigenvector_blocks())
+}
+
+fn check_eigen_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
+    let (lambda7, v) = central_spectrum(scenario);
+    let states = run_agents(
+        scenario,
+        &truth_relative(scenario),
+        &eigen_guesses(),
+        seconds,
+    );
+    for s in &states {
+        let rel = (s.lambda7_hat - lambda7).abs() / lambda7;
+        assert!(
+            rel < tolerance,
+            "agent {}: lambda7_hat {} vs {lambda7}",
+            s.id,
+            s.lambda7_hat
+        );
+    }
+    let estimate: Vec<f64> = states
+        .iter()
+        .flat_map(|s| s.eigenvector.iter().copied().collect::<Vec<_>>())
+        .collect();
+    let truth: Vec<f64> = v
+        .iter()
+        .flat_map(|b| b.iter().copied().collect::<Vec<_>>())
+        .collect();
+    let dot: f64 = estimate.iter().zip(&truth).map(|(a, b)| a * b).sum();
+    let norm = estimate.iter().map(|a| a * a).sum::<f64>().sqrt();
+    assert!(
+        (dot / norm).abs() > 1.0 - tolerance,
+        "eigenvector direction: |cos| = {}",
+        (dot / norm).abs()
+    );
+    // Theorem V.1: the norm settles at sqrt(3n (1 − k2 λ7 / k3)).
+    let g = scenario.estimator.gains();
+    let expected_norm = (18.0 * (1.0 - g.k2 * lambda7 / g.k3)).sqrt();
+    assert!(
+        (norm - expected_norm).abs() / expected_norm < tolerance,
+        "norm {norm} vs {expected_norm}"
+    );
+}
+
+#[test]
+fn projected_eigen_estimator_converges_to_lambda7_and_its_eigenvector() {
+    check_eigen_estimate(&static_scenario("projected", ""), 6.0, 1e-4);
+}
+
+#[test]
+fn paper_eigen_estimator_converges_to_lambda7_and_its_eigenvector() {
+    let scenario = static_scenario("paper", "[rates]\nagent_hz = 1000.0\n");
+    check_eigen_estimate(&scenario, 18.0, 1e-4);
+}
+
+#[test]
+fn paper_gain_condition_failure_of_math_md_is_reproduced() {
+    // k1·μmin(TᵀT) < k2·λ7: λ̂7 then converges to k1·μmin/k2 instead of λ7 (math.md).
+    let extra = "[rates]\nagent_hz = 1000.0\n";
+    let mut scenario = static_scenario("paper", extra);
+    let (lambda7, _) = central_spectrum(&scenario);
+    let p = scenario.start_positions();
+    let t = null_space_basis(&p, &p[scenario.agents.special]);
+    let mu_min = (t.transpose() * &t).symmetric_eigenvalues().min();
+    scenario.estimator.paper.k1 = 0.5 * lambda7 / mu_min; // half of what λ7 needs
+    assert_eq!(scenario.estimator.mode, EstimatorMode::Paper);
+    let wrong = scenario.estimator.paper.k1 * mu_min / scenario.estimator.paper.k2;
+    let states = run_agents(
+        &scenario,
+        &truth_relative(&scenario),
+        &eigen_guesses(),
+        18.0,
+    );
+    for s in &states {
+        assert!(
+            (s.lambda7_hat - wrong).abs() / wrong < 2e-3,
+            "agent {}: {} should sit at k1*mu_min/k2 = {wrong}, not lambda7 = {lambda7}",
+            s.id,
+            s.lambda7_hat
+        );
+    }
+}

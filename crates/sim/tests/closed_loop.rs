@@ -1,0 +1,153 @@
+//! The paper's closed loop on the default scenario, measured against the acceptance
+//! bounds of the closed-loop issue.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use sim::{RunOptions, Summary};
+
+fn default_config() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/paper-six-quadrotors.toml"
+    ))
+}
+
+fn run(overrides: &[&str], dir: &Path) -> Summary {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let (scenario, _) = sim::load_checked(&default_config(), &overrides).unwrap();
+    let stop = AtomicBool::new(false);
+    sim::run(
+        &scenario,
+        &RunOptions {
+            out_dir: dir,
+            progress: false,
+            stop: &stop,
+        },
+    )
+    .unwrap()
+}
+
+#[track_caller]
+fn assert_rigidity_held(s: &Summary) {
+    assert!(s.completed, "{}", s.exit_reason);
+    assert!(
+        s.lambda7_min > s.lambda_min,
+        "lambda7 dipped to {} (lambda_min {})",
+        s.lambda7_min,
+        s.lambda_min
+    );
+    assert_eq!(s.lambda7_below_min_fraction, 0.0);
+    assert_eq!(s.collisions, 0, "collisions");
+    assert!(
+        s.min_pair_distance >= 1.0,
+        "min pair distance {} < l_min",
+        s.min_pair_distance
+    );
+}
+
+#[test]
+fn default_scenario_meets_the_acceptance_bounds_noise_free() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(&[], dir.path());
+    assert_rigidity_held(&s);
+    assert!(
+        s.edge_losses >= 2 && s.edge_gains >= 2,
+        "links lost {} / gained {}",
+        s.edge_losses,
+        s.edge_gains
+    );
+    assert!(
+        s.e_lambda_rel_mean <= 0.05,
+        "e_lambda_rel_mean {}",
+        s.e_lambda_rel_mean
+    );
+    assert!(
+        s.e_lambda_rel_p95 <= 0.20,
+        "e_lambda_rel_p95 {}",
+        s.e_lambda_rel_p95
+    );
+    assert!(
+        s.position_error_mean <= 0.05,
+        "position_error_mean {}",
+        s.position_error_mean
+    );
+    assert!(
+        s.tracking_error_mean <= 0.05,
+        "tracking_error_mean {}",
+        s.tracking_error_mean
+    );
+    assert!((s.duration_s - 120.0).abs() < 1e-9);
+    for file in ["config.toml", "rigidity.csv", "events.csv", "summary.json"] {
+        assert!(dir.path().join(file).is_file(), "{file} written");
+    }
+}
+
+#[test]
+fn default_scenario_holds_rigidity_with_range_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(&["sensing.range_noise=0.02"], dir.path());
+    assert_rigidity_held(&s);
+    assert!(
+        s.e_lambda_rel_mean <= 0.10,
+        "e_lambda_rel_mean {}",
+        s.e_lambda_rel_mean
+    );
+}
+
+/// Everything in summary.json but the wall-clock figures.
+fn numbers(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let map = value.as_object_mut().unwrap();
+    map.remove("wall_s");
+    map.remove("realtime_factor");
+    value
+}
+
+#[test]
+fn same_config_and_seed_give_the_same_numbers() {
+    let noisy = [
+        "duration=15",
+        "sensing.range_noise=0.02",
+        "sensing.bearing_noise=0.01",
+    ];
+    let (a, b, c) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    run(&noisy, a.path());
+    run(&noisy, b.path());
+    assert_eq!(numbers(a.path()), numbers(b.path()));
+    let csv = |d: &Path| std::fs::read(d.join("rigidity.csv")).unwrap();
+    assert_eq!(csv(a.path()), csv(b.path()), "time series identical");
+    // The seed is really used: another seed gives other noise and other numbers.
+    let mut other: Vec<&str> = noisy.to_vec();
+    other.push("seed=2");
+    run(&other, c.path());
+    assert_ne!(csv(a.path()), csv(c.path()));
+}
+
+#[test]
+fn a_stopped_run_still_writes_every_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scenario, _) = sim::load_checked(&default_config(), &[]).unwrap();
+    let stop = AtomicBool::new(true);
+    let s = sim::run(
+        &scenario,
+        &RunOptions {
+            out_dir: dir.path(),
+            progress: false,
+            stop: &stop,
+        },
+    )
+    .unwrap();
+    assert!(!s.completed);
+    assert_eq!(s.exit_reason, "stopped");
+    let summary: Summary =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert!(!summary.completed);
+    assert!(dir.path().join("rigidity.csv").is_file());
+}

@@ -1,0 +1,162 @@
+//! Every invalid-config case is refused with a message naming the key and the value.
+
+use std::path::PathBuf;
+
+fn default_config() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/paper-six-quadrotors.toml"
+    ))
+}
+
+#[track_caller]
+fn refused(overrides: &[&str], needles: &[&str]) {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let error = sim::load_checked(&default_config(), &overrides)
+        .expect_err("must be refused")
+        .to_string();
+    for needle in needles {
+        assert!(
+            error.contains(needle),
+            "{overrides:?}: expected {needle:?} in {error:?}"
+        );
+    }
+}
+
+#[test]
+fn the_default_scenario_is_valid() {
+    let (scenario, report) = sim::load_checked(&default_config(), &[]).unwrap();
+    assert_eq!(scenario.n(), 6);
+    assert!(report.lambda7 > scenario.potential.lambda_min);
+    assert!(report.edges >= 12);
+}
+
+#[test]
+fn unknown_keys_name_their_path() {
+    refused(&["estimator.k4=1"], &["estimator.k4", "unknown field `k4`"]);
+    refused(&["world.pillars=[]"], &["world.pillars", "unknown field"]);
+    refused(
+        &["estimator.mode=paperr"],
+        &["estimator.mode", "unknown variant `paperr`"],
+    );
+    refused(&["operators.0.speed=0.3"], &["operators[0].speed"]);
+}
+
+#[test]
+fn non_finite_numbers_are_refused() {
+    refused(
+        &["weights.sensing_range=nan"],
+        &["weights.sensing_range = NaN", "finite"],
+    );
+    refused(
+        &["agents.positions.2=[0.0, inf, 1.0]"],
+        &["agents.positions[2][1] = inf"],
+    );
+    refused(&["duration=-inf"], &["duration = -inf"]);
+}
+
+#[test]
+fn negative_and_inconsistent_values_are_refused() {
+    refused(
+        &["sensing.range_noise=-0.1"],
+        &["sensing.range_noise = -0.1", ">= 0"],
+    );
+    refused(&["duration=0"], &["duration = 0"]);
+    refused(
+        &["weights.min_clearance=1.7"],
+        &["weights.min_clearance = 1.7", "l_min < l_safe"],
+    );
+    refused(
+        &["weights.sensing_fade_start=6.5"],
+        &["weights.sensing_fade_start = 6.5", "D_fade < D"],
+    );
+    refused(&["potential.lambda_min=0"], &["potential.lambda_min = 0"]);
+    refused(&["potential.lambda_min=-2"], &["potential.lambda_min = -2"]);
+    refused(
+        &["world.cylinders.0.radius=-1"],
+        &["world.cylinders[0].radius = -1"],
+    );
+    refused(&["agents.special=9"], &["agents.special = 9"]);
+    refused(&["operators.0.agent=7"], &["operators[0].agent = 7"]);
+    refused(
+        &["operators.1.agent=0"],
+        &["operators[1].agent = 0", "already has an operator"],
+    );
+    refused(
+        &["operators.0.max_speed=1.5"],
+        &["operators[0].max_speed = 1.5", "controller.max_speed"],
+    );
+    refused(
+        &["rates.physics_hz=1500"],
+        &["rates.physics_hz = 1500", "whole multiple"],
+    );
+    refused(&["quadrotor.max_thrust=9"], &["quadrotor.max_thrust = 9"]);
+    refused(
+        &["agents.positions.1=[-2.4, 0.46, 0.1]"],
+        &["agents.positions[1]", "floor"],
+    );
+    refused(
+        &["consensus.k_p=400"],
+        &["consensus.k_p = 400", "stable explicit step"],
+    );
+}
+
+#[test]
+fn a_start_that_is_not_rigid_or_too_weak_is_refused() {
+    // Planar start: never infinitesimally rigid in 3-D.
+    refused(
+        &[
+            "agents.positions=[[0.0,0.0,3.0],[4.0,0.0,3.0],[0.0,4.0,3.0],[4.0,4.0,3.0],[2.0,2.0,3.0],[-2.0,2.0,3.0]]",
+        ],
+        &["agents.positions", "not infinitesimally rigid"],
+    );
+    // Rigid, but λ7 below λmin (Assumption III.4).
+    refused(
+        &["potential.lambda_min=20"],
+        &["agents.positions", "must exceed potential.lambda_min = 20"],
+    );
+}
+
+#[test]
+fn a_special_agent_without_two_non_collinear_neighbours_is_refused() {
+    // Agent 0 moved away: within range of agent 2 only.
+    refused(
+        &["agents.positions.0=[-1.2, 8.0, 4.87]"],
+        &["agents.special = 0", "needs two non-collinear"],
+    );
+}
+
+#[test]
+fn gains_that_break_the_convergence_conditions_are_refused() {
+    refused(
+        &["estimator.projected.k1=50"],
+        &["estimator.projected.k1 = 50", "must exceed k2*lambda7"],
+    );
+    refused(
+        &["estimator.projected.k3=80"],
+        &["estimator.projected.k3 = 80", "must exceed k2*lambda7"],
+    );
+    refused(
+        &["estimator.mode=paper", "estimator.paper.k1=3"],
+        &["estimator.paper.k1 = 3", "mu_min", "k1*mu_min/k2"],
+    );
+    // The explicit step: the paper's TTᵀ is stiff (k1·μmax), it needs a shorter step.
+    refused(
+        &[
+            "estimator.mode=paper",
+            "rates.agent_hz=800",
+            "rates.physics_hz=1600",
+        ],
+        &["rates.agent_hz = 800", "paper estimator"],
+    );
+}
+
+#[test]
+fn malformed_overrides_are_refused() {
+    refused(&["duration"], &["--set duration", "KEY=VALUE"]);
+    refused(
+        &["operators.5.max_speed=0.1"],
+        &["operators.5", "out of range"],
+    );
+    refused(&["agents..special=1"], &["empty key segment"]);
+}

@@ -1,0 +1,138 @@
+//! `swarm check` and `swarm sim` as a user runs them.
+
+use std::process::Command;
+
+const CONFIG: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../configs/paper-six-quadrotors.toml"
+);
+
+fn swarm(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(args)
+        .output()
+        .expect("spawn swarm")
+}
+
+#[test]
+fn check_prints_the_start_figures() {
+    let out = swarm(&["check", CONFIG]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for key in ["start lambda7", "start lambda8", "start edges"] {
+        assert!(text.contains(key), "{key} missing from {text}");
+    }
+}
+
+#[test]
+fn check_refuses_the_math_md_gain_failure_naming_key_and_value() {
+    let out = swarm(&[
+        "check",
+        CONFIG,
+        "--set",
+        "estimator.mode=paper",
+        "--set",
+        "estimator.paper.k1=3",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("estimator.paper.k1 = 3") && stderr.contains("k1*mu_min(T'T)"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn check_refuses_unknown_keys_and_bad_files() {
+    let out = swarm(&["check", CONFIG, "--set", "estimator.k9=1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("estimator.k9"));
+    let out = swarm(&["check", "/nonexistent.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read /nonexistent.toml"));
+}
+
+#[test]
+fn sim_writes_the_run_directory_and_a_human_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("run");
+    let out = swarm(&[
+        "sim",
+        CONFIG,
+        "--duration",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("completed: 4 s simulated"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["seed"], 3);
+    assert_eq!(summary["duration_s"], 4.0);
+    for key in [
+        "lambda7_min",
+        "lambda7_below_min_fraction",
+        "lambda_gap_min",
+        "e_lambda_mean",
+        "e_lambda_rel_mean",
+        "e_lambda_rel_p95",
+        "position_error_mean",
+        "position_error_max",
+        "tracking_error_mean",
+        "tracking_error_max",
+        "min_pair_distance",
+        "collisions",
+        "edges_min",
+        "edges_max",
+        "edge_losses",
+        "edge_gains",
+        "duration_s",
+        "wall_s",
+        "realtime_factor",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    let csv = std::fs::read_to_string(out_dir.join("rigidity.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.starts_with(
+            "t_s,lambda7,lambda8,lambda_gap,edges,e_lambda,e_lambda_rel,lambda7_hat_0"
+        )
+    );
+    assert_eq!(csv.lines().count(), 1 + 4 * 50, "50 Hz for 4 s");
+    let config = std::fs::read_to_string(out_dir.join("config.toml")).unwrap();
+    assert!(
+        config.contains("seed = 3"),
+        "resolved config records the override"
+    );
+}
+
+#[test]
+fn sim_help_documents_the_flags() {
+    let out = swarm(&["sim", "--help"]);
+    let help = String::from_utf8_lossy(&out.stdout);
+    for flag in [
+        "--duration",
+        "--seed",
+        "--out",
+        "--set",
+        "summary.json",
+        "rigidity.csv",
+    ] {
+        assert!(help.contains(flag), "sim --help lacks {flag}");
+    }
+}
