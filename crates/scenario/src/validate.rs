@@ -5,6 +5,9 @@ use crate::{ConfigError, EstimatorMode, Scenario};
 
 const GRAVITY: f64 = 9.81;
 
+/// Largest `stiffness · dt` accepted for the eigenvector estimator's explicit step.
+const STEP_MARGIN: f64 = 1.5;
+
 /// Refuses NaN and infinities anywhere in the tree (TOML has `nan` and `inf` literals).
 pub(crate) fn refuse_non_finite(value: &toml::Value, path: &str) -> Result<(), ConfigError> {
     match value {
@@ -411,12 +414,14 @@ pub fn start_report(
         EstimatorMode::Paper => gains.k1 * gram_max,
     };
     let stiffness = k1_stiffness.max(gains.k2 * spectrum.lambda_max());
+    // 2 is the stability edge at the start; λmax and μmax grow as the team spreads, so a
+    // start at 1.8 diverges seconds later (seen with the paper's gains at 1 ms).
     require(
-        stiffness * dt < 2.0,
+        stiffness * dt < STEP_MARGIN,
         "rates.agent_hz",
         scenario.rates.agent_hz,
         &format!(
-            "too slow for the {} estimator: max(k1*{}, k2*lambda_max)*dt = {:.2} must be < 2 for a stable explicit step (lambda_max = {:.2})",
+            "too slow for the {} estimator: max(k1*{}, k2*lambda_max)*dt = {:.2} must be < 1.5 for a stable explicit step with margin (lambda_max = {:.2})",
             mode.as_str(),
             if mode == EstimatorMode::Paper {
                 "mu_max(T'T)"

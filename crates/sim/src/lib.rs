@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use agent_pipeline::{Agent, AgentState, boot_agent};
+use agent_pipeline::{Agent, AgentState, Measurements, boot_agent};
 use rigidity::Vec3;
 use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
@@ -56,6 +56,7 @@ pub struct Simulation {
     agents: Vec<Agent>,
     broadcasts: Vec<AgentState>,
     commands: Vec<Vec3>,
+    measurements: Vec<Measurements>,
     dt: f64,
 }
 
@@ -68,6 +69,7 @@ impl Simulation {
             world: World::new(scenario),
             broadcasts: agents.iter().map(|a| *a.state()).collect(),
             commands: vec![Vec3::zeros(); scenario.n()],
+            measurements: Vec::new(),
             agents,
             dt: 1.0 / scenario.rates.agent_hz,
         }
@@ -80,6 +82,15 @@ impl Simulation {
     /// The states every agent broadcast at the end of the last tick.
     pub fn broadcasts(&self) -> &[AgentState] {
         &self.broadcasts
+    }
+
+    pub fn agents(&self) -> &[Agent] {
+        &self.agents
+    }
+
+    /// What every agent measured at the last tick.
+    pub fn measurements(&self) -> &[Measurements] {
+        &self.measurements
     }
 
     /// The commands of the last tick.
@@ -100,12 +111,12 @@ impl Simulation {
     /// One agent period: sense, step every agent on the previous tick's broadcasts,
     /// apply the commands.
     pub fn tick(&mut self) {
-        let measurements = self.world.sense();
+        self.measurements = self.world.sense();
         let previous = std::mem::take(&mut self.broadcasts);
         for ((agent, m), command) in self
             .agents
             .iter_mut()
-            .zip(&measurements)
+            .zip(&self.measurements)
             .zip(&mut self.commands)
         {
             let out = agent.step(self.dt, m, &previous);

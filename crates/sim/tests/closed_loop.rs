@@ -95,6 +95,28 @@ fn default_scenario_holds_rigidity_with_range_noise() {
     );
 }
 
+#[test]
+fn paper_estimator_holds_rigidity_with_its_own_gains_and_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(
+        &[
+            "estimator.mode=paper",
+            "rates.agent_hz=5000",
+            "rates.physics_hz=5000",
+            "controller.warmup=10",
+        ],
+        dir.path(),
+    );
+    assert_rigidity_held(&s);
+    assert_eq!(s.estimator, "paper");
+    // Less accurate than the projected form (math.md), but it tracks.
+    assert!(
+        s.e_lambda_rel_mean <= 0.25,
+        "e_lambda_rel_mean {}",
+        s.e_lambda_rel_mean
+    );
+}
+
 /// Everything in summary.json but the wall-clock figures.
 fn numbers(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();

@@ -142,13 +142,19 @@ fn gains_that_break_the_convergence_conditions_are_refused() {
     );
     // The explicit step: the paper's TTᵀ is stiff (k1·μmax), it needs a shorter step.
     refused(
-        &[
-            "estimator.mode=paper",
-            "rates.agent_hz=800",
-            "rates.physics_hz=1600",
-        ],
-        &["rates.agent_hz = 800", "paper estimator"],
+        &["estimator.mode=paper"],
+        &["rates.agent_hz = 1000", "paper estimator", "< 1.5"],
     );
+    // With the step it needs, the same config is accepted.
+    let ok: Vec<String> = [
+        "estimator.mode=paper",
+        "rates.agent_hz=5000",
+        "rates.physics_hz=5000",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    sim::load_checked(&default_config(), &ok).expect("paper mode with its step");
 }
 
 #[test]

@@ -43,6 +43,8 @@ pub struct World {
     in_contact: Vec<bool>,
     collisions: Vec<Collision>,
     min_pair_distance: f64,
+    /// Each robot's obstacle clearance at its current position.
+    clearances: Vec<Option<(f64, Vec3)>>,
 }
 
 impl World {
@@ -67,6 +69,7 @@ impl World {
             in_contact: vec![false; n * (n - 1) / 2 + 4 * n],
             collisions: Vec::new(),
             min_pair_distance: f64::INFINITY,
+            clearances: vec![None; n],
             scenario: scenario.clone(),
         };
         world.check_contacts();
@@ -243,44 +246,44 @@ impl World {
         self.check_contacts();
     }
 
+    /// Updates the contact state from the real positions, records each new contact, and
+    /// keeps each robot's obstacle clearance for the next [`World::sense`] (same positions).
     fn check_contacts(&mut self) {
         let n = self.n();
-        let positions = self.positions();
         let radius = self.scenario.world.robot_radius;
-        let w = &self.scenario.world;
-        let mut contacts: Vec<(usize, bool, String)> = Vec::new();
+        let pairs = n * (n - 1) / 2;
         for u in 0..n {
             for v in u + 1..n {
-                let distance = (positions[u] - positions[v]).norm();
+                let distance = (self.robots[u].position - self.robots[v].position).norm();
                 self.min_pair_distance = self.min_pair_distance.min(distance);
-                contacts.push((
-                    pair_index(u, v, n),
-                    distance < 2.0 * radius,
-                    format!("robots {u}-{v}"),
-                ));
-            }
-        }
-        let base = n * (n - 1) / 2;
-        for (i, p) in positions.iter().enumerate() {
-            let obstacle = self
-                .obstacles
-                .point_clearance(p)
-                .is_some_and(|c| c.distance < radius);
-            let floor = p.z < w.floor + radius;
-            let outside = (0..3).any(|a| p[a] < w.bounds_min[a] || p[a] > w.bounds_max[a]);
-            contacts.push((base + 3 * i, obstacle, format!("robot {i} - obstacle")));
-            contacts.push((base + 3 * i + 1, floor, format!("robot {i} - floor")));
-            contacts.push((base + 3 * i + 2, outside, format!("robot {i} - bounds")));
-        }
-        for (slot, touching, what) in contacts {
-            if touching && !self.in_contact[slot] {
-                self.collisions.push(Collision {
-                    time: self.time,
-                    what,
+                self.contact(pair_index(u, v, n), distance < 2.0 * radius, || {
+                    format!("robots {u}-{v}")
                 });
             }
-            self.in_contact[slot] = touching;
         }
+        for i in 0..n {
+            let p = self.robots[i].position;
+            let clearance = self.obstacles.point_clearance(&p);
+            self.clearances[i] = clearance.map(|c| (c.distance, c.gradient));
+            let w = &self.scenario.world;
+            let floor = p.z < w.floor + radius;
+            let outside = (0..3).any(|a| p[a] < w.bounds_min[a] || p[a] > w.bounds_max[a]);
+            // The floor is in the clearance too; an obstacle contact is one away from it.
+            let obstacle = !floor && clearance.is_some_and(|c| c.distance < radius);
+            self.contact(pairs + 3 * i, obstacle, || format!("robot {i} - obstacle"));
+            self.contact(pairs + 3 * i + 1, floor, || format!("robot {i} - floor"));
+            self.contact(pairs + 3 * i + 2, outside, || format!("robot {i} - bounds"));
+        }
+    }
+
+    fn contact(&mut self, slot: usize, touching: bool, what: impl FnOnce() -> String) {
+        if touching && !self.in_contact[slot] {
+            self.collisions.push(Collision {
+                time: self.time,
+                what: what(),
+            });
+        }
+        self.in_contact[slot] = touching;
     }
 }
 
