@@ -1,5 +1,5 @@
 use nalgebra::{Matrix3, Matrix6, Vector6};
-use rigidity::weights::WeightParams;
+use rigidity::weights::{WeightParams, product_rule};
 use rigidity::{PotentialParams, Vec3, null_space_block};
 use scenario::{Consensus, EigenGains, EstimatorMode, Scenario};
 
@@ -182,19 +182,8 @@ impl Agent {
             let (value, derivative) = cfg.weights.clearance_factor(clearance);
             factors.push((value, derivative, gradient));
         }
-        let collision_factor: f64 = factors.iter().map(|f| f.0).product();
-        let mut collision_gradient = Vec3::zeros();
-        for (m, f) in factors.iter().enumerate() {
-            if f.1 != 0.0 {
-                let others: f64 = factors
-                    .iter()
-                    .enumerate()
-                    .filter(|&(q, _)| q != m)
-                    .map(|(_, g)| g.0)
-                    .product();
-                collision_gradient += others * f.1 * f.2;
-            }
-        }
+        let (collision_factor, contributions) = product_rule(&factors);
+        let collision_gradient: Vec3 = contributions.iter().sum();
 
         // Weights W_ij and ∂W_ij/∂p_i of the edges touching i (the 1-hop controller).
         let weights: Vec<(f64, Vec3)> = neighbours

@@ -167,6 +167,30 @@ fn direction(a: &Vec3, b: &Vec3) -> (f64, Vec3) {
     }
 }
 
+/// The product rule for `c = Π_m f_m(d_m)`: given each factor's value `f_m`, derivative
+/// `f_m'` and distance gradient `∇d_m`, returns `c` and each factor's contribution
+/// `(Π_{q≠m} f_q) f_m' ∇d_m` to `∇c` (exact also where some `f_q` is zero).
+pub fn product_rule(terms: &[(f64, f64, Vec3)]) -> (f64, Vec<Vec3>) {
+    let value = terms.iter().map(|t| t.0).product();
+    let contributions = terms
+        .iter()
+        .enumerate()
+        .map(|(m, &(_, derivative, direction))| {
+            if derivative == 0.0 {
+                return Vec3::zeros();
+            }
+            let others: f64 = terms
+                .iter()
+                .enumerate()
+                .filter(|&(q, _)| q != m)
+                .map(|(_, t)| t.0)
+                .product();
+            others * derivative * direction
+        })
+        .collect();
+    (value, contributions)
+}
+
 /// The collision factor `c_u = Π_{k≠u} s(ℓ_uk) · s(o_u)` (s: the clearance factor) and
 /// its gradient w.r.t. every agent. Every other robot counts as sensed for proximity; a
 /// robot farther than ℓ_safe contributes a factor of exactly 1.
@@ -190,19 +214,10 @@ pub fn collision_factor(
         let (value, derivative) = params.clearance_factor(c.distance);
         factors.push((value, derivative, c.gradient, None));
     }
-    let value: f64 = factors.iter().map(|f| f.0).product();
+    let terms: Vec<(f64, f64, Vec3)> = factors.iter().map(|f| (f.0, f.1, f.2)).collect();
+    let (value, contributions) = product_rule(&terms);
     let mut gradient = vec![Vec3::zeros(); positions.len()];
-    for (m, &(_, derivative, distance_gradient, other)) in factors.iter().enumerate() {
-        if derivative == 0.0 {
-            continue;
-        }
-        let others: f64 = factors
-            .iter()
-            .enumerate()
-            .filter(|&(q, _)| q != m)
-            .map(|(_, f)| f.0)
-            .product();
-        let g = others * derivative * distance_gradient;
+    for (g, &(_, _, _, other)) in contributions.iter().zip(&factors) {
         gradient[u] += g;
         if let Some(k) = other {
             gradient[k] -= g;
