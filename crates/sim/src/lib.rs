@@ -16,7 +16,7 @@ use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
 pub use recorder::Recorder;
-pub use summary::Summary;
+pub use summary::{MessageStats, Summary, percentile};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -162,16 +162,16 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
                 exit = ExitReason::Diverged(sim.world().time());
                 break;
             }
-            recorder.log(&sim)?;
+            recorder.log(sim.world(), sim.broadcasts())?;
         }
         sim.tick();
-        recorder.after_tick(&sim);
+        recorder.after_tick(sim.world());
         if k % 500 == 0 {
             bar.set_position(k);
         }
     }
     bar.finish_and_clear();
-    let summary = recorder.finish(&sim, started.elapsed().as_secs_f64(), &exit)?;
+    let summary = recorder.finish(sim.world(), started.elapsed().as_secs_f64(), &exit, None)?;
     match exit {
         ExitReason::Diverged(time) => Err(SimError::Diverged {
             time,
@@ -179,6 +179,40 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
         }),
         _ => Ok(summary),
     }
+}
+
+/// `YYYYMMDDTHHMMSSZ` of now, for run directory names.
+pub fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// `runs/<scenario>-<UTC timestamp>[-<run id>]/`.
+pub fn default_run_dir(scenario: &str, run_id: Option<&str>) -> PathBuf {
+    let mut name = format!("{scenario}-{}", utc_stamp());
+    if let Some(id) = run_id {
+        name.push('-');
+        name.push_str(id);
+    }
+    Path::new("runs").join(name)
 }
 
 /// Why a run ended.
@@ -189,6 +223,11 @@ pub enum ExitReason {
     Stopped,
     /// A non-finite state appeared at this time.
     Diverged(f64),
+    /// An agent process died and the run was ended (multi-process runs).
+    AgentDied {
+        agent: usize,
+        time: f64,
+    },
 }
 
 impl ExitReason {
@@ -197,6 +236,7 @@ impl ExitReason {
             Self::Completed => "completed".to_owned(),
             Self::Stopped => "stopped".to_owned(),
             Self::Diverged(t) => format!("diverged at t = {t:.3} s"),
+            Self::AgentDied { agent, time } => format!("agent {agent} died at t = {time:.3} s"),
         }
     }
 }

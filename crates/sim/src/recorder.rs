@@ -5,7 +5,11 @@ use std::path::{Path, PathBuf};
 use rigidity::weights::{pair_weights, weighted_framework};
 
 use crate::summary::{max, mean, percentile};
-use crate::{ExitReason, SimError, Simulation, Summary};
+use agent_pipeline::AgentState;
+use world::World;
+
+use crate::summary::MessageStats;
+use crate::{ExitReason, SimError, Summary};
 use scenario::Scenario;
 
 /// Samples the truth against the agents' estimates at the log rate, accumulates the
@@ -24,6 +28,7 @@ pub struct Recorder {
     tracking_error_max: f64,
     edges_min: u64,
     edges_max: u64,
+    events: Vec<(f64, String, String)>,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
@@ -73,12 +78,12 @@ impl Recorder {
             tracking_error_max: f64::NAN,
             edges_min: u64::MAX,
             edges_max: 0,
+            events: Vec::new(),
         })
     }
 
     /// One logged instant: truth now against the estimates the agents broadcast last.
-    pub fn log(&mut self, sim: &Simulation) -> Result<(), SimError> {
-        let world = sim.world();
+    pub fn log(&mut self, world: &World, states: &[AgentState]) -> Result<(), SimError> {
         let time = world.time();
         let positions = world.positions();
         let pairs = pair_weights(&self.scenario.weights, &positions, world.obstacles());
@@ -88,7 +93,6 @@ impl Recorder {
             .spectrum();
         let lambda7 = spectrum.lambda7();
         let lambda8 = spectrum.lambda8().expect("n >= 3");
-        let states = sim.broadcasts();
         let e_lambda = mean(
             &states
                 .iter()
@@ -143,22 +147,29 @@ impl Recorder {
     }
 
     /// Per-tick figures that are cheap: the sensed edge count.
-    pub fn after_tick(&mut self, sim: &Simulation) {
-        let edges = sim.world().sensed().iter().filter(|&&s| s).count() as u64;
+    pub fn after_tick(&mut self, world: &World) {
+        let edges = world.sensed().iter().filter(|&&s| s).count() as u64;
         self.edges_min = self.edges_min.min(edges);
         self.edges_max = self.edges_max.max(edges);
     }
 
-    /// Flushes the CSV and writes `summary.json`.
+    /// Records an event other than a collision (those come from the world), e.g. an agent
+    /// process that died.
+    pub fn event(&mut self, time: f64, event: &str, detail: String) {
+        self.events.push((time, event.to_owned(), detail));
+    }
+
+    /// Flushes the CSV and writes `events.csv` and `summary.json`; `messages` adds the
+    /// multi-process runtime's message figures.
     pub fn finish(
         mut self,
-        sim: &Simulation,
+        world: &World,
         wall_s: f64,
         exit: &ExitReason,
+        messages: Option<MessageStats>,
     ) -> Result<Summary, SimError> {
         let csv_path = self.dir.join("rigidity.csv");
         self.rigidity_csv.flush().map_err(io(&csv_path))?;
-        let world = sim.world();
         let lambda_min = self.scenario.potential.lambda_min;
         let below = self.lambda7.iter().filter(|&&l| l <= lambda_min).count();
         let duration_s = world.time();
@@ -189,6 +200,7 @@ impl Recorder {
             duration_s,
             wall_s,
             realtime_factor: duration_s / wall_s.max(1e-9),
+            messages,
         };
         let events_path = self.dir.join("events.csv");
         let mut events = csv::Writer::from_path(&events_path).map_err(|source| SimError::Csv {

@@ -56,6 +56,21 @@ pub struct Summary {
     pub wall_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub realtime_factor: f64,
+    /// Only for multi-process runs.
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub messages: Option<MessageStats>,
+}
+
+/// Message figures of a multi-process run (world-sim's view).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MessageStats {
+    /// Agent ticks for which a command never arrived (realtime; lockstep waits).
+    pub messages_dropped: u64,
+    /// Commands that arrived after the tick they belong to had been applied.
+    pub messages_late: u64,
+    /// 99th percentile of world-sim's loop wake-up jitter, µs (realtime; 0 in lockstep).
+    pub loop_jitter_p99_us: f64,
+    pub loop_jitter_p50_us: f64,
 }
 
 /// A figure with no samples (e.g. a run stopped during the warm-up) is NaN, which JSON
@@ -74,7 +89,7 @@ pub(crate) fn mean(values: &[f64]) -> f64 {
 }
 
 /// Nearest-rank percentile `q ∈ (0, 1]` (NaN for none).
-pub(crate) fn percentile(values: &[f64], q: f64) -> f64 {
+pub fn percentile(values: &[f64], q: f64) -> f64 {
     if values.is_empty() {
         return f64::NAN;
     }

@@ -1,10 +1,9 @@
 //! `swarm check` and `swarm sim`: scenario validation and the in-process closed loop.
 
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -92,7 +91,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
     let (scenario, report) = sim::load_checked(&args.config, &overrides)?;
     let out = match &args.out {
         Some(dir) => dir.clone(),
-        None => Path::new("runs").join(format!("{}-{}", scenario.name, utc_stamp())),
+        None => sim::default_run_dir(&scenario.name, None),
     };
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -150,28 +149,4 @@ pub fn run(args: &SimArgs) -> Result<()> {
     );
     println!("run directory: {}", out.display());
     Ok(())
-}
-
-/// `YYYYMMDDTHHMMSSZ` of now, for run directory names.
-fn utc_stamp() -> String {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
 }

@@ -1,0 +1,15 @@
+//! What crosses between the rigidswarm processes, and how: `#[repr(C)]` zero-copy
+//! message types with fixed capacities, their exact conversions from and to the
+//! pipeline's types, per-run service names and iceoryx2 configuration, the QoS of every
+//! service (one place, so every process opens them alike), and run cleanup.
+//!
+//! Topics of a run `R` (service names): `rigidswarm/R/agent/<i>/sense`,
+//! `…/agent/<i>/state`, `…/agent/<i>/cmd`, `…/agent/<i>/wake` (event: world-sim → agent),
+//! `rigidswarm/R/world/wake` (event: agents → world-sim) and `rigidswarm/R/world/truth`
+//! (recorders only; agents never open it).
+
+mod messages;
+mod run;
+
+pub use messages::*;
+pub use run::*;

@@ -1,0 +1,247 @@
+use agent_pipeline::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
+use iceoryx2::prelude::*;
+use rigidity::Vec3;
+
+/// Largest team a run supports (fixed capacities of the messages).
+pub const MAX_AGENTS: usize = 16;
+/// Largest number of sensed partners one agent's message carries.
+pub const MAX_NEIGHBOURS: usize = MAX_AGENTS - 1;
+/// The tick of the state every agent broadcasts before the first step.
+pub const BOOT_TICK: i64 = -1;
+
+fn arr(v: &Vec3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn vec3(a: &[f64; 3]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct WireLink {
+    pub partner: u32,
+    /// 1 when `los_clearance` holds a value (an obstacle within reach).
+    pub has_los: u32,
+    pub range: f64,
+    pub los_clearance: f64,
+    pub los_gradient: [f64; 3],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct WireOffset {
+    pub partner: u32,
+    pub _pad: u32,
+    pub offset: [f64; 3],
+}
+
+/// `agent/<i>/sense`: what agent i measures at one tick.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rigidswarm::SenseMsg")]
+pub struct SenseMsg {
+    pub tick: i64,
+    pub time: f64,
+    pub link_count: u32,
+    pub relative_count: u32,
+    pub has_obstacle: u32,
+    /// 1 when world-sim ends the run: the agent stops.
+    pub shutdown: u32,
+    pub links: [WireLink; MAX_NEIGHBOURS],
+    pub obstacle_clearance: f64,
+    pub obstacle_gradient: [f64; 3],
+    pub relative: [WireOffset; MAX_NEIGHBOURS],
+    pub operator_input: [f64; 3],
+}
+
+impl SenseMsg {
+    pub fn from_measurements(m: &Measurements) -> Self {
+        let mut msg = Self {
+            tick: m.tick as i64,
+            time: m.time,
+            link_count: m.links.len().min(MAX_NEIGHBOURS) as u32,
+            relative_count: m.relative_positions.len().min(MAX_NEIGHBOURS) as u32,
+            has_obstacle: u32::from(m.obstacle_clearance.is_some()),
+            shutdown: 0,
+            links: [WireLink::default(); MAX_NEIGHBOURS],
+            obstacle_clearance: m.obstacle_clearance.map_or(0.0, |c| c.0),
+            obstacle_gradient: m.obstacle_clearance.map_or([0.0; 3], |c| arr(&c.1)),
+            relative: [WireOffset::default(); MAX_NEIGHBOURS],
+            operator_input: arr(&m.operator_input),
+        };
+        for (slot, l) in msg.links.iter_mut().zip(&m.links) {
+            *slot = WireLink {
+                partner: l.partner as u32,
+                has_los: u32::from(l.los_clearance.is_some()),
+                range: l.range,
+                los_clearance: l.los_clearance.unwrap_or(0.0),
+                los_gradient: arr(&l.los_gradient),
+            };
+        }
+        for (slot, (id, offset)) in msg.relative.iter_mut().zip(&m.relative_positions) {
+            *slot = WireOffset {
+                partner: *id as u32,
+                _pad: 0,
+                offset: arr(offset),
+            };
+        }
+        msg
+    }
+
+    pub fn shutdown(tick: i64) -> Self {
+        let mut msg = Self::from_measurements(&Measurements::default());
+        msg.tick = tick;
+        msg.shutdown = 1;
+        msg
+    }
+
+    pub fn to_measurements(&self) -> Measurements {
+        Measurements {
+            tick: self.tick.max(0) as u64,
+            time: self.time,
+            links: self.links[..self.link_count as usize]
+                .iter()
+                .map(|l| LinkMeasurement {
+                    partner: l.partner as usize,
+                    range: l.range,
+                    los_clearance: (l.has_los == 1).then_some(l.los_clearance),
+                    los_gradient: vec3(&l.los_gradient),
+                })
+                .collect(),
+            obstacle_clearance: (self.has_obstacle == 1)
+                .then(|| (self.obstacle_clearance, vec3(&self.obstacle_gradient))),
+            relative_positions: self.relative[..self.relative_count as usize]
+                .iter()
+                .map(|r| (r.partner as usize, vec3(&r.offset)))
+                .collect(),
+            operator_input: vec3(&self.operator_input),
+        }
+    }
+}
+
+/// `agent/<i>/state`: what agent i broadcasts after a step.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rigidswarm::StateMsg")]
+pub struct StateMsg {
+    pub id: u32,
+    pub anchor_count: u32,
+    /// The tick the state was computed at; [`BOOT_TICK`] before the first step.
+    pub tick: i64,
+    pub position: [f64; 3],
+    pub eigenvector: [f64; 3],
+    pub consensus_z: [f64; CHANNELS],
+    pub consensus_w: [f64; CHANNELS],
+    pub lambda7_hat: f64,
+    pub collision_factor: f64,
+    pub anchors: [WireOffset; MAX_ANCHORS],
+}
+
+impl StateMsg {
+    pub fn from_state(s: &AgentState, tick: i64) -> Self {
+        let mut anchors = [WireOffset::default(); MAX_ANCHORS];
+        let mut anchor_count = 0;
+        for (slot, (id, offset)) in anchors.iter_mut().zip(s.anchors.iter().flatten()) {
+            *slot = WireOffset {
+                partner: *id as u32,
+                _pad: 0,
+                offset: arr(offset),
+            };
+            anchor_count += 1;
+        }
+        Self {
+            id: s.id as u32,
+            anchor_count,
+            tick,
+            position: arr(&s.position),
+            eigenvector: arr(&s.eigenvector),
+            consensus_z: s.consensus_z,
+            consensus_w: s.consensus_w,
+            lambda7_hat: s.lambda7_hat,
+            collision_factor: s.collision_factor,
+            anchors,
+        }
+    }
+
+    pub fn to_state(&self) -> AgentState {
+        let mut anchors = [None; MAX_ANCHORS];
+        for (slot, a) in anchors
+            .iter_mut()
+            .zip(&self.anchors[..self.anchor_count as usize])
+        {
+            *slot = Some((a.partner as usize, vec3(&a.offset)));
+        }
+        AgentState {
+            id: self.id as usize,
+            tick: self.tick.max(0) as u64,
+            position: vec3(&self.position),
+            eigenvector: vec3(&self.eigenvector),
+            consensus_z: self.consensus_z,
+            consensus_w: self.consensus_w,
+            lambda7_hat: self.lambda7_hat,
+            collision_factor: self.collision_factor,
+            anchors,
+        }
+    }
+}
+
+/// `agent/<i>/cmd`: agent i's velocity command for one tick.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rigidswarm::CmdMsg")]
+pub struct CmdMsg {
+    pub id: u32,
+    pub _pad: u32,
+    /// The tick of the measurements it answers; [`BOOT_TICK`] says "booted, ready".
+    pub tick: i64,
+    pub velocity: [f64; 3],
+}
+
+impl CmdMsg {
+    pub fn new(id: usize, tick: i64, velocity: &Vec3) -> Self {
+        Self {
+            id: id as u32,
+            _pad: 0,
+            tick,
+            velocity: arr(velocity),
+        }
+    }
+
+    pub fn velocity(&self) -> Vec3 {
+        vec3(&self.velocity)
+    }
+}
+
+/// `world/truth`: ground truth, for recorders only.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rigidswarm::TruthMsg")]
+pub struct TruthMsg {
+    pub tick: i64,
+    pub time: f64,
+    pub count: u32,
+    pub _pad: u32,
+    pub positions: [[f64; 3]; MAX_AGENTS],
+    pub references: [[f64; 3]; MAX_AGENTS],
+}
+
+impl TruthMsg {
+    pub fn new(tick: i64, time: f64, positions: &[Vec3], references: &[Vec3]) -> Self {
+        let mut msg = Self {
+            tick,
+            time,
+            count: positions.len().min(MAX_AGENTS) as u32,
+            _pad: 0,
+            positions: [[0.0; 3]; MAX_AGENTS],
+            references: [[0.0; 3]; MAX_AGENTS],
+        };
+        for (slot, p) in msg.positions.iter_mut().zip(positions) {
+            *slot = arr(p);
+        }
+        for (slot, r) in msg.references.iter_mut().zip(references) {
+            *slot = arr(r);
+        }
+        msg
+    }
+}

@@ -1,0 +1,330 @@
+use std::path::PathBuf;
+
+use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+use crate::{CmdMsg, MAX_AGENTS, SenseMsg, StateMsg, TruthMsg};
+
+/// The iceoryx2 configuration every process of a run uses, shipped with the project
+/// (so no process looks for one on the machine and warns when there is none). Each run
+/// sets its own `global.prefix` on top of it.
+pub const ICEORYX2_CONFIG: &str = include_str!("../../../configs/iceoryx2.toml");
+
+/// Prefix of every shared-memory and file resource of a run: `rsw_<run id>_`.
+pub const PREFIX_BASE: &str = "rsw_";
+
+/// Longest run id (the prefix must stay a short file name).
+pub const MAX_RUN_ID_LEN: usize = 40;
+
+#[derive(Debug, thiserror::Error)]
+pub enum WireError {
+    #[error("run id {0:?}: use 1 to {MAX_RUN_ID_LEN} characters from [A-Za-z0-9-]")]
+    RunId(String),
+    #[error("{agents} agents: this runtime supports at most {MAX_AGENTS}")]
+    TooManyAgents { agents: usize },
+    #[error("iceoryx2: {what}: {detail}")]
+    Ipc { what: String, detail: String },
+}
+
+fn ipc<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> WireError {
+    let what = what.into();
+    move |e| WireError::Ipc {
+        what,
+        detail: format!("{e:?}"),
+    }
+}
+
+pub type Ipc = ipc::Service;
+pub type PubSub<T> = publish_subscribe::PortFactory<Ipc, T, ()>;
+pub type Event = event::PortFactory<Ipc>;
+
+/// One run: its id, its iceoryx2 configuration (with the run's prefix) and the QoS of its
+/// services, sized from the team.
+#[derive(Debug, Clone)]
+pub struct Run {
+    id: String,
+    agents: usize,
+    config: Config,
+}
+
+/// A unique run id for a launch: process id and wall-clock milliseconds.
+pub fn default_run_id() -> String {
+    let millis = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    format!("{}-{}", std::process::id(), millis % 1_000_000_000)
+}
+
+/// The shipped configuration with `prefix` as `global.prefix`.
+pub fn config_with_prefix(prefix: &str) -> Result<Config, WireError> {
+    let mut config: Config =
+        toml::from_str(ICEORYX2_CONFIG).map_err(ipc("configs/iceoryx2.toml"))?;
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(ipc(format!("prefix {prefix}")))?;
+    Ok(config)
+}
+
+impl Run {
+    pub fn new(id: &str, agents: usize) -> Result<Self, WireError> {
+        let valid = !id.is_empty()
+            && id.len() <= MAX_RUN_ID_LEN
+            && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
+        if !valid {
+            return Err(WireError::RunId(id.to_owned()));
+        }
+        if agents > MAX_AGENTS {
+            return Err(WireError::TooManyAgents { agents });
+        }
+        let config = config_with_prefix(&format!("{PREFIX_BASE}{id}_"))?;
+        Ok(Self {
+            id: id.to_owned(),
+            agents,
+            config,
+        })
+    }
+
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    pub fn prefix(&self) -> String {
+        format!("{PREFIX_BASE}{}_", self.id)
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// A node of this run. Signal handling is left to the process (it flushes its logs).
+    pub fn node(&self, name: &str) -> Result<Node<Ipc>, WireError> {
+        let node_name = NodeName::new(name).map_err(ipc(format!("node name {name}")))?;
+        NodeBuilder::new()
+            .config(&self.config)
+            .name(&node_name)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(ipc(format!("create node {name}")))
+    }
+
+    fn name(&self, topic: &str) -> Result<ServiceName, WireError> {
+        let full = format!("rigidswarm/{}/{topic}", self.id);
+        ServiceName::new(&full).map_err(ipc(format!("service name {full}")))
+    }
+
+    // QoS, in one place. Every process opens every service with these numbers; a
+    // mismatch would make iceoryx2 refuse to open the service. "+ 2" leaves room for a
+    // recorder or an inspecting tool.
+
+    /// `agent/<i>/sense`: world-sim → agent i.
+    pub fn sense(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<SenseMsg>, WireError> {
+        let topic = format!("agent/{agent}/sense");
+        node.service_builder(&self.name(&topic)?)
+            .publish_subscribe::<SenseMsg>()
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(4)
+            .subscriber_max_buffer_size(4)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc(topic))
+    }
+
+    /// `agent/<i>/state`: agent i → every other agent and world-sim. A buffer of several
+    /// ticks: a fast neighbour may publish tick k before a slow one reads tick k − 1.
+    pub fn state(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<StateMsg>, WireError> {
+        let topic = format!("agent/{agent}/state");
+        node.service_builder(&self.name(&topic)?)
+            .publish_subscribe::<StateMsg>()
+            .max_publishers(1)
+            .max_subscribers(self.agents + 2)
+            .max_nodes(self.agents + 3)
+            .subscriber_max_buffer_size(8)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc(topic))
+    }
+
+    /// `agent/<i>/cmd`: agent i → world-sim.
+    pub fn cmd(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<CmdMsg>, WireError> {
+        let topic = format!("agent/{agent}/cmd");
+        node.service_builder(&self.name(&topic)?)
+            .publish_subscribe::<CmdMsg>()
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(4)
+            .subscriber_max_buffer_size(8)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc(topic))
+    }
+
+    /// `world/truth`: world-sim → recorders. Agents never open it.
+    pub fn truth(&self, node: &Node<Ipc>) -> Result<PubSub<TruthMsg>, WireError> {
+        node.service_builder(&self.name("world/truth")?)
+            .publish_subscribe::<TruthMsg>()
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(4)
+            .subscriber_max_buffer_size(4)
+            .history_size(0)
+            .open_or_create()
+            .map_err(ipc("world/truth"))
+    }
+
+    /// `agent/<i>/wake`: world-sim tells agent i that its measurements are out.
+    pub fn agent_wake(&self, node: &Node<Ipc>, agent: usize) -> Result<Event, WireError> {
+        let topic = format!("agent/{agent}/wake");
+        node.service_builder(&self.name(&topic)?)
+            .event()
+            .max_notifiers(2)
+            .max_listeners(2)
+            .max_nodes(4)
+            .open_or_create()
+            .map_err(ipc(topic))
+    }
+
+    /// `world/wake`: agents tell world-sim that a command is out (event id = agent id).
+    pub fn world_wake(&self, node: &Node<Ipc>) -> Result<Event, WireError> {
+        node.service_builder(&self.name("world/wake")?)
+            .event()
+            .max_notifiers(self.agents + 2)
+            .max_listeners(2)
+            .max_nodes(self.agents + 3)
+            .event_id_max_value(MAX_AGENTS + 1)
+            .open_or_create()
+            .map_err(ipc("world/wake"))
+    }
+}
+
+/// A node seen in a run: its name, process, and whether its process is alive.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    pub name: String,
+    pub pid: Option<i32>,
+    pub alive: bool,
+}
+
+/// Every node registered under a configuration (a run's prefix).
+pub fn list_nodes(config: &Config) -> Result<Vec<NodeInfo>, WireError> {
+    let mut nodes = Vec::new();
+    Node::<Ipc>::list(config, |state| {
+        let (details, alive) = match &state {
+            NodeState::Alive(view) => (view.details().clone(), true),
+            NodeState::Dead(view) => (view.details().clone(), false),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => (None, false),
+        };
+        nodes.push(NodeInfo {
+            name: details
+                .as_ref()
+                .map_or_else(String::new, |d| d.name().to_string()),
+            pid: details.as_ref().map(|d| d.process_id().value()),
+            alive,
+        });
+        CallbackProgression::Continue
+    })
+    .map_err(ipc("list nodes"))?;
+    Ok(nodes)
+}
+
+/// Removes the stale resources of every dead node under a configuration, through the
+/// iceoryx2 API (the dead node's services are cleaned with it). Returns how many were
+/// removed.
+pub fn remove_dead_nodes(config: &Config) -> Result<usize, WireError> {
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(config, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(ipc("list nodes"))?;
+    let mut removed = 0;
+    for view in dead {
+        if view.try_remove_stale_resources().is_ok() {
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// Ends a run's iceoryx2 domain once its processes are gone: removes the resources of
+/// dead nodes and then, when no node of the run is left at all, the domain's persistent
+/// node-counter segment (which iceoryx2 keeps by design). Returns the files still left.
+pub fn close_run(config: &Config, prefix: &str) -> Result<Vec<PathBuf>, WireError> {
+    remove_dead_nodes(config)?;
+    if list_nodes(config)?.is_empty() {
+        // Safety: no node of this run's domain (its own prefix) exists any more, so no
+        // process uses the segment.
+        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(config) }
+            .map_err(ipc("remove the run's management segment"))?;
+    }
+    Ok(leftover_files(config, prefix))
+}
+
+/// Directories where iceoryx2 keeps a run's resources: shared memory and its root path.
+fn resource_dirs(config: &Config) -> Vec<PathBuf> {
+    vec![
+        PathBuf::from("/dev/shm"),
+        PathBuf::from(config.global.root_path().to_string()),
+    ]
+}
+
+/// Files of the given prefix that remain on the machine (empty after a clean shutdown).
+pub fn leftover_files(config: &Config, prefix: &str) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for dir in resource_dirs(config) {
+        walk(&dir, prefix, &mut found, 0);
+    }
+    found
+}
+
+fn walk(dir: &std::path::Path, prefix: &str, found: &mut Vec<PathBuf>, depth: usize) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if entry.file_name().to_string_lossy().starts_with(prefix) {
+            found.push(path.clone());
+        }
+        if depth < 3 && entry.file_type().is_ok_and(|t| t.is_dir()) {
+            walk(&path, prefix, found, depth + 1);
+        }
+    }
+}
+
+/// Run ids that left resources behind (found by their file prefix), for cleanup after a
+/// crash. Only the discovery reads file names; the removal goes through iceoryx2.
+pub fn runs_with_leftovers() -> Result<Vec<String>, WireError> {
+    let config = config_with_prefix(PREFIX_BASE)?;
+    let mut ids: Vec<String> = leftover_files(&config, PREFIX_BASE)
+        .iter()
+        .filter_map(|p| {
+            let name = p.file_name()?.to_string_lossy().into_owned();
+            let rest = name.strip_prefix(PREFIX_BASE)?;
+            Some(rest.split('_').next()?.to_owned())
+        })
+        .filter(|id| !id.is_empty())
+        .collect();
+    ids.sort();
+    ids.dedup();
+    Ok(ids)
+}
+
+/// Waits for a wake-up event on `listener`, or for `timeout`. A signal interrupting the
+/// wait is no error: the caller checks its own stop flag.
+pub fn wait(
+    listener: &iceoryx2::port::listener::Listener<Ipc>,
+    timeout: std::time::Duration,
+) -> Result<(), WireError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) => Ok(()),
+        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+        Err(e) => Err(WireError::Ipc {
+            what: "wait".to_owned(),
+            detail: format!("{e:?}"),
+        }),
+    }
+}
