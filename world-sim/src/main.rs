@@ -417,6 +417,7 @@ fn handle_deaths(
             "agent crash",
             format!("agent {agent} process died; its robot hovers"),
         );
+        recorder.agent_died(agent);
         eprintln!("world-sim: agent {agent} died at t = {:.3} s", world.time());
         if args.on_agent_death == OnAgentDeath::Stop {
             return Ok(Some(ExitReason::AgentDied {
@@ -428,9 +429,19 @@ fn handle_deaths(
     Ok(None)
 }
 
-fn log_if_due(rt: &Runtime, world: &World, recorder: &mut Recorder, log_every: u64) -> Result<()> {
-    if world.tick() % log_every == 0 {
-        recorder.log(world, &rt.states())?;
+/// Logs at the log rate; a non-finite state ends the run as diverged (files still written).
+fn log_if_due(
+    rt: &Runtime,
+    world: &World,
+    recorder: &mut Recorder,
+    log_every: u64,
+) -> Result<Option<ExitReason>> {
+    if world.tick().is_multiple_of(log_every) {
+        let states = rt.states();
+        if !sim::all_finite(world, &states) {
+            return Ok(Some(ExitReason::Diverged(world.time())));
+        }
+        recorder.log(world, &states)?;
         let _ = rt.truth.send_copy(TruthMsg::new(
             world.tick() as i64,
             world.time(),
@@ -438,7 +449,7 @@ fn log_if_due(rt: &Runtime, world: &World, recorder: &mut Recorder, log_every: u
             world.references(),
         ));
     }
-    Ok(())
+    Ok(None)
 }
 
 fn lockstep(
@@ -456,7 +467,9 @@ fn lockstep(
         if stop.load(Ordering::Relaxed) {
             return Ok((ExitReason::Stopped, stats(0, late, &[])));
         }
-        log_if_due(rt, world, recorder, log_every)?;
+        if let Some(exit) = log_if_due(rt, world, recorder, log_every)? {
+            return Ok((exit, stats(0, late, &[])));
+        }
         publish_tick(rt, world, true)?;
         let tick = k as i64;
         // Every live agent's command for tick k, event-driven; a periodic liveness check
@@ -513,7 +526,7 @@ fn realtime(
     let interval = waitset
         .attach_interval(period)
         .map_err(|e| anyhow!("interval: {e:?}"))?;
-    let (mut dropped, mut late) = (0u64, 0u64);
+    let mut counters = (0u64, 0u64);
     let mut jitter_us: Vec<f64> = Vec::with_capacity(ticks as usize);
     let start = Instant::now();
     let mut result: Result<ExitReason> = Ok(ExitReason::Completed);
@@ -527,54 +540,78 @@ fn realtime(
                 result = Ok(ExitReason::Stopped);
                 return CallbackProgression::Stop;
             }
-            let scheduled = period * (k as u32 + 1);
-            jitter_us.push((start.elapsed().as_secs_f64() - scheduled.as_secs_f64()).abs() * 1e6);
-            let step = (|| -> Result<Option<ExitReason>> {
-                let tick = k as i64;
-                for a in rt.agents.iter_mut().filter(|a| a.alive) {
-                    let (_, newer) = a.drain()?;
-                    // A command is due for the previous tick's measurements; one answering
-                    // an older tick arrived late, none at all was dropped.
-                    if tick > 0 {
-                        if !newer {
-                            dropped += 1;
-                        } else if a.command_tick < tick - 1 {
-                            late += 1;
-                        }
+            // The world ticks on the wall clock: every tick due by now runs (a late
+            // wake-up catches up instead of slowing simulated time). Jitter: how late
+            // the first due tick is.
+            let now = start.elapsed().as_secs_f64();
+            let due = ((now / period.as_secs_f64()).floor() as u64 + 1).min(ticks);
+            if due > k {
+                jitter_us.push((now - k as f64 * period.as_secs_f64()) * 1e6);
+            }
+            while k < due {
+                match realtime_tick(rt, world, recorder, args, k, log_every, &mut counters) {
+                    Ok(None) => k += 1,
+                    Ok(Some(exit)) => {
+                        result = Ok(exit);
+                        return CallbackProgression::Stop;
+                    }
+                    Err(e) => {
+                        result = Err(e);
+                        return CallbackProgression::Stop;
                     }
                 }
-                if rt.last_liveness.elapsed() >= LIVENESS_PERIOD
-                    && let Some(exit) = handle_deaths(rt, recorder, world, args)?
-                {
-                    return Ok(Some(exit));
-                }
-                log_if_due(rt, world, recorder, log_every)?;
-                publish_tick(rt, world, false)?;
-                let commands: Vec<Vec3> = rt
-                    .agents
-                    .iter()
-                    .map(|a| if a.alive { a.command } else { Vec3::zeros() })
-                    .collect();
-                world.step(&commands);
-                recorder.after_tick(world);
-                Ok(None)
-            })();
-            k += 1;
-            match step {
-                Ok(Some(exit)) => {
-                    result = Ok(exit);
-                    CallbackProgression::Stop
-                }
-                Ok(None) if k >= ticks => CallbackProgression::Stop,
-                Ok(None) => CallbackProgression::Continue,
-                Err(e) => {
-                    result = Err(e);
-                    CallbackProgression::Stop
-                }
+            }
+            if k >= ticks {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
             }
         })
         .map_err(|e| anyhow!("waitset: {e:?}"))?;
-    Ok((result?, stats(dropped, late, &jitter_us)))
+    Ok((result?, stats(counters.0, counters.1, &jitter_us)))
+}
+
+/// One realtime tick: apply the latest commands (counting dropped and late ones), check
+/// liveness, log, publish the measurements, step the world.
+fn realtime_tick(
+    rt: &mut Runtime,
+    world: &mut World,
+    recorder: &mut Recorder,
+    args: &Args,
+    k: u64,
+    log_every: u64,
+    (dropped, late): &mut (u64, u64),
+) -> Result<Option<ExitReason>> {
+    let tick = k as i64;
+    for a in rt.agents.iter_mut().filter(|a| a.alive) {
+        let (_, newer) = a.drain()?;
+        // A command is due for the previous tick's measurements: none new at all is a
+        // dropped message, one answering an older tick a late one.
+        if tick > 0 {
+            if !newer {
+                *dropped += 1;
+            } else if a.command_tick < tick - 1 {
+                *late += 1;
+            }
+        }
+    }
+    if rt.last_liveness.elapsed() >= LIVENESS_PERIOD
+        && let Some(exit) = handle_deaths(rt, recorder, world, args)?
+    {
+        return Ok(Some(exit));
+    }
+    if let Some(exit) = log_if_due(rt, world, recorder, log_every)? {
+        return Ok(Some(exit));
+    }
+    publish_tick(rt, world, false)?;
+    let commands: Vec<Vec3> = rt
+        .agents
+        .iter()
+        .map(|a| if a.alive { a.command } else { Vec3::zeros() })
+        .collect();
+    world.step(&commands);
+    recorder.after_tick(world);
+    Ok(None)
 }
 
 fn stats(dropped: u64, late: u64, jitter_us: &[f64]) -> MessageStats {

@@ -13,6 +13,10 @@ pub const MAX_ANCHORS: usize = 2;
 /// much, so that ι and κ do not chatter between near-equal choices.
 const ANCHOR_HYSTERESIS: f64 = 0.1;
 
+/// Largest speed of the position estimator's correction (range and anchor terms), m/s;
+/// far above what convergence from a good guess needs.
+const MAX_POSITION_CORRECTION: f64 = 100.0;
+
 /// Smallest `(min pivot / max pivot)²` of the Gram estimate's Cholesky factor that the
 /// projected estimator inverts.
 const GRAM_MIN_CONDITION: f64 = 1e-4;
@@ -97,7 +101,7 @@ pub struct Agent {
 struct Neighbour<'a> {
     link: &'a LinkMeasurement,
     state: &'a AgentState,
-    /// `p̂_i − p̂_j`.
+    /// `p̂_i − p̂_j` scaled to the measured range `ℓ_ij`.
     offset: Vec3,
     /// Unit vector of `offset`.
     unit: Vec3,
@@ -166,7 +170,10 @@ impl Agent {
                 Some(Neighbour {
                     link,
                     state,
-                    offset,
+                    // Direction from the estimates, length from the measured range: the
+                    // same at convergence, and 𝓡̂ (so the explicit step's stiffness) stays
+                    // bounded by the sensing range while the estimates are off.
+                    offset: unit * link.range,
                     unit,
                     proximity: cfg.weights.clearance_factor(link.range),
                 })
@@ -249,6 +256,12 @@ impl Agent {
                         cfg.anchor_gain * (own.position - (nb.state.position + offset));
                 }
             }
+        }
+        // The range term is cubic in the estimates: bound it, so that estimates far off
+        // (a lost neighbour, a wild transient) slow down instead of blowing up.
+        let correction = position_rate.norm();
+        if correction > MAX_POSITION_CORRECTION {
+            position_rate *= MAX_POSITION_CORRECTION / correction;
         }
         position_rate += command;
 

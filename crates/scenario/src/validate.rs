@@ -240,6 +240,22 @@ impl Scenario {
                 stiffness * dt
             ),
         )?;
+        // The position estimator's range term, linearised, has gain 2·k_pos·ℓ² per link
+        // (ℓ < D, at most n − 1 links), plus the anchor gain.
+        let position_stiffness =
+            2.0 * e.position_gain * self.weights.sensing_range.powi(2) * (n - 1) as f64
+                + e.anchor_gain;
+        require(
+            position_stiffness * dt < 2.0,
+            "estimator.position_gain",
+            e.position_gain,
+            &format!(
+                "with estimator.anchor_gain = {} and rates.agent_hz = {}: (2*k_pos*D^2*(n-1) + k_anc)*dt = {:.2} must be < 2 for a stable explicit step",
+                e.anchor_gain,
+                r.agent_hz,
+                position_stiffness * dt
+            ),
+        )?;
 
         let mut seen = Vec::new();
         for (k, op) in self.operators.iter().enumerate() {

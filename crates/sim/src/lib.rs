@@ -100,12 +100,7 @@ impl Simulation {
 
     /// Whether every robot and every broadcast state is finite (a run that diverged is not).
     pub fn is_finite(&self) -> bool {
-        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-        self.world.positions().iter().all(finite)
-            && self
-                .broadcasts
-                .iter()
-                .all(|s| finite(&s.position) && finite(&s.eigenvector) && s.lambda7_hat.is_finite())
+        all_finite(&self.world, &self.broadcasts)
     }
 
     /// One agent period: sense, step every agent on the previous tick's broadcasts,
@@ -125,6 +120,15 @@ impl Simulation {
         }
         self.world.step(&self.commands);
     }
+}
+
+/// Whether every robot and every agent state is finite; a run that diverged is not.
+pub fn all_finite(world: &World, states: &[AgentState]) -> bool {
+    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+    world.positions().iter().all(finite)
+        && states
+            .iter()
+            .all(|s| finite(&s.position) && finite(&s.eigenvector) && s.lambda7_hat.is_finite())
 }
 
 /// Where a run's files go and how it reports progress.

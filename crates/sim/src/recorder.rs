@@ -18,6 +18,7 @@ pub struct Recorder {
     scenario: Scenario,
     dir: PathBuf,
     rigidity_csv: csv::Writer<BufWriter<File>>,
+    truth_csv: csv::Writer<BufWriter<File>>,
     lambda7: Vec<f64>,
     gap: Vec<f64>,
     e_lambda: Vec<f64>,
@@ -29,6 +30,8 @@ pub struct Recorder {
     edges_min: u64,
     edges_max: u64,
     events: Vec<(f64, String, String)>,
+    /// Agents whose process is alive (all, in one-process runs).
+    live: Vec<bool>,
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
@@ -64,10 +67,28 @@ impl Recorder {
                 path: csv_path.clone(),
                 source,
             })?;
+        let truth_path = dir.join("truth.csv");
+        let file = File::create(&truth_path).map_err(io(&truth_path))?;
+        let mut truth_csv = csv::Writer::from_writer(BufWriter::new(file));
+        let mut header = vec!["t_s".to_owned()];
+        for i in 0..scenario.n() {
+            for quantity in [
+                "ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps",
+            ] {
+                header.push(format!("robot{i}_{quantity}"));
+            }
+        }
+        truth_csv
+            .write_record(&header)
+            .map_err(|source| SimError::Csv {
+                path: truth_path.clone(),
+                source,
+            })?;
         Ok(Self {
             scenario: scenario.clone(),
             dir: dir.to_owned(),
             rigidity_csv,
+            truth_csv,
             lambda7: Vec::new(),
             gap: Vec::new(),
             e_lambda: Vec::new(),
@@ -79,35 +100,57 @@ impl Recorder {
             edges_min: u64::MAX,
             edges_max: 0,
             events: Vec::new(),
+            live: vec![true; scenario.n()],
         })
     }
 
-    /// One logged instant: truth now against the estimates the agents broadcast last.
+    /// Marks an agent whose process died: from now on the truth figures are those of
+    /// the live team (the dead agent's robot is still in `truth.csv`).
+    pub fn agent_died(&mut self, agent: usize) {
+        if let Some(alive) = self.live.get_mut(agent) {
+            *alive = false;
+        }
+    }
+
+    /// One logged instant: truth now against the estimates the agents broadcast last
+    /// (`states` in any order, one per agent id).
     pub fn log(&mut self, world: &World, states: &[AgentState]) -> Result<(), SimError> {
         let time = world.time();
         let positions = world.positions();
-        let pairs = pair_weights(&self.scenario.weights, &positions, world.obstacles());
+        let live: Vec<usize> = (0..positions.len()).filter(|&i| self.live[i]).collect();
+        let state = |i: usize| states.iter().find(|s| s.id == i);
+        let live_positions: Vec<_> = live.iter().map(|&i| positions[i]).collect();
+        let pairs = pair_weights(&self.scenario.weights, &live_positions, world.obstacles());
         let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
-        let spectrum = weighted_framework(positions.clone(), &pairs)
-            .expect("world positions are finite")
+        let diverged = || SimError::Diverged {
+            time,
+            dir: self.dir.clone(),
+        };
+        let spectrum = weighted_framework(live_positions.clone(), &pairs)
+            .map_err(|_| diverged())?
             .spectrum();
         let lambda7 = spectrum.lambda7();
-        let lambda8 = spectrum.lambda8().expect("n >= 3");
+        let lambda8 = spectrum.lambda8().ok_or_else(diverged)?;
         let e_lambda = mean(
-            &states
+            &live
                 .iter()
+                .filter_map(|&i| state(i))
                 .map(|s| (lambda7 - s.lambda7_hat).abs())
                 .collect::<Vec<_>>(),
         );
         let e_lambda_rel = e_lambda / lambda7;
 
+        // Relative to the special agent (the common origin), or the first live agent once
+        // the special one is gone.
         let special = self.scenario.agents.special;
-        let errors: Vec<f64> = (0..positions.len())
-            .filter(|&i| i != special)
-            .map(|i| {
-                let estimated = states[i].position - states[special].position;
-                let real = positions[i] - positions[special];
-                (estimated - real).norm()
+        let origin = if self.live[special] { special } else { live[0] };
+        let errors: Vec<f64> = live
+            .iter()
+            .filter(|&&i| i != origin)
+            .filter_map(|&i| {
+                let estimated = state(i)?.position - state(origin)?.position;
+                let real = positions[i] - positions[origin];
+                Some((estimated - real).norm())
             })
             .collect();
         let tracking = mean(
@@ -139,10 +182,31 @@ impl Recorder {
             e_lambda.to_string(),
             e_lambda_rel.to_string(),
         ];
-        row.extend(states.iter().map(|s| s.lambda7_hat.to_string()));
+        row.extend((0..positions.len()).map(|i| match state(i) {
+            Some(s) if self.live[i] => s.lambda7_hat.to_string(),
+            _ => String::new(),
+        }));
         let path = self.dir.join("rigidity.csv");
         self.rigidity_csv
             .write_record(&row)
+            .map_err(|source| SimError::Csv { path, source })?;
+
+        let mut truth = vec![format!("{time:.6}")];
+        for ((r, p), v) in world
+            .references()
+            .iter()
+            .zip(&positions)
+            .zip(world.velocities())
+        {
+            truth.extend(
+                [r.x, r.y, r.z, p.x, p.y, p.z, v.x, v.y, v.z]
+                    .iter()
+                    .map(f64::to_string),
+            );
+        }
+        let path = self.dir.join("truth.csv");
+        self.truth_csv
+            .write_record(&truth)
             .map_err(|source| SimError::Csv { path, source })
     }
 
@@ -170,6 +234,8 @@ impl Recorder {
     ) -> Result<Summary, SimError> {
         let csv_path = self.dir.join("rigidity.csv");
         self.rigidity_csv.flush().map_err(io(&csv_path))?;
+        let truth_path = self.dir.join("truth.csv");
+        self.truth_csv.flush().map_err(io(&truth_path))?;
         let lambda_min = self.scenario.potential.lambda_min;
         let below = self.lambda7.iter().filter(|&&l| l <= lambda_min).count();
         let duration_s = world.time();
@@ -214,13 +280,16 @@ impl Recorder {
         events
             .write_record(["t_s", "event", "detail"])
             .map_err(csv_err)?;
-        for c in world.collisions() {
+        let mut rows: Vec<(f64, String, String)> = world
+            .collisions()
+            .iter()
+            .map(|c| (c.time, "collision".to_owned(), c.what.clone()))
+            .collect();
+        rows.append(&mut self.events);
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (time, event, detail) in rows {
             events
-                .write_record([
-                    format!("{:.6}", c.time),
-                    "collision".to_owned(),
-                    c.what.clone(),
-                ])
+                .write_record([format!("{time:.6}"), event, detail])
                 .map_err(csv_err)?;
         }
         events.flush().map_err(io(&events_path))?;

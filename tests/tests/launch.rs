@@ -1,0 +1,520 @@
+//! The multi-process runtime as a user runs it: `scripts/launch.sh` spawning world-sim and
+//! one agent process per robot. Tests run one at a time (they share the machine's two
+//! cores), every wait has a timeout, and processes are found by the PIDs the launcher
+//! prints, never by name.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::thread;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+static BUILT: OnceLock<()> = OnceLock::new();
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_owned()
+}
+
+fn config() -> PathBuf {
+    root().join("configs/paper-six-quadrotors.toml")
+}
+
+/// One test at a time; the release binaries built once.
+fn serial() -> MutexGuard<'static, ()> {
+    let guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    BUILT.get_or_init(|| {
+        let mut child = Command::new(env!("CARGO"))
+            .args([
+                "build",
+                "--release",
+                "--quiet",
+                "-p",
+                "agents",
+                "-p",
+                "world-sim",
+            ])
+            .current_dir(root())
+            .spawn()
+            .expect("cargo build");
+        let status =
+            wait_child(&mut child, Duration::from_secs(1800)).expect("release build within 30 min");
+        assert!(status.success(), "release build failed");
+    });
+    guard
+}
+
+fn wait_child(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_wait().unwrap() {
+            return Some(status);
+        }
+        thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+struct Launch {
+    child: Child,
+    lines: Arc<Mutex<Vec<(Instant, String)>>>,
+    run_id: String,
+    out: PathBuf,
+}
+
+impl Launch {
+    fn start(run_id: &str, out: &Path, flags: &[&str]) -> Self {
+        let mut child = Command::new("bash")
+            .arg(root().join("scripts/launch.sh"))
+            .arg(config())
+            .args(["--run-id", run_id, "--out", out.to_str().unwrap()])
+            .args(flags)
+            .env("RIGIDSWARM_NO_BUILD", "1")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn launch.sh");
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        for stream in [
+            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+            Box::new(child.stderr.take().unwrap()),
+        ] {
+            let lines = lines.clone();
+            thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    lines.lock().unwrap().push((Instant::now(), line));
+                }
+            });
+        }
+        Self {
+            child,
+            lines,
+            run_id: run_id.to_owned(),
+            out: out.to_owned(),
+        }
+    }
+
+    /// When a line containing `needle` appeared, waiting up to `timeout`.
+    fn wait_line(&self, needle: &str, timeout: Duration) -> Option<Instant> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some((t, _)) = self
+                .lines
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|(_, l)| l.contains(needle))
+            {
+                return Some(*t);
+            }
+            if Instant::now() > deadline {
+                return None;
+            }
+            thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    fn output(&self) -> String {
+        self.lines
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|(_, l)| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    /// world-sim's and the agents' PIDs, from the launcher's "run … (pid …)" line.
+    fn pids(&self) -> (i32, Vec<i32>) {
+        self.wait_line("agents (pids", Duration::from_secs(60))
+            .expect("launcher started the processes");
+        let text = self.output();
+        let line = text.lines().find(|l| l.contains("agents (pids")).unwrap();
+        let ws = line
+            .split("(pid ")
+            .nth(1)
+            .unwrap()
+            .split(')')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let agents = line
+            .split("(pids ")
+            .nth(1)
+            .unwrap()
+            .split(')')
+            .next()
+            .unwrap()
+            .split_whitespace()
+            .map(|p| p.parse().unwrap())
+            .collect();
+        (ws, agents)
+    }
+
+    fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        match wait_child(&mut self.child, timeout) {
+            Some(status) => status,
+            None => {
+                let _ = self.child.kill();
+                panic!("launch did not end within {timeout:?}:\n{}", self.output());
+            }
+        }
+    }
+
+    fn summary(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.out.join("summary.json"))
+            .unwrap_or_else(|e| panic!("summary.json: {e}\n{}", self.output()));
+        serde_json::from_str(&text).unwrap()
+    }
+
+    fn leftovers(&self) -> Vec<PathBuf> {
+        let run = wire::Run::new(&self.run_id, 0).unwrap();
+        wire::leftover_files(run.config(), &run.prefix())
+    }
+}
+
+fn alive(pid: i32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
+}
+
+fn signal(pid: i32, sig: &str) {
+    let status = Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success(), "kill {sig} {pid}");
+}
+
+fn exe_name(pid: i32) -> String {
+    std::fs::read_to_string(format!("/proc/{pid}/comm"))
+        .unwrap_or_default()
+        .trim()
+        .to_owned()
+}
+
+#[test]
+fn lockstep_run_holds_rigidity_and_equals_swarm_sim_bit_for_bit() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("multi");
+    let mut launch = Launch::start("t-lockstep", &out, &["--duration", "10"]);
+    let (ws, agents) = launch.pids();
+    // One agent process per robot plus world-sim, while the run goes on.
+    assert_eq!(agents.len(), 6);
+    // A child may still be the forking shell for a moment after the launcher prints its PID.
+    let named = |pid: i32, name: &str| {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while exe_name(pid) != name && Instant::now() < deadline {
+            thread::sleep(Duration::from_millis(20));
+        }
+        exe_name(pid) == name
+    };
+    assert!(named(ws, "world-sim"), "pid {ws}: {}", exe_name(ws));
+    for pid in &agents {
+        assert!(named(*pid, "agent"), "pid {pid}: {}", exe_name(*pid));
+    }
+    let status = launch.wait(Duration::from_secs(300));
+    assert!(status.success(), "{}", launch.output());
+    let s = launch.summary();
+    assert_eq!(s["completed"], true);
+    assert!(s["lambda7_min"].as_f64().unwrap() > s["lambda_min"].as_f64().unwrap());
+    assert_eq!(s["collisions"], 0);
+    assert!(s["e_lambda_rel_mean"].as_f64().unwrap() <= 0.05);
+    assert!(s["e_lambda_rel_p95"].as_f64().unwrap() <= 0.20);
+    assert!(s["position_error_mean"].as_f64().unwrap() <= 0.05);
+    assert!(s["tracking_error_mean"].as_f64().unwrap() <= 0.05);
+
+    // The same scenario in one process: identical time series.
+    let (scenario, _) = sim::load_checked(&config(), &["duration=10".to_owned()]).unwrap();
+    let single = dir.path().join("single");
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: &single,
+            progress: false,
+            stop: &stop,
+        },
+    )
+    .unwrap();
+    for file in ["rigidity.csv", "truth.csv"] {
+        let (a, b) = (
+            std::fs::read(out.join(file)).unwrap(),
+            std::fs::read(single.join(file)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{file} differs between the multi-process and the in-process run"
+        );
+    }
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+#[test]
+fn realtime_run_completes_with_a_complete_run_directory() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rt");
+    let mut launch = Launch::start(
+        "t-realtime",
+        &out,
+        &["--mode", "realtime", "--duration", "3"],
+    );
+    let status = launch.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", launch.output());
+    for file in [
+        "config.toml",
+        "rigidity.csv",
+        "truth.csv",
+        "events.csv",
+        "summary.json",
+    ] {
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+    let s = launch.summary();
+    assert_eq!(s["completed"], true);
+    assert!((s["duration_s"].as_f64().unwrap() - 3.0).abs() < 1e-6);
+    for key in ["messages_dropped", "messages_late", "loop_jitter_p99_us"] {
+        assert!(s.get(key).is_some(), "{key}");
+    }
+    // Realtime: wall time close to simulated time.
+    assert!(s["wall_s"].as_f64().unwrap() >= 2.9);
+    assert!(launch.leftovers().is_empty());
+}
+
+/// Kills agent 3 with SIGKILL a little into the run.
+fn kill_agent_mid_run(flags: &[&str], run_id: &str) -> (Launch, Instant, i32, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("kill");
+    let mut args = vec!["--duration", "60"];
+    args.extend_from_slice(flags);
+    let launch = Launch::start(run_id, &out, &args);
+    let (_, agents) = launch.pids();
+    launch
+        .wait_line("launch: run", Duration::from_secs(30))
+        .unwrap();
+    thread::sleep(Duration::from_millis(1500));
+    let victim = agents[3];
+    signal(victim, "-KILL");
+    (launch, Instant::now(), victim, dir)
+}
+
+#[test]
+fn a_killed_agent_is_detected_within_a_second_and_ends_the_run() {
+    let _guard = serial();
+    let (mut launch, killed, victim, _dir) = kill_agent_mid_run(&[], "t-kill-stop");
+    let detected = launch
+        .wait_line("agent 3 died", Duration::from_secs(10))
+        .expect("death detected");
+    assert!(
+        detected.saturating_duration_since(killed) < Duration::from_secs(1),
+        "detected after {:?}",
+        detected - killed
+    );
+    let status = launch.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(3), "{}", launch.output());
+    assert!(
+        launch.output().contains(&format!(
+            "agent 3 (pid {victim}) was killed by signal 9 (KILL)"
+        )),
+        "{}",
+        launch.output()
+    );
+    let s = launch.summary();
+    assert_eq!(s["completed"], false);
+    assert!(s["exit_reason"].as_str().unwrap().contains("agent 3 died"));
+    let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
+    assert!(events.contains("agent crash"), "{events}");
+    assert!(
+        std::fs::read_to_string(launch.out.join("rigidity.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            > 10,
+        "logs flushed"
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+#[test]
+fn with_continue_the_run_completes_and_the_dead_agents_robot_hovers() {
+    let _guard = serial();
+    let (mut launch, _, _, _dir) = kill_agent_mid_run(
+        &["--on-agent-death", "continue", "--set", "duration=20"],
+        "t-kill-continue",
+    );
+    let status = launch.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", launch.output());
+    assert_eq!(launch.summary()["completed"], true);
+    let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
+    let death: f64 = events
+        .lines()
+        .find(|l| l.contains("agent crash"))
+        .expect("crash recorded")
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    // Its reference point holds still from the death on (the quadrotor hovers at it).
+    let truth = std::fs::read_to_string(launch.out.join("truth.csv")).unwrap();
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "robot3_ref_x_m").unwrap();
+    let after: Vec<f64> = truth
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| r[0].parse::<f64>().unwrap() > death + 0.1)
+        .map(|r| r[col].parse().unwrap())
+        .collect();
+    assert!(after.len() > 10);
+    assert!(
+        after.iter().all(|x| *x == after[0]),
+        "the dead agent's reference moved"
+    );
+    assert!(launch.leftovers().is_empty());
+}
+
+#[test]
+fn two_concurrent_runs_do_not_see_each_other() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let mut first = Launch::start("t-concurrent-a", &a, &["--duration", "5"]);
+    let mut second = Launch::start("t-concurrent-b", &b, &["--duration", "5"]);
+    let (sa, sb) = (
+        first.wait(Duration::from_secs(300)),
+        second.wait(Duration::from_secs(300)),
+    );
+    assert!(sa.success(), "{}", first.output());
+    assert!(sb.success(), "{}", second.output());
+    assert_eq!(first.summary()["completed"], true);
+    // Same config and seed, no crosstalk: the same numbers.
+    assert_eq!(
+        std::fs::read(a.join("rigidity.csv")).unwrap(),
+        std::fs::read(b.join("rigidity.csv")).unwrap()
+    );
+    assert!(first.leftovers().is_empty() && second.leftovers().is_empty());
+}
+
+#[test]
+fn ctrl_c_stops_every_child_and_flushes_the_logs() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("int");
+    let mut launch = Launch::start("t-ctrl-c", &out, &["--duration", "120"]);
+    let (ws, agents) = launch.pids();
+    thread::sleep(Duration::from_millis(1500));
+    signal(launch.child.id() as i32, "-INT");
+    let status = launch.wait(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(4), "{}", launch.output());
+    for pid in std::iter::once(ws).chain(agents) {
+        assert!(!alive(pid), "pid {pid} still running");
+    }
+    let s = launch.summary();
+    assert_eq!(s["completed"], false);
+    assert_eq!(s["exit_reason"], "stopped");
+    assert!(
+        std::fs::read_to_string(out.join("rigidity.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            > 10
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+#[test]
+fn agents_never_open_the_truth_topic() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let mut launch = Launch::start("t-truth", &dir.path().join("truth"), &["--duration", "20"]);
+    launch.pids();
+    thread::sleep(Duration::from_millis(1500));
+    let run = wire::Run::new("t-truth", 6).unwrap();
+    let inspector = run.node("inspector").unwrap();
+    let truth = run.truth(&inspector).unwrap();
+    let mut on_truth = Vec::new();
+    use iceoryx2::prelude::*;
+    truth
+        .nodes(|state| {
+            if let NodeState::Alive(view) = state {
+                use iceoryx2::node::NodeView;
+                on_truth.push(
+                    view.details()
+                        .as_ref()
+                        .map(|d| d.name().to_string())
+                        .unwrap_or_default(),
+                );
+            }
+            CallbackProgression::Continue
+        })
+        .unwrap();
+    let all: Vec<String> = wire::list_nodes(run.config())
+        .unwrap()
+        .into_iter()
+        .filter(|n| n.alive)
+        .map(|n| n.name)
+        .collect();
+    drop(truth);
+    drop(inspector);
+    signal(launch.child.id() as i32, "-TERM");
+    launch.wait(Duration::from_secs(30));
+    assert!(on_truth.iter().any(|n| n == "world-sim"), "{on_truth:?}");
+    assert!(
+        on_truth.iter().all(|n| !n.starts_with("agent")),
+        "an agent opened the truth topic: {on_truth:?}"
+    );
+    for i in 0..6 {
+        assert!(
+            all.contains(&format!("agent-{i}")),
+            "agent-{i} node missing from {all:?}"
+        );
+    }
+}
+
+#[test]
+fn a_launch_after_a_kill_9_of_the_previous_one_starts_cleanly() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let crashed = Launch::start(
+        "t-crashed",
+        &dir.path().join("crashed"),
+        &["--duration", "60"],
+    );
+    let (ws, agents) = crashed.pids();
+    thread::sleep(Duration::from_millis(1500));
+    // Everything dies at once, with no chance to clean up.
+    signal(crashed.child.id() as i32, "-KILL");
+    for pid in std::iter::once(ws).chain(agents.iter().copied()) {
+        signal(pid, "-KILL");
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while std::iter::once(ws).chain(agents.iter().copied()).any(alive) && Instant::now() < deadline
+    {
+        thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        !crashed.leftovers().is_empty(),
+        "a kill -9 leaves resources behind"
+    );
+    let mut next = Launch::start(
+        "t-after-crash",
+        &dir.path().join("next"),
+        &["--duration", "3"],
+    );
+    let status = next.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", next.output());
+    assert!(
+        crashed.leftovers().is_empty(),
+        "stale resources of the crashed run: {:?}",
+        crashed.leftovers()
+    );
+    assert!(next.leftovers().is_empty());
+}
