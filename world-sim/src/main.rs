@@ -529,6 +529,7 @@ fn realtime(
     let mut counters = (0u64, 0u64);
     let mut jitter_us: Vec<f64> = Vec::with_capacity(ticks as usize);
     let start = Instant::now();
+    let mut last_wake: Option<f64> = None;
     let mut result: Result<ExitReason> = Ok(ExitReason::Completed);
     let mut k = 0u64;
     waitset
@@ -541,13 +542,13 @@ fn realtime(
                 return CallbackProgression::Stop;
             }
             // The world ticks on the wall clock: every tick due by now runs (a late
-            // wake-up catches up instead of slowing simulated time). Jitter: how late
-            // the first due tick is.
+            // wake-up catches up instead of slowing simulated time). Loop jitter: how far
+            // the time between two wake-ups is from the period.
             let now = start.elapsed().as_secs_f64();
-            let due = ((now / period.as_secs_f64()).floor() as u64 + 1).min(ticks);
-            if due > k {
-                jitter_us.push((now - k as f64 * period.as_secs_f64()) * 1e6);
+            if let Some(previous) = last_wake.replace(now) {
+                jitter_us.push(((now - previous) - period.as_secs_f64()).abs() * 1e6);
             }
+            let due = ((now / period.as_secs_f64()).floor() as u64 + 1).min(ticks);
             while k < due {
                 match realtime_tick(rt, world, recorder, args, k, log_every, &mut counters) {
                     Ok(None) => k += 1,

@@ -68,7 +68,8 @@ pub struct MessageStats {
     pub messages_dropped: u64,
     /// Commands that arrived after the tick they belong to had been applied.
     pub messages_late: u64,
-    /// 99th percentile of world-sim's loop wake-up jitter, µs (realtime; 0 in lockstep).
+    /// 99th percentile of |Δt − period| between world-sim's loop wake-ups, µs (realtime;
+    /// 0 in lockstep).
     pub loop_jitter_p99_us: f64,
     pub loop_jitter_p50_us: f64,
 }
