@@ -330,7 +330,12 @@ fn run(args: &Args) -> Result<u8> {
         return Ok(4);
     }
     let started = Instant::now();
-    let mut recorder = Recorder::create(&scenario, &out)?;
+    let mode = if args.mode == Mode::Lockstep {
+        "lockstep"
+    } else {
+        "realtime"
+    };
+    let mut recorder = Recorder::create(&scenario, &out, mode, Some(&run_id))?;
     let mut world = World::new(&scenario);
     let outcome = match args.mode {
         Mode::Lockstep => lockstep(&mut rt, &scenario, &mut world, &mut recorder, args, &stop),
@@ -441,7 +446,8 @@ fn log_if_due(
         if !sim::all_finite(world, &states) {
             return Ok(Some(ExitReason::Diverged(world.time())));
         }
-        recorder.log(world, &states)?;
+        let commands: Vec<Vec3> = rt.agents.iter().map(|a| a.command).collect();
+        recorder.log(world, &states, &commands)?;
         let _ = rt.truth.send_copy(TruthMsg::new(
             world.tick() as i64,
             world.time(),

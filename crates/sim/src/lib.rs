@@ -147,7 +147,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
         source,
     })?;
     let mut sim = Simulation::new(scenario);
-    let mut recorder = Recorder::create(scenario, options.out_dir)?;
+    let mut recorder = Recorder::create(scenario, options.out_dir, "in-process", None)?;
     let ticks = (scenario.duration * scenario.rates.agent_hz).round() as u64;
     let log_every = (scenario.rates.agent_hz / scenario.rates.log_hz).round() as u64;
     let bar = if options.progress {
@@ -166,7 +166,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
                 exit = ExitReason::Diverged(sim.world().time());
                 break;
             }
-            recorder.log(sim.world(), sim.broadcasts())?;
+            recorder.log(sim.world(), sim.broadcasts(), sim.commands())?;
         }
         sim.tick();
         recorder.after_tick(sim.world());
@@ -185,8 +185,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
     }
 }
 
-/// `YYYYMMDDTHHMMSSZ` of now, for run directory names.
-pub fn utc_stamp() -> String {
+/// UTC date and time of now: (year, month, day, hour, minute, second).
+fn utc_now() -> (i64, i64, i64, i64, i64, i64) {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs()) as i64;
@@ -201,12 +201,19 @@ pub fn utc_stamp() -> String {
     let day = doy - (153 * mp + 2) / 5 + 1;
     let month = if mp < 10 { mp + 3 } else { mp - 9 };
     let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
+    (year, month, day, rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// `YYYYMMDDTHHMMSSZ` of now, for run directory names.
+pub fn utc_stamp() -> String {
+    let (y, mo, d, h, mi, s) = utc_now();
+    format!("{y:04}{mo:02}{d:02}T{h:02}{mi:02}{s:02}Z")
+}
+
+/// `YYYY-MM-DDTHH:MM:SSZ` of now.
+pub fn utc_iso() -> String {
+    let (y, mo, d, h, mi, s) = utc_now();
+    format!("{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
 }
 
 /// `runs/<scenario>-<UTC timestamp>[-<run id>]/`.

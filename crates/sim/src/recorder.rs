@@ -1,24 +1,101 @@
+//! The run directory: resolved config, CSV time series, events, `meta.json` and
+//! `summary.json`. Used by the in-process driver and by world-sim alike.
+
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use rigidity::weights::{pair_weights, weighted_framework};
-
-use crate::summary::{max, mean, percentile};
 use agent_pipeline::AgentState;
+use rigidity::Vec3;
+use rigidity::weights::{PairWeight, pair_weights, weighted_framework};
+use scenario::Scenario;
+use serde::Serialize;
 use world::World;
 
-use crate::summary::MessageStats;
+use crate::summary::{MessageStats, max, mean, percentile};
 use crate::{ExitReason, SimError, Summary};
-use scenario::Scenario;
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
+    move |source| SimError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// One CSV file of the run directory.
+struct Table {
+    path: PathBuf,
+    writer: csv::Writer<BufWriter<File>>,
+}
+
+impl Table {
+    fn create(dir: &Path, name: &str, header: &[String]) -> Result<Self, SimError> {
+        let path = dir.join(name);
+        let file = File::create(&path).map_err(io(&path))?;
+        let mut table = Self {
+            writer: csv::Writer::from_writer(BufWriter::new(file)),
+            path,
+        };
+        table.row(header.iter().cloned())?;
+        Ok(table)
+    }
+
+    fn row(&mut self, fields: impl IntoIterator<Item = String>) -> Result<(), SimError> {
+        let record: Vec<String> = fields.into_iter().collect();
+        self.writer
+            .write_record(&record)
+            .map_err(|source| SimError::Csv {
+                path: self.path.clone(),
+                source,
+            })
+    }
+
+    fn flush(&mut self) -> Result<(), SimError> {
+        self.writer.flush().map_err(io(&self.path))
+    }
+}
+
+/// `meta.json`: what produced the run directory.
+#[derive(Debug, Clone, Serialize)]
+pub struct Meta {
+    pub version: &'static str,
+    pub git_commit: Option<&'static str>,
+    pub scenario: String,
+    pub seed: u64,
+    /// `in-process`, `lockstep` or `realtime`.
+    pub mode: String,
+    pub run_id: Option<String>,
+    pub host: String,
+    pub start_utc: String,
+    pub end_utc: Option<String>,
+    pub exit_reason: Option<String>,
+}
+
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_owned())
+        .unwrap_or_else(|_| "unknown".to_owned())
+}
+
+fn header(fixed: &[&str], per: impl Iterator<Item = String>) -> Vec<String> {
+    fixed.iter().map(|s| s.to_string()).chain(per).collect()
+}
+
+fn num(x: f64) -> String {
+    x.to_string()
+}
 
 /// Samples the truth against the agents' estimates at the log rate, accumulates the
-/// summary, and writes `config.toml`, `rigidity.csv` and `summary.json`.
+/// summary, and writes the run directory.
 pub struct Recorder {
     scenario: Scenario,
     dir: PathBuf,
-    rigidity_csv: csv::Writer<BufWriter<File>>,
-    truth_csv: csv::Writer<BufWriter<File>>,
+    meta: Meta,
+    rigidity: Table,
+    truth: Table,
+    agents: Table,
+    weights: Table,
+    rows_since_flush: usize,
     lambda7: Vec<f64>,
     gap: Vec<f64>,
     e_lambda: Vec<f64>,
@@ -34,61 +111,102 @@ pub struct Recorder {
     live: Vec<bool>,
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
-    move |source| SimError::Io {
-        path: path.to_owned(),
-        source,
-    }
-}
-
 impl Recorder {
-    pub fn create(scenario: &Scenario, dir: &Path) -> Result<Self, SimError> {
+    /// Creates the run directory's files. `mode`: `in-process`, `lockstep` or `realtime`.
+    pub fn create(
+        scenario: &Scenario,
+        dir: &Path,
+        mode: &str,
+        run_id: Option<&str>,
+    ) -> Result<Self, SimError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
         let config_path = dir.join("config.toml");
         std::fs::write(&config_path, scenario.to_toml()).map_err(io(&config_path))?;
-        let csv_path = dir.join("rigidity.csv");
-        let file = File::create(&csv_path).map_err(io(&csv_path))?;
-        let mut rigidity_csv = csv::Writer::from_writer(BufWriter::new(file));
-        let mut header: Vec<String> = [
-            "t_s",
-            "lambda7",
-            "lambda8",
-            "lambda_gap",
-            "edges",
-            "e_lambda",
-            "e_lambda_rel",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        header.extend((0..scenario.n()).map(|i| format!("lambda7_hat_{i}")));
-        rigidity_csv
-            .write_record(&header)
-            .map_err(|source| SimError::Csv {
-                path: csv_path.clone(),
-                source,
-            })?;
-        let truth_path = dir.join("truth.csv");
-        let file = File::create(&truth_path).map_err(io(&truth_path))?;
-        let mut truth_csv = csv::Writer::from_writer(BufWriter::new(file));
-        let mut header = vec!["t_s".to_owned()];
-        for i in 0..scenario.n() {
-            for quantity in [
-                "ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps",
-            ] {
-                header.push(format!("robot{i}_{quantity}"));
-            }
-        }
-        truth_csv
-            .write_record(&header)
-            .map_err(|source| SimError::Csv {
-                path: truth_path.clone(),
-                source,
-            })?;
-        Ok(Self {
+        let n = scenario.n();
+        let rigidity = Table::create(
+            dir,
+            "rigidity.csv",
+            &header(
+                &[
+                    "t_s",
+                    "lambda7",
+                    "lambda8",
+                    "lambda_gap",
+                    "edges",
+                    "e_lambda",
+                    "e_lambda_rel",
+                ],
+                (0..n).map(|i| format!("lambda7_hat_{i}")),
+            ),
+        )?;
+        let truth = Table::create(
+            dir,
+            "truth.csv",
+            &header(
+                &["t_s"],
+                (0..n).flat_map(|i| {
+                    [
+                        "ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "vx_mps", "vy_mps",
+                        "vz_mps",
+                    ]
+                    .map(|q| format!("robot{i}_{q}"))
+                }),
+            ),
+        )?;
+        let agents = Table::create(
+            dir,
+            "agents.csv",
+            &header(
+                &["t_s"],
+                (0..n).flat_map(|i| {
+                    [
+                        "px_hat_m",
+                        "py_hat_m",
+                        "pz_hat_m",
+                        "vx_hat",
+                        "vy_hat",
+                        "vz_hat",
+                        "lambda7_hat",
+                        "cmd_x_mps",
+                        "cmd_y_mps",
+                        "cmd_z_mps",
+                    ]
+                    .map(|q| format!("agent{i}_{q}"))
+                }),
+            ),
+        )?;
+        let weights = Table::create(
+            dir,
+            "weights.csv",
+            &header(
+                &["t_s"],
+                rigidity::complete_graph(n).into_iter().flat_map(|[u, v]| {
+                    ["w", "alpha", "beta", "gamma_range", "gamma_los"]
+                        .map(|q| format!("{q}_{u}_{v}"))
+                }),
+            ),
+        )?;
+        let meta = Meta {
+            version: env!("CARGO_PKG_VERSION"),
+            git_commit: option_env!("RIGIDSWARM_GIT_COMMIT"),
+            scenario: scenario.name.clone(),
+            seed: scenario.seed,
+            mode: mode.to_owned(),
+            run_id: run_id.map(str::to_owned),
+            host: host_name(),
+            start_utc: crate::utc_iso(),
+            end_utc: None,
+            exit_reason: None,
+        };
+        let recorder = Self {
             scenario: scenario.clone(),
             dir: dir.to_owned(),
-            rigidity_csv,
-            truth_csv,
+            meta,
+            rigidity,
+            truth,
+            agents,
+            weights,
+            rows_since_flush: 0,
             lambda7: Vec::new(),
             gap: Vec::new(),
             e_lambda: Vec::new(),
@@ -100,37 +218,62 @@ impl Recorder {
             edges_min: u64::MAX,
             edges_max: 0,
             events: Vec::new(),
-            live: vec![true; scenario.n()],
-        })
+            live: vec![true; n],
+        };
+        recorder.write_meta()?;
+        Ok(recorder)
+    }
+
+    fn write_meta(&self) -> Result<(), SimError> {
+        let path = self.dir.join("meta.json");
+        let text = serde_json::to_string_pretty(&self.meta).expect("meta serializes");
+        std::fs::write(&path, text + "\n").map_err(io(&path))
     }
 
     /// Marks an agent whose process died: from now on the truth figures are those of
-    /// the live team (the dead agent's robot is still in `truth.csv`).
+    /// the live team (its robot is still in `truth.csv` and still counts in α).
     pub fn agent_died(&mut self, agent: usize) {
         if let Some(alive) = self.live.get_mut(agent) {
             *alive = false;
         }
     }
 
-    /// One logged instant: truth now against the estimates the agents broadcast last
-    /// (`states` in any order, one per agent id).
-    pub fn log(&mut self, world: &World, states: &[AgentState]) -> Result<(), SimError> {
+    /// One logged instant: the truth now against the estimates the agents broadcast last
+    /// (`states` in any order, at most one per agent id) and their commands.
+    pub fn log(
+        &mut self,
+        world: &World,
+        states: &[AgentState],
+        commands: &[Vec3],
+    ) -> Result<(), SimError> {
         let time = world.time();
+        let t = format!("{time:.6}");
         let positions = world.positions();
-        let live: Vec<usize> = (0..positions.len()).filter(|&i| self.live[i]).collect();
+        let n = positions.len();
         let state = |i: usize| states.iter().find(|s| s.id == i);
-        let live_positions: Vec<_> = live.iter().map(|&i| positions[i]).collect();
-        let pairs = pair_weights(&self.scenario.weights, &live_positions, world.obstacles());
-        let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
+        let pairs = pair_weights(&self.scenario.weights, &positions, world.obstacles());
+
+        // The live team's framework (everyone, unless an agent process died).
+        let live: Vec<usize> = (0..n).filter(|&i| self.live[i]).collect();
+        let index = |i: usize| live.iter().position(|&j| j == i);
+        let live_pairs: Vec<PairWeight> = pairs
+            .iter()
+            .filter_map(|p| {
+                let (u, v) = (index(p.u)?, index(p.v)?);
+                Some(PairWeight { u, v, ..p.clone() })
+            })
+            .collect();
+        let live_positions: Vec<Vec3> = live.iter().map(|&i| positions[i]).collect();
         let diverged = || SimError::Diverged {
             time,
             dir: self.dir.clone(),
         };
-        let spectrum = weighted_framework(live_positions.clone(), &pairs)
+        let spectrum = weighted_framework(live_positions, &live_pairs)
             .map_err(|_| diverged())?
             .spectrum();
         let lambda7 = spectrum.lambda7();
         let lambda8 = spectrum.lambda8().ok_or_else(diverged)?;
+        let edges = live_pairs.iter().filter(|p| p.weight > 0.0).count();
         let e_lambda = mean(
             &live
                 .iter()
@@ -149,8 +292,7 @@ impl Recorder {
             .filter(|&&i| i != origin)
             .filter_map(|&i| {
                 let estimated = state(i)?.position - state(origin)?.position;
-                let real = positions[i] - positions[origin];
-                Some((estimated - real).norm())
+                Some((estimated - (positions[i] - positions[origin])).norm())
             })
             .collect();
         let tracking = mean(
@@ -173,41 +315,71 @@ impl Recorder {
             self.position_error_max = self.position_error_max.max(max(&errors));
         }
 
-        let mut row = vec![
-            format!("{time:.6}"),
-            lambda7.to_string(),
-            lambda8.to_string(),
-            (lambda8 - lambda7).to_string(),
-            edges.to_string(),
-            e_lambda.to_string(),
-            e_lambda_rel.to_string(),
-        ];
-        row.extend((0..positions.len()).map(|i| match state(i) {
-            Some(s) if self.live[i] => s.lambda7_hat.to_string(),
+        let hat = |i: usize| match state(i) {
+            Some(s) if self.live[i] => num(s.lambda7_hat),
             _ => String::new(),
-        }));
-        let path = self.dir.join("rigidity.csv");
-        self.rigidity_csv
-            .write_record(&row)
-            .map_err(|source| SimError::Csv { path, source })?;
+        };
+        let rigidity_row = [
+            t.clone(),
+            num(lambda7),
+            num(lambda8),
+            num(lambda8 - lambda7),
+            edges.to_string(),
+            num(e_lambda),
+            num(e_lambda_rel),
+        ]
+        .into_iter()
+        .chain((0..n).map(hat))
+        .collect::<Vec<_>>();
+        self.rigidity.row(rigidity_row)?;
 
-        let mut truth = vec![format!("{time:.6}")];
+        let mut truth = vec![t.clone()];
         for ((r, p), v) in world
             .references()
             .iter()
             .zip(&positions)
             .zip(world.velocities())
         {
-            truth.extend(
-                [r.x, r.y, r.z, p.x, p.y, p.z, v.x, v.y, v.z]
-                    .iter()
-                    .map(f64::to_string),
-            );
+            truth.extend([r.x, r.y, r.z, p.x, p.y, p.z, v.x, v.y, v.z].map(num));
         }
-        let path = self.dir.join("truth.csv");
-        self.truth_csv
-            .write_record(&truth)
-            .map_err(|source| SimError::Csv { path, source })
+        self.truth.row(truth)?;
+
+        let mut agents = vec![t.clone()];
+        for i in 0..n {
+            match state(i) {
+                Some(s) if self.live[i] => {
+                    let c = commands.get(i).copied().unwrap_or_default();
+                    let (p, v) = (s.position, s.eigenvector);
+                    agents.extend(
+                        [p.x, p.y, p.z, v.x, v.y, v.z, s.lambda7_hat, c.x, c.y, c.z].map(num),
+                    );
+                }
+                _ => agents.extend(std::iter::repeat_n(String::new(), 10)),
+            }
+        }
+        self.agents.row(agents)?;
+
+        let mut weights = vec![t];
+        for p in &pairs {
+            let f = p.factors;
+            weights.extend([p.weight, f.alpha, f.beta, f.gamma_range, f.gamma_los].map(num));
+        }
+        self.weights.row(weights)?;
+
+        // Flush about once a second, so little is lost if the process is killed.
+        self.rows_since_flush += 1;
+        if self.rows_since_flush as f64 >= self.scenario.rates.log_hz {
+            self.rows_since_flush = 0;
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), SimError> {
+        self.rigidity.flush()?;
+        self.truth.flush()?;
+        self.agents.flush()?;
+        self.weights.flush()
     }
 
     /// Per-tick figures that are cheap: the sensed edge count.
@@ -217,14 +389,13 @@ impl Recorder {
         self.edges_max = self.edges_max.max(edges);
     }
 
-    /// Records an event other than a collision (those come from the world), e.g. an agent
-    /// process that died.
+    /// Records an event the world does not know of, e.g. an agent process that died.
     pub fn event(&mut self, time: f64, event: &str, detail: String) {
         self.events.push((time, event.to_owned(), detail));
     }
 
-    /// Flushes the CSV and writes `events.csv` and `summary.json`; `messages` adds the
-    /// multi-process runtime's message figures.
+    /// Flushes every file and writes `events.csv`, `summary.json` and the final
+    /// `meta.json`; `messages` adds the multi-process runtime's message figures.
     pub fn finish(
         mut self,
         world: &World,
@@ -232,10 +403,7 @@ impl Recorder {
         exit: &ExitReason,
         messages: Option<MessageStats>,
     ) -> Result<Summary, SimError> {
-        let csv_path = self.dir.join("rigidity.csv");
-        self.rigidity_csv.flush().map_err(io(&csv_path))?;
-        let truth_path = self.dir.join("truth.csv");
-        self.truth_csv.flush().map_err(io(&truth_path))?;
+        self.flush()?;
         let lambda_min = self.scenario.potential.lambda_min;
         let below = self.lambda7.iter().filter(|&&l| l <= lambda_min).count();
         let duration_s = world.time();
@@ -268,34 +436,36 @@ impl Recorder {
             realtime_factor: duration_s / wall_s.max(1e-9),
             messages,
         };
-        let events_path = self.dir.join("events.csv");
-        let mut events = csv::Writer::from_path(&events_path).map_err(|source| SimError::Csv {
-            path: events_path.clone(),
-            source,
-        })?;
-        let csv_err = |source| SimError::Csv {
-            path: events_path.clone(),
-            source,
-        };
-        events
-            .write_record(["t_s", "event", "detail"])
-            .map_err(csv_err)?;
+
         let mut rows: Vec<(f64, String, String)> = world
             .collisions()
             .iter()
             .map(|c| (c.time, "collision".to_owned(), c.what.clone()))
             .collect();
+        rows.extend(
+            world
+                .events()
+                .iter()
+                .map(|e| (e.time, e.kind.to_owned(), e.detail.clone())),
+        );
         rows.append(&mut self.events);
         rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut events = Table::create(
+            &self.dir,
+            "events.csv",
+            &header(&["t_s", "event", "detail"], std::iter::empty()),
+        )?;
         for (time, event, detail) in rows {
-            events
-                .write_record([format!("{time:.6}"), event, detail])
-                .map_err(csv_err)?;
+            events.row([format!("{time:.6}"), event, detail])?;
         }
-        events.flush().map_err(io(&events_path))?;
+        events.flush()?;
+
         let path = self.dir.join("summary.json");
         let text = serde_json::to_string_pretty(&summary).expect("summary serializes");
         std::fs::write(&path, text + "\n").map_err(io(&path))?;
+        self.meta.end_utc = Some(crate::utc_iso());
+        self.meta.exit_reason = Some(exit.describe());
+        self.write_meta()?;
         Ok(summary)
     }
 }

@@ -51,17 +51,47 @@ fn ends(runtime: bool, side: usize, run_id: &str) -> Ends {
     let (out, back) = (side, 1 - side);
     if runtime {
         Ends {
-            publisher: run.state(&node, out).unwrap().publisher_builder().create().unwrap(),
-            subscriber: run.state(&node, back).unwrap().subscriber_builder().create().unwrap(),
-            notifier: run.agent_wake(&node, back).unwrap().notifier_builder().create().unwrap(),
-            listener: run.agent_wake(&node, out).unwrap().listener_builder().create().unwrap(),
+            publisher: run
+                .state(&node, out)
+                .unwrap()
+                .publisher_builder()
+                .create()
+                .unwrap(),
+            subscriber: run
+                .state(&node, back)
+                .unwrap()
+                .subscriber_builder()
+                .create()
+                .unwrap(),
+            notifier: run
+                .agent_wake(&node, back)
+                .unwrap()
+                .notifier_builder()
+                .create()
+                .unwrap(),
+            listener: run
+                .agent_wake(&node, out)
+                .unwrap()
+                .listener_builder()
+                .create()
+                .unwrap(),
             _node: node,
             convert: true,
         }
     } else {
         let name = |s: String| ServiceName::new(&s).unwrap();
-        let pubsub = |i: usize| node.service_builder(&name(format!("bare/{i}/data"))).publish_subscribe::<StateMsg>().open_or_create().unwrap();
-        let event = |i: usize| node.service_builder(&name(format!("bare/{i}/event"))).event().open_or_create().unwrap();
+        let pubsub = |i: usize| {
+            node.service_builder(&name(format!("bare/{i}/data")))
+                .publish_subscribe::<StateMsg>()
+                .open_or_create()
+                .unwrap()
+        };
+        let event = |i: usize| {
+            node.service_builder(&name(format!("bare/{i}/event")))
+                .event()
+                .open_or_create()
+                .unwrap()
+        };
         Ends {
             publisher: pubsub(out).publisher_builder().create().unwrap(),
             subscriber: pubsub(back).subscriber_builder().create().unwrap(),
@@ -75,7 +105,11 @@ fn ends(runtime: bool, side: usize, run_id: &str) -> Ends {
 
 impl Ends {
     fn send(&self, msg: StateMsg) {
-        let msg = if self.convert { StateMsg::from_state(&msg.to_state(), msg.tick) } else { msg };
+        let msg = if self.convert {
+            StateMsg::from_state(&msg.to_state(), msg.tick)
+        } else {
+            msg
+        };
         self.publisher.send_copy(msg).unwrap();
         self.notifier.notify().unwrap();
     }
@@ -152,10 +186,18 @@ fn main() {
     };
     let (bare50, bare99) = stats(&mut results[0]);
     let (rt50, rt99) = stats(&mut results[1]);
-    println!("one-way latency, StateMsg ({} bytes), {} samples each, rounds interleaved:", std::mem::size_of::<StateMsg>(), ROUNDS * PER_ROUND);
+    println!(
+        "one-way latency, StateMsg ({} bytes), {} samples each, rounds interleaved:",
+        std::mem::size_of::<StateMsg>(),
+        ROUNDS * PER_ROUND
+    );
     println!("  bare iceoryx2 pub-sub + event: p50 {bare50:.1} us  p99 {bare99:.1} us");
     println!("  agent state path (runtime):    p50 {rt50:.1} us  p99 {rt99:.1} us");
-    println!("  ratio runtime/bare:            p50 {:.2}x  p99 {:.2}x", rt50 / bare50, rt99 / bare99);
+    println!(
+        "  ratio runtime/bare:            p50 {:.2}x  p99 {:.2}x",
+        rt50 / bare50,
+        rt99 / bare99
+    );
     for k in 0..2 {
         let run = Run::new(&format!("{run_id}-{k}"), 2).unwrap();
         let _ = wire::close_run(run.config(), &run.prefix());

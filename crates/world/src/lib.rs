@@ -8,4 +8,4 @@ mod world;
 
 pub use obstacles::ObstacleMap;
 pub use quadrotor::{QuadrotorState, hover_state, rk4_step};
-pub use world::{Collision, World, pair_index};
+pub use world::{Collision, World, WorldEvent, pair_index};

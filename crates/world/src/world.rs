@@ -14,6 +14,19 @@ pub fn pair_index(u: usize, v: usize, n: usize) -> usize {
     u * (2 * n - u - 1) / 2 + (v - u - 1)
 }
 
+/// Something that happened in the world, for `events.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldEvent {
+    pub time: f64,
+    /// `edge lost`, `edge gained`, `operator input on`, `operator input off`.
+    pub kind: &'static str,
+    /// `"2-4"` for an edge, `"agent 0"` for an operator.
+    pub detail: String,
+}
+
+/// Operator input below this speed counts as "off", m/s.
+const OPERATOR_ON_SPEED: f64 = 1e-3;
+
 /// A collision event: the first tick of a contact.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Collision {
@@ -45,6 +58,8 @@ pub struct World {
     min_pair_distance: f64,
     /// Each robot's obstacle clearance at its current position.
     clearances: Vec<Option<(f64, Vec3)>>,
+    events: Vec<WorldEvent>,
+    operator_on: Vec<bool>,
 }
 
 impl World {
@@ -70,6 +85,8 @@ impl World {
             collisions: Vec::new(),
             min_pair_distance: f64::INFINITY,
             clearances: vec![None; n],
+            events: Vec::new(),
+            operator_on: vec![false; scenario.operators.len()],
             scenario: scenario.clone(),
         };
         world.check_contacts();
@@ -123,6 +140,11 @@ impl World {
         &self.collisions
     }
 
+    /// Edge and operator events so far (collisions: [`World::collisions`]).
+    pub fn events(&self) -> &[WorldEvent] {
+        &self.events
+    }
+
     pub fn min_pair_distance(&self) -> f64 {
         self.min_pair_distance
     }
@@ -165,6 +187,11 @@ impl World {
                     } else {
                         self.edge_losses += 1
                     }
+                    self.events.push(WorldEvent {
+                        time: self.time,
+                        kind: if sensed { "edge gained" } else { "edge lost" },
+                        detail: format!("{u}-{v}"),
+                    });
                 }
                 self.sensed[k] = sensed;
                 if !sensed {
@@ -203,8 +230,22 @@ impl World {
             m.links.sort_by_key(|l| l.partner);
         }
         out[special].relative_positions.sort_by_key(|r| r.0);
-        for op in &self.scenario.operators {
-            out[op.agent].operator_input = operator_input(op, self.time, &positions[op.agent]);
+        for (k, op) in self.scenario.operators.iter().enumerate() {
+            let input = operator_input(op, self.time, &positions[op.agent]);
+            let on = input.norm() > OPERATOR_ON_SPEED;
+            if on != self.operator_on[k] {
+                self.operator_on[k] = on;
+                self.events.push(WorldEvent {
+                    time: self.time,
+                    kind: if on {
+                        "operator input on"
+                    } else {
+                        "operator input off"
+                    },
+                    detail: format!("agent {}", op.agent),
+                });
+            }
+            out[op.agent].operator_input = input;
         }
         out
     }
