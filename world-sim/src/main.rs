@@ -344,6 +344,9 @@ fn run(args: &Args) -> Result<u8> {
     rt.shutdown(world.tick() as i64);
     let (exit, stats) = outcome?;
     let summary = recorder.finish(&world, started.elapsed().as_secs_f64(), &exit, Some(stats))?;
+    if let Err(e) = report::report(&out) {
+        eprintln!("world-sim: plots not written: {e}");
+    }
     println!(
         "{}: {:.1} s simulated in {:.2} s ({:.1}x real time); lambda7 min {:.3}; e_lambda rel mean {:.2}%; collisions {}; run directory {}",
         summary.exit_reason,

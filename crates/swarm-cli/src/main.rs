@@ -41,6 +41,7 @@ enum Command {
     Rigidity(rigidity_cmd::RigidityArgs),
     Check(sim_cmd::CheckArgs),
     Sim(sim_cmd::SimArgs),
+    Report(sim_cmd::ReportArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +50,7 @@ fn main() -> ExitCode {
         Command::Rigidity(args) => rigidity_cmd::run(&args),
         Command::Check(args) => sim_cmd::check(&args),
         Command::Sim(args) => sim_cmd::run(&args),
+        Command::Report(args) => sim_cmd::report(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

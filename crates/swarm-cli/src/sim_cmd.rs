@@ -117,10 +117,20 @@ pub fn run(args: &SimArgs) -> Result<()> {
             stop: &stop,
         },
     )?;
-    let status = &summary.exit_reason;
+    // A diverged run already returned its error above, with its files written.
+    if let Err(e) = report::report(&out) {
+        eprintln!("swarm sim: plots not written: {e}");
+    }
+    print_summary(&summary);
+    println!("run directory: {}", out.display());
+    Ok(())
+}
+
+/// The short human summary printed at the end of a run and by `swarm report`.
+pub fn print_summary(summary: &sim::Summary) {
     println!(
-        "{status}: {} s simulated in {:.2} s ({:.0}x real time)",
-        summary.duration_s, summary.wall_s, summary.realtime_factor
+        "{}: {} s simulated in {:.2} s ({:.0}x real time)",
+        summary.exit_reason, summary.duration_s, summary.wall_s, summary.realtime_factor
     );
     println!(
         "lambda7 min {:.3} (lambda_min {}), below min {:.1}% | gap min {:.3}",
@@ -147,6 +157,38 @@ pub fn run(args: &SimArgs) -> Result<()> {
         summary.min_pair_distance,
         summary.collisions
     );
-    println!("run directory: {}", out.display());
+}
+
+#[derive(Args)]
+#[command(
+    about = "Rebuild a run directory's plots and summary from its CSVs",
+    long_about = "Reads a run directory (config.toml, rigidity.csv, truth.csv, agents.csv, weights.csv, \
+events.csv), redraws the figures (fig7_position_error, fig8_lambda7, fig9_weights, fig10_edges, \
+fig11_positions, fig12_tracking_error, trajectories_top, lambda_gap; PNG and SVG), recomputes the \
+summary from the CSVs and prints it. The recomputed summary is written to summary.json when the run \
+left none (a crash), else to summary_recomputed.json next to the live one. A missing, empty or \
+truncated file is refused with its name (exit status 2)."
+)]
+pub struct ReportArgs {
+    /// The run directory.
+    run_dir: PathBuf,
+}
+
+pub fn report(args: &ReportArgs) -> Result<()> {
+    let summary = report::report(&args.run_dir)?;
+    let live = args.run_dir.join("summary.json");
+    let path = if live.is_file() {
+        args.run_dir.join("summary_recomputed.json")
+    } else {
+        live
+    };
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("write {}", path.display()))?;
+    print_summary(&summary);
+    println!(
+        "plots: {} (.png, .svg); summary: {}",
+        report::FIGURES.join(", "),
+        path.display()
+    );
     Ok(())
 }

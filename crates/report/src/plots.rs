@@ -1,0 +1,560 @@
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::{ReportError, RunData};
+
+/// The figures every run directory gets, as `<name>.png` and `<name>.svg`.
+pub const FIGURES: [&str; 8] = [
+    "fig7_position_error",
+    "fig8_lambda7",
+    "fig9_weights",
+    "fig10_edges",
+    "fig11_positions",
+    "fig12_tracking_error",
+    "trajectories_top",
+    "lambda_gap",
+];
+
+const FONT: &str = "sans-serif";
+
+/// Bitmaps need a font; the project embeds DejaVu Sans rather than depend on the machine.
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    });
+}
+
+#[derive(Clone)]
+struct Series {
+    label: String,
+    points: Vec<(f64, f64)>,
+    color: RGBColor,
+    width: u32,
+    dashed: bool,
+}
+
+fn series(label: impl Into<String>, x: &[f64], y: &[f64], color: RGBColor) -> Series {
+    Series {
+        label: label.into(),
+        points: x
+            .iter()
+            .zip(y)
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .map(|(a, b)| (*a, *b))
+            .collect(),
+        color,
+        width: 1,
+        dashed: false,
+    }
+}
+
+fn constant(label: impl Into<String>, x: &[f64], value: f64, color: RGBColor) -> Series {
+    let ends = [
+        x.first().copied().unwrap_or(0.0),
+        x.last().copied().unwrap_or(1.0),
+    ];
+    Series {
+        label: label.into(),
+        points: ends.iter().map(|&t| (t, value)).collect(),
+        color,
+        width: 2,
+        dashed: true,
+    }
+}
+
+fn pick(i: usize) -> RGBColor {
+    let c = Palette99::pick(i).to_rgba();
+    RGBColor(c.0, c.1, c.2)
+}
+
+const BLUE: RGBColor = RGBColor(31, 90, 200);
+const GREY: RGBColor = RGBColor(90, 90, 90);
+
+/// One panel: title, axis labels, lines, optional obstacle outlines (top view).
+struct Panel {
+    title: String,
+    x_label: String,
+    y_label: String,
+    lines: Vec<Series>,
+    /// Closed outlines drawn filled in grey (top view obstacles).
+    shapes: Vec<Vec<(f64, f64)>>,
+    equal_aspect: bool,
+    /// Fixed y range (lines outside are clipped), instead of one fitted to the lines.
+    y_range: Option<(f64, f64)>,
+}
+
+impl Panel {
+    fn new(title: impl Into<String>, x_label: &str, y_label: &str, lines: Vec<Series>) -> Self {
+        Self {
+            title: title.into(),
+            x_label: x_label.to_owned(),
+            y_label: y_label.to_owned(),
+            lines,
+            shapes: Vec::new(),
+            equal_aspect: false,
+            y_range: None,
+        }
+    }
+
+    fn range(&self) -> ((f64, f64), (f64, f64)) {
+        let pts = self
+            .lines
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .chain(self.shapes.iter().flatten());
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for &(x, y) in pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !x0.is_finite() {
+            return ((0.0, 1.0), (0.0, 1.0));
+        }
+        let pad = |a: f64, b: f64| {
+            let m = ((b - a) * 0.05).max(1e-6);
+            (a - m, b + m)
+        };
+        let (mut xr, mut yr) = (pad(x0, x1), self.y_range.unwrap_or_else(|| pad(y0, y1)));
+        if self.equal_aspect {
+            let half = 0.5 * (xr.1 - xr.0).max(yr.1 - yr.0);
+            let (cx, cy) = (0.5 * (xr.0 + xr.1), 0.5 * (yr.0 + yr.1));
+            xr = (cx - half * 1.6, cx + half * 1.6);
+            yr = (cy - half, cy + half);
+        }
+        (xr, yr)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        legend: bool,
+    ) -> Result<(), String> {
+        let (xr, yr) = self.range();
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.title, (FONT, 16))
+            .margin(8)
+            .x_label_area_size(34)
+            .y_label_area_size(56)
+            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
+            .label_style((FONT, 12))
+            .axis_desc_style((FONT, 13))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for shape in &self.shapes {
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    shape.clone(),
+                    RGBColor(150, 150, 150).mix(0.6).filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        for s in &self.lines {
+            let style = ShapeStyle::from(&s.color).stroke_width(s.width);
+            let drawn = if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(s.points.iter().copied(), 8, 5, style))
+                    .map_err(|e| e.to_string())?
+            } else {
+                chart
+                    .draw_series(LineSeries::new(s.points.iter().copied(), style))
+                    .map_err(|e| e.to_string())?
+            };
+            if legend && !s.label.is_empty() {
+                let color = s.color;
+                drawn.label(&s.label).legend(move |(x, y)| {
+                    PathElement::new(
+                        vec![(x, y), (x + 18, y)],
+                        ShapeStyle::from(&color).stroke_width(2),
+                    )
+                });
+            }
+        }
+        if legend {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font((FONT, 12))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
+    }
+}
+
+/// A figure: a title and a grid of panels.
+struct Figure {
+    title: String,
+    rows: usize,
+    cols: usize,
+    panels: Vec<Panel>,
+    legend: bool,
+    size: (u32, u32),
+}
+
+impl Figure {
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let root = root
+            .titled(&self.title, (FONT, 20))
+            .map_err(|e| e.to_string())?;
+        for (area, panel) in root
+            .split_evenly((self.rows, self.cols))
+            .iter()
+            .zip(&self.panels)
+        {
+            panel.draw(area, self.legend)?;
+        }
+        root.present().map_err(|e| e.to_string())
+    }
+
+    fn save(&self, dir: &Path, name: &str) -> Result<(), ReportError> {
+        register_font();
+        let png = dir.join(format!("{name}.png"));
+        let err = |path: &Path| {
+            let path = path.to_owned();
+            move |reason: String| ReportError::Plot { path, reason }
+        };
+        self.draw(BitMapBackend::new(&png, self.size).into_drawing_area())
+            .map_err(err(&png))?;
+        let svg = dir.join(format!("{name}.svg"));
+        self.draw(SVGBackend::new(&svg, self.size).into_drawing_area())
+            .map_err(err(&svg))
+    }
+}
+
+fn grid(count: usize, cols: usize) -> (usize, usize) {
+    (count.div_ceil(cols).max(1), cols.min(count.max(1)))
+}
+
+/// Draws every figure of [`FIGURES`] into `dir`.
+pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
+    let n = data.n();
+    let s = &data.scenario;
+    let t = data.rigidity.time().to_vec();
+    let col = |table: &crate::Table, name: &str| table.col(name).map(|c| c.to_vec());
+    let special = s.agents.special;
+
+    // Fig. 7: ‖(p̂_i − p̂_c) − (p_i − p_c)‖ per agent with its mean (dashed).
+    let mut panels = Vec::new();
+    for i in (0..n).filter(|&i| i != special) {
+        let mut err = Vec::with_capacity(t.len());
+        for k in 0..t.len() {
+            let mut d2 = 0.0;
+            for a in ["x", "y", "z"] {
+                let e = col(&data.agents, &format!("agent{i}_p{a}_hat_m"))?[k]
+                    - col(&data.agents, &format!("agent{special}_p{a}_hat_m"))?[k];
+                let r = col(&data.truth, &format!("robot{i}_{a}_m"))?[k]
+                    - col(&data.truth, &format!("robot{special}_{a}_m"))?[k];
+                d2 += (e - r) * (e - r);
+            }
+            err.push(d2.sqrt());
+        }
+        let after: Vec<f64> = t
+            .iter()
+            .zip(&err)
+            .filter(|(tt, e)| **tt >= s.controller.warmup && e.is_finite())
+            .map(|(_, e)| *e)
+            .collect();
+        let m = if after.is_empty() {
+            f64::NAN
+        } else {
+            after.iter().sum::<f64>() / after.len() as f64
+        };
+        let mut lines = vec![series(format!("agent {i}"), &t, &err, pick(i))];
+        if m.is_finite() {
+            lines.push(constant(format!("mean {m:.3} m"), &t, m, BLACK));
+        }
+        panels.push(Panel::new(
+            format!("agent {i}"),
+            "time [s]",
+            "position error [m]",
+            lines,
+        ));
+    }
+    let (rows, cols) = grid(panels.len(), 3);
+    Figure {
+        title: format!(
+            "Fig. 7 — relative position estimation error w.r.t. special agent {special}"
+        ),
+        rows,
+        cols,
+        panels,
+        legend: true,
+        size: (1500, 800),
+    }
+    .save(dir, "fig7_position_error")?;
+
+    // Fig. 8: λ7, every λ̂7_i, λmin; and e_λ(t) (eq. 35).
+    let lambda7 = col(&data.rigidity, "lambda7")?;
+    let mut lines: Vec<Series> = (0..n)
+        .map(|i| {
+            col(&data.rigidity, &format!("lambda7_hat_{i}"))
+                .map(|h| series(format!("estimate, agent {i}"), &t, &h, pick(i)))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut truth_line = series("λ7 (true)", &t, &lambda7, BLUE);
+    truth_line.width = 3;
+    lines.insert(0, truth_line);
+    lines.push(constant(
+        format!("λmin = {}", s.potential.lambda_min),
+        &t,
+        s.potential.lambda_min,
+        RED,
+    ));
+    let e_lambda = col(&data.rigidity, "e_lambda")?;
+    let warm: Vec<f64> = t
+        .iter()
+        .copied()
+        .filter(|&x| x >= s.controller.warmup)
+        .collect();
+    let e_warm: Vec<f64> = t
+        .iter()
+        .zip(&e_lambda)
+        .filter(|(x, _)| **x >= s.controller.warmup)
+        .map(|(_, e)| *e)
+        .collect();
+    // The estimates start anywhere (random v̂): fit the axis to the truth and λmin.
+    let top = lambda7
+        .iter()
+        .copied()
+        .fold(s.potential.lambda_min, f64::max);
+    let mut eigen = Panel::new(
+        "true λ7 (thick) and each agent's estimate",
+        "time [s]",
+        "eigenvalue [m²]",
+        lines,
+    );
+    eigen.y_range = Some((0.0, 1.25 * top));
+    Figure {
+        title: "Fig. 8 — rigidity eigenvalue: true λ7 and every agent's estimate; estimation error"
+            .to_owned(),
+        rows: 2,
+        cols: 1,
+        panels: vec![
+            eigen,
+            Panel::new(
+                "e_λ = mean_i |λ7 − λ̂7_i| (after warm-up)",
+                "time [s]",
+                "e_λ [m²]",
+                vec![series("e_λ", &warm, &e_warm, BLUE)],
+            ),
+        ],
+        legend: true,
+        size: (1400, 1000),
+    }
+    .save(dir, "fig8_lambda7")?;
+
+    // Fig. 9: every pair's W_uv(t), small multiples.
+    let mut panels = Vec::new();
+    for u in 0..n {
+        for v in u + 1..n {
+            let w = col(&data.weights, &format!("w_{u}_{v}"))?;
+            let mut panel = Panel::new(
+                format!("W {u}-{v}"),
+                "time [s]",
+                "weight",
+                vec![series("", &t, &w, pick(u * n + v))],
+            );
+            panel.y_range = Some((-0.02, 1.05));
+            panels.push(panel);
+        }
+    }
+    let (rows, cols) = grid(panels.len(), 5);
+    Figure {
+        title: "Fig. 9 — edge weights W_uv(t) (0: link lost)".to_owned(),
+        rows,
+        cols,
+        panels,
+        legend: false,
+        size: (1800, 300 * rows as u32 + 60),
+    }
+    .save(dir, "fig9_weights")?;
+
+    // Fig. 10: edge count.
+    let edges = col(&data.rigidity, "edges")?;
+    Figure {
+        title: "Fig. 10 — number of edges (non-zero weights)".to_owned(),
+        rows: 1,
+        cols: 1,
+        panels: vec![Panel::new(
+            "edges",
+            "time [s]",
+            "edges",
+            vec![series("edges", &t, &edges, BLUE)],
+        )],
+        legend: false,
+        size: (1200, 500),
+    }
+    .save(dir, "fig10_edges")?;
+
+    // Fig. 11: reference point (solid) vs real quadrotor (dashed), x/y/z per robot.
+    let mut panels = Vec::new();
+    for i in 0..n {
+        let mut lines = Vec::new();
+        for (a, color) in [("x", RED), ("y", RGBColor(20, 140, 40)), ("z", BLUE)] {
+            lines.push(series(
+                format!("{a} reference"),
+                &t,
+                &col(&data.truth, &format!("robot{i}_ref_{a}_m"))?,
+                color,
+            ));
+            let mut real = series(
+                format!("{a} real"),
+                &t,
+                &col(&data.truth, &format!("robot{i}_{a}_m"))?,
+                color,
+            );
+            real.dashed = true;
+            lines.push(real);
+        }
+        panels.push(Panel::new(
+            format!("robot {i}"),
+            "time [s]",
+            "position [m]",
+            lines,
+        ));
+    }
+    let (rows, cols) = grid(panels.len(), 3);
+    Figure {
+        title: "Fig. 11 — reference point p_i (solid) and real quadrotor p_i,real (dashed)"
+            .to_owned(),
+        rows,
+        cols,
+        panels,
+        legend: true,
+        size: (1600, 900),
+    }
+    .save(dir, "fig11_positions")?;
+
+    // Fig. 12: tracking error, eq. 36.
+    let mut e_track = vec![0.0; t.len()];
+    for i in 0..n {
+        let mut comps = Vec::with_capacity(3);
+        for a in ["x", "y", "z"] {
+            let (r, p) = (
+                col(&data.truth, &format!("robot{i}_ref_{a}_m"))?,
+                col(&data.truth, &format!("robot{i}_{a}_m"))?,
+            );
+            comps.push(r.iter().zip(&p).map(|(a, b)| a - b).collect::<Vec<f64>>());
+        }
+        for k in 0..t.len() {
+            e_track[k] +=
+                (comps[0][k].powi(2) + comps[1][k].powi(2) + comps[2][k].powi(2)).sqrt() / n as f64;
+        }
+    }
+    Figure {
+        title: "Fig. 12 — tracking error e_track = mean_i ‖p_i − p_i,real‖ (eq. 36)".to_owned(),
+        rows: 1,
+        cols: 1,
+        panels: vec![Panel::new(
+            "tracking error",
+            "time [s]",
+            "e_track [m]",
+            vec![series("e_track", &t, &e_track, BLUE)],
+        )],
+        legend: false,
+        size: (1200, 500),
+    }
+    .save(dir, "fig12_tracking_error")?;
+
+    // Top view: obstacles and every robot's path (start: dot).
+    let mut panel = Panel::new("top view", "x [m]", "y [m]", Vec::new());
+    panel.equal_aspect = true;
+    for i in 0..n {
+        let (x, y) = (
+            col(&data.truth, &format!("robot{i}_x_m"))?,
+            col(&data.truth, &format!("robot{i}_y_m"))?,
+        );
+        let mut path = series(
+            format!(
+                "robot {i}{}",
+                if s.is_operator(i) { " (operator)" } else { "" }
+            ),
+            &x,
+            &y,
+            pick(i),
+        );
+        path.width = 2;
+        panel.lines.push(path);
+    }
+    let circle = |cx: f64, cy: f64, r: f64| {
+        (0..32)
+            .map(|k| {
+                let a = k as f64 / 32.0 * std::f64::consts::TAU;
+                (cx + r * a.cos(), cy + r * a.sin())
+            })
+            .collect::<Vec<_>>()
+    };
+    for c in &s.world.cylinders {
+        panel
+            .shapes
+            .push(circle(c.center[0], c.center[1], c.radius));
+    }
+    for sp in &s.world.spheres {
+        panel
+            .shapes
+            .push(circle(sp.center[0], sp.center[1], sp.radius));
+    }
+    for b in &s.world.boxes {
+        let (cx, cy, hx, hy) = (
+            b.center[0],
+            b.center[1],
+            b.half_extents[0],
+            b.half_extents[1],
+        );
+        panel.shapes.push(vec![
+            (cx - hx, cy - hy),
+            (cx + hx, cy - hy),
+            (cx + hx, cy + hy),
+            (cx - hx, cy + hy),
+        ]);
+    }
+    Figure {
+        title: "Top view — robot paths and obstacles (grey)".to_owned(),
+        rows: 1,
+        cols: 1,
+        panels: vec![panel],
+        legend: true,
+        size: (1600, 1000),
+    }
+    .save(dir, "trajectories_top")?;
+
+    // λ8 − λ7.
+    let gap = col(&data.rigidity, "lambda_gap")?;
+    Figure {
+        title: "Gap between the rigidity eigenvalue and the next one, λ8 − λ7".to_owned(),
+        rows: 1,
+        cols: 1,
+        panels: vec![Panel::new(
+            "λ8 − λ7",
+            "time [s]",
+            "gap [m²]",
+            vec![
+                series("λ8 − λ7", &t, &gap, BLUE),
+                constant("", &t, 0.0, GREY),
+            ],
+        )],
+        legend: false,
+        size: (1200, 500),
+    }
+    .save(dir, "lambda_gap")
+}
