@@ -200,6 +200,21 @@ pub fn collision_factor(
     obstacles: &dyn Obstacles,
     u: usize,
 ) -> (f64, Vec<Vec3>) {
+    collision_factor_with(
+        params,
+        positions,
+        obstacles.point_clearance(&positions[u]),
+        u,
+    )
+}
+
+/// [`collision_factor`] with robot u's obstacle clearance already known.
+fn collision_factor_with(
+    params: &WeightParams,
+    positions: &[Vec3],
+    obstacle: Option<PointClearance>,
+    u: usize,
+) -> (f64, Vec<Vec3>) {
     // Each factor: value, derivative w.r.t. its distance, and that distance's gradient
     // w.r.t. p_u and (for robots) the other robot k.
     let mut factors: Vec<(f64, f64, Vec3, Option<usize>)> = Vec::with_capacity(positions.len());
@@ -210,7 +225,7 @@ pub fn collision_factor(
             factors.push((value, derivative, unit, Some(k)));
         }
     }
-    if let Some(c) = obstacles.point_clearance(&positions[u]) {
+    if let Some(c) = obstacle {
         let (value, derivative) = params.clearance_factor(c.distance);
         factors.push((value, derivative, c.gradient, None));
     }
@@ -226,6 +241,40 @@ pub fn collision_factor(
     (value, gradient)
 }
 
+/// What the weights need from the obstacles at one placement: every robot's clearance
+/// and, for every pair u < v within sensing range, its line of sight's clearance (a pair
+/// out of range has zero weight whatever its line of sight).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Clearances {
+    pub point: Vec<Option<PointClearance>>,
+    /// Pair-indexed in the lexicographic order of the complete graph.
+    pub segment: Vec<Option<SegmentClearance>>,
+}
+
+impl Clearances {
+    pub fn query(params: &WeightParams, positions: &[Vec3], obstacles: &dyn Obstacles) -> Self {
+        let n = positions.len();
+        let mut segment = Vec::with_capacity(n * n.saturating_sub(1) / 2);
+        for u in 0..n {
+            for v in u + 1..n {
+                let in_range = (positions[u] - positions[v]).norm() < params.sensing_range;
+                segment.push(if in_range {
+                    obstacles.segment_clearance(&positions[u], &positions[v])
+                } else {
+                    None
+                });
+            }
+        }
+        Self {
+            point: positions
+                .iter()
+                .map(|p| obstacles.point_clearance(p))
+                .collect(),
+            segment,
+        }
+    }
+}
+
 /// `W_uv` and its gradient for every pair u < v of the complete graph, computed from true
 /// (or centrally known) positions: the reference the distributed controller approximates.
 pub fn pair_weights(
@@ -233,9 +282,29 @@ pub fn pair_weights(
     positions: &[Vec3],
     obstacles: &dyn Obstacles,
 ) -> Vec<PairWeight> {
+    pair_weights_with(params, positions, obstacles, true)
+}
+
+fn pair_weights_with(
+    params: &WeightParams,
+    positions: &[Vec3],
+    obstacles: &dyn Obstacles,
+    gradients: bool,
+) -> Vec<PairWeight> {
+    let clearances = Clearances::query(params, positions, obstacles);
+    pair_weights_from(params, positions, &clearances, gradients)
+}
+
+/// The weights (and, when `gradients`, their gradients) from clearances already queried.
+pub fn pair_weights_from(
+    params: &WeightParams,
+    positions: &[Vec3],
+    clearances: &Clearances,
+    gradients: bool,
+) -> Vec<PairWeight> {
     let n = positions.len();
     let collision: Vec<(f64, Vec<Vec3>)> = (0..n)
-        .map(|u| collision_factor(params, positions, obstacles, u))
+        .map(|u| collision_factor_with(params, positions, clearances.point[u], u))
         .collect();
     let mut pairs = Vec::with_capacity(n * (n.saturating_sub(1)) / 2);
     for u in 0..n {
@@ -243,14 +312,13 @@ pub fn pair_weights(
             let (distance, unit) = direction(&positions[u], &positions[v]);
             let (gamma_range, d_gamma_range) = params.gamma_range(distance);
             let (beta, d_beta) = params.beta(distance);
-            let (gamma_los, los_grad_u, los_grad_v) =
-                match obstacles.segment_clearance(&positions[u], &positions[v]) {
-                    Some(c) => {
-                        let (value, derivative) = params.clearance_factor(c.distance);
-                        (value, derivative * c.gradient_a, derivative * c.gradient_b)
-                    }
-                    None => (1.0, Vec3::zeros(), Vec3::zeros()),
-                };
+            let (gamma_los, los_grad_u, los_grad_v) = match clearances.segment[pairs.len()] {
+                Some(c) => {
+                    let (value, derivative) = params.clearance_factor(c.distance);
+                    (value, derivative * c.gradient_a, derivative * c.gradient_b)
+                }
+                None => (1.0, Vec3::zeros(), Vec3::zeros()),
+            };
             let (cu, grad_cu) = (collision[u].0, &collision[u].1);
             let (cv, grad_cv) = (collision[v].0, &collision[v].1);
             let alpha = cu * cv;
@@ -261,11 +329,14 @@ pub fn pair_weights(
                 alpha * gamma_los * (d_beta * gamma_range + beta * d_gamma_range) * unit;
             let los_part = alpha * beta * gamma_range;
             let alpha_part = beta * gamma_range * gamma_los;
-            let mut gradient: Vec<Vec3> = (0..n)
-                .map(|k| alpha_part * (cv * grad_cu[k] + cu * grad_cv[k]))
-                .collect();
-            gradient[u] += distance_part + los_part * los_grad_u;
-            gradient[v] += -distance_part + los_part * los_grad_v;
+            let mut gradient: Vec<Vec3> = Vec::new();
+            if gradients {
+                gradient = (0..n)
+                    .map(|k| alpha_part * (cv * grad_cu[k] + cu * grad_cv[k]))
+                    .collect();
+                gradient[u] += distance_part + los_part * los_grad_u;
+                gradient[v] += -distance_part + los_part * los_grad_v;
+            }
 
             pairs.push(PairWeight {
                 u,

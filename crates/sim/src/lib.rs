@@ -3,6 +3,7 @@
 //! broadcasts of tick k − 1, then the world applies all commands for one agent period.
 //! The multi-process runtime follows the same schedule, so both give the same numbers.
 
+mod mcap_log;
 mod recorder;
 mod summary;
 
@@ -15,6 +16,7 @@ use rigidity::Vec3;
 use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
+pub use mcap_log::MCAP_CHANNELS;
 pub use recorder::Recorder;
 pub use summary::{MessageStats, Summary, percentile};
 
@@ -29,6 +31,8 @@ pub enum SimError {
     },
     #[error("{path}: {source}")]
     Csv { path: PathBuf, source: csv::Error },
+    #[error("{path}: {reason}")]
+    Mcap { path: PathBuf, reason: String },
     #[error("the run diverged (non-finite state) at t = {time:.3} s; files written to {dir}")]
     Diverged { time: f64, dir: PathBuf },
 }

@@ -7,11 +7,18 @@ use std::path::{Path, PathBuf};
 
 use agent_pipeline::AgentState;
 use rigidity::Vec3;
-use rigidity::weights::{PairWeight, pair_weights, weighted_framework};
+use rigidity::weights::{PairWeight, weighted_framework};
 use scenario::Scenario;
 use serde::Serialize;
 use world::World;
 
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+
+use crate::mcap_log::{
+    AgentMsg, AgentsMsg, EventMsg, McapLog, PairMsg, RigidityMsg, RobotMsg, TruthMsg, WeightsMsg,
+    scene,
+};
 use crate::summary::{MessageStats, max, mean, percentile};
 use crate::{ExitReason, SimError, Summary};
 
@@ -33,7 +40,7 @@ impl Table {
         let path = dir.join(name);
         let file = File::create(&path).map_err(io(&path))?;
         let mut table = Self {
-            writer: csv::Writer::from_writer(BufWriter::new(file)),
+            writer: csv::Writer::from_writer(BufWriter::with_capacity(1 << 20, file)),
             path,
         };
         table.row(header.iter().cloned())?;
@@ -50,8 +57,274 @@ impl Table {
             })
     }
 
+    /// A row of a time and numbers (NaN: an empty field), formatted with ryu: exact
+    /// round trip, no allocation per field.
+    fn numbers(&mut self, time: &str, values: &[f64]) -> Result<(), SimError> {
+        let fail = |source| SimError::Csv {
+            path: self.path.clone(),
+            source,
+        };
+        self.writer.write_field(time).map_err(fail)?;
+        let mut buffer = ryu::Buffer::new();
+        for &v in values {
+            let integral;
+            let field = if !v.is_finite() {
+                ""
+            } else if v.fract() == 0.0 && v.abs() < 1e15 {
+                // Counts (and whole numbers) as integers: "13", not "13.0".
+                integral = (v as i64).to_string();
+                &integral
+            } else {
+                buffer.format_finite(v)
+            };
+            self.writer
+                .write_field(field)
+                .map_err(|source| SimError::Csv {
+                    path: self.path.clone(),
+                    source,
+                })?;
+        }
+        self.writer
+            .write_record(None::<&[u8]>)
+            .map_err(|source| SimError::Csv {
+                path: self.path.clone(),
+                source,
+            })
+    }
+
     fn flush(&mut self) -> Result<(), SimError> {
         self.writer.flush().map_err(io(&self.path))
+    }
+}
+
+/// One logged instant, owned, for the writer thread.
+struct Sample {
+    time: f64,
+    positions: Vec<Vec3>,
+    references: Vec<Vec3>,
+    velocities: Vec<Vec3>,
+    /// Pair u < v: W and its factors (α, β, γa, γb).
+    pairs: Vec<(usize, usize, f64, [f64; 4])>,
+    /// Per agent id: its state (live agents only) and command.
+    agents: Vec<Option<(AgentState, Vec3)>>,
+    figures: [f64; 4],
+    edges: usize,
+}
+
+enum Job {
+    Sample(Box<Sample>),
+    /// Write the events, close every file.
+    Finish(Vec<(f64, String, String)>),
+}
+
+/// The files a run writes, owned by the writer thread so that formatting never slows
+/// the simulation loop.
+struct Files {
+    rigidity: Table,
+    truth: Table,
+    agents: Table,
+    weights: Table,
+    mcap: McapLog,
+    dir: PathBuf,
+    world: scenario::WorldConfig,
+    log_hz: f64,
+    rows_since_flush: usize,
+    samples: usize,
+    row: Vec<f64>,
+}
+
+/// Rate of the 3D scene in `run.mcap`, Hz (at most the log rate).
+const SCENE_HZ: f64 = 10.0;
+
+impl Files {
+    fn write(&mut self, s: &Sample) -> Result<(), SimError> {
+        let t = format!("{:.6}", s.time);
+        let [lambda7, lambda8, e_lambda, e_rel] = s.figures;
+        let hats: Vec<Option<f64>> = s
+            .agents
+            .iter()
+            .map(|a| a.map(|(st, _)| st.lambda7_hat))
+            .collect();
+
+        self.row.clear();
+        self.row.extend([
+            lambda7,
+            lambda8,
+            lambda8 - lambda7,
+            s.edges as f64,
+            e_lambda,
+            e_rel,
+        ]);
+        self.row.extend(hats.iter().map(|h| h.unwrap_or(f64::NAN)));
+        self.rigidity.numbers(&t, &self.row)?;
+
+        self.row.clear();
+        for ((r, p), v) in s.references.iter().zip(&s.positions).zip(&s.velocities) {
+            self.row
+                .extend([r.x, r.y, r.z, p.x, p.y, p.z, v.x, v.y, v.z]);
+        }
+        self.truth.numbers(&t, &self.row)?;
+
+        self.row.clear();
+        for a in &s.agents {
+            match a {
+                Some((st, c)) => {
+                    let (p, v) = (st.position, st.eigenvector);
+                    self.row
+                        .extend([p.x, p.y, p.z, v.x, v.y, v.z, st.lambda7_hat, c.x, c.y, c.z]);
+                }
+                None => self.row.extend([f64::NAN; 10]),
+            }
+        }
+        self.agents.numbers(&t, &self.row)?;
+
+        self.row.clear();
+        for &(_, _, w, f) in &s.pairs {
+            self.row.push(w);
+            self.row.extend(f);
+        }
+        self.weights.numbers(&t, &self.row)?;
+
+        let time = s.time;
+        self.mcap.write(
+            "/rigidity",
+            time,
+            &RigidityMsg {
+                t: time,
+                lambda7,
+                lambda8,
+                lambda_gap: lambda8 - lambda7,
+                edges: s.edges,
+                e_lambda,
+                e_lambda_rel: e_rel,
+                lambda7_hat: &hats,
+            },
+        )?;
+        let robots: Vec<RobotMsg> = (0..s.positions.len())
+            .map(|i| RobotMsg {
+                id: i,
+                reference: (&s.references[i]).into(),
+                position: (&s.positions[i]).into(),
+                velocity: (&s.velocities[i]).into(),
+            })
+            .collect();
+        self.mcap.write(
+            "/truth",
+            time,
+            &TruthMsg {
+                t: time,
+                robots: &robots,
+            },
+        )?;
+        let agents: Vec<AgentMsg> = s
+            .agents
+            .iter()
+            .enumerate()
+            .filter_map(|(i, a)| {
+                let (st, c) = a.as_ref()?;
+                Some(AgentMsg {
+                    id: i,
+                    position_hat: (&st.position).into(),
+                    eigenvector_hat: (&st.eigenvector).into(),
+                    lambda7_hat: st.lambda7_hat,
+                    command: c.into(),
+                })
+            })
+            .collect();
+        self.mcap.write(
+            "/agents",
+            time,
+            &AgentsMsg {
+                t: time,
+                agents: &agents,
+            },
+        )?;
+        let pairs: Vec<PairMsg> = s
+            .pairs
+            .iter()
+            .map(
+                |&(u, v, w, [alpha, beta, gamma_range, gamma_los])| PairMsg {
+                    u,
+                    v,
+                    w,
+                    alpha,
+                    beta,
+                    gamma_range,
+                    gamma_los,
+                },
+            )
+            .collect();
+        self.mcap.write(
+            "/weights",
+            time,
+            &WeightsMsg {
+                t: time,
+                pairs: &pairs,
+            },
+        )?;
+        // The 3D scene is for looking at: SCENE_HZ is smooth in Foxglove and keeps the
+        // file small; the data channels keep the full log rate.
+        let every = (self.log_hz / SCENE_HZ).round().max(1.0) as usize;
+        if self.samples.is_multiple_of(every) {
+            let links: Vec<(usize, usize, f64)> =
+                s.pairs.iter().map(|&(u, v, w, _)| (u, v, w)).collect();
+            self.mcap.write(
+                "/scene",
+                time,
+                &scene(time, &self.world, &s.positions, &links),
+            )?;
+        }
+        self.samples += 1;
+
+        // Flush about once a second, so little is lost if the process is killed.
+        self.rows_since_flush += 1;
+        if self.rows_since_flush as f64 >= self.log_hz {
+            self.rows_since_flush = 0;
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<(), SimError> {
+        self.rigidity.flush()?;
+        self.truth.flush()?;
+        self.agents.flush()?;
+        self.weights.flush()
+    }
+
+    fn finish(&mut self, events: Vec<(f64, String, String)>) -> Result<(), SimError> {
+        self.flush()?;
+        let mut table = Table::create(
+            &self.dir,
+            "events.csv",
+            &header(&["t_s", "event", "detail"], std::iter::empty()),
+        )?;
+        for (time, event, detail) in &events {
+            self.mcap.write(
+                "/events",
+                *time,
+                &EventMsg {
+                    t: *time,
+                    event,
+                    detail,
+                },
+            )?;
+            table.row([format!("{time:.6}"), event.clone(), detail.clone()])?;
+        }
+        table.flush()?;
+        self.mcap.finish()
+    }
+
+    /// The writer thread: every job in order; the first error ends it and is returned.
+    fn run(mut self, jobs: mpsc::Receiver<Job>) -> Result<(), SimError> {
+        for job in jobs {
+            match job {
+                Job::Sample(sample) => self.write(&sample)?,
+                Job::Finish(events) => return self.finish(events),
+            }
+        }
+        // The recorder went away without finishing (a panic): keep what was written.
+        self.flush()
     }
 }
 
@@ -81,21 +354,14 @@ fn header(fixed: &[&str], per: impl Iterator<Item = String>) -> Vec<String> {
     fixed.iter().map(|s| s.to_string()).chain(per).collect()
 }
 
-fn num(x: f64) -> String {
-    x.to_string()
-}
-
 /// Samples the truth against the agents' estimates at the log rate, accumulates the
 /// summary, and writes the run directory.
 pub struct Recorder {
     scenario: Scenario,
     dir: PathBuf,
     meta: Meta,
-    rigidity: Table,
-    truth: Table,
-    agents: Table,
-    weights: Table,
-    rows_since_flush: usize,
+    jobs: Option<mpsc::SyncSender<Job>>,
+    writer: Option<JoinHandle<Result<(), SimError>>>,
     lambda7: Vec<f64>,
     gap: Vec<f64>,
     e_lambda: Vec<f64>,
@@ -198,15 +464,32 @@ impl Recorder {
             end_utc: None,
             exit_reason: None,
         };
-        let recorder = Self {
-            scenario: scenario.clone(),
-            dir: dir.to_owned(),
-            meta,
+        let files = Files {
             rigidity,
             truth,
             agents,
             weights,
+            mcap: McapLog::create(dir)?,
+            dir: dir.to_owned(),
+            world: scenario.world.clone(),
+            log_hz: scenario.rates.log_hz,
             rows_since_flush: 0,
+            samples: 0,
+            row: Vec::new(),
+        };
+        // Bounded (a few MB of samples): a writer that falls far behind then slows the
+        // loop instead of growing memory without end.
+        let (jobs, receiver) = mpsc::sync_channel(8192);
+        let writer = std::thread::Builder::new()
+            .name("recorder".to_owned())
+            .spawn(move || files.run(receiver))
+            .map_err(io(dir))?;
+        let recorder = Self {
+            scenario: scenario.clone(),
+            dir: dir.to_owned(),
+            meta,
+            jobs: Some(jobs),
+            writer: Some(writer),
             lambda7: Vec::new(),
             gap: Vec::new(),
             e_lambda: Vec::new(),
@@ -247,11 +530,10 @@ impl Recorder {
         commands: &[Vec3],
     ) -> Result<(), SimError> {
         let time = world.time();
-        let t = format!("{time:.6}");
         let positions = world.positions();
         let n = positions.len();
         let state = |i: usize| states.iter().find(|s| s.id == i);
-        let pairs = pair_weights(&self.scenario.weights, &positions, world.obstacles());
+        let pairs = world.truth_weights();
 
         // The live team's framework (everyone, unless an agent process died).
         let live: Vec<usize> = (0..n).filter(|&i| self.live[i]).collect();
@@ -315,71 +597,58 @@ impl Recorder {
             self.position_error_max = self.position_error_max.max(max(&errors));
         }
 
-        let hat = |i: usize| match state(i) {
-            Some(s) if self.live[i] => num(s.lambda7_hat),
-            _ => String::new(),
+        let sample = Sample {
+            time,
+            references: world.references().to_vec(),
+            velocities: world.velocities(),
+            pairs: pairs
+                .iter()
+                .map(|p| {
+                    let f = p.factors;
+                    (
+                        p.u,
+                        p.v,
+                        p.weight,
+                        [f.alpha, f.beta, f.gamma_range, f.gamma_los],
+                    )
+                })
+                .collect(),
+            agents: (0..n)
+                .map(|i| {
+                    let s = state(i).filter(|_| self.live[i])?;
+                    Some((*s, commands.get(i).copied().unwrap_or_default()))
+                })
+                .collect(),
+            positions,
+            figures: [lambda7, lambda8, e_lambda, e_lambda_rel],
+            edges,
         };
-        let rigidity_row = [
-            t.clone(),
-            num(lambda7),
-            num(lambda8),
-            num(lambda8 - lambda7),
-            edges.to_string(),
-            num(e_lambda),
-            num(e_lambda_rel),
-        ]
-        .into_iter()
-        .chain((0..n).map(hat))
-        .collect::<Vec<_>>();
-        self.rigidity.row(rigidity_row)?;
-
-        let mut truth = vec![t.clone()];
-        for ((r, p), v) in world
-            .references()
-            .iter()
-            .zip(&positions)
-            .zip(world.velocities())
-        {
-            truth.extend([r.x, r.y, r.z, p.x, p.y, p.z, v.x, v.y, v.z].map(num));
-        }
-        self.truth.row(truth)?;
-
-        let mut agents = vec![t.clone()];
-        for i in 0..n {
-            match state(i) {
-                Some(s) if self.live[i] => {
-                    let c = commands.get(i).copied().unwrap_or_default();
-                    let (p, v) = (s.position, s.eigenvector);
-                    agents.extend(
-                        [p.x, p.y, p.z, v.x, v.y, v.z, s.lambda7_hat, c.x, c.y, c.z].map(num),
-                    );
-                }
-                _ => agents.extend(std::iter::repeat_n(String::new(), 10)),
-            }
-        }
-        self.agents.row(agents)?;
-
-        let mut weights = vec![t];
-        for p in &pairs {
-            let f = p.factors;
-            weights.extend([p.weight, f.alpha, f.beta, f.gamma_range, f.gamma_los].map(num));
-        }
-        self.weights.row(weights)?;
-
-        // Flush about once a second, so little is lost if the process is killed.
-        self.rows_since_flush += 1;
-        if self.rows_since_flush as f64 >= self.scenario.rates.log_hz {
-            self.rows_since_flush = 0;
-            self.flush()?;
-        }
-        Ok(())
+        self.send(Job::Sample(Box::new(sample)))
     }
 
-    fn flush(&mut self) -> Result<(), SimError> {
-        self.rigidity.flush()?;
-        self.truth.flush()?;
-        self.agents.flush()?;
-        self.weights.flush()
+    /// Hands a job to the writer thread; if it stopped on an error, returns that error.
+    fn send(&mut self, job: Job) -> Result<(), SimError> {
+        let delivered = self
+            .jobs
+            .as_ref()
+            .is_some_and(|jobs| jobs.send(job).is_ok());
+        if delivered {
+            Ok(())
+        } else {
+            self.join_writer()
+        }
+    }
+
+    fn join_writer(&mut self) -> Result<(), SimError> {
+        self.jobs = None;
+        match self.writer.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(SimError::Io {
+                path: self.dir.clone(),
+                source: std::io::Error::other("the recorder thread panicked"),
+            }),
+            None => Ok(()),
+        }
     }
 
     /// Per-tick figures that are cheap: the sensed edge count.
@@ -403,7 +672,6 @@ impl Recorder {
         exit: &ExitReason,
         messages: Option<MessageStats>,
     ) -> Result<Summary, SimError> {
-        self.flush()?;
         let lambda_min = self.scenario.potential.lambda_min;
         let below = self.lambda7.iter().filter(|&&l| l <= lambda_min).count();
         let duration_s = world.time();
@@ -450,15 +718,8 @@ impl Recorder {
         );
         rows.append(&mut self.events);
         rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut events = Table::create(
-            &self.dir,
-            "events.csv",
-            &header(&["t_s", "event", "detail"], std::iter::empty()),
-        )?;
-        for (time, event, detail) in rows {
-            events.row([format!("{time:.6}"), event, detail])?;
-        }
-        events.flush()?;
+        self.send(Job::Finish(rows))?;
+        self.join_writer()?;
 
         let path = self.dir.join("summary.json");
         let text = serde_json::to_string_pretty(&summary).expect("summary serializes");

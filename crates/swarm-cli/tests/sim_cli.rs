@@ -136,3 +136,50 @@ fn sim_help_documents_the_flags() {
         assert!(help.contains(flag), "sim --help lacks {flag}");
     }
 }
+
+#[test]
+fn report_rebuilds_plots_and_refuses_a_bad_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    assert!(
+        swarm(&[
+            "sim",
+            CONFIG,
+            "--duration",
+            "3",
+            "--out",
+            run.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    for name in [
+        "fig8_lambda7.png",
+        "fig9_weights.svg",
+        "trajectories_top.png",
+        "run.mcap",
+        "meta.json",
+    ] {
+        assert!(
+            run.join(name).is_file(),
+            "{name} written at the end of the run"
+        );
+    }
+    let out = swarm(&["report", run.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(run.join("summary_recomputed.json").is_file());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("lambda7 min"));
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let out = swarm(&["report", empty.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("config.toml") && stderr.contains("missing"),
+        "{stderr}"
+    );
+}

@@ -3,7 +3,9 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 use rigidity::Vec3;
-use rigidity::weights::Obstacles;
+use std::cell::RefCell;
+
+use rigidity::weights::{Clearances, PairWeight, pair_weights_from};
 use scenario::{Operator, Scenario};
 
 use crate::{ObstacleMap, QuadrotorState, hover_state, rk4_step};
@@ -57,7 +59,9 @@ pub struct World {
     collisions: Vec<Collision>,
     min_pair_distance: f64,
     /// Each robot's obstacle clearance at its current position.
-    clearances: Vec<Option<(f64, Vec3)>>,
+    /// The obstacle clearances at the current positions, for the tick they belong to:
+    /// sensing, contact checks and recorders share one set of parry queries per tick.
+    clearances: RefCell<Option<(u64, Clearances)>>,
     events: Vec<WorldEvent>,
     operator_on: Vec<bool>,
 }
@@ -84,7 +88,7 @@ impl World {
             in_contact: vec![false; n * (n - 1) / 2 + 4 * n],
             collisions: Vec::new(),
             min_pair_distance: f64::INFINITY,
-            clearances: vec![None; n],
+            clearances: RefCell::new(None),
             events: Vec::new(),
             operator_on: vec![false; scenario.operators.len()],
             scenario: scenario.clone(),
@@ -140,6 +144,30 @@ impl World {
         &self.collisions
     }
 
+    /// Every robot's and every in-range pair's obstacle clearance now (cached per tick).
+    pub fn clearances(&self) -> Clearances {
+        let mut cache = self.clearances.borrow_mut();
+        match &*cache {
+            Some((tick, c)) if *tick == self.tick => c.clone(),
+            _ => {
+                let c =
+                    Clearances::query(&self.scenario.weights, &self.positions(), &self.obstacles);
+                *cache = Some((self.tick, c.clone()));
+                c
+            }
+        }
+    }
+
+    /// The true weights `W_uv` and their factors now (no gradients): what recorders log.
+    pub fn truth_weights(&self) -> Vec<PairWeight> {
+        pair_weights_from(
+            &self.scenario.weights,
+            &self.positions(),
+            &self.clearances(),
+            false,
+        )
+    }
+
     /// Edge and operator events so far (collisions: [`World::collisions`]).
     pub fn events(&self) -> &[WorldEvent] {
         &self.events
@@ -159,26 +187,19 @@ impl World {
         let params = self.scenario.weights;
         let sensing = self.scenario.sensing;
         let special = self.scenario.agents.special;
+        let clearances = self.clearances();
         let mut out: Vec<Measurements> = (0..n)
             .map(|i| Measurements {
                 tick: self.tick,
                 time: self.time,
-                obstacle_clearance: self
-                    .obstacles
-                    .point_clearance(&positions[i])
-                    .map(|c| (c.distance, c.gradient)),
+                obstacle_clearance: clearances.point[i].map(|c| (c.distance, c.gradient)),
                 ..Measurements::default()
             })
             .collect();
         for u in 0..n {
             for v in u + 1..n {
                 let distance = (positions[u] - positions[v]).norm();
-                let los = if distance < params.sensing_range {
-                    self.obstacles
-                        .segment_clearance(&positions[u], &positions[v])
-                } else {
-                    None
-                };
+                let los = clearances.segment[pair_index(u, v, n)];
                 let sensed = params.link_sensed(distance, los.map(|c| c.distance));
                 let k = pair_index(u, v, n);
                 if self.sensed_initialised && sensed != self.sensed[k] {
@@ -302,10 +323,10 @@ impl World {
                 });
             }
         }
+        let clearances = self.clearances();
         for i in 0..n {
             let p = self.robots[i].position;
-            let clearance = self.obstacles.point_clearance(&p);
-            self.clearances[i] = clearance.map(|c| (c.distance, c.gradient));
+            let clearance = clearances.point[i];
             let w = &self.scenario.world;
             let floor = p.z < w.floor + radius;
             let outside = (0..3).any(|a| p[a] < w.bounds_min[a] || p[a] > w.bounds_max[a]);

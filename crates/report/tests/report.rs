@@ -1,0 +1,278 @@
+//! The run directory read back: CSV headers (Python's csv module), summary recomputed from
+//! the CSVs against the live one, `run.mcap` through an MCAP reader, and `report` on a
+//! good, a truncated and an empty directory.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use serde_json::Value;
+
+const CONFIG: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../configs/paper-six-quadrotors.toml"
+);
+
+/// A 20 s run of the default scenario with range noise.
+fn run(dir: &Path) -> sim::Summary {
+    let overrides = [
+        "duration=20".to_owned(),
+        "sensing.range_noise=0.02".to_owned(),
+    ];
+    let (scenario, _) = sim::load_checked(Path::new(CONFIG), &overrides).unwrap();
+    let stop = AtomicBool::new(false);
+    sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: dir,
+            progress: false,
+            stop: &stop,
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn csvs_load_with_pythons_csv_module_with_the_documented_headers() {
+    let dir = tempfile::tempdir().unwrap();
+    run(dir.path());
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/check_run_dir.py");
+    let out = std::process::Command::new("python3")
+        .arg(script)
+        .arg(dir.path())
+        .arg("6")
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn summary_recomputed_from_the_csvs_agrees_with_the_live_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let live = run(dir.path());
+    let again = report::report(dir.path()).unwrap();
+    // Figures taken at the logged instants: identical.
+    let exact = |name: &str, a: f64, b: f64| {
+        assert!(
+            a == b || (a.is_nan() && b.is_nan()),
+            "{name}: live {a} vs recomputed {b}"
+        )
+    };
+    exact("lambda7_min", live.lambda7_min, again.lambda7_min);
+    exact(
+        "lambda7_below_min_fraction",
+        live.lambda7_below_min_fraction,
+        again.lambda7_below_min_fraction,
+    );
+    exact("lambda_gap_min", live.lambda_gap_min, again.lambda_gap_min);
+    exact("e_lambda_mean", live.e_lambda_mean, again.e_lambda_mean);
+    exact("e_lambda_p95", live.e_lambda_p95, again.e_lambda_p95);
+    exact(
+        "e_lambda_rel_mean",
+        live.e_lambda_rel_mean,
+        again.e_lambda_rel_mean,
+    );
+    exact(
+        "e_lambda_rel_p95",
+        live.e_lambda_rel_p95,
+        again.e_lambda_rel_p95,
+    );
+    exact(
+        "position_error_mean",
+        live.position_error_mean,
+        again.position_error_mean,
+    );
+    exact(
+        "position_error_max",
+        live.position_error_max,
+        again.position_error_max,
+    );
+    exact(
+        "tracking_error_mean",
+        live.tracking_error_mean,
+        again.tracking_error_mean,
+    );
+    exact(
+        "tracking_error_max",
+        live.tracking_error_max,
+        again.tracking_error_max,
+    );
+    assert_eq!(
+        (live.collisions, live.edge_losses, live.edge_gains),
+        (again.collisions, again.edge_losses, again.edge_gains)
+    );
+    assert!(live.edge_losses > 0, "the run exercises the edge events");
+    // Figures the live run takes every tick, recomputed at the log rate: bounded by them.
+    assert!(again.min_pair_distance >= live.min_pair_distance);
+    assert!(again.edges_min >= live.edges_min && again.edges_max <= live.edges_max);
+    assert_eq!(again.duration_s, live.duration_s);
+}
+
+#[test]
+fn mcap_reads_back_with_the_expected_channels_schemas_and_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let live = run(dir.path());
+    let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
+    let rows = std::fs::read_to_string(dir.path().join("rigidity.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    let events = std::fs::read_to_string(dir.path().join("events.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut last_time = std::collections::BTreeMap::<String, u64>::new();
+    let mut scenes = 0;
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let channel = &message.channel;
+        let schema = channel.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(channel.message_encoding, "json");
+        assert_eq!(schema.encoding, "jsonschema");
+        let expected = sim::MCAP_CHANNELS
+            .iter()
+            .find(|(t, _)| *t == channel.topic)
+            .expect("known topic");
+        assert_eq!(schema.name, expected.1);
+        serde_json::from_slice::<Value>(&schema.data).expect("schema is JSON");
+        let body: Value = serde_json::from_slice(&message.data).unwrap();
+        // Timestamps are simulated time, non-decreasing per channel.
+        let previous = last_time
+            .insert(channel.topic.clone(), message.log_time)
+            .unwrap_or(0);
+        assert!(message.log_time >= previous || channel.topic == "/events");
+        assert!(message.log_time as f64 <= live.duration_s * 1e9 + 1.0);
+        if channel.topic == "/scene" {
+            scenes += 1;
+            check_scene_update(&body);
+        }
+        *counts.entry(channel.topic.clone()).or_default() += 1;
+    }
+    for topic in ["/rigidity", "/truth", "/agents", "/weights"] {
+        assert_eq!(counts[topic], rows, "{topic}");
+    }
+    assert_eq!(counts.get("/events").copied().unwrap_or(0), events);
+    // The scene at 10 Hz of the 50 Hz log.
+    assert_eq!(scenes, rows.div_ceil(5));
+}
+
+/// The fields of foxglove.SceneUpdate that Foxglove's 3D panel reads.
+fn check_scene_update(update: &Value) {
+    assert!(update["deletions"].is_array());
+    let entities = update["entities"].as_array().unwrap();
+    let ids: Vec<&str> = entities.iter().map(|e| e["id"].as_str().unwrap()).collect();
+    assert_eq!(ids, ["robots", "obstacles", "links"]);
+    for e in entities {
+        assert_eq!(e["frame_id"], "world");
+        for key in ["sec", "nsec"] {
+            assert!(e["timestamp"][key].is_u64() && e["lifetime"][key].is_u64());
+        }
+        for key in [
+            "metadata",
+            "arrows",
+            "cubes",
+            "spheres",
+            "cylinders",
+            "lines",
+            "triangles",
+            "texts",
+            "models",
+        ] {
+            assert!(e[key].is_array(), "entity lacks {key}");
+        }
+        assert!(e["frame_locked"].is_boolean());
+    }
+    let robots = entities[0]["spheres"].as_array().unwrap();
+    assert_eq!(robots.len(), 6);
+    for s in robots {
+        for key in ["x", "y", "z"] {
+            assert!(s["pose"]["position"][key].is_f64() && s["size"][key].is_f64());
+        }
+        assert!(s["pose"]["orientation"]["w"].is_f64() && s["color"]["a"].is_f64());
+    }
+    assert!(
+        !entities[1]["cylinders"].as_array().unwrap().is_empty(),
+        "pillars drawn"
+    );
+    let line = &entities[2]["lines"][0];
+    assert_eq!(line["type"], 2, "LINE_LIST");
+    let (points, colors) = (
+        line["points"].as_array().unwrap(),
+        line["colors"].as_array().unwrap(),
+    );
+    assert!(!points.is_empty() && points.len() % 2 == 0 && points.len() == colors.len());
+    for c in colors {
+        let (r, g) = (c["r"].as_f64().unwrap(), c["g"].as_f64().unwrap());
+        assert!((r + g - 1.0).abs() < 1e-9, "red → green by weight");
+    }
+}
+
+#[test]
+fn report_redraws_every_figure_from_a_good_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    run(dir.path());
+    report::report(dir.path()).unwrap();
+    for name in report::FIGURES {
+        let png = std::fs::read(dir.path().join(format!("{name}.png"))).unwrap();
+        assert!(
+            png.starts_with(b"\x89PNG") && png.len() > 10_000,
+            "{name}.png"
+        );
+        let svg = std::fs::read_to_string(dir.path().join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.contains("time [s]") || name == "trajectories_top",
+            "{name}.svg"
+        );
+    }
+}
+
+#[test]
+fn report_refuses_truncated_and_empty_directories_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    run(dir.path());
+    // Truncated: the last third of truth.csv gone, mid-line.
+    let truth = dir.path().join("truth.csv");
+    let text = std::fs::read_to_string(&truth).unwrap();
+    std::fs::write(&truth, &text[..text.len() * 2 / 3]).unwrap();
+    let error = report::report(dir.path()).unwrap_err().to_string();
+    assert!(error.contains("truth.csv"), "{error}");
+    // Truncated at a line end: fewer rows than rigidity.csv.
+    let whole_lines = &text[..text[..text.len() / 2].rfind('\n').unwrap() + 1];
+    std::fs::write(&truth, whole_lines).unwrap();
+    let error = report::report(dir.path()).unwrap_err().to_string();
+    assert!(
+        error.contains("truth.csv") && error.contains("truncated"),
+        "{error}"
+    );
+    std::fs::write(&truth, &text).unwrap();
+    // A file missing.
+    std::fs::remove_file(dir.path().join("weights.csv")).unwrap();
+    let error = report::report(dir.path()).unwrap_err().to_string();
+    assert!(
+        error.contains("weights.csv") && error.contains("missing"),
+        "{error}"
+    );
+    // An empty directory.
+    let empty = tempfile::tempdir().unwrap();
+    let error = report::report(empty.path()).unwrap_err().to_string();
+    assert!(
+        error.contains("config.toml") && error.contains("missing"),
+        "{error}"
+    );
+    // An empty CSV.
+    let partial = tempfile::tempdir().unwrap();
+    run(partial.path());
+    std::fs::write(partial.path().join("rigidity.csv"), "").unwrap();
+    let error = report::report(partial.path()).unwrap_err().to_string();
+    assert!(
+        error.contains("rigidity.csv") && error.contains("empty"),
+        "{error}"
+    );
+}
