@@ -104,6 +104,7 @@ fn paper_estimator_holds_rigidity_with_its_own_gains_and_step() {
             "rates.agent_hz=5000",
             "rates.physics_hz=5000",
             "controller.warmup=10",
+            "potential.gain=20",
         ],
         dir.path(),
     );
