@@ -31,7 +31,12 @@ fn bench(c: &mut Criterion) {
         // it on a converged state with the team held in warm-up.
         (
             "agent step, paper",
-            vec!["estimator.mode=paper", "controller.warmup=20"],
+            vec![
+                "estimator.mode=paper",
+                "rates.agent_hz=5000",
+                "rates.physics_hz=5000",
+                "controller.warmup=20",
+            ],
         ),
     ] {
         let (sim, dt) = running(&overrides, 10.0);

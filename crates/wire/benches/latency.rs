@@ -198,8 +198,11 @@ fn main() {
         rt50 / bare50,
         rt99 / bare99
     );
+    // The nodes must be gone before the runs' domains can be closed.
+    drop(pings);
     for k in 0..2 {
         let run = Run::new(&format!("{run_id}-{k}"), 2).unwrap();
-        let _ = wire::close_run(run.config(), &run.prefix());
+        let left = wire::close_run(run.config(), &run.prefix()).unwrap();
+        assert!(left.is_empty(), "left behind: {left:?}");
     }
 }
