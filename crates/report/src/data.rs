@@ -138,15 +138,7 @@ impl RunData {
                 .collect()
         };
         let hats: Vec<String> = (0..n).map(|i| format!("lambda7_hat_{i}")).collect();
-        let mut rigidity_keys: Vec<&str> = vec![
-            "t_s",
-            "lambda7",
-            "lambda8",
-            "lambda_gap",
-            "edges",
-            "e_lambda",
-            "e_lambda_rel",
-        ];
+        let mut rigidity_keys: Vec<&str> = sim::RIGIDITY_COLUMNS.to_vec();
         rigidity_keys.extend(hats.iter().map(String::as_str));
         let truth_names = per(
             "robot",

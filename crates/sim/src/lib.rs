@@ -17,7 +17,7 @@ use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
 pub use mcap_log::MCAP_CHANNELS;
-pub use recorder::Recorder;
+pub use recorder::{RIGIDITY_COLUMNS, Recorder};
 pub use summary::{MessageStats, Summary, percentile};
 
 #[derive(Debug, thiserror::Error)]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use agent_pipeline::AgentState;
 use rigidity::Vec3;
-use rigidity::weights::{PairWeight, weighted_framework};
+use rigidity::weights::{Clearances, PairWeight, pair_weights_from, weighted_framework};
 use scenario::Scenario;
 use serde::Serialize;
 use world::World;
@@ -111,8 +111,35 @@ struct Sample {
     edges: usize,
 }
 
+/// What the simulation thread hands over at a logged instant: copies of the state, no
+/// computation (the truth figures are computed on the writer thread).
+struct Snapshot {
+    time: f64,
+    positions: Vec<Vec3>,
+    references: Vec<Vec3>,
+    velocities: Vec<Vec3>,
+    clearances: Clearances,
+    /// Per agent id, its last broadcast.
+    states: Vec<Option<AgentState>>,
+    commands: Vec<Vec3>,
+    live: Vec<bool>,
+}
+
+/// The summary's time series, accumulated on the writer thread.
+#[derive(Default)]
+struct Accumulators {
+    lambda7: Vec<f64>,
+    gap: Vec<f64>,
+    e_lambda: Vec<f64>,
+    e_lambda_rel: Vec<f64>,
+    position_error: Vec<f64>,
+    position_error_max: f64,
+    tracking_error: Vec<f64>,
+    tracking_error_max: f64,
+}
+
 enum Job {
-    Sample(Box<Sample>),
+    Sample(Box<Snapshot>),
     /// Write the events, close every file.
     Finish(Vec<(f64, String, String)>),
 }
@@ -131,6 +158,8 @@ struct Files {
     rows_since_flush: usize,
     samples: usize,
     row: Vec<f64>,
+    scenario: Scenario,
+    stats: Accumulators,
 }
 
 /// Rate of the 3D scene in `run.mcap`, Hz (at most the log rate).
@@ -316,17 +345,136 @@ impl Files {
     }
 
     /// The writer thread: every job in order; the first error ends it and is returned.
-    fn run(mut self, jobs: mpsc::Receiver<Job>) -> Result<(), SimError> {
+    fn run(mut self, jobs: mpsc::Receiver<Job>) -> Result<Accumulators, SimError> {
         for job in jobs {
             match job {
-                Job::Sample(sample) => self.write(&sample)?,
-                Job::Finish(events) => return self.finish(events),
+                Job::Sample(snapshot) => {
+                    let sample = self.evaluate(&snapshot)?;
+                    self.write(&sample)?;
+                }
+                Job::Finish(events) => {
+                    self.finish(events)?;
+                    return Ok(self.stats);
+                }
             }
         }
         // The recorder went away without finishing (a panic): keep what was written.
-        self.flush()
+        self.flush()?;
+        Ok(self.stats)
+    }
+
+    /// The truth at a logged instant against the agents' estimates: true λ7 of the live
+    /// team's weighted framework, e_λ, position and tracking errors.
+    fn evaluate(&mut self, snap: &Snapshot) -> Result<Sample, SimError> {
+        let time = snap.time;
+        let positions = &snap.positions;
+        let n = positions.len();
+        let state = |i: usize| snap.states.get(i).copied().flatten();
+        let pairs = pair_weights_from(&self.scenario.weights, positions, &snap.clearances, false);
+
+        // The live team's framework (everyone, unless an agent process died).
+        let live: Vec<usize> = (0..n).filter(|&i| snap.live[i]).collect();
+        let index = |i: usize| live.iter().position(|&j| j == i);
+        let live_pairs: Vec<PairWeight> = pairs
+            .iter()
+            .filter_map(|p| {
+                let (u, v) = (index(p.u)?, index(p.v)?);
+                Some(PairWeight { u, v, ..p.clone() })
+            })
+            .collect();
+        let live_positions: Vec<Vec3> = live.iter().map(|&i| positions[i]).collect();
+        let diverged = || SimError::Diverged {
+            time,
+            dir: self.dir.clone(),
+        };
+        let spectrum = weighted_framework(live_positions, &live_pairs)
+            .map_err(|_| diverged())?
+            .spectrum();
+        let lambda7 = spectrum.lambda7();
+        let lambda8 = spectrum.lambda8().ok_or_else(diverged)?;
+        let edges = live_pairs.iter().filter(|p| p.weight > 0.0).count();
+        let e_lambda = mean(
+            &live
+                .iter()
+                .filter_map(|&i| state(i))
+                .map(|s| (lambda7 - s.lambda7_hat).abs())
+                .collect::<Vec<_>>(),
+        );
+        let e_lambda_rel = e_lambda / lambda7;
+
+        // Relative to the special agent (the common origin), or the first live agent once
+        // the special one is gone.
+        let special = self.scenario.agents.special;
+        let origin = if snap.live[special] { special } else { live[0] };
+        let errors: Vec<f64> = live
+            .iter()
+            .filter(|&&i| i != origin)
+            .filter_map(|&i| {
+                let estimated = state(i)?.position - state(origin)?.position;
+                Some((estimated - (positions[i] - positions[origin])).norm())
+            })
+            .collect();
+        let tracking = mean(
+            &snap
+                .references
+                .iter()
+                .zip(positions)
+                .map(|(r, p)| (r - p).norm())
+                .collect::<Vec<_>>(),
+        );
+
+        let st = &mut self.stats;
+        st.lambda7.push(lambda7);
+        st.gap.push(lambda8 - lambda7);
+        st.tracking_error.push(tracking);
+        st.tracking_error_max = st.tracking_error_max.max(tracking);
+        if time >= self.scenario.controller.warmup {
+            st.e_lambda.push(e_lambda);
+            st.e_lambda_rel.push(e_lambda_rel);
+            st.position_error.push(mean(&errors));
+            st.position_error_max = st.position_error_max.max(max(&errors));
+        }
+        Ok(Sample {
+            time,
+            references: snap.references.clone(),
+            velocities: snap.velocities.clone(),
+            pairs: pairs
+                .iter()
+                .map(|p| {
+                    let f = p.factors;
+                    (
+                        p.u,
+                        p.v,
+                        p.weight,
+                        [f.alpha, f.beta, f.gamma_range, f.gamma_los],
+                    )
+                })
+                .collect(),
+            agents: (0..n)
+                .map(|i| {
+                    Some((
+                        state(i).filter(|_| snap.live[i])?,
+                        snap.commands.get(i).copied().unwrap_or_default(),
+                    ))
+                })
+                .collect(),
+            positions: positions.clone(),
+            figures: [lambda7, lambda8, e_lambda, e_lambda_rel],
+            edges,
+        })
     }
 }
+
+/// The fixed columns of `rigidity.csv`; `lambda7_hat_<i>` per agent follow.
+pub const RIGIDITY_COLUMNS: [&str; 7] = [
+    "t_s",
+    "lambda7",
+    "lambda8",
+    "lambda_gap",
+    "edges",
+    "e_lambda",
+    "e_lambda_rel",
+];
 
 /// `meta.json`: what produced the run directory.
 #[derive(Debug, Clone, Serialize)]
@@ -361,15 +509,9 @@ pub struct Recorder {
     dir: PathBuf,
     meta: Meta,
     jobs: Option<mpsc::SyncSender<Job>>,
-    writer: Option<JoinHandle<Result<(), SimError>>>,
-    lambda7: Vec<f64>,
-    gap: Vec<f64>,
-    e_lambda: Vec<f64>,
-    e_lambda_rel: Vec<f64>,
-    position_error: Vec<f64>,
-    position_error_max: f64,
-    tracking_error: Vec<f64>,
-    tracking_error_max: f64,
+    writer: Option<JoinHandle<Result<Accumulators, SimError>>>,
+    /// The writer thread's accumulators, once it has finished.
+    stats: Option<Accumulators>,
     edges_min: u64,
     edges_max: u64,
     events: Vec<(f64, String, String)>,
@@ -393,15 +535,7 @@ impl Recorder {
             dir,
             "rigidity.csv",
             &header(
-                &[
-                    "t_s",
-                    "lambda7",
-                    "lambda8",
-                    "lambda_gap",
-                    "edges",
-                    "e_lambda",
-                    "e_lambda_rel",
-                ],
+                &RIGIDITY_COLUMNS,
                 (0..n).map(|i| format!("lambda7_hat_{i}")),
             ),
         )?;
@@ -476,6 +610,12 @@ impl Recorder {
             rows_since_flush: 0,
             samples: 0,
             row: Vec::new(),
+            scenario: scenario.clone(),
+            stats: Accumulators {
+                position_error_max: f64::NAN,
+                tracking_error_max: f64::NAN,
+                ..Accumulators::default()
+            },
         };
         // Bounded (a few MB of samples): a writer that falls far behind then slows the
         // loop instead of growing memory without end.
@@ -490,14 +630,7 @@ impl Recorder {
             meta,
             jobs: Some(jobs),
             writer: Some(writer),
-            lambda7: Vec::new(),
-            gap: Vec::new(),
-            e_lambda: Vec::new(),
-            e_lambda_rel: Vec::new(),
-            position_error: Vec::new(),
-            position_error_max: f64::NAN,
-            tracking_error: Vec::new(),
-            tracking_error_max: f64::NAN,
+            stats: None,
             edges_min: u64::MAX,
             edges_max: 0,
             events: Vec::new(),
@@ -522,108 +655,30 @@ impl Recorder {
     }
 
     /// One logged instant: the truth now against the estimates the agents broadcast last
-    /// (`states` in any order, at most one per agent id) and their commands.
+    /// (`states` in any order, at most one per agent id) and their commands. Only copies
+    /// the state; every figure is computed on the writer thread.
     pub fn log(
         &mut self,
         world: &World,
         states: &[AgentState],
         commands: &[Vec3],
     ) -> Result<(), SimError> {
-        let time = world.time();
-        let positions = world.positions();
-        let n = positions.len();
-        let state = |i: usize| states.iter().find(|s| s.id == i);
-        let pairs = world.truth_weights();
-
-        // The live team's framework (everyone, unless an agent process died).
-        let live: Vec<usize> = (0..n).filter(|&i| self.live[i]).collect();
-        let index = |i: usize| live.iter().position(|&j| j == i);
-        let live_pairs: Vec<PairWeight> = pairs
-            .iter()
-            .filter_map(|p| {
-                let (u, v) = (index(p.u)?, index(p.v)?);
-                Some(PairWeight { u, v, ..p.clone() })
-            })
-            .collect();
-        let live_positions: Vec<Vec3> = live.iter().map(|&i| positions[i]).collect();
-        let diverged = || SimError::Diverged {
-            time,
-            dir: self.dir.clone(),
-        };
-        let spectrum = weighted_framework(live_positions, &live_pairs)
-            .map_err(|_| diverged())?
-            .spectrum();
-        let lambda7 = spectrum.lambda7();
-        let lambda8 = spectrum.lambda8().ok_or_else(diverged)?;
-        let edges = live_pairs.iter().filter(|p| p.weight > 0.0).count();
-        let e_lambda = mean(
-            &live
-                .iter()
-                .filter_map(|&i| state(i))
-                .map(|s| (lambda7 - s.lambda7_hat).abs())
-                .collect::<Vec<_>>(),
-        );
-        let e_lambda_rel = e_lambda / lambda7;
-
-        // Relative to the special agent (the common origin), or the first live agent once
-        // the special one is gone.
-        let special = self.scenario.agents.special;
-        let origin = if self.live[special] { special } else { live[0] };
-        let errors: Vec<f64> = live
-            .iter()
-            .filter(|&&i| i != origin)
-            .filter_map(|&i| {
-                let estimated = state(i)?.position - state(origin)?.position;
-                Some((estimated - (positions[i] - positions[origin])).norm())
-            })
-            .collect();
-        let tracking = mean(
-            &world
-                .references()
-                .iter()
-                .zip(&positions)
-                .map(|(r, p)| (r - p).norm())
-                .collect::<Vec<_>>(),
-        );
-
-        self.lambda7.push(lambda7);
-        self.gap.push(lambda8 - lambda7);
-        self.tracking_error.push(tracking);
-        self.tracking_error_max = self.tracking_error_max.max(tracking);
-        if time >= self.scenario.controller.warmup {
-            self.e_lambda.push(e_lambda);
-            self.e_lambda_rel.push(e_lambda_rel);
-            self.position_error.push(mean(&errors));
-            self.position_error_max = self.position_error_max.max(max(&errors));
+        let n = world.n();
+        let mut by_id = vec![None; n];
+        for s in states.iter().filter(|s| s.id < n) {
+            by_id[s.id] = Some(*s);
         }
-
-        let sample = Sample {
-            time,
+        let snapshot = Snapshot {
+            time: world.time(),
+            positions: world.positions(),
             references: world.references().to_vec(),
             velocities: world.velocities(),
-            pairs: pairs
-                .iter()
-                .map(|p| {
-                    let f = p.factors;
-                    (
-                        p.u,
-                        p.v,
-                        p.weight,
-                        [f.alpha, f.beta, f.gamma_range, f.gamma_los],
-                    )
-                })
-                .collect(),
-            agents: (0..n)
-                .map(|i| {
-                    let s = state(i).filter(|_| self.live[i])?;
-                    Some((*s, commands.get(i).copied().unwrap_or_default()))
-                })
-                .collect(),
-            positions,
-            figures: [lambda7, lambda8, e_lambda, e_lambda_rel],
-            edges,
+            clearances: world.clearances(),
+            states: by_id,
+            commands: commands.to_vec(),
+            live: self.live.clone(),
         };
-        self.send(Job::Sample(Box::new(sample)))
+        self.send(Job::Sample(Box::new(snapshot)))
     }
 
     /// Hands a job to the writer thread; if it stopped on an error, returns that error.
@@ -642,7 +697,10 @@ impl Recorder {
     fn join_writer(&mut self) -> Result<(), SimError> {
         self.jobs = None;
         match self.writer.take().map(JoinHandle::join) {
-            Some(Ok(result)) => result,
+            Some(Ok(result)) => {
+                self.stats = Some(result?);
+                Ok(())
+            }
             Some(Err(_)) => Err(SimError::Io {
                 path: self.dir.clone(),
                 source: std::io::Error::other("the recorder thread panicked"),
@@ -672,39 +730,6 @@ impl Recorder {
         exit: &ExitReason,
         messages: Option<MessageStats>,
     ) -> Result<Summary, SimError> {
-        let lambda_min = self.scenario.potential.lambda_min;
-        let below = self.lambda7.iter().filter(|&&l| l <= lambda_min).count();
-        let duration_s = world.time();
-        let summary = Summary {
-            scenario: self.scenario.name.clone(),
-            seed: self.scenario.seed,
-            estimator: self.scenario.estimator.mode.as_str().to_owned(),
-            completed: *exit == ExitReason::Completed,
-            exit_reason: exit.describe(),
-            lambda_min,
-            lambda7_min: self.lambda7.iter().copied().fold(f64::INFINITY, f64::min),
-            lambda7_below_min_fraction: below as f64 / self.lambda7.len().max(1) as f64,
-            lambda_gap_min: self.gap.iter().copied().fold(f64::INFINITY, f64::min),
-            e_lambda_mean: mean(&self.e_lambda),
-            e_lambda_p95: percentile(&self.e_lambda, 0.95),
-            e_lambda_rel_mean: mean(&self.e_lambda_rel),
-            e_lambda_rel_p95: percentile(&self.e_lambda_rel, 0.95),
-            position_error_mean: mean(&self.position_error),
-            position_error_max: self.position_error_max,
-            tracking_error_mean: mean(&self.tracking_error),
-            tracking_error_max: self.tracking_error_max,
-            min_pair_distance: world.min_pair_distance(),
-            collisions: world.collisions().len() as u64,
-            edges_min: self.edges_min,
-            edges_max: self.edges_max,
-            edge_losses: world.edge_losses(),
-            edge_gains: world.edge_gains(),
-            duration_s,
-            wall_s,
-            realtime_factor: duration_s / wall_s.max(1e-9),
-            messages,
-        };
-
         let mut rows: Vec<(f64, String, String)> = world
             .collisions()
             .iter()
@@ -720,6 +745,40 @@ impl Recorder {
         rows.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.send(Job::Finish(rows))?;
         self.join_writer()?;
+
+        let st = self.stats.take().expect("the writer thread finished");
+        let lambda_min = self.scenario.potential.lambda_min;
+        let below = st.lambda7.iter().filter(|&&l| l <= lambda_min).count();
+        let duration_s = world.time();
+        let summary = Summary {
+            scenario: self.scenario.name.clone(),
+            seed: self.scenario.seed,
+            estimator: self.scenario.estimator.mode.as_str().to_owned(),
+            completed: *exit == ExitReason::Completed,
+            exit_reason: exit.describe(),
+            lambda_min,
+            lambda7_min: st.lambda7.iter().copied().fold(f64::INFINITY, f64::min),
+            lambda7_below_min_fraction: below as f64 / st.lambda7.len().max(1) as f64,
+            lambda_gap_min: st.gap.iter().copied().fold(f64::INFINITY, f64::min),
+            e_lambda_mean: mean(&st.e_lambda),
+            e_lambda_p95: percentile(&st.e_lambda, 0.95),
+            e_lambda_rel_mean: mean(&st.e_lambda_rel),
+            e_lambda_rel_p95: percentile(&st.e_lambda_rel, 0.95),
+            position_error_mean: mean(&st.position_error),
+            position_error_max: st.position_error_max,
+            tracking_error_mean: mean(&st.tracking_error),
+            tracking_error_max: st.tracking_error_max,
+            min_pair_distance: world.min_pair_distance(),
+            collisions: world.collisions().len() as u64,
+            edges_min: self.edges_min,
+            edges_max: self.edges_max,
+            edge_losses: world.edge_losses(),
+            edge_gains: world.edge_gains(),
+            duration_s,
+            wall_s,
+            realtime_factor: duration_s / wall_s.max(1e-9),
+            messages,
+        };
 
         let path = self.dir.join("summary.json");
         let text = serde_json::to_string_pretty(&summary).expect("summary serializes");
