@@ -138,8 +138,12 @@ struct Accumulators {
     tracking_error_max: f64,
 }
 
+/// Snapshots handed over together: one wake-up of the writer thread per batch instead of
+/// one per logged instant (at 50 Hz, half a second of logs).
+const BATCH: usize = 25;
+
 enum Job {
-    Sample(Box<Snapshot>),
+    Samples(Vec<Snapshot>),
     /// Write the events, close every file.
     Finish(Vec<(f64, String, String)>),
 }
@@ -348,9 +352,11 @@ impl Files {
     fn run(mut self, jobs: mpsc::Receiver<Job>) -> Result<Accumulators, SimError> {
         for job in jobs {
             match job {
-                Job::Sample(snapshot) => {
-                    let sample = self.evaluate(&snapshot)?;
-                    self.write(&sample)?;
+                Job::Samples(batch) => {
+                    for snapshot in &batch {
+                        let sample = self.evaluate(snapshot)?;
+                        self.write(&sample)?;
+                    }
                 }
                 Job::Finish(events) => {
                     self.finish(events)?;
@@ -512,6 +518,8 @@ pub struct Recorder {
     writer: Option<JoinHandle<Result<Accumulators, SimError>>>,
     /// The writer thread's accumulators, once it has finished.
     stats: Option<Accumulators>,
+    /// Snapshots not yet handed over (fewer than a batch).
+    pending: Vec<Snapshot>,
     edges_min: u64,
     edges_max: u64,
     events: Vec<(f64, String, String)>,
@@ -619,7 +627,7 @@ impl Recorder {
         };
         // Bounded (a few MB of samples): a writer that falls far behind then slows the
         // loop instead of growing memory without end.
-        let (jobs, receiver) = mpsc::sync_channel(8192);
+        let (jobs, receiver) = mpsc::sync_channel(8192 / BATCH);
         let writer = std::thread::Builder::new()
             .name("recorder".to_owned())
             .spawn(move || files.run(receiver))
@@ -631,6 +639,7 @@ impl Recorder {
             jobs: Some(jobs),
             writer: Some(writer),
             stats: None,
+            pending: Vec::with_capacity(BATCH),
             edges_min: u64::MAX,
             edges_max: 0,
             events: Vec::new(),
@@ -678,7 +687,12 @@ impl Recorder {
             commands: commands.to_vec(),
             live: self.live.clone(),
         };
-        self.send(Job::Sample(Box::new(snapshot)))
+        self.pending.push(snapshot);
+        if self.pending.len() >= BATCH {
+            let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH));
+            self.send(Job::Samples(batch))?;
+        }
+        Ok(())
     }
 
     /// Hands a job to the writer thread; if it stopped on an error, returns that error.
@@ -743,6 +757,8 @@ impl Recorder {
         );
         rows.append(&mut self.events);
         rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let rest = std::mem::take(&mut self.pending);
+        self.send(Job::Samples(rest))?;
         self.send(Job::Finish(rows))?;
         self.join_writer()?;
 
