@@ -286,13 +286,7 @@ fn run(args: &Args) -> Result<u8> {
         return cleanup(args.run_id.as_deref());
     }
     let config = args.config.as_ref().expect("clap requires --config");
-    let mut overrides = args.overrides.clone();
-    if let Some(d) = args.duration {
-        overrides.push(format!("duration={d}"));
-    }
-    if let Some(s) = args.seed {
-        overrides.push(format!("seed={s}"));
-    }
+    let overrides = scenario::with_run_flags(&args.overrides, args.duration, args.seed);
     let (scenario, _) = sim::load_checked(config, &overrides)?;
     if args.print_agents {
         println!("{}", scenario.n());

@@ -11,7 +11,7 @@ mod overrides;
 mod validate;
 
 pub use config::*;
-pub use overrides::apply_override;
+pub use overrides::{apply_override, with_run_flags};
 pub use validate::{StartReport, start_report};
 
 use std::path::Path;

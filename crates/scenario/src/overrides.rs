@@ -86,3 +86,16 @@ fn parse_value(raw: &str) -> toml::Value {
         Err(_) => toml::Value::String(raw.to_owned()),
     }
 }
+
+/// The `--set` list of a command line plus its `--duration` and `--seed` shorthands (which
+/// win, being applied last).
+pub fn with_run_flags(
+    overrides: &[String],
+    duration: Option<f64>,
+    seed: Option<u64>,
+) -> Vec<String> {
+    let mut all = overrides.to_vec();
+    all.extend(duration.map(|d| format!("duration={d}")));
+    all.extend(seed.map(|s| format!("seed={s}")));
+    all
+}

@@ -81,13 +81,7 @@ pub fn check(args: &CheckArgs) -> Result<()> {
 }
 
 pub fn run(args: &SimArgs) -> Result<()> {
-    let mut overrides = args.overrides.clone();
-    if let Some(d) = args.duration {
-        overrides.push(format!("duration={d}"));
-    }
-    if let Some(s) = args.seed {
-        overrides.push(format!("seed={s}"));
-    }
+    let overrides = scenario::with_run_flags(&args.overrides, args.duration, args.seed);
     let (scenario, report) = sim::load_checked(&args.config, &overrides)?;
     let out = match &args.out {
         Some(dir) => dir.clone(),

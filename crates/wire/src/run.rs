@@ -40,6 +40,15 @@ pub type Ipc = ipc::Service;
 pub type PubSub<T> = publish_subscribe::PortFactory<Ipc, T, ()>;
 pub type Event = event::PortFactory<Ipc>;
 
+/// Sizes of a publish-subscribe service: subscribers, nodes (room is left for a recorder
+/// or an inspecting tool), and each subscriber's buffer in samples.
+#[derive(Debug, Clone, Copy)]
+struct PubSubQos {
+    subscribers: usize,
+    nodes: usize,
+    buffer: usize,
+}
+
 /// One run: its id, its iceoryx2 configuration (with the run's prefix) and the QoS of its
 /// services, sized from the team.
 #[derive(Debug, Clone)]
@@ -117,60 +126,72 @@ impl Run {
     // mismatch would make iceoryx2 refuse to open the service. "+ 2" leaves room for a
     // recorder or an inspecting tool.
 
-    /// `agent/<i>/sense`: world-sim → agent i.
-    pub fn sense(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<SenseMsg>, WireError> {
-        let topic = format!("agent/{agent}/sense");
-        node.service_builder(&self.name(&topic)?)
-            .publish_subscribe::<SenseMsg>()
+    /// A publish-subscribe service of this run with one publisher.
+    fn pubsub<T: core::fmt::Debug + ZeroCopySend>(
+        &self,
+        node: &Node<Ipc>,
+        topic: &str,
+        qos: PubSubQos,
+    ) -> Result<PubSub<T>, WireError> {
+        node.service_builder(&self.name(topic)?)
+            .publish_subscribe::<T>()
             .max_publishers(1)
-            .max_subscribers(2)
-            .max_nodes(4)
-            .subscriber_max_buffer_size(4)
+            .max_subscribers(qos.subscribers)
+            .max_nodes(qos.nodes)
+            .subscriber_max_buffer_size(qos.buffer)
             .history_size(0)
             .open_or_create()
             .map_err(ipc(topic))
+    }
+
+    /// `agent/<i>/sense`: world-sim → agent i.
+    pub fn sense(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<SenseMsg>, WireError> {
+        self.pubsub(
+            node,
+            &format!("agent/{agent}/sense"),
+            PubSubQos {
+                subscribers: 2,
+                nodes: 4,
+                buffer: 4,
+            },
+        )
     }
 
     /// `agent/<i>/state`: agent i → every other agent and world-sim. A buffer of several
     /// ticks: a fast neighbour may publish tick k before a slow one reads tick k − 1.
     pub fn state(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<StateMsg>, WireError> {
-        let topic = format!("agent/{agent}/state");
-        node.service_builder(&self.name(&topic)?)
-            .publish_subscribe::<StateMsg>()
-            .max_publishers(1)
-            .max_subscribers(self.agents + 2)
-            .max_nodes(self.agents + 3)
-            .subscriber_max_buffer_size(8)
-            .history_size(0)
-            .open_or_create()
-            .map_err(ipc(topic))
+        let qos = PubSubQos {
+            subscribers: self.agents + 2,
+            nodes: self.agents + 3,
+            buffer: 8,
+        };
+        self.pubsub(node, &format!("agent/{agent}/state"), qos)
     }
 
     /// `agent/<i>/cmd`: agent i → world-sim.
     pub fn cmd(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<CmdMsg>, WireError> {
-        let topic = format!("agent/{agent}/cmd");
-        node.service_builder(&self.name(&topic)?)
-            .publish_subscribe::<CmdMsg>()
-            .max_publishers(1)
-            .max_subscribers(2)
-            .max_nodes(4)
-            .subscriber_max_buffer_size(8)
-            .history_size(0)
-            .open_or_create()
-            .map_err(ipc(topic))
+        self.pubsub(
+            node,
+            &format!("agent/{agent}/cmd"),
+            PubSubQos {
+                subscribers: 2,
+                nodes: 4,
+                buffer: 8,
+            },
+        )
     }
 
     /// `world/truth`: world-sim → recorders. Agents never open it.
     pub fn truth(&self, node: &Node<Ipc>) -> Result<PubSub<TruthMsg>, WireError> {
-        node.service_builder(&self.name("world/truth")?)
-            .publish_subscribe::<TruthMsg>()
-            .max_publishers(1)
-            .max_subscribers(2)
-            .max_nodes(4)
-            .subscriber_max_buffer_size(4)
-            .history_size(0)
-            .open_or_create()
-            .map_err(ipc("world/truth"))
+        self.pubsub(
+            node,
+            "world/truth",
+            PubSubQos {
+                subscribers: 2,
+                nodes: 4,
+                buffer: 4,
+            },
+        )
     }
 
     /// `agent/<i>/wake`: world-sim tells agent i that its measurements are out.
