@@ -140,14 +140,8 @@ impl RunData {
         let hats: Vec<String> = (0..n).map(|i| format!("lambda7_hat_{i}")).collect();
         let mut rigidity_keys: Vec<&str> = sim::RIGIDITY_COLUMNS.to_vec();
         rigidity_keys.extend(hats.iter().map(String::as_str));
-        let truth_names = per(
-            "robot",
-            &["ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m"],
-        );
-        let agent_names = per(
-            "agent",
-            &["px_hat_m", "py_hat_m", "pz_hat_m", "lambda7_hat"],
-        );
+        let truth_names = per("robot", &sim::TRUTH_QUANTITIES);
+        let agent_names = per("agent", &sim::AGENT_QUANTITIES);
         let rigidity = Table::load(&dir.join("rigidity.csv"), &rigidity_keys)?;
         let truth = Table::load(
             &dir.join("truth.csv"),
@@ -157,7 +151,18 @@ impl RunData {
             &dir.join("agents.csv"),
             &agent_names.iter().map(String::as_str).collect::<Vec<_>>(),
         )?;
-        let weights = Table::load(&dir.join("weights.csv"), &["t_s", "w_0_1"])?;
+        let weight_names: Vec<String> = (0..n)
+            .flat_map(|u| (u + 1..n).map(move |v| (u, v)))
+            .flat_map(|(u, v)| {
+                sim::WEIGHT_QUANTITIES
+                    .iter()
+                    .map(move |q| format!("{q}_{u}_{v}"))
+            })
+            .collect();
+        let weights = Table::load(
+            &dir.join("weights.csv"),
+            &weight_names.iter().map(String::as_str).collect::<Vec<_>>(),
+        )?;
         for table in [&truth, &agents, &weights] {
             if table.rows() != rigidity.rows() {
                 return Err(ReportError::Malformed {

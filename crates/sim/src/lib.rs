@@ -17,7 +17,9 @@ use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
 pub use mcap_log::MCAP_CHANNELS;
-pub use recorder::{RIGIDITY_COLUMNS, Recorder};
+pub use recorder::{
+    AGENT_QUANTITIES, RIGIDITY_COLUMNS, Recorder, TRUTH_QUANTITIES, WEIGHT_QUANTITIES,
+};
 pub use summary::{MessageStats, Summary, percentile};
 
 #[derive(Debug, thiserror::Error)]

@@ -482,6 +482,28 @@ pub const RIGIDITY_COLUMNS: [&str; 7] = [
     "e_lambda_rel",
 ];
 
+/// Per-robot columns of `truth.csv`, as `robot<i>_<quantity>`.
+pub const TRUTH_QUANTITIES: [&str; 9] = [
+    "ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps",
+];
+
+/// Per-agent columns of `agents.csv`, as `agent<i>_<quantity>`.
+pub const AGENT_QUANTITIES: [&str; 10] = [
+    "px_hat_m",
+    "py_hat_m",
+    "pz_hat_m",
+    "vx_hat",
+    "vy_hat",
+    "vz_hat",
+    "lambda7_hat",
+    "cmd_x_mps",
+    "cmd_y_mps",
+    "cmd_z_mps",
+];
+
+/// Per-pair columns of `weights.csv`, as `<quantity>_<u>_<v>`.
+pub const WEIGHT_QUANTITIES: [&str; 5] = ["w", "alpha", "beta", "gamma_range", "gamma_los"];
+
 /// `meta.json`: what produced the run directory.
 #[derive(Debug, Clone, Serialize)]
 pub struct Meta {
@@ -552,13 +574,7 @@ impl Recorder {
             "truth.csv",
             &header(
                 &["t_s"],
-                (0..n).flat_map(|i| {
-                    [
-                        "ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "vx_mps", "vy_mps",
-                        "vz_mps",
-                    ]
-                    .map(|q| format!("robot{i}_{q}"))
-                }),
+                (0..n).flat_map(|i| TRUTH_QUANTITIES.map(|q| format!("robot{i}_{q}"))),
             ),
         )?;
         let agents = Table::create(
@@ -566,21 +582,7 @@ impl Recorder {
             "agents.csv",
             &header(
                 &["t_s"],
-                (0..n).flat_map(|i| {
-                    [
-                        "px_hat_m",
-                        "py_hat_m",
-                        "pz_hat_m",
-                        "vx_hat",
-                        "vy_hat",
-                        "vz_hat",
-                        "lambda7_hat",
-                        "cmd_x_mps",
-                        "cmd_y_mps",
-                        "cmd_z_mps",
-                    ]
-                    .map(|q| format!("agent{i}_{q}"))
-                }),
+                (0..n).flat_map(|i| AGENT_QUANTITIES.map(|q| format!("agent{i}_{q}"))),
             ),
         )?;
         let weights = Table::create(
@@ -588,10 +590,9 @@ impl Recorder {
             "weights.csv",
             &header(
                 &["t_s"],
-                rigidity::complete_graph(n).into_iter().flat_map(|[u, v]| {
-                    ["w", "alpha", "beta", "gamma_range", "gamma_los"]
-                        .map(|q| format!("{q}_{u}_{v}"))
-                }),
+                rigidity::complete_graph(n)
+                    .into_iter()
+                    .flat_map(|[u, v]| WEIGHT_QUANTITIES.map(|q| format!("{q}_{u}_{v}"))),
             ),
         )?;
         let meta = Meta {

@@ -349,3 +349,12 @@ pub fn wait(
         }),
     }
 }
+
+/// Logs of a runtime process to stderr at `level` (`error`, `warn`, `info`, `debug`,
+/// `trace`, or a tracing filter directive).
+pub fn init_logging(level: &str) {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::new(level))
+        .with_writer(std::io::stderr)
+        .init();
+}
