@@ -1,12 +1,11 @@
-use rigidity::Vec3;
+//! PI average consensus (eqs. 26–33, vectorized over the channels of [`CHANNELS`]).
 
-/// Consensus channels, each tracking the team average of one local quantity:
-/// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
-/// `9..12` `p̂_i`, `12..18` the second moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`.
-/// The paper's estimator needs the first nine; the projected one all eighteen, the last
-/// nine giving the Gram matrix `TᵀT/n`.
-pub const CHANNELS: usize = 18;
-pub const PAPER_CHANNELS: usize = 9;
+use messages::{AgentState, Vec3};
+pub use messages::{CHANNELS, PAPER_CHANNELS};
+use scenario::EstimatorMode;
+
+use crate::AgentConfig;
+use crate::neighbours::Neighbour;
 
 /// The local inputs `u_i` of the consensus filters for position estimate `q = p̂_i` and
 /// eigenvector estimate `v = v̂_i`. Channels 3..6 equal the paper's `z^xy`, `z^xz` and
@@ -65,4 +64,34 @@ pub fn pi_consensus_derivative<'a>(
         dw[c] = -k_i * z_diff[c];
     }
     (dz, dw)
+}
+
+/// How many channels an estimator mode needs: the paper's nine, or all eighteen (the
+/// projected form's Gram matrix).
+pub(crate) fn channels(mode: EstimatorMode) -> usize {
+    match mode {
+        EstimatorMode::Paper => PAPER_CHANNELS,
+        EstimatorMode::Projected => CHANNELS,
+    }
+}
+
+/// `(ż_i, ẇ_i)` of this agent's consensus filters on its inputs of this tick.
+pub(crate) fn consensus_rates(
+    cfg: &AgentConfig,
+    own: &AgentState,
+    neighbours: &[Neighbour],
+) -> ([f64; CHANNELS], [f64; CHANNELS]) {
+    let c = cfg.consensus;
+    pi_consensus_derivative(
+        c.gamma,
+        c.k_p,
+        c.k_i,
+        channels(cfg.mode),
+        &consensus_inputs(&own.position, &own.eigenvector),
+        &own.consensus_z,
+        &own.consensus_w,
+        neighbours
+            .iter()
+            .map(|nb| (&nb.state.consensus_z, &nb.state.consensus_w)),
+    )
 }

@@ -8,13 +8,23 @@
 //! broadcast only while the link to it is sensed. The same code runs in the in-process
 //! simulation and in the per-robot processes.
 
-mod agent;
-mod consensus;
-mod inputs;
+//!
+//! Reading order, as the paper: [`Agent::step`] (`agent.rs`) calls, in turn,
+//! `neighbours.rs` (who is sensed), `controller.rs` (collision factor, weights, eq. 34),
+//! `eigen.rs` (power iteration, λ̂7), `position.rs` (eq. 25), `consensus.rs` (26–33) and
+//! `anchors.rs` (ι, κ).
 
-pub use agent::{Agent, AgentConfig, AgentOutput, AgentState, MAX_ANCHORS};
+mod agent;
+mod anchors;
+mod consensus;
+mod controller;
+mod eigen;
+mod neighbours;
+mod position;
+
+pub use agent::{Agent, AgentConfig};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};
-pub use inputs::{LinkMeasurement, Measurements};
+pub use messages::{AgentOutput, AgentState, LinkMeasurement, MAX_ANCHORS, Measurements};
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};

@@ -9,12 +9,12 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use agent_pipeline::{AgentState, CHANNELS};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use messages::{AgentState, CHANNELS};
 use rigidity::Vec3;
 use wire::{Ipc, Run, StateMsg};
 

@@ -1,5 +1,5 @@
-use agent_pipeline::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
 use iceoryx2::prelude::*;
+use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
 use rigidity::Vec3;
 
 /// Largest team a run supports (fixed capacities of the messages).

@@ -1,4 +1,4 @@
-use agent_pipeline::{LinkMeasurement, Measurements};
+use messages::{LinkMeasurement, Measurements};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};

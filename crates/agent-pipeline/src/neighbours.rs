@@ -1,0 +1,53 @@
+//! The neighbours an agent uses at one step: partners it senses whose broadcast it holds.
+
+use messages::{AgentState, LinkMeasurement, Measurements, Vec3};
+use rigidity::weights::WeightParams;
+
+/// Per-neighbour quantities of one step.
+pub(crate) struct Neighbour<'a> {
+    pub link: &'a LinkMeasurement,
+    pub state: &'a AgentState,
+    /// `p̂_i − p̂_j` scaled to the measured range `ℓ_ij`.
+    pub offset: Vec3,
+    /// Unit vector of `offset`.
+    pub unit: Vec3,
+    /// Collision factor term `s(ℓ_ij)` and its derivative.
+    pub proximity: (f64, f64),
+}
+
+/// Agent `id`'s sensed partners paired with their broadcasts (any list; a partner whose
+/// broadcast is missing is left out, so are broadcasts of partners not sensed).
+pub(crate) fn sensed_neighbours<'a>(
+    id: usize,
+    own: &AgentState,
+    weights: &WeightParams,
+    measurements: &'a Measurements,
+    broadcasts: &'a [AgentState],
+) -> Vec<Neighbour<'a>> {
+    measurements
+        .links
+        .iter()
+        .filter_map(|link| {
+            let state = broadcasts
+                .iter()
+                .find(|s| s.id == link.partner && s.id != id)?;
+            let offset = own.position - state.position;
+            let norm = offset.norm();
+            let unit = if norm > 1e-9 {
+                offset / norm
+            } else {
+                Vec3::zeros()
+            };
+            Some(Neighbour {
+                link,
+                state,
+                // Direction from the estimates, length from the measured range: the
+                // same at convergence, and 𝓡̂ (so the explicit step's stiffness) stays
+                // bounded by the sensing range while the estimates are off.
+                offset: unit * link.range,
+                unit,
+                proximity: weights.clearance_factor(link.range),
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,84 @@
+//! What crosses between an agent and the rest of a run, in the pipeline's own types: the
+//! measurements an agent receives each tick ([`Measurements`]) and the state it broadcasts
+//! to its neighbours ([`AgentState`]). The world produces the first, the pipeline both,
+//! the wire converts them to fixed-capacity messages. Vectors are world-aligned, SI units.
+
+/// A 3-vector in the world-aligned frame (the same type as `rigidity::Vec3`).
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// Consensus channels, each tracking the team average of one local quantity:
+/// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
+/// `9..12` `p̂_i`, `12..18` the second moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`.
+/// The paper's estimator needs the first nine; the projected one all eighteen, the last
+/// nine giving the Gram matrix `TᵀT/n`.
+pub const CHANNELS: usize = 18;
+pub const PAPER_CHANNELS: usize = 9;
+
+/// The special agent anchors two neighbours (ι, κ).
+pub const MAX_ANCHORS: usize = 2;
+
+/// What an agent broadcasts to its neighbours after each step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentState {
+    pub id: usize,
+    /// The tick this state was computed at (neighbours use it at tick + 1).
+    pub tick: u64,
+    /// `p̂_i`: estimated position relative to the common origin.
+    pub position: Vec3,
+    /// `v̂_i`: this agent's block of the rigidity eigenvector estimate.
+    pub eigenvector: Vec3,
+    pub consensus_z: [f64; CHANNELS],
+    pub consensus_w: [f64; CHANNELS],
+    /// `λ̂7_i` (Corollary V.4).
+    pub lambda7_hat: f64,
+    /// `c_i`, the collision factor (α is 2-hop information).
+    pub collision_factor: f64,
+    /// Special agent only: `(ι, m_ι)`, `(κ, m_κ)` with `m = p − p_ic` measured.
+    pub anchors: [Option<(usize, Vec3)>; MAX_ANCHORS],
+}
+
+impl AgentState {
+    /// Whether every number a neighbour or the recorder reads is finite.
+    pub fn is_finite(&self) -> bool {
+        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        finite(&self.position) && finite(&self.eigenvector) && self.lambda7_hat.is_finite()
+    }
+}
+
+/// One step's result: the velocity command and the state to broadcast.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentOutput {
+    pub command: Vec3,
+    pub state: AgentState,
+}
+
+/// One sensed link `i–j` as agent i sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkMeasurement {
+    pub partner: usize,
+    /// Measured range `ℓ_ij`, metres (noisy).
+    pub range: f64,
+    /// Line-of-sight clearance `ℓ_ijo` of the segment to the nearest obstacle, metres;
+    /// `None` when no obstacle is near enough to matter (≥ ℓ_safe).
+    pub los_clearance: Option<f64>,
+    /// `∂ℓ_ijo/∂p_i` (zero when `los_clearance` is `None`).
+    pub los_gradient: Vec3,
+}
+
+/// Everything agent i measures at one tick.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Measurements {
+    pub tick: u64,
+    /// Simulated time, seconds.
+    pub time: f64,
+    /// Sensed links, by partner id ascending.
+    pub links: Vec<LinkMeasurement>,
+    /// Own clearance to the nearest obstacle and its gradient w.r.t. `p_i`; `None` when
+    /// no obstacle is within ℓ_safe.
+    pub obstacle_clearance: Option<(f64, Vec3)>,
+    /// Special agent only: measured relative positions `p_j − p_i` (range + bearing) of
+    /// its sensed neighbours.
+    pub relative_positions: Vec<(usize, Vec3)>,
+    /// The operator's bounded velocity input `ξ*_i` (zero for agents nobody steers).
+    pub operator_input: Vec3,
+}
