@@ -34,6 +34,8 @@ fn serial() -> MutexGuard<'static, ()> {
                 "--release",
                 "--quiet",
                 "-p",
+                "swarm-cli",
+                "-p",
                 "agents",
                 "-p",
                 "world-sim",
@@ -330,7 +332,7 @@ fn a_killed_agent_is_detected_within_a_second_and_ends_the_run() {
     assert_eq!(s["completed"], false);
     assert!(s["exit_reason"].as_str().unwrap().contains("agent 3 died"));
     let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
-    assert!(events.contains("agent crash"), "{events}");
+    assert!(events.contains("agent died"), "{events}");
     assert!(
         std::fs::read_to_string(launch.out.join("rigidity.csv"))
             .unwrap()
@@ -355,7 +357,7 @@ fn with_continue_the_run_completes_and_the_dead_agents_robot_hovers() {
     let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
     let death: f64 = events
         .lines()
-        .find(|l| l.contains("agent crash"))
+        .find(|l| l.contains("agent died"))
         .expect("crash recorded")
         .split(',')
         .next()

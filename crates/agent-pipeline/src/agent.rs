@@ -1,4 +1,4 @@
-use messages::{AgentOutput, AgentState, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
+use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
 use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
 use scenario::{Consensus, EigenGains, EstimatorMode, Scenario};
@@ -151,5 +151,20 @@ impl Agent {
             command,
             state: next,
         }
+    }
+}
+
+impl AgentStep for Agent {
+    fn state(&self) -> &AgentState {
+        Agent::state(self)
+    }
+
+    fn step(
+        &mut self,
+        dt: f64,
+        measurements: &Measurements,
+        broadcasts: &[AgentState],
+    ) -> AgentOutput {
+        Agent::step(self, dt, measurements, broadcasts)
     }
 }

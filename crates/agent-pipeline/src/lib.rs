@@ -24,7 +24,9 @@ mod position;
 
 pub use agent::{Agent, AgentConfig};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};
-pub use messages::{AgentOutput, AgentState, LinkMeasurement, MAX_ANCHORS, Measurements};
+pub use messages::{
+    AgentOutput, AgentState, AgentStep, LinkMeasurement, MAX_ANCHORS, Measurements,
+};
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};

@@ -82,3 +82,19 @@ pub struct Measurements {
     /// The operator's bounded velocity input `ξ*_i` (zero for agents nobody steers).
     pub operator_input: Vec3,
 }
+
+/// An agent's algorithm as every runtime drives it: a pure step from this tick's
+/// measurements and the neighbours' broadcasts of the previous tick to a command and the
+/// state to broadcast. The pipeline's `Agent` is one; a researcher's controller is another.
+pub trait AgentStep {
+    /// The state to broadcast now (before the first step: the boot state).
+    fn state(&self) -> &AgentState;
+    /// One tick of `dt` seconds; `broadcasts` may hold any agents' states (only sensed
+    /// partners' are to be read).
+    fn step(
+        &mut self,
+        dt: f64,
+        measurements: &Measurements,
+        broadcasts: &[AgentState],
+    ) -> AgentOutput;
+}

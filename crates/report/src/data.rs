@@ -1,6 +1,10 @@
 use std::path::{Path, PathBuf};
 
+use rigidity::Vec3;
+use rundir::metrics::{Estimate, InstantFigures, InstantInput, instant_figures};
+use rundir::schema;
 use scenario::Scenario;
+use world::{Event, EventKind};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
@@ -110,10 +114,10 @@ pub struct RunData {
     pub truth: Table,
     pub agents: Table,
     pub weights: Table,
-    /// `events.csv` rows: time, event, detail.
-    pub events: Vec<(f64, String, String)>,
+    /// `events.csv`, typed.
+    pub events: Vec<Event>,
     /// `summary.json` as written live, when present.
-    pub live_summary: Option<sim::Summary>,
+    pub live_summary: Option<rundir::Summary>,
 }
 
 impl RunData {
@@ -123,7 +127,7 @@ impl RunData {
                 dir: dir.to_owned(),
             });
         }
-        let config_path = dir.join("config.toml");
+        let config_path = dir.join(schema::CONFIG_TOML);
         let text = std::fs::read_to_string(&config_path).map_err(|_| ReportError::Missing {
             path: config_path.clone(),
         })?;
@@ -132,37 +136,16 @@ impl RunData {
             reason: e.message().to_owned(),
         })?;
         let n = scenario.n();
-        let per = |prefix: &str, names: &[&str]| -> Vec<String> {
-            (0..n)
-                .flat_map(|i| names.iter().map(move |q| format!("{prefix}{i}_{q}")))
-                .collect()
+        let load = |name: &str, header: Vec<String>| {
+            Table::load(
+                &dir.join(name),
+                &header.iter().map(String::as_str).collect::<Vec<_>>(),
+            )
         };
-        let hats: Vec<String> = (0..n).map(|i| format!("lambda7_hat_{i}")).collect();
-        let mut rigidity_keys: Vec<&str> = sim::RIGIDITY_COLUMNS.to_vec();
-        rigidity_keys.extend(hats.iter().map(String::as_str));
-        let truth_names = per("robot", &sim::TRUTH_QUANTITIES);
-        let agent_names = per("agent", &sim::AGENT_QUANTITIES);
-        let rigidity = Table::load(&dir.join("rigidity.csv"), &rigidity_keys)?;
-        let truth = Table::load(
-            &dir.join("truth.csv"),
-            &truth_names.iter().map(String::as_str).collect::<Vec<_>>(),
-        )?;
-        let agents = Table::load(
-            &dir.join("agents.csv"),
-            &agent_names.iter().map(String::as_str).collect::<Vec<_>>(),
-        )?;
-        let weight_names: Vec<String> = (0..n)
-            .flat_map(|u| (u + 1..n).map(move |v| (u, v)))
-            .flat_map(|(u, v)| {
-                sim::WEIGHT_QUANTITIES
-                    .iter()
-                    .map(move |q| format!("{q}_{u}_{v}"))
-            })
-            .collect();
-        let weights = Table::load(
-            &dir.join("weights.csv"),
-            &weight_names.iter().map(String::as_str).collect::<Vec<_>>(),
-        )?;
+        let rigidity = load(schema::RIGIDITY_CSV, schema::rigidity_header(n))?;
+        let truth = load(schema::TRUTH_CSV, schema::truth_header(n))?;
+        let agents = load(schema::AGENTS_CSV, schema::agents_header(n))?;
+        let weights = load(schema::WEIGHTS_CSV, schema::weights_header(n))?;
         for table in [&truth, &agents, &weights] {
             if table.rows() != rigidity.rows() {
                 return Err(ReportError::Malformed {
@@ -175,31 +158,8 @@ impl RunData {
                 });
             }
         }
-        let events_path = dir.join("events.csv");
-        if !events_path.is_file() {
-            return Err(ReportError::Missing { path: events_path });
-        }
-        let malformed = |reason: String| ReportError::Malformed {
-            path: events_path.clone(),
-            reason,
-        };
-        let mut reader =
-            csv::Reader::from_path(&events_path).map_err(|e| malformed(e.to_string()))?;
-        let mut events = Vec::new();
-        for record in reader.records() {
-            let r = record.map_err(|e| malformed(e.to_string()))?;
-            let time: f64 = r
-                .get(0)
-                .unwrap_or("")
-                .parse()
-                .map_err(|_| malformed(format!("bad time {:?}", r.get(0))))?;
-            events.push((
-                time,
-                r.get(1).unwrap_or("").to_owned(),
-                r.get(2).unwrap_or("").to_owned(),
-            ));
-        }
-        let live_summary = std::fs::read_to_string(dir.join("summary.json"))
+        let events = load_events(&dir.join(schema::EVENTS_CSV))?;
+        let live_summary = std::fs::read_to_string(dir.join(schema::SUMMARY_JSON))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok());
         Ok(Self {
@@ -217,21 +177,154 @@ impl RunData {
         self.scenario.n()
     }
 
-    /// Agents that died during the run and when (from `agent crash` events).
+    /// Agents that died during the run and when.
     pub fn deaths(&self) -> Vec<(usize, f64)> {
         self.events
             .iter()
-            .filter(|(_, e, _)| e == "agent crash")
-            .filter_map(|(t, _, d)| {
-                Some((
-                    d.strip_prefix("agent ")?
-                        .split_whitespace()
-                        .next()?
-                        .parse()
-                        .ok()?,
-                    *t,
-                ))
+            .filter_map(|e| match e.kind {
+                EventKind::AgentDied { agent } => Some((agent, e.time)),
+                _ => None,
             })
             .collect()
     }
+
+    /// The figures of every logged instant, with the recorder's formulas
+    /// ([`instant_figures`]); also the λ7 and λ8 of each row.
+    pub fn instants(&self) -> Result<Vec<(InstantInputOwned, InstantFigures)>, ReportError> {
+        let n = self.n();
+        let t = self.rigidity.time();
+        let lambda7 = self.rigidity.col("lambda7")?;
+        let lambda8 = self.rigidity.col("lambda8")?;
+        fn vectors<'a>(
+            table: &'a Table,
+            n: usize,
+            prefix: &str,
+            names: [&str; 3],
+        ) -> Result<Vec<[&'a [f64]; 3]>, ReportError> {
+            (0..n)
+                .map(|i| {
+                    Ok([
+                        table.col(&format!("{prefix}{i}_{}", names[0]))?,
+                        table.col(&format!("{prefix}{i}_{}", names[1]))?,
+                        table.col(&format!("{prefix}{i}_{}", names[2]))?,
+                    ])
+                })
+                .collect()
+        }
+        let real = vectors(&self.truth, n, "robot", ["x_m", "y_m", "z_m"])?;
+        let reference = vectors(&self.truth, n, "robot", ["ref_x_m", "ref_y_m", "ref_z_m"])?;
+        let estimate = vectors(
+            &self.agents,
+            n,
+            "agent",
+            ["px_hat_m", "py_hat_m", "pz_hat_m"],
+        )?;
+        let hats: Vec<&[f64]> = (0..n)
+            .map(|i| self.rigidity.col(&format!("lambda7_hat_{i}")))
+            .collect::<Result<_, _>>()?;
+        let at = |c: &[&[f64]; 3], k: usize| Vec3::new(c[0][k], c[1][k], c[2][k]);
+        let deaths = self.deaths();
+        let special = self.scenario.agents.special;
+        Ok((0..t.len())
+            .map(|k| {
+                let live: Vec<bool> = (0..n)
+                    .map(|i| !deaths.iter().any(|&(a, td)| a == i && td <= t[k]))
+                    .collect();
+                let owned = InstantInputOwned {
+                    time: t[k],
+                    lambda7: lambda7[k],
+                    lambda8: lambda8[k],
+                    positions: real.iter().map(|c| at(c, k)).collect(),
+                    references: reference.iter().map(|c| at(c, k)).collect(),
+                    estimates: (0..n)
+                        .map(|i| {
+                            live[i].then(|| Estimate {
+                                position: at(&estimate[i], k),
+                                lambda7_hat: hats[i][k],
+                            })
+                        })
+                        .collect(),
+                    live,
+                };
+                let figures = instant_figures(&owned.input(special));
+                (owned, figures)
+            })
+            .collect())
+    }
+}
+
+/// One row of the CSVs as [`InstantInput`] needs it, owned.
+#[derive(Debug, Clone)]
+pub struct InstantInputOwned {
+    pub time: f64,
+    pub lambda7: f64,
+    pub lambda8: f64,
+    pub positions: Vec<Vec3>,
+    pub references: Vec<Vec3>,
+    pub live: Vec<bool>,
+    pub estimates: Vec<Option<Estimate>>,
+}
+
+impl InstantInputOwned {
+    pub fn input(&self, special: usize) -> InstantInput<'_> {
+        InstantInput {
+            time: self.time,
+            lambda7: self.lambda7,
+            lambda8: self.lambda8,
+            positions: &self.positions,
+            references: &self.references,
+            live: &self.live,
+            estimates: &self.estimates,
+            special,
+        }
+    }
+}
+
+/// `events.csv`, every row typed; an unknown event or a bad field is refused.
+fn load_events(path: &Path) -> Result<Vec<Event>, ReportError> {
+    if !path.is_file() {
+        return Err(ReportError::Missing {
+            path: path.to_owned(),
+        });
+    }
+    let malformed = |reason: String| ReportError::Malformed {
+        path: path.to_owned(),
+        reason,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(|e| malformed(e.to_string()))?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| malformed(e.to_string()))?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    if header != schema::EVENT_COLUMNS {
+        return Err(malformed(format!(
+            "header {header:?}, expected {:?}",
+            schema::EVENT_COLUMNS
+        )));
+    }
+    let mut events = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let r = record.map_err(|e| malformed(format!("row {}: {e}", line + 2)))?;
+        let field = |k: usize| r.get(k).unwrap_or("");
+        let time: f64 = field(0)
+            .parse()
+            .map_err(|_| malformed(format!("row {}: bad time {:?}", line + 2, field(0))))?;
+        let kind = EventKind::parse(field(1), field(2), field(3)).ok_or_else(|| {
+            malformed(format!(
+                "row {}: unknown event {:?} {:?} {:?}",
+                line + 2,
+                field(1),
+                field(2),
+                field(3)
+            ))
+        })?;
+        events.push(Event {
+            time,
+            kind,
+            detail: field(3).to_owned(),
+        });
+    }
+    Ok(events)
 }

@@ -6,15 +6,15 @@ mod data;
 mod plots;
 mod recompute;
 
-pub use data::{ReportError, RunData, Table};
+pub use data::{InstantInputOwned, ReportError, RunData, Table};
 pub use plots::{FIGURES, draw_all};
 pub use recompute::recompute_summary;
 
 use std::path::Path;
 
 /// Loads `dir`, rewrites its plots and returns the summary recomputed from the CSVs.
-pub fn report(dir: &Path) -> Result<sim::Summary, ReportError> {
+pub fn report(dir: &Path) -> Result<rundir::Summary, ReportError> {
     let data = RunData::load(dir)?;
     draw_all(&data, dir)?;
-    Ok(recompute_summary(&data))
+    recompute_summary(&data)
 }

@@ -253,21 +253,16 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     let col = |table: &crate::Table, name: &str| table.col(name).map(|c| c.to_vec());
     let special = s.agents.special;
 
+    // Every row's figures once, with the recorder's formulas (linear in rows).
+    let instants = data.instants()?;
+
     // Fig. 7: ‖(p̂_i − p̂_c) − (p_i − p_c)‖ per agent with its mean (dashed).
     let mut panels = Vec::new();
     for i in (0..n).filter(|&i| i != special) {
-        let mut err = Vec::with_capacity(t.len());
-        for k in 0..t.len() {
-            let mut d2 = 0.0;
-            for a in ["x", "y", "z"] {
-                let e = col(&data.agents, &format!("agent{i}_p{a}_hat_m"))?[k]
-                    - col(&data.agents, &format!("agent{special}_p{a}_hat_m"))?[k];
-                let r = col(&data.truth, &format!("robot{i}_{a}_m"))?[k]
-                    - col(&data.truth, &format!("robot{special}_{a}_m"))?[k];
-                d2 += (e - r) * (e - r);
-            }
-            err.push(d2.sqrt());
-        }
+        let err: Vec<f64> = instants
+            .iter()
+            .map(|(_, f)| f.position_errors[i].unwrap_or(f64::NAN))
+            .collect();
         let after: Vec<f64> = t
             .iter()
             .zip(&err)
@@ -446,21 +441,7 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     .save(dir, "fig11_positions")?;
 
     // Fig. 12: tracking error, eq. 36.
-    let mut e_track = vec![0.0; t.len()];
-    for i in 0..n {
-        let mut comps = Vec::with_capacity(3);
-        for a in ["x", "y", "z"] {
-            let (r, p) = (
-                col(&data.truth, &format!("robot{i}_ref_{a}_m"))?,
-                col(&data.truth, &format!("robot{i}_{a}_m"))?,
-            );
-            comps.push(r.iter().zip(&p).map(|(a, b)| a - b).collect::<Vec<f64>>());
-        }
-        for k in 0..t.len() {
-            e_track[k] +=
-                (comps[0][k].powi(2) + comps[1][k].powi(2) + comps[2][k].powi(2)).sqrt() / n as f64;
-        }
-    }
+    let e_track: Vec<f64> = instants.iter().map(|(_, f)| f.tracking_error).collect();
     Figure {
         title: "Fig. 12 — tracking error e_track = mean_i ‖p_i − p_i,real‖ (eq. 36)".to_owned(),
         rows: 1,

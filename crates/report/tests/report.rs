@@ -13,7 +13,7 @@ const CONFIG: &str = concat!(
 );
 
 /// A 20 s run of the default scenario with range noise.
-fn run(dir: &Path) -> sim::Summary {
+fn run(dir: &Path) -> rundir::Summary {
     let overrides = [
         "duration=20".to_owned(),
         "sensing.range_noise=0.02".to_owned(),
@@ -136,7 +136,7 @@ fn mcap_reads_back_with_the_expected_channels_schemas_and_counts() {
         let schema = channel.schema.as_ref().expect("every channel has a schema");
         assert_eq!(channel.message_encoding, "json");
         assert_eq!(schema.encoding, "jsonschema");
-        let expected = sim::MCAP_CHANNELS
+        let expected = rundir::MCAP_CHANNELS
             .iter()
             .find(|(t, _)| *t == channel.topic)
             .expect("known topic");

@@ -99,4 +99,14 @@ impl Scenario {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a scenario always serializes")
     }
+
+    /// A fingerprint of the resolved scenario: FNV-1a (64 bit) of [`Scenario::to_toml`],
+    /// Every process of a run must load a scenario with the same one.
+    pub fn config_hash(&self) -> u64 {
+        self.to_toml()
+            .bytes()
+            .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+                (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+            })
+    }
 }

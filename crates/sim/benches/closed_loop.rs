@@ -3,6 +3,7 @@
 use std::hint::black_box;
 use std::path::Path;
 
+use agent_pipeline::Measurements;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use sim::Simulation;
 
@@ -12,16 +13,17 @@ const CONFIG: &str = concat!(
 );
 
 /// The default scenario advanced `seconds` into the run, so the agents are mid-flight.
-fn running(overrides: &[&str], seconds: f64) -> (Simulation, f64) {
+fn running(overrides: &[&str], seconds: f64) -> (Simulation, f64, Vec<Measurements>) {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let (scenario, _) = sim::load_checked(Path::new(CONFIG), &overrides).unwrap();
     let mut sim = Simulation::new(&scenario);
     let dt = 1.0 / scenario.rates.agent_hz;
+    let mut measurements = Vec::new();
     for _ in 0..(seconds / dt) as usize {
-        sim.tick();
+        measurements = sim.tick();
     }
     assert!(sim.is_finite(), "the benchmark state must be a valid one");
-    (sim, dt)
+    (sim, dt, measurements)
 }
 
 fn bench(c: &mut Criterion) {
@@ -39,9 +41,12 @@ fn bench(c: &mut Criterion) {
             ],
         ),
     ] {
-        let (sim, dt) = running(&overrides, 10.0);
-        let (agent, measurements, broadcasts) =
-            (&sim.agents()[2], &sim.measurements()[2], sim.broadcasts());
+        let (sim, dt, measurements) = running(&overrides, 10.0);
+        let (agent, measurements, broadcasts) = (
+            &sim.team().agents()[2],
+            &measurements[2],
+            sim.team().states(),
+        );
         c.bench_function(name, |b| {
             b.iter_batched(
                 || agent.clone(),
@@ -50,7 +55,7 @@ fn bench(c: &mut Criterion) {
             )
         });
     }
-    let (mut sim, _) = running(&[], 10.0);
+    let (mut sim, _, _) = running(&[], 10.0);
     c.bench_function("lockstep tick, 6 agents + world (no logging)", |b| {
         b.iter(|| sim.tick())
     });

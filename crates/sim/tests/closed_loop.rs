@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use sim::{RunOptions, Summary};
+use rundir::Summary;
+use sim::RunOptions;
 
 fn default_config() -> PathBuf {
     PathBuf::from(concat!(

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod launch_cmd;
 mod rigidity_cmd;
 mod sim_cmd;
 
@@ -13,10 +14,21 @@ const EXIT_BAD_INPUT: u8 = 2;
 /// Exit status for a run that started but failed (diverged, could not write its files).
 const EXIT_RUN_FAILED: u8 = 1;
 
+/// The one error → exit status mapping of `swarm`: a run that started and failed is 1;
+/// everything else (flags, files, JSON, configs, run ids) is the user's input, 2.
 fn exit_code(error: &anyhow::Error) -> u8 {
-    match error.downcast_ref::<sim::SimError>() {
-        Some(sim::SimError::Config(_)) | None => EXIT_BAD_INPUT,
-        Some(_) => EXIT_RUN_FAILED,
+    let failed_run = error.chain().any(|cause| {
+        cause
+            .downcast_ref::<sim::SimError>()
+            .is_some_and(|e| !matches!(e, sim::SimError::Config(_)))
+            || cause
+                .downcast_ref::<wire::WireError>()
+                .is_some_and(|e| !e.is_bad_input())
+    });
+    if failed_run {
+        EXIT_RUN_FAILED
+    } else {
+        EXIT_BAD_INPUT
     }
 }
 
@@ -29,7 +41,8 @@ fn exit_code(error: &anyhow::Error) -> u8 {
 sensing (Zelazo, Franchi, Bülthoff, Robuffo Giordano). `swarm` is the user-facing command; \
 run `swarm <COMMAND> --help` for each command's input and output formats.\n\n\
 Exit status: 0 on success, 2 on bad input (the reason is one line on stderr), 1 when a \
-run started but failed (diverged, or its files could not be written)."
+run started but failed (diverged, or its files could not be written); `swarm launch` exits \
+with world-sim's status (see `swarm launch --help`)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -42,18 +55,20 @@ enum Command {
     Check(sim_cmd::CheckArgs),
     Sim(sim_cmd::SimArgs),
     Report(sim_cmd::ReportArgs),
+    Launch(launch_cmd::LaunchArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Rigidity(args) => rigidity_cmd::run(&args),
-        Command::Check(args) => sim_cmd::check(&args),
-        Command::Sim(args) => sim_cmd::run(&args),
-        Command::Report(args) => sim_cmd::report(&args),
+        Command::Rigidity(args) => rigidity_cmd::run(&args).map(|()| 0),
+        Command::Check(args) => sim_cmd::check(&args).map(|()| 0),
+        Command::Sim(args) => sim_cmd::run(&args).map(|()| 0),
+        Command::Report(args) => sim_cmd::report(&args).map(|()| 0),
+        Command::Launch(args) => launch_cmd::run(&args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(code),
         Err(error) => {
             // One line: the chain of causes joined, so scripts can grep it.
             eprintln!("swarm: error: {error:#}");

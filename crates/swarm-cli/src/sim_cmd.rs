@@ -8,8 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result};
 use clap::Args;
 
-const OVERRIDE_HELP: &str = "Override a config key by its dotted path, validated like the file \
-(repeatable): e.g. --set estimator.mode=paper --set rates.agent_hz=1000 --set sensing.range_noise=0.02";
+use cli_args::{OVERRIDE_HELP, ScenarioOverrides};
 
 #[derive(Args)]
 #[command(
@@ -42,17 +41,11 @@ bar on a terminal. Ctrl-C ends the run early with every file written (summary.js
 pub struct SimArgs {
     /// Scenario TOML file.
     config: PathBuf,
-    /// Simulated duration in seconds (same as --set duration=S).
-    #[arg(long)]
-    duration: Option<f64>,
-    /// Seed of every random source (same as --set seed=N).
-    #[arg(long)]
-    seed: Option<u64>,
+    #[command(flatten)]
+    scenario: ScenarioOverrides,
     /// Run directory; default runs/<scenario>-<UTC timestamp>/.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    #[arg(long = "set", value_name = "KEY=VALUE", help = OVERRIDE_HELP)]
-    overrides: Vec<String>,
 }
 
 pub fn check(args: &CheckArgs) -> Result<()> {
@@ -81,11 +74,10 @@ pub fn check(args: &CheckArgs) -> Result<()> {
 }
 
 pub fn run(args: &SimArgs) -> Result<()> {
-    let overrides = scenario::with_run_flags(&args.overrides, args.duration, args.seed);
-    let (scenario, report) = sim::load_checked(&args.config, &overrides)?;
+    let (scenario, report) = sim::load_checked(&args.config, &args.scenario.assignments())?;
     let out = match &args.out {
         Some(dir) => dir.clone(),
-        None => sim::default_run_dir(&scenario.name, None),
+        None => rundir::default_run_dir(&scenario.name, None),
     };
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -121,7 +113,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
 }
 
 /// The short human summary printed at the end of a run and by `swarm report`.
-pub fn print_summary(summary: &sim::Summary) {
+pub fn print_summary(summary: &rundir::Summary) {
     println!(
         "{}: {} s simulated in {:.2} s ({:.0}x real time)",
         summary.exit_reason, summary.duration_s, summary.wall_s, summary.realtime_factor
@@ -143,10 +135,12 @@ pub fn print_summary(summary: &sim::Summary) {
         summary.tracking_error_max
     );
     println!(
-        "edges {}..{}, {} lost, {} gained | min pair distance {:.3} m | collisions {}",
+        "edges {}..{}, {} lost ({} range, {} occlusion), {} gained | min pair distance {:.3} m | collisions {}",
         summary.edges_min,
         summary.edges_max,
         summary.edge_losses,
+        summary.edge_losses_range,
+        summary.edge_losses_occlusion,
         summary.edge_gains,
         summary.min_pair_distance,
         summary.collisions
@@ -170,7 +164,7 @@ pub struct ReportArgs {
 
 pub fn report(args: &ReportArgs) -> Result<()> {
     let summary = report::report(&args.run_dir)?;
-    let live = args.run_dir.join("summary.json");
+    let live = args.run_dir.join(rundir::schema::SUMMARY_JSON);
     let path = if live.is_file() {
         args.run_dir.join("summary_recomputed.json")
     } else {

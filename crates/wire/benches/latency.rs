@@ -14,8 +14,8 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use messages::Vec3;
 use messages::{AgentState, CHANNELS};
-use rigidity::Vec3;
 use wire::{Ipc, Run, StateMsg};
 
 const ROUNDS: usize = 10;

@@ -8,8 +8,12 @@
 //! `rigidswarm/R/world/wake` (event: agents → world-sim) and `rigidswarm/R/world/truth`
 //! (recorders only; agents never open it).
 
+mod agent_loop;
 mod messages;
+mod ports;
 mod run;
 
+pub use agent_loop::{AgentExit, AgentRun, serve};
 pub use messages::*;
+pub use ports::{AgentLinkPorts, AgentPorts, WorldPorts};
 pub use run::*;

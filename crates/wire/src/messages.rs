@@ -1,6 +1,6 @@
 use iceoryx2::prelude::*;
+use messages::Vec3;
 use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
-use rigidity::Vec3;
 
 /// Largest team a run supports (fixed capacities of the messages).
 pub const MAX_AGENTS: usize = 16;
@@ -8,6 +8,56 @@ pub const MAX_AGENTS: usize = 16;
 pub const MAX_NEIGHBOURS: usize = MAX_AGENTS - 1;
 /// The tick of the state every agent broadcasts before the first step.
 pub const BOOT_TICK: i64 = -1;
+
+/// How world-sim and the agents keep time; every process of a run must agree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Mode {
+    /// Tick k's measurements go out only after every live agent's command for k − 1.
+    Lockstep = 0,
+    /// World-sim ticks on the wall clock; agents step at their own rate on the latest data.
+    Realtime = 1,
+}
+
+impl Mode {
+    pub fn from_code(code: u32) -> Option<Self> {
+        match code {
+            0 => Some(Self::Lockstep),
+            1 => Some(Self::Realtime),
+            _ => None,
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Realtime => "realtime",
+        }
+    }
+}
+
+/// Why world-sim ends the run for an agent ([`SenseMsg::shutdown`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum End {
+    /// The run is over.
+    RunEnded = 1,
+    /// The agent's resolved config differs from world-sim's.
+    ConfigMismatch = 2,
+    /// The agent's mode differs from world-sim's.
+    ModeMismatch = 3,
+}
+
+impl End {
+    pub fn from_code(code: u32) -> Option<Self> {
+        match code {
+            1 => Some(Self::RunEnded),
+            2 => Some(Self::ConfigMismatch),
+            3 => Some(Self::ModeMismatch),
+            _ => None,
+        }
+    }
+}
 
 fn arr(v: &Vec3) -> [f64; 3] {
     [v.x, v.y, v.z]
@@ -46,7 +96,7 @@ pub struct SenseMsg {
     pub link_count: u32,
     pub relative_count: u32,
     pub has_obstacle: u32,
-    /// 1 when world-sim ends the run: the agent stops.
+    /// Non-zero when world-sim ends the run for this agent: an [`End`] code.
     pub shutdown: u32,
     pub links: [WireLink; MAX_NEIGHBOURS],
     pub obstacle_clearance: f64,
@@ -89,11 +139,17 @@ impl SenseMsg {
         msg
     }
 
-    pub fn shutdown(tick: i64) -> Self {
+    /// The last message of a run for an agent: the run ended, or the agent was refused.
+    pub fn end(tick: i64, reason: End) -> Self {
         let mut msg = Self::from_measurements(&Measurements::default());
         msg.tick = tick;
-        msg.shutdown = 1;
+        msg.shutdown = reason as u32;
         msg
+    }
+
+    /// Why world-sim ended the run for this agent, if it did.
+    pub fn end_reason(&self) -> Option<End> {
+        End::from_code(self.shutdown)
     }
 
     pub fn to_measurements(&self) -> Measurements {
@@ -192,20 +248,29 @@ impl StateMsg {
 #[type_name("rigidswarm::CmdMsg")]
 pub struct CmdMsg {
     pub id: u32,
-    pub _pad: u32,
+    /// The agent's [`Mode`] (handshake: world-sim refuses a mismatch).
+    pub mode: u32,
     /// The tick of the measurements it answers; [`BOOT_TICK`] says "booted, ready".
     pub tick: i64,
+    /// The hash of the resolved config the agent loaded (handshake).
+    pub config_hash: u64,
     pub velocity: [f64; 3],
 }
 
 impl CmdMsg {
-    pub fn new(id: usize, tick: i64, velocity: &Vec3) -> Self {
+    pub fn new(id: usize, tick: i64, velocity: &Vec3, mode: Mode, config_hash: u64) -> Self {
         Self {
             id: id as u32,
-            _pad: 0,
+            mode: mode as u32,
             tick,
+            config_hash,
             velocity: arr(velocity),
         }
+    }
+
+    /// "Booted and holding every neighbour's boot state": the handshake.
+    pub fn ready(id: usize, mode: Mode, config_hash: u64) -> Self {
+        Self::new(id, BOOT_TICK, &Vec3::zeros(), mode, config_hash)
     }
 
     pub fn velocity(&self) -> Vec3 {

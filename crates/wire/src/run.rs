@@ -26,9 +26,25 @@ pub enum WireError {
     TooManyAgents { agents: usize },
     #[error("iceoryx2: {what}: {detail}")]
     Ipc { what: String, detail: String },
+    #[error("refused by world-sim: {}", match .0 {
+        crate::End::ConfigMismatch => "this agent's resolved config differs from the run's (start every process with the run directory's config.toml)",
+        crate::End::ModeMismatch => "this agent's --mode differs from world-sim's",
+        crate::End::RunEnded => "the run ended",
+    })]
+    Refused(crate::End),
+    #[error("--rate-hz {0}: must be a positive number")]
+    Rate(f64),
 }
 
-fn ipc<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> WireError {
+impl WireError {
+    /// Whether the error is the user's input (a bad run id, team size, rate, or a
+    /// refused handshake) rather than an IPC failure: exit status 2, not 1.
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, Self::Ipc { .. })
+    }
+}
+
+pub(crate) fn ipc<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> WireError {
     let what = what.into();
     move |e| WireError::Ipc {
         what,
@@ -350,11 +366,32 @@ pub fn wait(
     }
 }
 
-/// Logs of a runtime process to stderr at `level` (`error`, `warn`, `info`, `debug`,
-/// `trace`, or a tracing filter directive).
-pub fn init_logging(level: &str) {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::new(level))
-        .with_writer(std::io::stderr)
-        .init();
+/// What [`cleanup`] found of one run: its id, how many of its nodes are alive, and the
+/// files still left after removing the dead nodes' resources.
+#[derive(Debug, Clone)]
+pub struct RunLeftovers {
+    pub id: String,
+    pub alive_nodes: usize,
+    pub files_left: Vec<PathBuf>,
+}
+
+/// Removes, through iceoryx2, the resources of the dead nodes of one run (`run_id`) or of
+/// every run that left files behind, and closes the runs none of whose nodes is alive.
+pub fn cleanup(run_id: Option<&str>) -> Result<Vec<RunLeftovers>, WireError> {
+    let ids = match run_id {
+        Some(id) => vec![id.to_owned()],
+        None => runs_with_leftovers()?,
+    };
+    let mut found = Vec::new();
+    for id in ids {
+        let run = Run::new(&id, 0)?;
+        let alive_nodes = list_nodes(run.config())?.iter().filter(|n| n.alive).count();
+        let files_left = close_run(run.config(), &run.prefix())?;
+        found.push(RunLeftovers {
+            id,
+            alive_nodes,
+            files_left,
+        });
+    }
+    Ok(found)
 }

@@ -2,10 +2,12 @@
 //! a reference point that integrates the agent's velocity command (eq. 3); sensing is
 //! computed from the real quadrotor positions.
 
+mod events;
 mod obstacles;
 mod quadrotor;
 mod world;
 
+pub use events::{Event, EventKind, LinkLoss};
 pub use obstacles::ObstacleMap;
 pub use quadrotor::{QuadrotorState, hover_state, rk4_step};
-pub use world::{Collision, World, WorldEvent, pair_index};
+pub use world::{Collision, World, pair_index};

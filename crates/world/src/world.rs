@@ -8,22 +8,13 @@ use std::cell::RefCell;
 use rigidity::weights::{Clearances, PairWeight, pair_weights_from};
 use scenario::{Operator, Scenario};
 
+use crate::events::{Event, EventKind, LinkLoss};
 use crate::{ObstacleMap, QuadrotorState, hover_state, rk4_step};
 
 /// Index of pair `u < v` in the lexicographic list of the complete graph on `n` agents.
 pub fn pair_index(u: usize, v: usize, n: usize) -> usize {
     debug_assert!(u < v && v < n);
     u * (2 * n - u - 1) / 2 + (v - u - 1)
-}
-
-/// Something that happened in the world, for `events.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct WorldEvent {
-    pub time: f64,
-    /// `edge lost`, `edge gained`, `operator input on`, `operator input off`.
-    pub kind: &'static str,
-    /// `"2-4"` for an edge, `"agent 0"` for an operator.
-    pub detail: String,
 }
 
 /// Operator input below this speed counts as "off", m/s.
@@ -62,7 +53,7 @@ pub struct World {
     /// The obstacle clearances at the current positions, for the tick they belong to:
     /// sensing, contact checks and recorders share one set of parry queries per tick.
     clearances: RefCell<Option<(u64, Clearances)>>,
-    events: Vec<WorldEvent>,
+    events: Vec<Event>,
     operator_on: Vec<bool>,
 }
 
@@ -169,7 +160,7 @@ impl World {
     }
 
     /// Edge and operator events so far (collisions: [`World::collisions`]).
-    pub fn events(&self) -> &[WorldEvent] {
+    pub fn events(&self) -> &[Event] {
         &self.events
     }
 
@@ -208,10 +199,28 @@ impl World {
                     } else {
                         self.edge_losses += 1
                     }
-                    self.events.push(WorldEvent {
+                    let kind = if sensed {
+                        EventKind::EdgeGained { u, v }
+                    } else if distance >= params.sensing_range {
+                        EventKind::EdgeLost {
+                            u,
+                            v,
+                            cause: LinkLoss::Range,
+                        }
+                    } else {
+                        EventKind::EdgeLost {
+                            u,
+                            v,
+                            cause: LinkLoss::Occlusion,
+                        }
+                    };
+                    self.events.push(Event {
                         time: self.time,
-                        kind: if sensed { "edge gained" } else { "edge lost" },
-                        detail: format!("{u}-{v}"),
+                        kind,
+                        detail: match kind {
+                            EventKind::EdgeLost { cause, .. } => cause.as_str().to_owned(),
+                            _ => String::new(),
+                        },
                     });
                 }
                 self.sensed[k] = sensed;
@@ -256,14 +265,15 @@ impl World {
             let on = input.norm() > OPERATOR_ON_SPEED;
             if on != self.operator_on[k] {
                 self.operator_on[k] = on;
-                self.events.push(WorldEvent {
+                let agent = op.agent;
+                self.events.push(Event {
                     time: self.time,
                     kind: if on {
-                        "operator input on"
+                        EventKind::OperatorOn { agent }
                     } else {
-                        "operator input off"
+                        EventKind::OperatorOff { agent }
                     },
-                    detail: format!("agent {}", op.agent),
+                    detail: String::new(),
                 });
             }
             out[op.agent].operator_input = input;

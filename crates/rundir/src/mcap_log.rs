@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::SimError;
+use crate::RunDirError;
 
 /// Topics of `run.mcap`, with the schema name of each.
 pub const MCAP_CHANNELS: [(&str, &str); 6] = [
@@ -61,8 +61,8 @@ fn own_schema(name: &str) -> Value {
             &["t", "pairs"],
         ),
         "rigidswarm.Event" => object(
-            json!({"t": t, "event": {"type": "string"}, "detail": {"type": "string"}}),
-            &["t", "event", "detail"],
+            json!({"t": t, "event": {"type": "string"}, "subject": {"type": "string"}, "detail": {"type": "string"}}),
+            &["t", "event", "subject", "detail"],
         ),
         _ => unreachable!("unknown schema {name}"),
     }
@@ -148,13 +148,13 @@ pub struct McapLog {
 }
 
 impl McapLog {
-    pub fn create(dir: &Path) -> Result<Self, SimError> {
+    pub fn create(dir: &Path) -> Result<Self, RunDirError> {
         let path = dir.join("run.mcap");
-        let fail = |e: mcap::McapError| SimError::Mcap {
+        let fail = |e: mcap::McapError| RunDirError::Mcap {
             path: dir.join("run.mcap"),
             reason: e.to_string(),
         };
-        let file = File::create(&path).map_err(|source| SimError::Io {
+        let file = File::create(&path).map_err(|source| RunDirError::Io {
             path: path.clone(),
             source,
         })?;
@@ -194,7 +194,7 @@ impl McapLog {
         topic: &str,
         time: f64,
         message: &T,
-    ) -> Result<(), SimError> {
+    ) -> Result<(), RunDirError> {
         let channel_id = self.channels[topic];
         let nanos = nanos(time);
         self.sequence += 1;
@@ -208,15 +208,15 @@ impl McapLog {
         };
         self.writer
             .write_to_known_channel(&header, &self.buffer)
-            .map_err(|e| SimError::Mcap {
+            .map_err(|e| RunDirError::Mcap {
                 path: self.path.clone(),
                 reason: e.to_string(),
             })
     }
 
     /// Writes the summary section; the file is complete after this.
-    pub fn finish(&mut self) -> Result<(), SimError> {
-        self.writer.finish().map_err(|e| SimError::Mcap {
+    pub fn finish(&mut self) -> Result<(), RunDirError> {
+        self.writer.finish().map_err(|e| RunDirError::Mcap {
             path: self.path.clone(),
             reason: e.to_string(),
         })?;
@@ -309,6 +309,7 @@ pub struct WeightsMsg<'a> {
 pub struct EventMsg<'a> {
     pub t: f64,
     pub event: &'a str,
+    pub subject: &'a str,
     pub detail: &'a str,
 }
 

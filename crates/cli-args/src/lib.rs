@@ -1,0 +1,121 @@
+//! What every rigidswarm binary shares on its command line: the scenario overrides
+//! (`--duration`, `--seed`, `--set`), `--log-level`, `--mode`, `--run-id`, and one mapping
+//! from an error to an exit status. Each binary flattens the structs it needs
+//! (`#[command(flatten)]`), so a flag means the same everywhere.
+
+use std::io::IsTerminal;
+
+use clap::{Args, ValueEnum};
+
+/// Exit status: the command refused its input (flags, config, run id, a handshake).
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit status: the run started but failed (IPC error, diverged, files not written).
+pub const EXIT_FAILED: u8 = 1;
+
+pub const OVERRIDE_HELP: &str = "Override a config key by its dotted path, validated like the \
+file (repeatable): e.g. --set estimator.mode=paper --set rates.agent_hz=1000 --set \
+sensing.range_noise=0.02; VALUE is TOML, a bare word is a string";
+
+/// Changes to the scenario file, resolved once per run.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ScenarioOverrides {
+    /// Simulated seconds (same as --set duration=S).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Seed of every random source (same as --set seed=N).
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    #[arg(long = "set", value_name = "KEY=VALUE", help = OVERRIDE_HELP)]
+    pub overrides: Vec<String>,
+}
+
+impl ScenarioOverrides {
+    /// Every override as `KEY=VALUE`, `--duration` and `--seed` last (they win).
+    pub fn assignments(&self) -> Vec<String> {
+        scenario::with_run_flags(&self.overrides, self.duration, self.seed)
+    }
+}
+
+/// `--log-level`.
+#[derive(Args, Debug, Clone)]
+pub struct LogArgs {
+    /// Log level of the messages on stderr: error, warn, info, debug or trace.
+    #[arg(long, value_enum, default_value = "warn")]
+    pub log_level: LogLevel,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogLevel {
+    Error,
+    Warn,
+    Info,
+    Debug,
+    Trace,
+}
+
+impl LogArgs {
+    /// Logs to stderr at the level; colours only on a terminal (never in log files).
+    pub fn init(&self) {
+        let level = match self.log_level {
+            LogLevel::Error => "error",
+            LogLevel::Warn => "warn",
+            LogLevel::Info => "info",
+            LogLevel::Debug => "debug",
+            LogLevel::Trace => "trace",
+        };
+        let _ = tracing_subscriber::fmt()
+            .with_env_filter(tracing_subscriber::EnvFilter::new(level))
+            .with_ansi(std::io::stderr().is_terminal())
+            .with_writer(std::io::stderr)
+            .try_init();
+    }
+}
+
+/// `--mode`.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModeArg {
+    /// Tick k's measurements go out only after every live agent's command for k − 1:
+    /// deterministic, as fast as the machine allows, the same numbers as `swarm sim`.
+    Lockstep,
+    /// World-sim ticks on the wall clock; agents step at their own rate on the latest data.
+    Realtime,
+}
+
+impl From<ModeArg> for wire::Mode {
+    fn from(mode: ModeArg) -> Self {
+        match mode {
+            ModeArg::Lockstep => wire::Mode::Lockstep,
+            ModeArg::Realtime => wire::Mode::Realtime,
+        }
+    }
+}
+
+/// The exit status for an error: [`EXIT_BAD_INPUT`] for what the user gave (a refused
+/// config, a bad run id or rate, a refused handshake), [`EXIT_FAILED`] for the rest.
+pub fn exit_status(error: &anyhow::Error) -> u8 {
+    let bad_input = error.chain().any(|cause| {
+        cause.downcast_ref::<scenario::ConfigError>().is_some()
+            || cause
+                .downcast_ref::<wire::WireError>()
+                .is_some_and(wire::WireError::is_bad_input)
+            || cause.downcast_ref::<BadInput>().is_some()
+    });
+    if bad_input {
+        EXIT_BAD_INPUT
+    } else {
+        EXIT_FAILED
+    }
+}
+
+/// An error in what the user gave that is none of the library errors (e.g. `--id` out of
+/// range); maps to [`EXIT_BAD_INPUT`].
+#[derive(Debug)]
+pub struct BadInput(pub String);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}

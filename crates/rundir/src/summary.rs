@@ -1,0 +1,235 @@
+use serde::{Deserialize, Serialize};
+use world::{Event, EventKind, LinkLoss};
+
+use crate::ExitReason;
+use crate::metrics::AccumulatedFigures;
+
+/// The run's figures, written as `summary.json`. Estimator figures (e_λ, position error)
+/// are over logged instants after the warm-up; the rest over the whole run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub seed: u64,
+    pub estimator: String,
+    pub completed: bool,
+    /// `completed`, `stopped` (Ctrl-C) or `diverged at t = … s`.
+    pub exit_reason: String,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lambda_min: f64,
+    /// Smallest true λ7 at the logged instants.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lambda7_min: f64,
+    /// Fraction of logged instants with true λ7 ≤ λmin.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lambda7_below_min_fraction: f64,
+    /// Smallest λ8 − λ7.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lambda_gap_min: f64,
+    /// Mean of `e_λ = mean_i |λ7 − λ̂7_i|` (eq. 35).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub e_lambda_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub e_lambda_p95: f64,
+    /// `e_λ / λ7`, mean and 95th percentile.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub e_lambda_rel_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub e_lambda_rel_p95: f64,
+    /// `‖(p̂_i − p̂_c) − (p_i − p_c)‖` over agents i ≠ c (c the special agent), metres.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub position_error_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub position_error_max: f64,
+    /// `mean_i ‖p_i − p_i,real‖` (eq. 36), metres.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tracking_error_mean: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tracking_error_max: f64,
+    /// Smallest distance between two robots at any tick, metres.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub min_pair_distance: f64,
+    pub collisions: u64,
+    pub edges_min: u64,
+    pub edges_max: u64,
+    pub edge_losses: u64,
+    /// Edge losses by cause: out of range, line of sight occluded.
+    #[serde(default)]
+    pub edge_losses_range: u64,
+    #[serde(default)]
+    pub edge_losses_occlusion: u64,
+    pub edge_gains: u64,
+    /// Simulated seconds.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub duration_s: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub wall_s: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub realtime_factor: f64,
+    /// Only for multi-process runs.
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub messages: Option<MessageStats>,
+}
+
+/// Message figures of a multi-process run (world-sim's view).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MessageStats {
+    /// Agent ticks for which a command never arrived (realtime; lockstep waits).
+    pub messages_dropped: u64,
+    /// Commands that arrived after the tick they belong to had been applied.
+    pub messages_late: u64,
+    /// 99th percentile of |Δt − period| between world-sim's loop wake-ups, µs (realtime;
+    /// 0 in lockstep).
+    pub loop_jitter_p99_us: f64,
+    pub loop_jitter_p50_us: f64,
+}
+
+/// A figure with no samples (e.g. a run stopped during the warm-up) is NaN, which JSON
+/// writes as `null`; read it back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(deserializer)?.unwrap_or(f64::NAN))
+}
+
+/// Mean of the values (NaN for none).
+pub fn mean(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        f64::NAN
+    } else {
+        values.iter().sum::<f64>() / values.len() as f64
+    }
+}
+
+/// Nearest-rank percentile `q ∈ (0, 1]` (NaN for none).
+pub fn percentile(values: &[f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+pub(crate) fn max(values: &[f64]) -> f64 {
+    values.iter().copied().fold(f64::NAN, f64::max)
+}
+
+/// The figures counted from the run's events and per-tick observations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunCounts {
+    pub min_pair_distance: f64,
+    pub edges_min: u64,
+    pub edges_max: u64,
+    pub collisions: u64,
+    pub edge_losses: u64,
+    pub edge_losses_range: u64,
+    pub edge_losses_occlusion: u64,
+    pub edge_gains: u64,
+}
+
+impl RunCounts {
+    /// Counts of the events; the distance and edge-count figures are the caller's.
+    pub fn from_events(events: &[Event], min_pair_distance: f64, edges: (u64, u64)) -> Self {
+        let count =
+            |f: &dyn Fn(&EventKind) -> bool| events.iter().filter(|e| f(&e.kind)).count() as u64;
+        Self {
+            min_pair_distance,
+            edges_min: edges.0,
+            edges_max: edges.1,
+            collisions: count(&|k| *k == EventKind::Collision),
+            edge_losses: count(&|k| matches!(k, EventKind::EdgeLost { .. })),
+            edge_losses_range: count(&|k| {
+                matches!(
+                    k,
+                    EventKind::EdgeLost {
+                        cause: LinkLoss::Range,
+                        ..
+                    }
+                )
+            }),
+            edge_losses_occlusion: count(&|k| {
+                matches!(
+                    k,
+                    EventKind::EdgeLost {
+                        cause: LinkLoss::Occlusion,
+                        ..
+                    }
+                )
+            }),
+            edge_gains: count(&|k| matches!(k, EventKind::EdgeGained { .. })),
+        }
+    }
+}
+
+impl Summary {
+    /// The summary of a run of `scenario` from its accumulated figures and counts.
+    pub fn new(
+        scenario: &scenario::Scenario,
+        exit: &ExitReason,
+        figures: AccumulatedFigures,
+        counts: RunCounts,
+        duration_s: f64,
+        wall_s: f64,
+        messages: Option<MessageStats>,
+    ) -> Self {
+        Self::assemble(
+            scenario,
+            exit.describe(),
+            *exit == ExitReason::Completed,
+            figures,
+            counts,
+            duration_s,
+            wall_s,
+            messages,
+        )
+    }
+
+    /// As [`Summary::new`], with the exit given as its description (read back from a
+    /// run directory).
+    #[allow(clippy::too_many_arguments)]
+    pub fn assemble(
+        scenario: &scenario::Scenario,
+        exit_reason: String,
+        completed: bool,
+        f: AccumulatedFigures,
+        c: RunCounts,
+        duration_s: f64,
+        wall_s: f64,
+        messages: Option<MessageStats>,
+    ) -> Self {
+        Self {
+            scenario: scenario.name.clone(),
+            seed: scenario.seed,
+            estimator: scenario.estimator.mode.as_str().to_owned(),
+            completed,
+            exit_reason,
+            lambda_min: scenario.potential.lambda_min,
+            lambda7_min: f.lambda7_min,
+            lambda7_below_min_fraction: f.lambda7_below_min_fraction,
+            lambda_gap_min: f.lambda_gap_min,
+            e_lambda_mean: f.e_lambda_mean,
+            e_lambda_p95: f.e_lambda_p95,
+            e_lambda_rel_mean: f.e_lambda_rel_mean,
+            e_lambda_rel_p95: f.e_lambda_rel_p95,
+            position_error_mean: f.position_error_mean,
+            position_error_max: f.position_error_max,
+            tracking_error_mean: f.tracking_error_mean,
+            tracking_error_max: f.tracking_error_max,
+            min_pair_distance: c.min_pair_distance,
+            collisions: c.collisions,
+            edges_min: c.edges_min,
+            edges_max: c.edges_max,
+            edge_losses: c.edge_losses,
+            edge_losses_range: c.edge_losses_range,
+            edge_losses_occlusion: c.edge_losses_occlusion,
+            edge_gains: c.edge_gains,
+            duration_s,
+            wall_s,
+            realtime_factor: if wall_s.is_nan() {
+                f64::NAN
+            } else {
+                duration_s / wall_s.max(1e-9)
+            },
+            messages,
+        }
+    }
+}

@@ -1,0 +1,331 @@
+//! `swarm launch`: a multi-process run. Resolves the scenario once (file, every `--set`,
+//! `--seed`, `--duration`), writes it into the run directory, starts world-sim and one
+//! agent process per robot on that resolved file, supervises them by PID, forwards
+//! Ctrl-C/SIGTERM, reports deaths by signal, and removes the run's shared memory.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+use clap::{Args, ValueEnum};
+use cli_args::{LogArgs, LogLevel, ModeArg, ScenarioOverrides};
+
+/// How long agents may take to leave after world-sim has ended the run.
+const AGENT_GRACE: Duration = Duration::from_secs(5);
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum OnAgentDeathArg {
+    /// End the run (exit status 3).
+    Stop,
+    /// Go on without it; its robot hovers.
+    Continue,
+}
+
+#[derive(Args)]
+#[command(
+    about = "Run a scenario as world-sim plus one agent process per robot over iceoryx2 (the main job)",
+    long_about = "Runs a scenario the way it is deployed: world-sim and one `agent` process per robot, \
+talking over iceoryx2 shared memory under a run id of their own. The scenario is resolved once (the \
+file, every --set, --seed and --duration), written to the run directory's config.toml, and every \
+process loads that file; world-sim refuses an agent whose resolved config or mode differs. Prints \
+the PIDs and the run directory, waits, and exits with world-sim's status (0 completed, 1 failed, 2 \
+bad input, 3 an agent died, 4 stopped by a signal). Ctrl-C or SIGTERM stops every process it \
+started, by PID; the logs are flushed; the run's shared-memory files are removed. When an agent \
+dies by a signal, says which and how. The world-sim and agent binaries are taken from the directory \
+of this executable (or --bin-dir)."
+)]
+pub struct LaunchArgs {
+    /// Scenario TOML file.
+    #[arg(default_value = "configs/paper-six-quadrotors.toml")]
+    config: PathBuf,
+    #[command(flatten)]
+    scenario: ScenarioOverrides,
+    /// Run id shared by every process (names the iceoryx2 prefix `rsw_<ID>_`; [A-Za-z0-9-],
+    /// at most 40 characters). Default: unique per launch.
+    #[arg(long)]
+    run_id: Option<String>,
+    #[arg(long, value_enum, default_value = "lockstep")]
+    mode: ModeArg,
+    /// Run directory (default runs/<scenario>-<UTC time>-<run id>/).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// What world-sim does when an agent process dies.
+    #[arg(long, value_enum, default_value = "stop")]
+    on_agent_death: OnAgentDeathArg,
+    /// How long world-sim waits for every agent to boot, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    startup_timeout: f64,
+    /// Directory holding the world-sim and agent binaries (default: this executable's).
+    #[arg(long, value_name = "DIR")]
+    bin_dir: Option<PathBuf>,
+    #[command(flatten)]
+    log: LogArgs,
+}
+
+/// A started process and its role.
+struct Process {
+    role: String,
+    child: Option<Child>,
+    pid: u32,
+    status: Option<ExitStatus>,
+}
+
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        libc::SIGHUP => "HUP",
+        libc::SIGINT => "INT",
+        libc::SIGQUIT => "QUIT",
+        libc::SIGABRT => "ABRT",
+        libc::SIGKILL => "KILL",
+        libc::SIGSEGV => "SEGV",
+        libc::SIGPIPE => "PIPE",
+        libc::SIGTERM => "TERM",
+        libc::SIGBUS => "BUS",
+        libc::SIGSTOP => "STOP",
+        _ => "?",
+    }
+}
+
+fn describe(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exited with status {code}"),
+        (None, Some(signal)) => {
+            format!("was killed by signal {signal} ({})", signal_name(signal))
+        }
+        _ => "ended".to_owned(),
+    }
+}
+
+/// Sends `signal` to a child by its PID (never by name), if it is still running.
+fn send(process: &Process, signal: i32) {
+    if process.status.is_none() {
+        // Safety: kill(2) with a PID this process spawned and has not reaped yet, so the
+        // PID cannot have been reused by another process.
+        unsafe {
+            libc::kill(process.pid as libc::pid_t, signal);
+        }
+    }
+}
+
+fn log_level(level: LogLevel) -> &'static str {
+    match level {
+        LogLevel::Error => "error",
+        LogLevel::Warn => "warn",
+        LogLevel::Info => "info",
+        LogLevel::Debug => "debug",
+        LogLevel::Trace => "trace",
+    }
+}
+
+fn mode_name(mode: ModeArg) -> &'static str {
+    wire::Mode::from(mode).as_str()
+}
+
+/// Runs the launch; returns the exit status.
+pub fn run(args: &LaunchArgs) -> Result<u8> {
+    let (scenario, _) = sim::load_checked(&args.config, &args.scenario.assignments())?;
+    let run_id = args.run_id.clone().unwrap_or_else(wire::default_run_id);
+    wire::Run::new(&run_id, scenario.n())?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
+    std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display()))?;
+    // The one resolved scenario of the run: every process loads this file.
+    let resolved = out.join(rundir::schema::CONFIG_TOML);
+    std::fs::write(&resolved, scenario.to_toml())
+        .with_context(|| format!("write {}", resolved.display()))?;
+    let bin_dir = match &args.bin_dir {
+        Some(dir) => dir.clone(),
+        None => std::env::current_exe()
+            .context("locate the swarm executable")?
+            .parent()
+            .map(Path::to_owned)
+            .ok_or_else(|| anyhow!("the swarm executable has no directory"))?,
+    };
+    for name in ["world-sim", "agent"] {
+        if !bin_dir.join(name).is_file() {
+            return Err(cli_args::BadInput(format!(
+                "{} not found (build it with `cargo build --release -p world-sim -p agents`, or pass --bin-dir)",
+                bin_dir.join(name).display()
+            ))
+            .into());
+        }
+    }
+    // Resources of earlier runs whose processes died (e.g. kill -9), through iceoryx2.
+    if let Err(e) = wire::cleanup(None) {
+        eprintln!("launch: cleanup of earlier runs failed: {e}");
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("install signal handler")?;
+    }
+    let level = log_level(args.log.log_level);
+    let mode = mode_name(args.mode);
+    let mut world_sim = Command::new(bin_dir.join("world-sim"));
+    world_sim
+        .arg("--config")
+        .arg(&resolved)
+        .args(["--run-id", &run_id, "--mode", mode, "--log-level", level])
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--on-agent-death",
+            match args.on_agent_death {
+                OnAgentDeathArg::Stop => "stop",
+                OnAgentDeathArg::Continue => "continue",
+            },
+            "--startup-timeout",
+            &args.startup_timeout.to_string(),
+        ]);
+    let mut commands = vec![("world-sim".to_owned(), world_sim)];
+    for i in 0..scenario.n() {
+        let mut agent = Command::new(bin_dir.join("agent"));
+        agent
+            .arg("--config")
+            .arg(&resolved)
+            .args(["--id", &i.to_string(), "--run-id", &run_id, "--mode", mode])
+            .args(["--log-level", level]);
+        commands.push((format!("agent {i}"), agent));
+    }
+    let mut processes = Vec::with_capacity(commands.len());
+    for (role, mut command) in commands {
+        match command.spawn() {
+            Ok(child) => processes.push(Process {
+                role,
+                pid: child.id(),
+                child: Some(child),
+                status: None,
+            }),
+            Err(e) => {
+                for p in &processes {
+                    send(p, libc::SIGKILL);
+                }
+                reap_all(&mut processes);
+                return Err(anyhow!("start {role}: {e}"));
+            }
+        }
+    }
+    let agent_pids: Vec<String> = processes[1..].iter().map(|p| p.pid.to_string()).collect();
+    eprintln!(
+        "launch: run {run_id}: world-sim (pid {}) and {} agents (pids {}); run directory {}",
+        processes[0].pid,
+        scenario.n(),
+        agent_pids.join(" "),
+        out.display()
+    );
+    let status = supervise(&mut processes, &stop);
+    if let Err(e) = wire::cleanup(Some(&run_id)) {
+        eprintln!("launch: cleanup of run {run_id} failed: {e}");
+    }
+    eprintln!(
+        "launch: world-sim {}; run directory {}",
+        processes[0]
+            .status
+            .as_ref()
+            .map_or_else(|| "did not end".to_owned(), describe),
+        out.display()
+    );
+    Ok(status)
+}
+
+/// Waits for every process (a thread per child blocks in wait(2)), forwards a stop
+/// request, reports agents that end abnormally, and ends the agents once world-sim is
+/// done. Returns the launch's exit status.
+fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
+    let (done, exits) = mpsc::channel();
+    for (k, p) in processes.iter_mut().enumerate() {
+        let mut child = p.child.take().expect("spawned");
+        let done = done.clone();
+        std::thread::spawn(move || {
+            let status = child.wait();
+            let _ = done.send((k, status));
+        });
+    }
+    drop(done);
+    let mut stopping = false;
+    let mut agent_failure: Option<u8> = None;
+    let mut world_done_at: Option<Instant> = None;
+    let mut terminated = false;
+    loop {
+        if processes.iter().all(|p| p.status.is_some()) {
+            break;
+        }
+        if stop.load(Ordering::Relaxed) && !stopping {
+            stopping = true;
+            for p in processes.iter() {
+                send(p, libc::SIGTERM);
+            }
+        }
+        // World-sim is done: the agents have its shutdown; those still running after the
+        // grace period are ended by PID.
+        if let Some(at) = world_done_at {
+            if !terminated && at.elapsed() > AGENT_GRACE {
+                terminated = true;
+                for p in processes.iter() {
+                    send(p, libc::SIGTERM);
+                }
+            } else if terminated && at.elapsed() > AGENT_GRACE + Duration::from_millis(500) {
+                for p in processes.iter() {
+                    send(p, libc::SIGKILL);
+                }
+            }
+        }
+        match exits.recv_timeout(Duration::from_millis(100)) {
+            Ok((k, status)) => {
+                let status = status.unwrap_or_else(|_| {
+                    use std::os::unix::process::ExitStatusExt;
+                    ExitStatus::from_raw(1 << 8)
+                });
+                processes[k].status = Some(status);
+                if k == 0 {
+                    world_done_at = Some(Instant::now());
+                } else if !stopping && !status.success() {
+                    eprintln!(
+                        "launch: {} (pid {}) {}",
+                        processes[k].role,
+                        processes[k].pid,
+                        describe(&status)
+                    );
+                    // An agent that refused its input or failed ends the run: world-sim
+                    // would otherwise wait for it.
+                    if let Some(code) = status.code()
+                        && world_done_at.is_none()
+                    {
+                        agent_failure.get_or_insert(code.clamp(1, 255) as u8);
+                        stopping = true;
+                        for p in processes.iter() {
+                            send(p, libc::SIGTERM);
+                        }
+                    }
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    let world = processes[0].status;
+    match (agent_failure, world.and_then(|s| s.code())) {
+        (Some(code), _) => code,
+        (None, Some(code)) => code.clamp(0, 255) as u8,
+        // World-sim killed by a signal: the run failed.
+        (None, None) => 1,
+    }
+}
+
+/// Reaps processes that were started before a failed spawn.
+fn reap_all(processes: &mut [Process]) {
+    for p in processes.iter_mut() {
+        if let Some(child) = p.child.as_mut() {
+            let _ = child.wait();
+        }
+    }
+}

@@ -1,0 +1,229 @@
+//! An agent's side of a run, for any [`AgentStep`]: the boot handshake, then one step per
+//! measurement message (lockstep) or at its own rate on the latest data (realtime).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use messages::{AgentState, AgentStep};
+
+use crate::ports::AgentPorts;
+use crate::run::{WireError, ipc, wait};
+use crate::{BOOT_TICK, CmdMsg, End, Mode, SenseMsg, StateMsg};
+
+/// How this agent takes part in the run.
+#[derive(Debug, Clone, Copy)]
+pub struct AgentRun {
+    pub mode: Mode,
+    /// The step of a lockstep tick, seconds (1 / `rates.agent_hz`).
+    pub dt: f64,
+    /// Step rate in realtime mode, Hz.
+    pub rate_hz: f64,
+    /// Hash of the resolved config this agent loaded; world-sim refuses a mismatch.
+    pub config_hash: u64,
+}
+
+/// The latest few states of one neighbour, so that the one of an exact tick can be found.
+#[derive(Default)]
+struct History(Vec<StateMsg>);
+
+impl History {
+    fn push(&mut self, s: StateMsg) {
+        if self.0.len() == 8 {
+            self.0.remove(0);
+        }
+        self.0.push(s);
+    }
+    fn at(&self, tick: i64) -> Option<&StateMsg> {
+        self.0.iter().rev().find(|s| s.tick == tick)
+    }
+    fn latest(&self) -> Option<&StateMsg> {
+        self.0.last()
+    }
+}
+
+/// How an agent's run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentExit {
+    /// World-sim ended the run.
+    RunEnded,
+    /// The stop flag was raised (SIGINT/SIGTERM).
+    Stopped,
+}
+
+struct Session<'a> {
+    ports: &'a AgentPorts,
+    run: AgentRun,
+    histories: Vec<History>,
+}
+
+impl Session<'_> {
+    fn drain_states(&mut self) -> Result<(), WireError> {
+        for ((_, sub), history) in self.ports.neighbours.iter().zip(&mut self.histories) {
+            while let Some(sample) = sub.receive().map_err(ipc("receive state"))? {
+                history.push(*sample);
+            }
+        }
+        Ok(())
+    }
+
+    fn publish(
+        &self,
+        state: &AgentState,
+        tick: i64,
+        command: &messages::Vec3,
+    ) -> Result<(), WireError> {
+        self.ports.send_state(StateMsg::from_state(state, tick))?;
+        self.ports.send_command(CmdMsg::new(
+            self.ports.id,
+            tick,
+            command,
+            self.run.mode,
+            self.run.config_hash,
+        ))
+    }
+
+    fn next_sense(&self) -> Result<Option<SenseMsg>, WireError> {
+        Ok(self
+            .ports
+            .sense
+            .receive()
+            .map_err(ipc("receive sense"))?
+            .map(|s| *s))
+    }
+}
+
+/// What an ending message means for this agent: the run's end, or a refusal.
+fn ended(msg: &SenseMsg) -> Result<Option<AgentExit>, WireError> {
+    match msg.end_reason() {
+        None => Ok(None),
+        Some(End::RunEnded) => Ok(Some(AgentExit::RunEnded)),
+        Some(reason) => Err(WireError::Refused(reason)),
+    }
+}
+
+/// Takes part in the run until world-sim ends it or `stop` is raised.
+pub fn serve(
+    ports: &AgentPorts,
+    agent: &mut dyn AgentStep,
+    run: AgentRun,
+    stop: &AtomicBool,
+) -> Result<AgentExit, WireError> {
+    let mut session = Session {
+        ports,
+        run,
+        histories: ports
+            .neighbours
+            .iter()
+            .map(|_| History::default())
+            .collect(),
+    };
+    // Boot handshake. Messages sent before a subscriber exists are lost, so the boot
+    // state (what every neighbour uses at tick 0) is re-published until the first
+    // measurements arrive, and "ready" (a command for BOOT_TICK with this agent's mode
+    // and config hash) is sent only once this agent holds every neighbour's boot state.
+    // World-sim checks both and starts when all are ready.
+    let boot_state = *agent.state();
+    let first = loop {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(AgentExit::Stopped);
+        }
+        ports.send_state(StateMsg::from_state(&boot_state, BOOT_TICK))?;
+        session.drain_states()?;
+        if session.histories.iter().all(|h| h.at(BOOT_TICK).is_some()) {
+            ports.send_command(CmdMsg::ready(ports.id, run.mode, run.config_hash))?;
+        }
+        wait(&ports.wake, Duration::from_millis(50))?;
+        if let Some(msg) = session.next_sense()? {
+            break msg;
+        }
+    };
+    tracing::info!(id = ports.id, "agent booted");
+    match run.mode {
+        Mode::Lockstep => lockstep(&mut session, agent, first, stop),
+        Mode::Realtime => realtime(&mut session, agent, first, stop),
+    }
+}
+
+fn lockstep(
+    session: &mut Session,
+    agent: &mut dyn AgentStep,
+    first: SenseMsg,
+    stop: &AtomicBool,
+) -> Result<AgentExit, WireError> {
+    let mut pending = Some(first);
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(AgentExit::Stopped);
+        }
+        // Event-driven: wakes when world-sim signals new measurements; the timeout
+        // only bounds how long a stop request waits.
+        if pending.is_none() {
+            wait(&session.ports.wake, Duration::from_millis(200))?;
+        }
+        loop {
+            let msg = match pending.take() {
+                Some(m) => m,
+                None => match session.next_sense()? {
+                    Some(m) => m,
+                    None => break,
+                },
+            };
+            if let Some(exit) = ended(&msg)? {
+                return Ok(exit);
+            }
+            session.drain_states()?;
+            let previous = msg.tick - 1;
+            let states: Vec<AgentState> = session
+                .histories
+                .iter()
+                .filter_map(|h| h.at(previous).map(StateMsg::to_state))
+                .collect();
+            let out = agent.step(session.run.dt, &msg.to_measurements(), &states);
+            session.publish(&out.state, msg.tick, &out.command)?;
+        }
+    }
+}
+
+fn realtime(
+    session: &mut Session,
+    agent: &mut dyn AgentStep,
+    first: SenseMsg,
+    stop: &AtomicBool,
+) -> Result<AgentExit, WireError> {
+    let rate = session.run.rate_hz;
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(WireError::Rate(rate));
+    }
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let mut latest = first;
+    let start = Instant::now();
+    let mut k: u32 = 0;
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(AgentExit::Stopped);
+        }
+        while let Some(msg) = session.next_sense()? {
+            if let Some(exit) = ended(&msg)? {
+                return Ok(exit);
+            }
+            latest = msg;
+        }
+        let _ = session.ports.wake.try_wait(|_| {});
+        session.drain_states()?;
+        let states: Vec<AgentState> = session
+            .histories
+            .iter()
+            .filter_map(|h| h.latest().map(StateMsg::to_state))
+            .collect();
+        let out = agent.step(1.0 / rate, &latest.to_measurements(), &states);
+        session.publish(&out.state, latest.tick, &out.command)?;
+        // The next step is due at a fixed phase of the agent's own clock, so a late
+        // wake-up does not shift every later step.
+        k = k.wrapping_add(1);
+        let due = start + period * k;
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! Every port a process of a run opens, built in one place: world-sim's [`WorldPorts`]
+//! and an agent's [`AgentPorts`].
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::run::{Ipc, Run, WireError, ipc};
+use crate::{CmdMsg, SenseMsg, StateMsg, TruthMsg};
+
+/// World-sim's side of one agent.
+pub struct AgentLinkPorts {
+    pub sense: Publisher<Ipc, SenseMsg, ()>,
+    pub cmd: Subscriber<Ipc, CmdMsg, ()>,
+    pub state: Subscriber<Ipc, StateMsg, ()>,
+    pub wake: Notifier<Ipc>,
+}
+
+/// World-sim's ports: per agent its sense, cmd, state and wake; the world's wake-up
+/// listener and the truth publisher.
+pub struct WorldPorts {
+    pub agents: Vec<AgentLinkPorts>,
+    pub listener: Listener<Ipc>,
+    /// The truth publisher (the recorder side takes it out: `Option::take`).
+    pub truth: Option<Publisher<Ipc, TruthMsg, ()>>,
+    /// Owns the ports' node; dropped last.
+    pub node: Node<Ipc>,
+}
+
+impl WorldPorts {
+    pub fn open(run: &Run, n: usize) -> Result<Self, WireError> {
+        let node = run.node("world-sim")?;
+        let mut agents = Vec::with_capacity(n);
+        for i in 0..n {
+            agents.push(AgentLinkPorts {
+                sense: run
+                    .sense(&node, i)?
+                    .publisher_builder()
+                    .create()
+                    .map_err(ipc(format!("sense publisher {i}")))?,
+                cmd: run
+                    .cmd(&node, i)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(ipc(format!("cmd subscriber {i}")))?,
+                state: run
+                    .state(&node, i)?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(ipc(format!("state subscriber {i}")))?,
+                wake: run
+                    .agent_wake(&node, i)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(ipc(format!("wake notifier {i}")))?,
+            });
+        }
+        let listener = run
+            .world_wake(&node)?
+            .listener_builder()
+            .create()
+            .map_err(ipc("world listener"))?;
+        let truth = run
+            .truth(&node)?
+            .publisher_builder()
+            .create()
+            .map_err(ipc("truth publisher"))?;
+        Ok(Self {
+            agents,
+            listener,
+            truth: Some(truth),
+            node,
+        })
+    }
+}
+
+/// One agent's ports: its measurements, its command and state, every other agent's
+/// state, its wake-up listener and the world's wake-up notifier. Never the truth topic.
+pub struct AgentPorts {
+    pub id: usize,
+    pub sense: Subscriber<Ipc, SenseMsg, ()>,
+    pub cmd: Publisher<Ipc, CmdMsg, ()>,
+    pub state: Publisher<Ipc, StateMsg, ()>,
+    /// `(j, subscriber of j's state)` for every other agent j.
+    pub neighbours: Vec<(usize, Subscriber<Ipc, StateMsg, ()>)>,
+    pub wake: Listener<Ipc>,
+    pub world: Notifier<Ipc>,
+    pub node: Node<Ipc>,
+}
+
+impl AgentPorts {
+    pub fn open(run: &Run, id: usize, n: usize) -> Result<Self, WireError> {
+        let node = run.node(&format!("agent-{id}"))?;
+        let sense = run
+            .sense(&node, id)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("sense subscriber"))?;
+        let cmd = run
+            .cmd(&node, id)?
+            .publisher_builder()
+            .create()
+            .map_err(ipc("cmd publisher"))?;
+        let state = run
+            .state(&node, id)?
+            .publisher_builder()
+            .create()
+            .map_err(ipc("state publisher"))?;
+        let mut neighbours = Vec::new();
+        for j in (0..n).filter(|&j| j != id) {
+            let sub = run
+                .state(&node, j)?
+                .subscriber_builder()
+                .create()
+                .map_err(ipc(format!("state subscriber {j}")))?;
+            neighbours.push((j, sub));
+        }
+        let wake = run
+            .agent_wake(&node, id)?
+            .listener_builder()
+            .create()
+            .map_err(ipc("wake listener"))?;
+        let world = run
+            .world_wake(&node)?
+            .notifier_builder()
+            .create()
+            .map_err(ipc("world notifier"))?;
+        Ok(Self {
+            id,
+            sense,
+            cmd,
+            state,
+            neighbours,
+            wake,
+            world,
+            node,
+        })
+    }
+
+    /// Publishes this agent's command and tells world-sim.
+    pub fn send_command(&self, msg: CmdMsg) -> Result<(), WireError> {
+        self.cmd.send_copy(msg).map_err(ipc("send cmd"))?;
+        self.world
+            .notify_with_custom_event_id(EventId::new(self.id))
+            .map_err(ipc("notify world"))?;
+        Ok(())
+    }
+
+    pub fn send_state(&self, msg: StateMsg) -> Result<(), WireError> {
+        self.state
+            .send_copy(msg)
+            .map(|_| ())
+            .map_err(ipc("send state"))
+    }
+}

@@ -1,0 +1,132 @@
+//! What happens during a run, typed: written to `events.csv` as `t_s, event, subject,
+//! detail` and read back from it without parsing prose.
+
+use std::fmt;
+
+/// Why a sensed link was lost (Definition III.1's gate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LinkLoss {
+    /// The partners drifted out of the sensing range D.
+    Range,
+    /// An obstacle came within ℓ_min of the segment between them (line of sight).
+    Occlusion,
+}
+
+impl LinkLoss {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Range => "range",
+            Self::Occlusion => "occlusion",
+        }
+    }
+
+    pub fn parse(text: &str) -> Option<Self> {
+        match text {
+            "range" => Some(Self::Range),
+            "occlusion" => Some(Self::Occlusion),
+            _ => None,
+        }
+    }
+}
+
+/// One kind of event, with the robots it is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    EdgeLost {
+        u: usize,
+        v: usize,
+        cause: LinkLoss,
+    },
+    EdgeGained {
+        u: usize,
+        v: usize,
+    },
+    /// Two robots, or a robot and an obstacle, the floor or the bounds, first in contact.
+    Collision,
+    /// An agent process died (multi-process runs); its robot hovers from then on.
+    AgentDied {
+        agent: usize,
+    },
+    OperatorOn {
+        agent: usize,
+    },
+    OperatorOff {
+        agent: usize,
+    },
+}
+
+impl EventKind {
+    /// The `event` column.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::EdgeLost { .. } => "edge lost",
+            Self::EdgeGained { .. } => "edge gained",
+            Self::Collision => "collision",
+            Self::AgentDied { .. } => "agent died",
+            Self::OperatorOn { .. } => "operator input on",
+            Self::OperatorOff { .. } => "operator input off",
+        }
+    }
+
+    /// The `subject` column: `u-v` for an edge, the agent id for an agent, empty for a
+    /// collision (its detail names what touched).
+    pub fn subject(&self) -> String {
+        match *self {
+            Self::EdgeLost { u, v, .. } | Self::EdgeGained { u, v } => format!("{u}-{v}"),
+            Self::AgentDied { agent }
+            | Self::OperatorOn { agent }
+            | Self::OperatorOff { agent } => agent.to_string(),
+            Self::Collision => String::new(),
+        }
+    }
+
+    /// Reads the `event`, `subject` and `detail` columns back.
+    pub fn parse(name: &str, subject: &str, detail: &str) -> Option<Self> {
+        let pair = || {
+            let (u, v) = subject.split_once('-')?;
+            Some((u.parse().ok()?, v.parse().ok()?))
+        };
+        let agent = || subject.parse().ok();
+        Some(match name {
+            "edge lost" => {
+                let (u, v) = pair()?;
+                Self::EdgeLost {
+                    u,
+                    v,
+                    cause: LinkLoss::parse(detail)?,
+                }
+            }
+            "edge gained" => {
+                let (u, v) = pair()?;
+                Self::EdgeGained { u, v }
+            }
+            "collision" => Self::Collision,
+            "agent died" => Self::AgentDied { agent: agent()? },
+            "operator input on" => Self::OperatorOn { agent: agent()? },
+            "operator input off" => Self::OperatorOff { agent: agent()? },
+            _ => return None,
+        })
+    }
+}
+
+/// Something that happened at a simulated time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub time: f64,
+    pub kind: EventKind,
+    /// Free text for a person: the loss cause, what collided, how an agent died.
+    pub detail: String,
+}
+
+impl fmt::Display for Event {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "t = {:.3} s: {} {} {}",
+            self.time,
+            self.kind.name(),
+            self.kind.subject(),
+            self.detail
+        )
+    }
+}

@@ -1,0 +1,365 @@
+//! The team as world-sim sees it over iceoryx2: one [`Team`] for both time models. In
+//! lockstep, tick k's measurements go out and world-sim waits (event-driven) for every
+//! live agent's command for k; in realtime, tick k goes out at its wall-clock time and the
+//! latest commands are applied, counting the dropped and late ones.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use agent_pipeline::{AgentState, Measurements};
+use anyhow::{Result, anyhow, bail};
+use rigidity::Vec3;
+use rundir::{MessageStats, percentile};
+use sim::{Exchange, Team, TeamError};
+use wire::{
+    AgentLinkPorts, BOOT_TICK, CmdMsg, End, Mode, Run, SenseMsg, StateMsg, WireError, WorldPorts,
+};
+
+/// How often a waiting world-sim checks that the agent processes are alive; well under
+/// the 1 s in which a dead agent must be noticed.
+const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
+
+/// One agent as world-sim sees it.
+struct Link {
+    ports: AgentLinkPorts,
+    alive: bool,
+    /// Latest command and the tick it answers.
+    command: Vec3,
+    command_tick: i64,
+    /// The latest "ready" of the handshake: its mode and config hash.
+    ready: Option<CmdMsg>,
+    /// Latest state broadcast.
+    latest: Option<StateMsg>,
+}
+
+impl Link {
+    /// Reads every new command and state; returns whether a newer command came.
+    fn drain(&mut self) -> Result<bool, WireError> {
+        let mut newer = false;
+        while let Some(sample) = self
+            .ports
+            .cmd
+            .receive()
+            .map_err(wire_error("receive cmd"))?
+        {
+            if sample.tick == BOOT_TICK {
+                self.ready = Some(*sample);
+            }
+            if sample.tick > self.command_tick {
+                self.command = sample.velocity();
+                self.command_tick = sample.tick;
+                newer = true;
+            }
+        }
+        while let Some(sample) = self
+            .ports
+            .state
+            .receive()
+            .map_err(wire_error("receive state"))?
+        {
+            self.latest = Some(*sample);
+        }
+        Ok(newer)
+    }
+}
+
+fn wire_error<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> WireError {
+    move |e| WireError::Ipc {
+        what: what.to_owned(),
+        detail: format!("{e:?}"),
+    }
+}
+
+fn team_error(e: WireError) -> TeamError {
+    TeamError(e.to_string())
+}
+
+/// The agent processes of a run, over iceoryx2.
+pub struct IpcTeam {
+    run: Run,
+    ports: WorldPorts,
+    links: Vec<Link>,
+    mode: Mode,
+    commands: Vec<Vec3>,
+    deaths: Vec<usize>,
+    last_liveness: Instant,
+    // Realtime: the wall clock of tick 0, wake-ups and message counts.
+    period: Duration,
+    start: Option<Instant>,
+    last_wake: Option<Instant>,
+    jitter_us: Vec<f64>,
+    dropped: u64,
+    late: u64,
+}
+
+impl IpcTeam {
+    pub fn new(run: Run, mut ports: WorldPorts, mode: Mode, agent_hz: f64) -> Self {
+        let links = std::mem::take(&mut ports.agents)
+            .into_iter()
+            .map(|p| Link {
+                ports: p,
+                alive: true,
+                command: Vec3::zeros(),
+                command_tick: i64::MIN,
+                ready: None,
+                latest: None,
+            })
+            .collect::<Vec<_>>();
+        Self {
+            commands: vec![Vec3::zeros(); links.len()],
+            links,
+            run,
+            ports,
+            mode,
+            deaths: Vec::new(),
+            last_liveness: Instant::now(),
+            period: Duration::from_secs_f64(1.0 / agent_hz),
+            start: None,
+            last_wake: None,
+            jitter_us: Vec::new(),
+            dropped: 0,
+            late: 0,
+        }
+    }
+
+    /// Waits until every agent has broadcast its boot state and said "ready" with this
+    /// run's mode and config hash. An agent that disagrees is refused (told why) and the
+    /// whole run with it.
+    pub fn boot(&mut self, config_hash: u64, timeout: Duration, stop: &AtomicBool) -> Result<()> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            for link in &mut self.links {
+                link.drain()?;
+            }
+            for (i, link) in self.links.iter().enumerate() {
+                let Some(ready) = link.ready else { continue };
+                let refusal = if ready.config_hash != config_hash {
+                    Some((
+                        End::ConfigMismatch,
+                        format!(
+                            "agent {i} loaded a different config (hash {:016x}, the run's is {config_hash:016x}): start every process with the run directory's config.toml",
+                            ready.config_hash
+                        ),
+                    ))
+                } else if Mode::from_code(ready.mode) != Some(self.mode) {
+                    Some((
+                        End::ModeMismatch,
+                        format!(
+                            "agent {i} runs in another mode ({}), world-sim in {}",
+                            Mode::from_code(ready.mode).map_or("unknown", Mode::as_str),
+                            self.mode.as_str()
+                        ),
+                    ))
+                } else {
+                    None
+                };
+                if let Some((reason, message)) = refusal {
+                    let _ = link.ports.sense.send_copy(SenseMsg::end(BOOT_TICK, reason));
+                    let _ = link.ports.wake.notify();
+                    self.shutdown(BOOT_TICK);
+                    return Err(anyhow!(cli_args::BadInput(message)));
+                }
+            }
+            if self
+                .links
+                .iter()
+                .all(|l| l.ready.is_some() && l.latest.is_some())
+            {
+                return Ok(());
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            if Instant::now() > deadline {
+                let missing: Vec<usize> = (0..self.links.len())
+                    .filter(|&i| self.links[i].ready.is_none())
+                    .collect();
+                self.shutdown(BOOT_TICK);
+                bail!("agents {missing:?} did not boot within {timeout:?}");
+            }
+            wire::wait(&self.ports.listener, Duration::from_millis(100))?;
+        }
+    }
+
+    /// Tells every live agent that the run is over.
+    pub fn shutdown(&self, tick: i64) {
+        for link in self.links.iter().filter(|l| l.alive) {
+            let _ = link
+                .ports
+                .sense
+                .send_copy(SenseMsg::end(tick, End::RunEnded));
+            let _ = link.ports.wake.notify();
+        }
+    }
+
+    /// Marks agents whose process is gone (node dead or absent); their stale resources
+    /// are removed through iceoryx2.
+    fn check_liveness(&mut self) -> Result<(), WireError> {
+        self.last_liveness = Instant::now();
+        let nodes = wire::list_nodes(self.run.config())?;
+        let mut any = false;
+        for (i, link) in self.links.iter_mut().enumerate() {
+            let name = format!("agent-{i}");
+            if link.alive && !nodes.iter().any(|node| node.alive && node.name == name) {
+                link.alive = false;
+                link.command = Vec3::zeros();
+                self.deaths.push(i);
+                any = true;
+            }
+        }
+        if any {
+            wire::remove_dead_nodes(self.run.config())?;
+        }
+        Ok(())
+    }
+
+    fn publish(&self, measurements: &[Measurements], notify: bool) -> Result<(), WireError> {
+        for (link, m) in self.links.iter().zip(measurements) {
+            if link.alive {
+                link.ports
+                    .sense
+                    .send_copy(SenseMsg::from_measurements(m))
+                    .map_err(wire_error("send sense"))?;
+                if notify {
+                    link.ports
+                        .wake
+                        .notify()
+                        .map_err(wire_error("notify agent"))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn collect_commands(&mut self) {
+        for (command, link) in self.commands.iter_mut().zip(&self.links) {
+            *command = if link.alive {
+                link.command
+            } else {
+                Vec3::zeros()
+            };
+        }
+    }
+
+    fn lockstep(
+        &mut self,
+        tick: u64,
+        measurements: &[Measurements],
+        stop: &AtomicBool,
+    ) -> Result<Exchange, WireError> {
+        self.publish(measurements, true)?;
+        let tick = tick as i64;
+        // Every live agent's command for this tick, event-driven; a periodic liveness
+        // check notices a dead agent within LIVENESS_PERIOD.
+        loop {
+            let mut waiting = false;
+            for link in self.links.iter_mut().filter(|l| l.alive) {
+                link.drain()?;
+                waiting |= link.command_tick < tick;
+                if link.command_tick > tick {
+                    self.late += 1;
+                }
+            }
+            if !waiting {
+                break;
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(Exchange::Stopped);
+            }
+            if self.last_liveness.elapsed() >= LIVENESS_PERIOD {
+                self.check_liveness()?;
+            }
+            wire::wait(&self.ports.listener, LIVENESS_PERIOD)?;
+        }
+        self.last_liveness = Instant::now();
+        self.collect_commands();
+        Ok(Exchange::Commands)
+    }
+
+    fn realtime(
+        &mut self,
+        tick: u64,
+        measurements: &[Measurements],
+    ) -> Result<Exchange, WireError> {
+        // The world ticks on the wall clock: a tick waits for its time; a late one runs
+        // at once (catching up instead of slowing simulated time). Loop jitter: how far
+        // the time between two wake-ups is from the period.
+        let start = *self.start.get_or_insert_with(Instant::now);
+        let due = start + self.period * tick as u32;
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+            let woke = Instant::now();
+            if let Some(previous) = self.last_wake.replace(woke) {
+                let interval = woke.duration_since(previous).as_secs_f64();
+                self.jitter_us
+                    .push((interval - self.period.as_secs_f64()).abs() * 1e6);
+            }
+        }
+        let tick = tick as i64;
+        for link in self.links.iter_mut().filter(|l| l.alive) {
+            let newer = link.drain()?;
+            // A command is due for the previous tick's measurements: none new at all is a
+            // dropped message, one answering an older tick a late one.
+            if tick > 0 {
+                if !newer {
+                    self.dropped += 1;
+                } else if link.command_tick < tick - 1 {
+                    self.late += 1;
+                }
+            }
+        }
+        if self.last_liveness.elapsed() >= LIVENESS_PERIOD {
+            self.check_liveness()?;
+        }
+        self.publish(measurements, false)?;
+        self.collect_commands();
+        Ok(Exchange::Commands)
+    }
+}
+
+impl Team for IpcTeam {
+    fn broadcasts(&self) -> Vec<AgentState> {
+        self.links
+            .iter()
+            .filter_map(|l| l.latest.map(|s| s.to_state()))
+            .collect()
+    }
+
+    fn commands(&self) -> &[Vec3] {
+        &self.commands
+    }
+
+    fn exchange(
+        &mut self,
+        tick: u64,
+        measurements: &[Measurements],
+        stop: &AtomicBool,
+    ) -> Result<Exchange, TeamError> {
+        match self.mode {
+            Mode::Lockstep => self.lockstep(tick, measurements, stop),
+            Mode::Realtime => self.realtime(tick, measurements),
+        }
+        .map_err(team_error)
+    }
+
+    fn take_deaths(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.deaths)
+    }
+
+    fn message_stats(&self) -> Option<MessageStats> {
+        let quantile = |q| {
+            if self.jitter_us.is_empty() {
+                0.0
+            } else {
+                percentile(&self.jitter_us, q)
+            }
+        };
+        Some(MessageStats {
+            messages_dropped: self.dropped,
+            messages_late: self.late,
+            loop_jitter_p50_us: quantile(0.5),
+            loop_jitter_p99_us: quantile(0.99),
+        })
+    }
+}
