@@ -83,6 +83,7 @@ fn run(args: &Args) -> Result<()> {
     let ports = AgentPorts::open(&run, args.id, n)?;
     let mut agent = agent_pipeline::boot_agent(&scenario, args.id);
     let exit = wire::serve(
+        &run,
         &ports,
         &mut agent,
         AgentRun {

@@ -520,3 +520,202 @@ fn a_launch_after_a_kill_9_of_the_previous_one_starts_cleanly() {
     );
     assert!(next.leftovers().is_empty());
 }
+
+/// `swarm launch` resolves the scenario once and every process loads it: each run flag
+/// reaches the agents too, so the run equals `swarm sim` with the same flags, bit for
+/// bit, in every time series.
+#[test]
+fn every_launch_flag_reaches_every_process_bit_for_bit() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    // --seed changes the agents' initial guesses, --duration the row count, --set the
+    // position estimator of every agent from the first tick.
+    let cases: [(&str, &[&str]); 3] = [
+        ("seed", &["--seed", "7", "--duration", "3"]),
+        ("duration", &["--duration", "3.5"]),
+        (
+            "set",
+            &["--set", "estimator.position_gain=1.0", "--duration", "3"],
+        ),
+    ];
+    for (name, flags) in cases {
+        let out = dir.path().join(format!("multi-{name}"));
+        let mut launch = Launch::start(&format!("t-flag-{name}"), &out, flags);
+        let status = launch.wait(Duration::from_secs(120));
+        assert!(status.success(), "{name}: {}", launch.output());
+        let single = dir.path().join(format!("single-{name}"));
+        let swarm = root().join("target/release/swarm");
+        let sim = Command::new(&swarm)
+            .arg("sim")
+            .arg(config())
+            .args(flags)
+            .arg("--out")
+            .arg(&single)
+            .output()
+            .unwrap();
+        assert!(
+            sim.status.success(),
+            "{}",
+            String::from_utf8_lossy(&sim.stderr)
+        );
+        for file in ["rigidity.csv", "truth.csv", "agents.csv", "weights.csv"] {
+            let (a, b) = (
+                std::fs::read(out.join(file)).unwrap(),
+                std::fs::read(single.join(file)).unwrap(),
+            );
+            assert!(
+                a == b,
+                "{name}: {file} differs between the launch and swarm sim"
+            );
+        }
+        assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+    }
+    // The flags did change the runs (a flag that reached nobody would leave the default).
+    let rows = |name: &str| {
+        std::fs::read_to_string(dir.path().join(format!("multi-{name}/rigidity.csv")))
+            .unwrap()
+            .lines()
+            .count()
+    };
+    assert_eq!(rows("duration"), 1 + 175, "3.5 s at 50 Hz");
+    assert_ne!(
+        std::fs::read(dir.path().join("multi-seed/agents.csv")).unwrap()[..2000],
+        std::fs::read(dir.path().join("multi-set/agents.csv")).unwrap()[..2000]
+    );
+}
+
+/// World-sim and agents started by hand: an agent whose resolved config or mode differs
+/// from world-sim's is refused at the handshake, and both say why.
+#[test]
+fn an_agent_with_another_config_or_mode_is_refused_at_the_handshake() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let other = dir.path().join("other.toml");
+    let text = std::fs::read_to_string(config()).unwrap();
+    std::fs::write(&other, text.replace("seed = 1", "seed = 9")).unwrap();
+    assert_ne!(std::fs::read_to_string(&other).unwrap(), text);
+    let bin = root().join("target/release");
+    for (case, odd_config, odd_mode) in [
+        ("config", other.clone(), "lockstep"),
+        ("mode", config(), "realtime"),
+    ] {
+        let run_id = format!("t-refuse-{case}");
+        let mut world = Children(Vec::new());
+        world.0 = vec![
+            Command::new(bin.join("world-sim"))
+                .arg("--config")
+                .arg(config())
+                // The file as it is: the agents load it too (agent 3 a changed copy).
+                .args(["--run-id", &run_id, "--startup-timeout", "30"])
+                .arg("--out")
+                .arg(dir.path().join(case))
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        ];
+        let mut agents = Children(Vec::new());
+        agents.0 = (0..6)
+            .map(|i| {
+                let (cfg, mode) = if i == 3 {
+                    (odd_config.clone(), odd_mode)
+                } else {
+                    (config(), "lockstep")
+                };
+                Command::new(bin.join("agent"))
+                    .arg("--config")
+                    .arg(cfg)
+                    .args(["--id", &i.to_string(), "--run-id", &run_id, "--mode", mode])
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        let status = wait_child(&mut world.0[0], Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("{case}: world-sim did not end"));
+        let mut world_err = String::new();
+        std::io::Read::read_to_string(&mut world.0[0].stderr.take().unwrap(), &mut world_err)
+            .unwrap();
+        assert_eq!(status.code(), Some(2), "{case}: {world_err}");
+        assert!(
+            world_err.contains("agent 3")
+                && world_err.contains(if case == "config" {
+                    "different config"
+                } else {
+                    "another mode"
+                }),
+            "{case}: {world_err}"
+        );
+        let odd_status =
+            wait_child(&mut agents.0[3], Duration::from_secs(30)).expect("agent 3 ends");
+        let mut odd_err = String::new();
+        std::io::Read::read_to_string(&mut agents.0[3].stderr.take().unwrap(), &mut odd_err)
+            .unwrap();
+        assert_eq!(odd_status.code(), Some(2), "{case}: {odd_err}");
+        assert!(
+            odd_err.contains("refused by world-sim"),
+            "{case}: {odd_err}"
+        );
+        for (i, agent) in agents.0.iter_mut().enumerate() {
+            let ended = wait_child(agent, Duration::from_secs(30));
+            if ended.is_none() {
+                let _ = agent.kill();
+                let _ = agent.wait();
+                panic!("{case}: agent {i} did not end after the refusal");
+            }
+        }
+        let _ = wire::cleanup(Some(&run_id));
+        let run = wire::Run::new(&run_id, 0).unwrap();
+        assert!(
+            wire::leftover_files(run.config(), &run.prefix()).is_empty(),
+            "{case}: resources left"
+        );
+    }
+}
+
+/// Children started by a test, killed by PID and reaped if the test ends early.
+struct Children(Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for child in &mut self.0 {
+            if child.try_wait().ok().flatten().is_none() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+}
+
+/// A world-sim that fails at once (fixture): the launch says so, exits with its status,
+/// and ends the agents it started instead of waiting for them.
+#[test]
+fn a_world_sim_that_fails_at_once_fails_the_launch() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let fixtures = root().join("tests/fixtures/failing-world-sim");
+    let mut launch = Launch::start(
+        "t-world-fails",
+        &dir.path().join("fails"),
+        &["--bin-dir", fixtures.to_str().unwrap(), "--duration", "3"],
+    );
+    let (_, agents) = launch.pids();
+    let started = Instant::now();
+    let status = launch.wait(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(1), "{}", launch.output());
+    assert!(
+        launch
+            .output()
+            .contains("launch: world-sim exited with status 1"),
+        "{}",
+        launch.output()
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(4),
+        "{:?}",
+        started.elapsed()
+    );
+    for pid in agents {
+        assert!(!alive(pid), "agent pid {pid} still running");
+    }
+}

@@ -134,6 +134,7 @@ fn run(args: &Args) -> Result<u8> {
     )?;
     if stop.load(Ordering::Relaxed) {
         team.shutdown(0);
+        team.wait_for_agents_to_leave(Duration::from_secs(2));
         return Ok(4);
     }
     let started = Instant::now();
@@ -174,6 +175,7 @@ fn run(args: &Args) -> Result<u8> {
     if let Err(e) = report::report(&out) {
         eprintln!("world-sim: plots not written: {e}");
     }
+    team.wait_for_agents_to_leave(Duration::from_secs(2));
     println!(
         "{}: {:.1} s simulated in {:.2} s ({:.1}x real time); lambda7 min {:.3}; e_lambda rel mean {:.2}%; collisions {}; run directory {}",
         summary.exit_reason,

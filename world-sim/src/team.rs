@@ -157,6 +157,7 @@ impl IpcTeam {
                     let _ = link.ports.sense.send_copy(SenseMsg::end(BOOT_TICK, reason));
                     let _ = link.ports.wake.notify();
                     self.shutdown(BOOT_TICK);
+                    self.wait_for_agents_to_leave(Duration::from_secs(2));
                     return Err(anyhow!(cli_args::BadInput(message)));
                 }
             }
@@ -175,9 +176,28 @@ impl IpcTeam {
                     .filter(|&i| self.links[i].ready.is_none())
                     .collect();
                 self.shutdown(BOOT_TICK);
+                self.wait_for_agents_to_leave(Duration::from_secs(2));
                 bail!("agents {missing:?} did not boot within {timeout:?}");
             }
             wire::wait(&self.ports.listener, Duration::from_millis(100))?;
+        }
+    }
+
+    /// Waits (bounded) until no agent node of the run is alive, so that the ending
+    /// messages are read before world-sim's publishers go away.
+    pub fn wait_for_agents_to_leave(&self, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            let Ok(nodes) = wire::list_nodes(self.run.config()) else {
+                return;
+            };
+            if !nodes
+                .iter()
+                .any(|n| n.alive && n.name.starts_with("agent-"))
+            {
+                return;
+            }
+            let _ = wire::wait(&self.ports.listener, Duration::from_millis(20));
         }
     }
 

@@ -16,6 +16,8 @@ use cli_args::{LogArgs, LogLevel, ModeArg, ScenarioOverrides};
 
 /// How long agents may take to leave after world-sim has ended the run.
 const AGENT_GRACE: Duration = Duration::from_secs(5);
+/// When agents still running after world-sim's end (and a SIGTERM) are killed.
+const KILL_AFTER: Duration = Duration::from_millis(5500);
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum OnAgentDeathArg {
@@ -273,7 +275,7 @@ fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
                 for p in processes.iter() {
                     send(p, libc::SIGTERM);
                 }
-            } else if terminated && at.elapsed() > AGENT_GRACE + Duration::from_millis(500) {
+            } else if terminated && at.elapsed() > KILL_AFTER {
                 for p in processes.iter() {
                     send(p, libc::SIGKILL);
                 }
@@ -288,6 +290,13 @@ fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
                 processes[k].status = Some(status);
                 if k == 0 {
                     world_done_at = Some(Instant::now());
+                    // A failed world-sim sent no shutdown the agents can rely on.
+                    if !status.success() && !terminated {
+                        terminated = true;
+                        for p in processes.iter() {
+                            send(p, libc::SIGTERM);
+                        }
+                    }
                 } else if !stopping && !status.success() {
                     eprintln!(
                         "launch: {} (pid {}) {}",

@@ -50,13 +50,39 @@ pub enum AgentExit {
     Stopped,
 }
 
+/// How often an agent checks that world-sim's node is still alive.
+const WORLD_CHECK_PERIOD: Duration = Duration::from_millis(300);
+
 struct Session<'a> {
     ports: &'a AgentPorts,
+    config: &'a iceoryx2::config::Config,
     run: AgentRun,
     histories: Vec<History>,
+    world_seen: bool,
+    last_world_check: Instant,
 }
 
 impl Session<'_> {
+    /// Fails once world-sim's node, seen alive before, is gone (killed, crashed): the
+    /// agent then leaves instead of waiting for measurements that never come.
+    fn check_world(&mut self) -> Result<(), WireError> {
+        if self.last_world_check.elapsed() < WORLD_CHECK_PERIOD {
+            return Ok(());
+        }
+        self.last_world_check = Instant::now();
+        let alive = crate::run::list_nodes(self.config)?
+            .iter()
+            .any(|n| n.alive && n.name == "world-sim");
+        if alive {
+            self.world_seen = true;
+            Ok(())
+        } else if self.world_seen {
+            Err(WireError::WorldGone)
+        } else {
+            Ok(())
+        }
+    }
+
     fn drain_states(&mut self) -> Result<(), WireError> {
         for ((_, sub), history) in self.ports.neighbours.iter().zip(&mut self.histories) {
             while let Some(sample) = sub.receive().map_err(ipc("receive state"))? {
@@ -103,6 +129,7 @@ fn ended(msg: &SenseMsg) -> Result<Option<AgentExit>, WireError> {
 
 /// Takes part in the run until world-sim ends it or `stop` is raised.
 pub fn serve(
+    world: &crate::Run,
     ports: &AgentPorts,
     agent: &mut dyn AgentStep,
     run: AgentRun,
@@ -110,12 +137,15 @@ pub fn serve(
 ) -> Result<AgentExit, WireError> {
     let mut session = Session {
         ports,
+        config: world.config(),
         run,
         histories: ports
             .neighbours
             .iter()
             .map(|_| History::default())
             .collect(),
+        world_seen: false,
+        last_world_check: Instant::now() - WORLD_CHECK_PERIOD,
     };
     // Boot handshake. Messages sent before a subscriber exists are lost, so the boot
     // state (what every neighbour uses at tick 0) is re-published until the first
@@ -136,7 +166,11 @@ pub fn serve(
         if let Some(msg) = session.next_sense()? {
             break msg;
         }
+        session.check_world()?;
     };
+    if let Some(exit) = ended(&first)? {
+        return Ok(exit);
+    }
     tracing::info!(id = ports.id, "agent booted");
     match run.mode {
         Mode::Lockstep => lockstep(&mut session, agent, first, stop),
@@ -159,6 +193,7 @@ fn lockstep(
         // only bounds how long a stop request waits.
         if pending.is_none() {
             wait(&session.ports.wake, Duration::from_millis(200))?;
+            session.check_world()?;
         }
         loop {
             let msg = match pending.take() {
@@ -209,6 +244,7 @@ fn realtime(
             latest = msg;
         }
         let _ = session.ports.wake.try_wait(|_| {});
+        session.check_world()?;
         session.drain_states()?;
         let states: Vec<AgentState> = session
             .histories

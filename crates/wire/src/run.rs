@@ -34,13 +34,15 @@ pub enum WireError {
     Refused(crate::End),
     #[error("--rate-hz {0}: must be a positive number")]
     Rate(f64),
+    #[error("world-sim is gone (its process ended without ending the run)")]
+    WorldGone,
 }
 
 impl WireError {
     /// Whether the error is the user's input (a bad run id, team size, rate, or a
     /// refused handshake) rather than an IPC failure: exit status 2, not 1.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, Self::Ipc { .. })
+        !matches!(self, Self::Ipc { .. } | Self::WorldGone)
     }
 }
 
