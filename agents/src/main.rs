@@ -50,13 +50,7 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.log.init();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("agent {}: error: {e:#}", args.id);
-            ExitCode::from(cli_args::exit_status(&e))
-        }
-    }
+    cli_args::exit(&format!("agent {}", args.id), run(&args).map(|()| 0))
 }
 
 fn run(args: &Args) -> Result<()> {

@@ -36,6 +36,8 @@ fn serial() -> MutexGuard<'static, ()> {
                 "-p",
                 "swarm-cli",
                 "-p",
+                "custom-agent",
+                "-p",
                 "agents",
                 "-p",
                 "world-sim",
@@ -180,6 +182,20 @@ impl Launch {
     }
 }
 
+/// The files are byte for byte the same in the multi-process and the in-process run.
+fn assert_same_files(multi: &Path, single: &Path, files: &[&str], case: &str) {
+    for file in files {
+        let (a, b) = (
+            std::fs::read(multi.join(file)).unwrap(),
+            std::fs::read(single.join(file)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{case}: {file} differs between the multi-process and the in-process run"
+        );
+    }
+}
+
 fn alive(pid: i32) -> bool {
     Path::new(&format!("/proc/{pid}")).exists()
         && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
@@ -245,16 +261,7 @@ fn lockstep_run_holds_rigidity_and_equals_swarm_sim_bit_for_bit() {
         },
     )
     .unwrap();
-    for file in ["rigidity.csv", "truth.csv"] {
-        let (a, b) = (
-            std::fs::read(out.join(file)).unwrap(),
-            std::fs::read(single.join(file)).unwrap(),
-        );
-        assert!(
-            a == b,
-            "{file} differs between the multi-process and the in-process run"
-        );
-    }
+    assert_same_files(&out, &single, &["rigidity.csv", "truth.csv"], "lockstep");
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
@@ -558,16 +565,8 @@ fn every_launch_flag_reaches_every_process_bit_for_bit() {
             "{}",
             String::from_utf8_lossy(&sim.stderr)
         );
-        for file in ["rigidity.csv", "truth.csv", "agents.csv", "weights.csv"] {
-            let (a, b) = (
-                std::fs::read(out.join(file)).unwrap(),
-                std::fs::read(single.join(file)).unwrap(),
-            );
-            assert!(
-                a == b,
-                "{name}: {file} differs between the launch and swarm sim"
-            );
-        }
+        let files = ["rigidity.csv", "truth.csv", "agents.csv", "weights.csv"];
+        assert_same_files(&out, &single, &files, name);
         assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
     }
     // The flags did change the runs (a flag that reached nobody would leave the default).
@@ -718,4 +717,38 @@ fn a_world_sim_that_fails_at_once_fails_the_launch() {
     for pid in agents {
         assert!(!alive(pid), "agent pid {pid} still running");
     }
+}
+
+/// examples/custom-agent (its own `step`, the same ports and handshake) runs a whole
+/// launch with world-sim unchanged.
+#[test]
+fn a_custom_agent_runs_on_the_same_ports() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("custom");
+    let custom = root().join("target/release/custom-agent");
+    let mut launch = Launch::start(
+        "t-custom",
+        &out,
+        &["--agent-bin", custom.to_str().unwrap(), "--duration", "3"],
+    );
+    let (_, agents) = launch.pids();
+    let named = |pid: i32| {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while exe_name(pid) != "custom-agent" && Instant::now() < deadline {
+            thread::sleep(Duration::from_millis(20));
+        }
+        exe_name(pid) == "custom-agent"
+    };
+    assert!(named(agents[0]), "{}", exe_name(agents[0]));
+    let status = launch.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", launch.output());
+    let s = launch.summary();
+    assert_eq!(s["completed"], true);
+    assert_eq!(s["collisions"], 0);
+    // The spring law estimates no eigenvalue: every agent broadcasts λ̂7 = 0.
+    let rigidity = std::fs::read_to_string(out.join("rigidity.csv")).unwrap();
+    let last = rigidity.lines().last().unwrap();
+    assert!(last.ends_with(",0,0,0,0,0,0"), "{last}");
+    assert!(launch.leftovers().is_empty());
 }

@@ -11,22 +11,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use clap::{Parser, ValueEnum};
-use cli_args::{LogArgs, ModeArg, ScenarioOverrides};
+use clap::Parser;
+use cli_args::{LogArgs, RunArgs, ScenarioOverrides};
 use rundir::{ExitReason, Recorder};
-use sim::{DriveOptions, OnAgentDeath};
+use sim::DriveOptions;
 use wire::{Run, TruthMsg, WorldPorts};
 use world::World;
 
 use crate::team::IpcTeam;
-
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum OnAgentDeathArg {
-    /// End the run (logs flushed, exit status 3).
-    Stop,
-    /// Keep going without it; its robot hovers.
-    Continue,
-}
 
 #[derive(Parser)]
 #[command(
@@ -49,20 +41,8 @@ struct Args {
     config: Option<PathBuf>,
     #[command(flatten)]
     scenario: ScenarioOverrides,
-    /// Run id shared by every process of the run (default: unique per launch).
-    #[arg(long)]
-    run_id: Option<String>,
-    #[arg(long, value_enum, default_value = "lockstep")]
-    mode: ModeArg,
-    /// Run directory (default runs/<scenario>-<UTC time>-<run id>/).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// What to do when an agent process dies.
-    #[arg(long, value_enum, default_value = "stop")]
-    on_agent_death: OnAgentDeathArg,
-    /// How long to wait for every agent to boot, seconds.
-    #[arg(long, default_value_t = 60.0)]
-    startup_timeout: f64,
+    #[command(flatten)]
+    run: RunArgs,
     /// Remove the resources of dead nodes of earlier runs (all runs, or --run-id) through
     /// iceoryx2, report what is left, and exit.
     #[arg(long)]
@@ -74,13 +54,7 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     args.log.init();
-    match run(&args) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            eprintln!("world-sim: error: {e:#}");
-            ExitCode::from(cli_args::exit_status(&e))
-        }
-    }
+    cli_args::exit("world-sim", run(&args))
 }
 
 fn cleanup(run_id: Option<&str>) -> Result<u8> {
@@ -100,17 +74,18 @@ fn cleanup(run_id: Option<&str>) -> Result<u8> {
 
 fn run(args: &Args) -> Result<u8> {
     if args.cleanup {
-        return cleanup(args.run_id.as_deref());
+        return cleanup(args.run.run_id.as_deref());
     }
     let config = args.config.as_ref().expect("clap requires --config");
     let (scenario, _) = sim::load_checked(config, &args.scenario.assignments())?;
-    let run_id = args.run_id.clone().unwrap_or_else(wire::default_run_id);
+    let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     let run = Run::new(&run_id, scenario.n())?;
     let out = args
+        .run
         .out
         .clone()
         .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
-    let mode: wire::Mode = args.mode.into();
+    let mode: wire::Mode = args.run.mode.into();
 
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -129,7 +104,7 @@ fn run(args: &Args) -> Result<u8> {
     let mut team = IpcTeam::new(run, ports, mode, scenario.rates.agent_hz);
     team.boot(
         scenario.config_hash(),
-        Duration::from_secs_f64(args.startup_timeout.max(0.1)),
+        Duration::from_secs_f64(args.run.startup_timeout.max(0.1)),
         &stop,
     )?;
     if stop.load(Ordering::Relaxed) {
@@ -147,10 +122,7 @@ fn run(args: &Args) -> Result<u8> {
         &DriveOptions {
             stop: &stop,
             progress: false,
-            on_agent_death: match args.on_agent_death {
-                OnAgentDeathArg::Stop => OnAgentDeath::Stop,
-                OnAgentDeathArg::Continue => OnAgentDeath::Continue,
-            },
+            on_agent_death: args.run.on_agent_death.into(),
             duration: scenario.duration,
             agent_hz: scenario.rates.agent_hz,
             log_hz: scenario.rates.log_hz,

@@ -308,6 +308,10 @@ mod tests {
             checked_alpha,
             "the placement exercises the collision factor"
         );
+        assert!(
+            checked_two_hop,
+            "the placement exercises c_j's dependence on p_i"
+        );
     }
 
     #[test]

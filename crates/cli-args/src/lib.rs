@@ -4,6 +4,8 @@
 //! (`#[command(flatten)]`), so a flag means the same everywhere.
 
 use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
 
@@ -56,15 +58,8 @@ pub enum LogLevel {
 impl LogArgs {
     /// Logs to stderr at the level; colours only on a terminal (never in log files).
     pub fn init(&self) {
-        let level = match self.log_level {
-            LogLevel::Error => "error",
-            LogLevel::Warn => "warn",
-            LogLevel::Info => "info",
-            LogLevel::Debug => "debug",
-            LogLevel::Trace => "trace",
-        };
         let _ = tracing_subscriber::fmt()
-            .with_env_filter(tracing_subscriber::EnvFilter::new(level))
+            .with_env_filter(tracing_subscriber::EnvFilter::new(self.log_level.as_str()))
             .with_ansi(std::io::stderr().is_terminal())
             .with_writer(std::io::stderr)
             .try_init();
@@ -119,3 +114,74 @@ impl std::fmt::Display for BadInput {
 }
 
 impl std::error::Error for BadInput {}
+
+/// The flags of a multi-process run that `swarm launch` and world-sim share.
+#[derive(Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Run id shared by every process (names the iceoryx2 prefix `rsw_<ID>_`; [A-Za-z0-9-],
+    /// at most 40 characters). Default: unique per launch.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: ModeArg,
+    /// Run directory (default runs/<scenario>-<UTC time>-<run id>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// What world-sim does when an agent process dies.
+    #[arg(long, value_enum, default_value = "stop")]
+    pub on_agent_death: OnAgentDeathArg,
+    /// How long world-sim waits for every agent to boot, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    pub startup_timeout: f64,
+}
+
+/// `--on-agent-death`.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnAgentDeathArg {
+    /// End the run (logs flushed, exit status 3).
+    Stop,
+    /// Keep going without it; its robot hovers.
+    Continue,
+}
+
+impl OnAgentDeathArg {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Stop => "stop",
+            Self::Continue => "continue",
+        }
+    }
+}
+
+impl From<OnAgentDeathArg> for sim::OnAgentDeath {
+    fn from(arg: OnAgentDeathArg) -> Self {
+        match arg {
+            OnAgentDeathArg::Stop => sim::OnAgentDeath::Stop,
+            OnAgentDeathArg::Continue => sim::OnAgentDeath::Continue,
+        }
+    }
+}
+
+impl LogLevel {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Error => "error",
+            Self::Warn => "warn",
+            Self::Info => "info",
+            Self::Debug => "debug",
+            Self::Trace => "trace",
+        }
+    }
+}
+
+/// A binary's `main` after parsing: the result as its exit status; an error is printed
+/// as one line `<name>: error: <causes>` and mapped by [`exit_status`].
+pub fn exit(name: &str, result: anyhow::Result<u8>) -> ExitCode {
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            ExitCode::from(exit_status(&e))
+        }
+    }
+}

@@ -30,22 +30,11 @@ pub struct Table {
 
 impl Table {
     pub fn load(path: &Path, required: &[&str]) -> Result<Self, ReportError> {
-        if !path.is_file() {
-            return Err(ReportError::Missing {
-                path: path.to_owned(),
-            });
-        }
         let malformed = |reason: String| ReportError::Malformed {
             path: path.to_owned(),
             reason,
         };
-        let mut reader = csv::Reader::from_path(path).map_err(|e| malformed(e.to_string()))?;
-        let header: Vec<String> = reader
-            .headers()
-            .map_err(|e| malformed(e.to_string()))?
-            .iter()
-            .map(str::to_owned)
-            .collect();
+        let (mut reader, header) = open_csv(path)?;
         if header.is_empty() || header == [""] {
             return Err(malformed("empty file (no header)".to_owned()));
         }
@@ -282,22 +271,11 @@ impl InstantInputOwned {
 
 /// `events.csv`, every row typed; an unknown event or a bad field is refused.
 fn load_events(path: &Path) -> Result<Vec<Event>, ReportError> {
-    if !path.is_file() {
-        return Err(ReportError::Missing {
-            path: path.to_owned(),
-        });
-    }
     let malformed = |reason: String| ReportError::Malformed {
         path: path.to_owned(),
         reason,
     };
-    let mut reader = csv::Reader::from_path(path).map_err(|e| malformed(e.to_string()))?;
-    let header: Vec<String> = reader
-        .headers()
-        .map_err(|e| malformed(e.to_string()))?
-        .iter()
-        .map(str::to_owned)
-        .collect();
+    let (mut reader, header) = open_csv(path)?;
     if header != schema::EVENT_COLUMNS {
         return Err(malformed(format!(
             "header {header:?}, expected {:?}",
@@ -327,4 +305,26 @@ fn load_events(path: &Path) -> Result<Vec<Event>, ReportError> {
         });
     }
     Ok(events)
+}
+
+/// A CSV file of the run directory opened, with its header; a missing file or an
+/// unreadable header is refused with the file's name.
+fn open_csv(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), ReportError> {
+    if !path.is_file() {
+        return Err(ReportError::Missing {
+            path: path.to_owned(),
+        });
+    }
+    let malformed = |e: csv::Error| ReportError::Malformed {
+        path: path.to_owned(),
+        reason: e.to_string(),
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(malformed)?;
+    let header = reader
+        .headers()
+        .map_err(malformed)?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    Ok((reader, header))
 }

@@ -11,21 +11,13 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
-use clap::{Args, ValueEnum};
-use cli_args::{LogArgs, LogLevel, ModeArg, ScenarioOverrides};
+use clap::Args;
+use cli_args::{LogArgs, RunArgs, ScenarioOverrides};
 
 /// How long agents may take to leave after world-sim has ended the run.
 const AGENT_GRACE: Duration = Duration::from_secs(5);
 /// When agents still running after world-sim's end (and a SIGTERM) are killed.
 const KILL_AFTER: Duration = Duration::from_millis(5500);
-
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum OnAgentDeathArg {
-    /// End the run (exit status 3).
-    Stop,
-    /// Go on without it; its robot hovers.
-    Continue,
-}
 
 #[derive(Args)]
 #[command(
@@ -38,7 +30,8 @@ the PIDs and the run directory, waits, and exits with world-sim's status (0 comp
 bad input, 3 an agent died, 4 stopped by a signal). Ctrl-C or SIGTERM stops every process it \
 started, by PID; the logs are flushed; the run's shared-memory files are removed. When an agent \
 dies by a signal, says which and how. The world-sim and agent binaries are taken from the directory \
-of this executable (or --bin-dir)."
+of this executable (or --bin-dir); --agent-bin starts another agent program (e.g. \
+examples/custom-agent) for every robot."
 )]
 pub struct LaunchArgs {
     /// Scenario TOML file.
@@ -46,24 +39,15 @@ pub struct LaunchArgs {
     config: PathBuf,
     #[command(flatten)]
     scenario: ScenarioOverrides,
-    /// Run id shared by every process (names the iceoryx2 prefix `rsw_<ID>_`; [A-Za-z0-9-],
-    /// at most 40 characters). Default: unique per launch.
-    #[arg(long)]
-    run_id: Option<String>,
-    #[arg(long, value_enum, default_value = "lockstep")]
-    mode: ModeArg,
-    /// Run directory (default runs/<scenario>-<UTC time>-<run id>/).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// What world-sim does when an agent process dies.
-    #[arg(long, value_enum, default_value = "stop")]
-    on_agent_death: OnAgentDeathArg,
-    /// How long world-sim waits for every agent to boot, seconds.
-    #[arg(long, default_value_t = 60.0)]
-    startup_timeout: f64,
+    #[command(flatten)]
+    run: RunArgs,
     /// Directory holding the world-sim and agent binaries (default: this executable's).
     #[arg(long, value_name = "DIR")]
     bin_dir: Option<PathBuf>,
+    /// The agent executable to start for every robot (default: `agent` in the binary
+    /// directory); any program with the agent's flags, e.g. examples/custom-agent.
+    #[arg(long, value_name = "PATH")]
+    agent_bin: Option<PathBuf>,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -114,26 +98,13 @@ fn send(process: &Process, signal: i32) {
     }
 }
 
-fn log_level(level: LogLevel) -> &'static str {
-    match level {
-        LogLevel::Error => "error",
-        LogLevel::Warn => "warn",
-        LogLevel::Info => "info",
-        LogLevel::Debug => "debug",
-        LogLevel::Trace => "trace",
-    }
-}
-
-fn mode_name(mode: ModeArg) -> &'static str {
-    wire::Mode::from(mode).as_str()
-}
-
 /// Runs the launch; returns the exit status.
 pub fn run(args: &LaunchArgs) -> Result<u8> {
     let (scenario, _) = sim::load_checked(&args.config, &args.scenario.assignments())?;
-    let run_id = args.run_id.clone().unwrap_or_else(wire::default_run_id);
+    let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     wire::Run::new(&run_id, scenario.n())?;
     let out = args
+        .run
         .out
         .clone()
         .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
@@ -150,11 +121,15 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             .map(Path::to_owned)
             .ok_or_else(|| anyhow!("the swarm executable has no directory"))?,
     };
-    for name in ["world-sim", "agent"] {
-        if !bin_dir.join(name).is_file() {
+    let agent_bin = args
+        .agent_bin
+        .clone()
+        .unwrap_or_else(|| bin_dir.join("agent"));
+    for path in [bin_dir.join("world-sim"), agent_bin.clone()] {
+        if !path.is_file() {
             return Err(cli_args::BadInput(format!(
-                "{} not found (build it with `cargo build --release -p world-sim -p agents`, or pass --bin-dir)",
-                bin_dir.join(name).display()
+                "{} not found (build it with `cargo build --release -p world-sim -p agents`, or pass --bin-dir / --agent-bin)",
+                path.display()
             ))
             .into());
         }
@@ -170,8 +145,8 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
             .context("install signal handler")?;
     }
-    let level = log_level(args.log.log_level);
-    let mode = mode_name(args.mode);
+    let level = args.log.log_level.as_str();
+    let mode = wire::Mode::from(args.run.mode).as_str();
     let mut world_sim = Command::new(bin_dir.join("world-sim"));
     world_sim
         .arg("--config")
@@ -181,16 +156,13 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         .arg(&out)
         .args([
             "--on-agent-death",
-            match args.on_agent_death {
-                OnAgentDeathArg::Stop => "stop",
-                OnAgentDeathArg::Continue => "continue",
-            },
+            args.run.on_agent_death.as_str(),
             "--startup-timeout",
-            &args.startup_timeout.to_string(),
+            &args.run.startup_timeout.to_string(),
         ]);
     let mut commands = vec![("world-sim".to_owned(), world_sim)];
     for i in 0..scenario.n() {
-        let mut agent = Command::new(bin_dir.join("agent"));
+        let mut agent = Command::new(&agent_bin);
         agent
             .arg("--config")
             .arg(&resolved)

@@ -1,0 +1,148 @@
+//! A minimal custom agent: a range-keeping "spring" controller instead of the paper's
+//! rigidity-maintenance law, run as a rigidswarm agent process on the same ports, the
+//! same handshake and the same world-sim. Start it with
+//! `swarm launch --agent-bin target/release/custom-agent`.
+//!
+//! All a controller has to provide is [`AgentStep`]: its state to broadcast and one
+//! `step` from this tick's measurements and the neighbours' broadcasts of the previous
+//! tick to a velocity command. Everything else (iceoryx2 ports, boot handshake, lockstep
+//! or realtime pacing, shutdown) is [`wire::serve`].
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use cli_args::{BadInput, LogArgs, ModeArg};
+use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
+use scenario::Scenario;
+use wire::{AgentPorts, AgentRun, Run};
+
+/// Keeps every sensed range near `rest_length`: each neighbour pulls or pushes along the
+/// direction between the two position estimates, with gain `stiffness`. The position
+/// estimate is dead reckoning from the deployment plan (the agent integrates its own
+/// command), which is all a spring law needs for a demonstration.
+struct SpringAgent {
+    state: AgentState,
+    rest_length: f64,
+    stiffness: f64,
+    max_speed: f64,
+    warmup: f64,
+}
+
+impl SpringAgent {
+    fn new(scenario: &Scenario, id: usize) -> Self {
+        let start = scenario.start_positions();
+        let position = start[id] - start[scenario.agents.special];
+        Self {
+            state: AgentState {
+                id,
+                tick: 0,
+                position,
+                eigenvector: Vec3::zeros(),
+                consensus_z: [0.0; CHANNELS],
+                consensus_w: [0.0; CHANNELS],
+                lambda7_hat: 0.0,
+                collision_factor: 1.0,
+                anchors: [None; MAX_ANCHORS],
+            },
+            rest_length: scenario.weights.formation_distance,
+            stiffness: 0.3,
+            max_speed: scenario.controller.max_speed,
+            warmup: scenario.controller.warmup,
+        }
+    }
+}
+
+impl AgentStep for SpringAgent {
+    fn state(&self) -> &AgentState {
+        &self.state
+    }
+
+    fn step(&mut self, dt: f64, m: &Measurements, broadcasts: &[AgentState]) -> AgentOutput {
+        let mut command = m.operator_input;
+        if m.time >= self.warmup {
+            for link in &m.links {
+                let Some(other) = broadcasts.iter().find(|s| s.id == link.partner) else {
+                    continue;
+                };
+                let towards = other.position - self.state.position;
+                if towards.norm() > 1e-9 {
+                    command +=
+                        self.stiffness * (link.range - self.rest_length) * towards.normalize();
+                }
+            }
+        }
+        let speed = command.norm();
+        if speed > self.max_speed {
+            command *= self.max_speed / speed;
+        }
+        self.state.tick = m.tick;
+        self.state.position += dt * command;
+        AgentOutput {
+            command,
+            state: self.state,
+        }
+    }
+}
+
+/// The same flags as the built-in `agent`, so `swarm launch` can start it.
+#[derive(Parser)]
+#[command(
+    name = "custom-agent",
+    version,
+    about = "Example: a range-keeping spring controller as a rigidswarm agent process"
+)]
+struct Args {
+    /// The run's resolved scenario (the run directory's config.toml).
+    #[arg(long)]
+    config: PathBuf,
+    /// This agent's index in the scenario's agent list.
+    #[arg(long)]
+    id: usize,
+    /// Run id shared by every process of the run.
+    #[arg(long)]
+    run_id: String,
+    /// Lockstep or realtime; must match world-sim's --mode.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    mode: ModeArg,
+    #[command(flatten)]
+    log: LogArgs,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    args.log.init();
+    cli_args::exit(&format!("custom-agent {}", args.id), run(&args).map(|()| 0))
+}
+
+fn run(args: &Args) -> Result<()> {
+    let scenario = Scenario::load(&args.config, &[])?;
+    if args.id >= scenario.n() {
+        return Err(BadInput(format!("--id {} is not an agent of this scenario", args.id)).into());
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("install signal handler")?;
+    }
+    let run = Run::new(&args.run_id, scenario.n())?;
+    let ports = AgentPorts::open(&run, args.id, scenario.n())?;
+    let mut agent = SpringAgent::new(&scenario, args.id);
+    wire::serve(
+        &run,
+        &ports,
+        &mut agent,
+        AgentRun {
+            mode: args.mode.into(),
+            dt: 1.0 / scenario.rates.agent_hz,
+            rate_hz: scenario.rates.agent_hz,
+            config_hash: scenario.config_hash(),
+        },
+        &stop,
+    )?;
+    Ok(())
+}
