@@ -122,6 +122,7 @@ pub struct RunArgs {
     /// at most 40 characters). Default: unique per launch.
     #[arg(long)]
     pub run_id: Option<String>,
+    /// How world-sim and the agents keep time (every process of the run must agree).
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: ModeArg,
     /// Run directory (default runs/<scenario>-<UTC time>-<run id>/).
