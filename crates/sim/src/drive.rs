@@ -4,7 +4,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use agent_pipeline::AgentState;
+use agent_pipeline::{AgentState, Measurements};
 use rundir::{ExitReason, Recorder, RunDirError};
 use world::World;
 
@@ -82,8 +82,7 @@ pub fn drive(
             recorder.log(world, &states, team.commands())?;
             observe(world);
         }
-        let measurements = world.sense();
-        let exchanged = team.exchange(k, &measurements, options.stop)?;
+        let (exchanged, _) = exchange(world, team, k, options.stop)?;
         for agent in team.take_deaths() {
             recorder.agent_died(world.time(), agent);
             tracing::warn!("agent {agent} died at t = {:.3} s", world.time());
@@ -108,4 +107,16 @@ pub fn drive(
     }
     bar.finish_and_clear();
     Ok(exit)
+}
+
+/// The first half of a tick: the world senses, the team steps on it (the caller then
+/// applies `team.commands()` with `world.step`). Returns what every agent measured too.
+pub fn exchange(
+    world: &mut World,
+    team: &mut dyn Team,
+    tick: u64,
+    stop: &AtomicBool,
+) -> Result<(Exchange, Vec<Measurements>), TeamError> {
+    let measurements = world.sense();
+    Ok((team.exchange(tick, &measurements, stop)?, measurements))
 }

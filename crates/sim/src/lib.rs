@@ -78,9 +78,8 @@ impl Simulation {
     /// agent on the previous tick's broadcasts, apply the commands. Returns what every
     /// agent measured.
     pub fn tick(&mut self) -> Vec<agent_pipeline::Measurements> {
-        let measurements = self.world.sense();
-        self.team
-            .exchange(self.world.tick(), &measurements, &self.never)
+        let tick = self.world.tick();
+        let (_, measurements) = drive::exchange(&mut self.world, &mut self.team, tick, &self.never)
             .expect("the in-process team never fails");
         self.world.step(self.team.commands());
         measurements
