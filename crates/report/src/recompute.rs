@@ -9,7 +9,8 @@ use crate::{ReportError, RunData};
 /// copied from `summary.json`.
 pub fn recompute_summary(data: &RunData) -> Result<Summary, ReportError> {
     let s = &data.scenario;
-    let mut accumulator = Accumulator::new(s.controller.warmup, s.potential.lambda_min);
+    let mut accumulator =
+        Accumulator::new(s.controller.warmup, s.potential.lambda_min, s.rates.log_hz);
     let mut min_pair = f64::INFINITY;
     for (owned, figures) in data.instants()? {
         accumulator.push(&owned.input(s.agents.special), &figures);

@@ -69,6 +69,26 @@ fn summary_recomputed_from_the_csvs_agrees_with_the_live_one() {
         again.lambda7_below_min_fraction,
     );
     exact("lambda_gap_min", live.lambda_gap_min, again.lambda_gap_min);
+    exact(
+        "lambda_gap_small_fraction",
+        live.lambda_gap_small_fraction,
+        again.lambda_gap_small_fraction,
+    );
+    exact(
+        "oscillation_median",
+        live.oscillation_median,
+        again.oscillation_median,
+    );
+    exact(
+        "oscillation_max",
+        live.oscillation_max,
+        again.oscillation_max,
+    );
+    exact(
+        "centroid_displacement",
+        live.centroid_displacement,
+        again.centroid_displacement,
+    );
     exact("e_lambda_mean", live.e_lambda_mean, again.e_lambda_mean);
     exact("e_lambda_p95", live.e_lambda_p95, again.e_lambda_p95);
     exact(

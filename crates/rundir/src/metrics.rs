@@ -96,12 +96,89 @@ pub fn instant_figures(input: &InstantInput) -> InstantFigures {
     }
 }
 
+/// How the robots moved, from their real positions at the logged instants.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionFigures {
+    /// Median and max over robots of the oscillation index (see [`oscillation_index`]).
+    pub oscillation_median: f64,
+    pub oscillation_max: f64,
+    /// Distance between the team's centroid at the first and at the last logged instant, m.
+    pub centroid_displacement: f64,
+}
+
+/// Window of the moving average that [`oscillation_index`] compares a path with, s.
+pub const OSCILLATION_WINDOW_S: f64 = 2.0;
+
+/// A path smoothed with a centred moving average of `radius` samples either side; near
+/// the ends the window shrinks symmetrically, so the end points stay and a straight
+/// path at any speed is left as it is.
+pub fn centred_moving_average(path: &[Vec3], radius: usize) -> Vec<Vec3> {
+    let n = path.len();
+    (0..n)
+        .map(|k| {
+            let r = radius.min(k).min(n - 1 - k);
+            let sum: Vec3 = path[k - r..=k + r].iter().sum();
+            sum / (2 * r + 1) as f64
+        })
+        .collect()
+}
+
+fn path_length(path: &[Vec3]) -> f64 {
+    path.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// `(L − L_s) / max(L_s, 1 m)`: how much farther a robot flew than its own path smoothed
+/// with a centred [`OSCILLATION_WINDOW_S`] moving average (`L` the length of the path
+/// sampled at `sample_hz`, `L_s` that of the smoothed one). 0 for a straight or smooth
+/// path; a robot that pulses back and forth scores its extra distance per metre.
+pub fn oscillation_index(path: &[Vec3], sample_hz: f64) -> f64 {
+    let radius = (OSCILLATION_WINDOW_S * sample_hz / 2.0).round() as usize;
+    let smoothed = path_length(&centred_moving_average(path, radius));
+    (path_length(path) - smoothed) / smoothed.max(1.0)
+}
+
+/// The motion figures of `paths[i]` (robot i's real positions at the logged instants).
+pub fn motion_figures(paths: &[Vec<Vec3>], sample_hz: f64) -> MotionFigures {
+    let mut indices: Vec<f64> = paths
+        .iter()
+        .filter(|p| p.len() >= 2)
+        .map(|p| oscillation_index(p, sample_hz))
+        .collect();
+    indices.sort_by(f64::total_cmp);
+    let median = match indices.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => indices[n / 2],
+        n => 0.5 * (indices[n / 2 - 1] + indices[n / 2]),
+    };
+    let centroid = |k: usize| -> Option<Vec3> {
+        let points: Vec<Vec3> = paths.iter().filter_map(|p| p.get(k).copied()).collect();
+        (!points.is_empty()).then(|| points.iter().sum::<Vec3>() / points.len() as f64)
+    };
+    let last = paths.iter().map(Vec::len).min().unwrap_or(0);
+    let centroid_displacement = match (centroid(0), last.checked_sub(1).and_then(centroid)) {
+        (Some(a), Some(b)) => (b - a).norm(),
+        _ => f64::NAN,
+    };
+    MotionFigures {
+        oscillation_median: median,
+        oscillation_max: indices.last().copied().unwrap_or(f64::NAN),
+        centroid_displacement,
+    }
+}
+
+/// A λ8 − λ7 gap below this share of λ7 counts as "λ7 meeting λ8" (its gradient then
+/// unreliable).
+pub const SMALL_GAP_SHARE: f64 = 0.05;
+
 /// The run's figures accumulated over its logged instants. Estimator figures count
 /// after the warm-up only.
 #[derive(Debug, Clone)]
 pub struct Accumulator {
     warmup: f64,
     lambda_min: f64,
+    log_hz: f64,
+    /// Per robot, its real position at every logged instant.
+    paths: Vec<Vec<Vec3>>,
     lambda7: Vec<f64>,
     gap: Vec<f64>,
     e_lambda: Vec<f64>,
@@ -126,13 +203,18 @@ pub struct AccumulatedFigures {
     pub position_error_max: f64,
     pub tracking_error_mean: f64,
     pub tracking_error_max: f64,
+    /// Share of logged instants with `λ8 − λ7 < SMALL_GAP_SHARE · λ7`.
+    pub lambda_gap_small_fraction: f64,
+    pub motion: MotionFigures,
 }
 
 impl Accumulator {
-    pub fn new(warmup: f64, lambda_min: f64) -> Self {
+    pub fn new(warmup: f64, lambda_min: f64, log_hz: f64) -> Self {
         Self {
             warmup,
             lambda_min,
+            log_hz,
+            paths: Vec::new(),
             lambda7: Vec::new(),
             gap: Vec::new(),
             e_lambda: Vec::new(),
@@ -145,6 +227,12 @@ impl Accumulator {
     }
 
     pub fn push(&mut self, input: &InstantInput, figures: &InstantFigures) {
+        if self.paths.len() < input.positions.len() {
+            self.paths.resize(input.positions.len(), Vec::new());
+        }
+        for (path, p) in self.paths.iter_mut().zip(input.positions) {
+            path.push(*p);
+        }
         self.lambda7.push(input.lambda7);
         self.gap.push(input.lambda8 - input.lambda7);
         self.tracking_error.push(figures.tracking_error);
@@ -159,14 +247,21 @@ impl Accumulator {
     }
 
     pub fn finish(&self) -> AccumulatedFigures {
+        let share = |hits: usize| hits as f64 / self.lambda7.len().max(1) as f64;
         let below = self
             .lambda7
             .iter()
             .filter(|&&l| l <= self.lambda_min)
             .count();
+        let small_gaps = self
+            .lambda7
+            .iter()
+            .zip(&self.gap)
+            .filter(|&(l7, gap)| *gap < SMALL_GAP_SHARE * l7)
+            .count();
         AccumulatedFigures {
             lambda7_min: self.lambda7.iter().copied().fold(f64::INFINITY, f64::min),
-            lambda7_below_min_fraction: below as f64 / self.lambda7.len().max(1) as f64,
+            lambda7_below_min_fraction: share(below),
             lambda_gap_min: self.gap.iter().copied().fold(f64::INFINITY, f64::min),
             e_lambda_mean: mean(&self.e_lambda),
             e_lambda_p95: percentile(&self.e_lambda, 0.95),
@@ -176,6 +271,8 @@ impl Accumulator {
             position_error_max: self.position_error_max,
             tracking_error_mean: mean(&self.tracking_error),
             tracking_error_max: self.tracking_error_max,
+            lambda_gap_small_fraction: share(small_gaps),
+            motion: motion_figures(&self.paths, self.log_hz),
         }
     }
 }

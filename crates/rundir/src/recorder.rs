@@ -424,7 +424,11 @@ impl Recorder {
             samples: 0,
             row: Vec::new(),
             scenario: scenario.clone(),
-            stats: Accumulator::new(scenario.controller.warmup, scenario.potential.lambda_min),
+            stats: Accumulator::new(
+                scenario.controller.warmup,
+                scenario.potential.lambda_min,
+                scenario.rates.log_hz,
+            ),
         };
         // Bounded (a few MB of samples): a writer that falls far behind then slows the
         // loop instead of growing memory without end.

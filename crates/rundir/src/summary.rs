@@ -25,6 +25,18 @@ pub struct Summary {
     /// Smallest λ8 − λ7.
     #[serde(deserialize_with = "nan_if_null")]
     pub lambda_gap_min: f64,
+    /// Share of logged instants with λ8 − λ7 < 0.05·λ7 (λ7 meeting λ8).
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub lambda_gap_small_fraction: f64,
+    /// Per robot: (real path length − length of the path smoothed with a centred 2 s
+    /// moving average) / max(smoothed length, 1 m); median and max over robots.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub oscillation_median: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub oscillation_max: f64,
+    /// How far the team's centroid moved from the first to the last logged instant, m.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub centroid_displacement: f64,
     /// Mean of `e_λ = mean_i |λ7 − λ̂7_i|` (eq. 35).
     #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_mean: f64,
@@ -81,6 +93,10 @@ pub struct MessageStats {
     /// 0 in lockstep).
     pub loop_jitter_p99_us: f64,
     pub loop_jitter_p50_us: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// A figure with no samples (e.g. a run stopped during the warm-up) is NaN, which JSON
@@ -206,6 +222,10 @@ impl Summary {
             lambda7_min: f.lambda7_min,
             lambda7_below_min_fraction: f.lambda7_below_min_fraction,
             lambda_gap_min: f.lambda_gap_min,
+            lambda_gap_small_fraction: f.lambda_gap_small_fraction,
+            oscillation_median: f.motion.oscillation_median,
+            oscillation_max: f.motion.oscillation_max,
+            centroid_displacement: f.motion.centroid_displacement,
             e_lambda_mean: f.e_lambda_mean,
             e_lambda_p95: f.e_lambda_p95,
             e_lambda_rel_mean: f.e_lambda_rel_mean,

@@ -1,0 +1,75 @@
+//! The motion figures against trajectories whose answer is known by hand.
+
+use messages::Vec3;
+use rundir::metrics::{centred_moving_average, motion_figures, oscillation_index};
+
+#[test]
+fn a_straight_path_at_any_speed_does_not_oscillate() {
+    // Accelerating along a line: the smoothed path is the same line, end to end.
+    let path: Vec<Vec3> = (0..200)
+        .map(|k| {
+            let t = k as f64 / 50.0;
+            Vec3::new(1.0, 2.0, 3.0) + (0.2 * t + 0.05 * t * t) * Vec3::new(3.0, -4.0, 0.0) / 5.0
+        })
+        .collect();
+    assert!(oscillation_index(&path, 50.0).abs() < 1e-12);
+    let still = vec![Vec3::new(0.5, 0.5, 2.0); 100];
+    assert_eq!(oscillation_index(&still, 50.0), 0.0);
+}
+
+#[test]
+fn the_moving_average_shrinks_its_window_at_the_ends() {
+    let path: Vec<Vec3> = [0.0, 3.0, 6.0, 30.0, 12.0]
+        .iter()
+        .map(|&x| Vec3::new(x, 0.0, 0.0))
+        .collect();
+    let s = centred_moving_average(&path, 2);
+    let xs: Vec<f64> = s.iter().map(|v| v.x).collect();
+    // radius 0, 1, 2, 1, 0: (0), (0+3+6)/3, (0+3+6+30+12)/5, (6+30+12)/3, (12).
+    assert_eq!(xs, [0.0, 3.0, 51.0 / 5.0, 16.0, 12.0]);
+}
+
+#[test]
+fn a_robot_pulsing_back_and_forth_scores_its_extra_distance() {
+    // y_k = (−1)^k a at 10 Hz, 41 samples: the 2 s window is 10 samples either side. The
+    // path is 40·2a long. The average of y over k − r..=k + r is (−1)^(k+r) a/(2r + 1)
+    // (an odd number of alternating terms), r = min(10, k, 40 − k), and the smoothed
+    // path is the sum of the steps between those averages.
+    let a = 0.5;
+    let n = 41;
+    let path: Vec<Vec3> = (0..n)
+        .map(|k| Vec3::new(0.0, if k % 2 == 0 { a } else { -a }, 1.0))
+        .collect();
+    let y = |k: usize| {
+        let r = 10.min(k).min(n - 1 - k);
+        let sign = if (k + r) % 2 == 0 { 1.0 } else { -1.0 };
+        sign * a / (2 * r + 1) as f64
+    };
+    let smoothed: f64 = (0..n - 1).map(|k| (y(k + 1) - y(k)).abs()).sum();
+    let real = (n - 1) as f64 * 2.0 * a;
+    let expected = (real - smoothed) / smoothed.max(1.0);
+    let index = oscillation_index(&path, 10.0);
+    assert!((index - expected).abs() < 1e-12, "{index} vs {expected}");
+    // 40 m flown for a smoothed path of under 2 m: the index is large.
+    assert!(index > 10.0, "{index}");
+}
+
+#[test]
+fn motion_figures_take_the_median_and_the_centroid_displacement() {
+    let line = |dx: f64| -> Vec<Vec3> {
+        (0..50)
+            .map(|k| Vec3::new(dx * k as f64, 0.0, 0.0))
+            .collect()
+    };
+    let zigzag: Vec<Vec3> = (0..50)
+        .map(|k| Vec3::new(0.1 * k as f64, if k % 2 == 0 { 0.2 } else { -0.2 }, 0.0))
+        .collect();
+    let paths = vec![line(0.1), zigzag.clone(), line(0.1)];
+    let f = motion_figures(&paths, 10.0);
+    assert_eq!(f.oscillation_median, 0.0);
+    assert!((f.oscillation_max - oscillation_index(&zigzag, 10.0)).abs() < 1e-15);
+    assert!(f.oscillation_max > 0.5);
+    // Every robot ends 4.9 m further along x; the zig-zag's last sample is at y = −0.2.
+    let expected = Vec3::new(4.9, (-0.2 - 0.2) / 3.0, 0.0).norm();
+    assert!((f.centroid_displacement - expected).abs() < 1e-12);
+}
