@@ -42,7 +42,7 @@ fn a_robot_pulsing_back_and_forth_scores_its_extra_distance() {
         .collect();
     let y = |k: usize| {
         let r = 10.min(k).min(n - 1 - k);
-        let sign = if (k + r) % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if (k + r).is_multiple_of(2) { 1.0 } else { -1.0 };
         sign * a / (2 * r + 1) as f64
     };
     let smoothed: f64 = (0..n - 1).map(|k| (y(k + 1) - y(k)).abs()).sum();
