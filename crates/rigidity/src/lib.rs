@@ -21,7 +21,7 @@ pub use error::RigidityError;
 pub use framework::{Edge, Framework, complete_graph};
 pub use gradient::{lambda7_gradient_fixed, lambda7_gradient_weighted};
 pub use nullspace::{null_space_basis, null_space_block, null_space_projector};
-pub use potential::PotentialParams;
+pub use potential::{PotentialParams, PotentialShape};
 pub use smooth::smoothstep;
 pub use spectrum::{Spectrum, from_blocks, to_blocks};
 

@@ -166,3 +166,21 @@ fn malformed_overrides_are_refused() {
     );
     refused(&["agents..special=1"], &["empty key segment"]);
 }
+
+#[test]
+fn a_safe_potential_needs_its_safe_level_above_lambda_min() {
+    refused(
+        &["potential.shape=safe", "potential.lambda_safe=4.0"],
+        &["potential.lambda_safe = 4", "must exceed lambda_min"],
+    );
+    refused(
+        &["potential.shape=safest"],
+        &["potential.shape", "unknown variant `safest`"],
+    );
+    let ok = ["potential.shape=safe", "potential.lambda_safe=9.0"].map(str::to_owned);
+    let (scenario, _) = sim::load_checked(&default_config(), &ok).expect("a valid safe level");
+    assert_eq!(
+        scenario.potential.margin(),
+        Some(9.0 - scenario.potential.lambda_min)
+    );
+}

@@ -63,6 +63,17 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             .collect::<Vec<_>>()
     );
     println!("estimator      {}", scenario.estimator.mode.as_str());
+    let potential = &scenario.potential;
+    match potential.margin() {
+        Some(margin) => println!(
+            "potential      safe: no force above lambda_safe {}; margin {margin:.3} over lambda_min {} (the estimate's error must stay inside it)",
+            potential.lambda_safe, potential.lambda_min
+        ),
+        None => println!(
+            "potential      inverse: k/(lambda - lambda_min), lambda_min {}",
+            potential.lambda_min
+        ),
+    }
     println!("start lambda7  {:.6}", report.lambda7);
     println!("start lambda8  {:.6}", report.lambda8);
     println!("start edges    {}", report.edges);
