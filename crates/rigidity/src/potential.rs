@@ -73,7 +73,7 @@ impl PotentialParams {
     /// The margin an estimate's error must stay inside: `λsafe − λmin` for the safe
     /// shape (below λsafe the team is pushed back up), none for the inverse one.
     pub fn margin(&self) -> Option<f64> {
-        (self.shape == PotentialShape::Safe).then(|| self.lambda_safe - self.lambda_min)
+        (self.shape == PotentialShape::Safe).then_some(self.lambda_safe - self.lambda_min)
     }
 
     fn gap(&self, lambda: f64) -> f64 {
