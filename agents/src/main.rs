@@ -55,6 +55,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<()> {
     let scenario = Scenario::load(&args.config, &[])?;
+    scenario.refuse_oracle("agent")?;
     let n = scenario.n();
     if args.id >= n {
         return Err(BadInput(format!(

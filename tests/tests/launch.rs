@@ -752,3 +752,37 @@ fn a_custom_agent_runs_on_the_same_ports() {
     assert!(last.ends_with(",0,0,0,0,0,0"), "{last}");
     assert!(launch.leftovers().is_empty());
 }
+
+/// The oracle baseline feeds the controller the truth, so it never reaches an agent
+/// process: `swarm launch` and `agent` refuse it, naming the key.
+#[test]
+fn the_oracle_baseline_is_refused_by_every_multi_process_entry() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let mut launch = Launch::start(
+        "t-oracle",
+        &dir.path().join("oracle"),
+        &["--set", "estimator.mode=oracle", "--duration", "3"],
+    );
+    let status = launch.wait(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(2), "{}", launch.output());
+    assert!(
+        launch.output().contains("estimator.mode = \"oracle\""),
+        "{}",
+        launch.output()
+    );
+    // An agent given a resolved oracle config by hand.
+    let oracle = dir.path().join("oracle.toml");
+    let (mut scenario, _) = sim::load_checked(&config(), &[]).unwrap();
+    scenario.estimator.mode = scenario::EstimatorMode::Oracle;
+    std::fs::write(&oracle, scenario.to_toml()).unwrap();
+    let out = Command::new(root().join("target/release/agent"))
+        .arg("--config")
+        .arg(&oracle)
+        .args(["--id", "0", "--run-id", "t-oracle-agent"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("agent refuses it"), "{stderr}");
+}

@@ -78,6 +78,7 @@ fn run(args: &Args) -> Result<u8> {
     }
     let config = args.config.as_ref().expect("clap requires --config");
     let (scenario, _) = sim::load_checked(config, &args.scenario.assignments())?;
+    scenario.refuse_oracle("world-sim")?;
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     let run = Run::new(&run_id, scenario.n())?;
     let out = args

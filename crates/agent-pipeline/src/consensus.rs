@@ -71,7 +71,7 @@ pub fn pi_consensus_derivative<'a>(
 pub(crate) fn channels(mode: EstimatorMode) -> usize {
     match mode {
         EstimatorMode::Paper => PAPER_CHANNELS,
-        EstimatorMode::Projected => CHANNELS,
+        EstimatorMode::Projected | EstimatorMode::Oracle => CHANNELS,
     }
 }
 

@@ -38,7 +38,7 @@ pub(crate) fn eigenvector_rate(
     let block = null_space_block(position);
     let projection: Vec3 = match cfg.mode {
         EstimatorMode::Paper => cfg.n as f64 * (block * averages),
-        EstimatorMode::Projected => block * gram_solve(z, &averages),
+        EstimatorMode::Projected | EstimatorMode::Oracle => block * gram_solve(z, &averages),
     };
     let mut rigidity_product = Vec3::zeros();
     for (nb, &(w, _)) in neighbours.iter().zip(weights) {

@@ -20,6 +20,7 @@ mod consensus;
 mod controller;
 mod eigen;
 mod neighbours;
+mod oracle;
 mod position;
 
 pub use agent::{Agent, AgentConfig};
@@ -27,6 +28,7 @@ pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_der
 pub use messages::{
     AgentOutput, AgentState, AgentStep, LinkMeasurement, MAX_ANCHORS, Measurements,
 };
+pub use oracle::oracle_outputs;
 
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};

@@ -150,6 +150,10 @@ pub enum EstimatorMode {
     Paper,
     /// The orthogonal projector `T (TᵀT)⁻¹ Tᵀ` with the Gram matrix from consensus.
     Projected,
+    /// A centralized baseline, not an estimator: the same controller fed the true
+    /// positions, λ7, eigenvector and weights. In-process only (`swarm sim`); agents never
+    /// see truth, so `agent`, `world-sim` and `swarm launch` refuse it.
+    Oracle,
 }
 
 impl EstimatorMode {
@@ -157,6 +161,7 @@ impl EstimatorMode {
         match self {
             Self::Paper => "paper",
             Self::Projected => "projected",
+            Self::Oracle => "oracle",
         }
     }
 }
@@ -205,11 +210,12 @@ impl Default for Estimator {
 }
 
 impl Estimator {
-    /// The gains of the selected mode.
+    /// The gains of the selected mode (the oracle estimates nothing: the projected ones,
+    /// unused).
     pub fn gains(&self) -> EigenGains {
         match self.mode {
             EstimatorMode::Paper => self.paper,
-            EstimatorMode::Projected => self.projected,
+            EstimatorMode::Projected | EstimatorMode::Oracle => self.projected,
         }
     }
 }

@@ -109,4 +109,19 @@ impl Scenario {
                 (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
             })
     }
+
+    /// Refuses the oracle baseline where truth must not reach the agents (`what`: the
+    /// program that refuses it).
+    pub fn refuse_oracle(&self, what: &str) -> Result<(), ConfigError> {
+        if self.estimator.mode == EstimatorMode::Oracle {
+            return Err(ConfigError::invalid(
+                "estimator.mode",
+                "\"oracle\"",
+                format!(
+                    "the oracle feeds the controller the truth and runs only in one process (swarm sim); {what} refuses it"
+                ),
+            ));
+        }
+        Ok(())
+    }
 }

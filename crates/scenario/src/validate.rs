@@ -395,8 +395,19 @@ pub fn start_report(
     let table = format!("estimator.{}", mode.as_str());
     let k2l = gains.k2 * lambda7;
     let dt = 1.0 / scenario.rates.agent_hz;
+    if mode == EstimatorMode::Oracle {
+        // No estimator runs: no gain condition and no estimator step to check.
+        return Ok(StartReport {
+            lambda7,
+            lambda8,
+            lambda_max: spectrum.lambda_max(),
+            edges,
+            gram_min,
+            gram_max,
+        });
+    }
     match mode {
-        EstimatorMode::Projected => {
+        EstimatorMode::Projected | EstimatorMode::Oracle => {
             require(
                 gains.k1 > k2l,
                 format!("{table}.k1"),
@@ -426,7 +437,7 @@ pub fn start_report(
     // of 𝓡 at k2·(λ_k − λ7) and along the null space at k1·μ − k2·λ7 (μ = 1 projected,
     // μ ∈ spec(TᵀT) paper): the explicit step needs max(k1·μmax, k2·λmax)·dt < 2.
     let k1_stiffness = match mode {
-        EstimatorMode::Projected => gains.k1,
+        EstimatorMode::Projected | EstimatorMode::Oracle => gains.k1,
         EstimatorMode::Paper => gains.k1 * gram_max,
     };
     let stiffness = k1_stiffness.max(gains.k2 * spectrum.lambda_max());

@@ -117,6 +117,7 @@ pub fn exchange(
     tick: u64,
     stop: &AtomicBool,
 ) -> Result<(Exchange, Vec<Measurements>), TeamError> {
+    team.observe_truth(world);
     let measurements = world.sense();
     Ok((team.exchange(tick, &measurements, stop)?, measurements))
 }

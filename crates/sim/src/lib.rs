@@ -14,7 +14,7 @@ use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
 pub use drive::{DriveError, DriveOptions, OnAgentDeath, all_finite, drive};
-pub use team::{Exchange, InProcessTeam, Team, TeamError};
+pub use team::{Exchange, InProcessTeam, OracleTeam, Team, TeamError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -100,11 +100,15 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
     let started = Instant::now();
     let mut recorder = Recorder::create(scenario, options.out_dir, "in-process", None)?;
     let mut world = World::new(scenario);
-    let mut team = InProcessTeam::new(scenario);
+    let mut team: Box<dyn Team> = if scenario.estimator.mode == scenario::EstimatorMode::Oracle {
+        Box::new(OracleTeam::new(scenario))
+    } else {
+        Box::new(InProcessTeam::new(scenario))
+    };
     let exit = drive(
         &mut world,
         &mut recorder,
-        &mut team,
+        team.as_mut(),
         &DriveOptions {
             stop: options.stop,
             progress: options.progress,

@@ -3,10 +3,12 @@
 
 use std::sync::atomic::AtomicBool;
 
-use agent_pipeline::{Agent, AgentState, Measurements, boot_agent};
+use agent_pipeline::{Agent, AgentConfig, AgentState, Measurements, boot_agent};
 use rigidity::Vec3;
+use rigidity::weights::Clearances;
 use rundir::MessageStats;
 use scenario::Scenario;
+use world::World;
 
 /// How one tick's exchange with the team ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -38,6 +40,9 @@ pub trait Team {
         measurements: &[Measurements],
         stop: &AtomicBool,
     ) -> Result<Exchange, TeamError>;
+    /// The truth before a tick's exchange. Only the oracle baseline reads it; every real
+    /// team ignores it (agents never see truth).
+    fn observe_truth(&mut self, _world: &World) {}
     /// Agents whose process died since the last call (never any for in-process teams).
     fn take_deaths(&mut self) -> Vec<usize> {
         Vec::new()
@@ -105,6 +110,69 @@ impl Team for InProcessTeam {
             *command = out.command;
             self.broadcasts.push(out.state);
         }
+        Ok(Exchange::Commands)
+    }
+}
+
+/// The oracle baseline (`estimator.mode = "oracle"`): the agents' controller fed the true
+/// positions, λ7, eigenvector and weights, centrally ([`agent_pipeline::oracle_outputs`]).
+pub struct OracleTeam {
+    configs: Vec<AgentConfig>,
+    positions: Vec<Vec3>,
+    clearances: Clearances,
+    broadcasts: Vec<AgentState>,
+    commands: Vec<Vec3>,
+}
+
+impl OracleTeam {
+    pub fn new(scenario: &Scenario) -> Self {
+        let n = scenario.n();
+        Self {
+            configs: (0..n)
+                .map(|id| AgentConfig::from_scenario(scenario, id))
+                .collect(),
+            positions: Vec::new(),
+            clearances: Clearances::default(),
+            // Before the first tick: what the in-process team would broadcast at boot.
+            broadcasts: (0..n).map(|id| *boot_agent(scenario, id).state()).collect(),
+            commands: vec![Vec3::zeros(); n],
+        }
+    }
+}
+
+impl Team for OracleTeam {
+    fn broadcasts(&self) -> Vec<AgentState> {
+        self.broadcasts.clone()
+    }
+
+    fn commands(&self) -> &[Vec3] {
+        &self.commands
+    }
+
+    fn observe_truth(&mut self, world: &World) {
+        self.positions = world.positions();
+        self.clearances = world.clearances();
+    }
+
+    fn exchange(
+        &mut self,
+        _tick: u64,
+        measurements: &[Measurements],
+        _stop: &AtomicBool,
+    ) -> Result<Exchange, TeamError> {
+        if self.positions.len() != measurements.len() {
+            return Err(TeamError(
+                "the oracle team was not shown the truth".to_owned(),
+            ));
+        }
+        let outputs = agent_pipeline::oracle_outputs(
+            &self.configs,
+            measurements,
+            &self.positions,
+            &self.clearances,
+        );
+        self.broadcasts = outputs.iter().map(|o| o.state).collect();
+        self.commands = outputs.iter().map(|o| o.command).collect();
         Ok(Exchange::Commands)
     }
 }

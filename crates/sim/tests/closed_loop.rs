@@ -175,3 +175,27 @@ fn a_stopped_run_still_writes_every_file() {
     assert!(!summary.completed);
     assert!(dir.path().join("rigidity.csv").is_file());
 }
+
+/// The oracle baseline runs the same controller on the truth: λ̂7 is the true λ7 (of the
+/// previous tick), the position "estimates" are exact, and the law alone holds rigidity
+/// while the operators move the team.
+#[test]
+fn the_oracle_baseline_feeds_the_controller_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(&["estimator.mode=oracle", "duration=12"], dir.path());
+    assert_eq!(s.estimator, "oracle");
+    assert_rigidity_held(&s);
+    assert!(s.e_lambda_rel_mean < 1e-3, "{}", s.e_lambda_rel_mean);
+    // The logged broadcasts are one tick old: two robots part by at most ~2 v_max dt
+    // (v_max = 1 m/s, dt = 1 ms) in that time; margin for the quadrotors' overshoot.
+    assert!(s.position_error_max < 3e-3, "{}", s.position_error_max);
+    assert!(
+        s.centroid_displacement > 0.1,
+        "the operators moved the team"
+    );
+    let config = std::fs::read_to_string(dir.path().join("config.toml")).unwrap();
+    assert!(
+        config.contains("mode = \"oracle\""),
+        "recorded as the oracle"
+    );
+}

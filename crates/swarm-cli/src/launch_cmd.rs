@@ -101,6 +101,7 @@ fn send(process: &Process, signal: i32) {
 /// Runs the launch; returns the exit status.
 pub fn run(args: &LaunchArgs) -> Result<u8> {
     let (scenario, _) = sim::load_checked(&args.config, &args.scenario.assignments())?;
+    scenario.refuse_oracle("swarm launch")?;
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     wire::Run::new(&run_id, scenario.n())?;
     let out = args

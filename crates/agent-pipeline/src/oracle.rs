@@ -1,0 +1,89 @@
+//! The oracle baseline: the same controller (eq. 34, the agents' weights and ∂W/∂p_i)
+//! fed the truth instead of the estimates — true relative positions, true λ7 and unit
+//! eigenvector, noise-free ranges. Centralized by construction; it tells what the control
+//! law does apart from what estimation adds. Never run by an agent process.
+
+use messages::{AgentOutput, AgentState, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
+use rigidity::weights::{Clearances, pair_weights_from, weighted_framework};
+
+use crate::AgentConfig;
+use crate::controller::{collision_factor, command, edge_weight};
+use crate::neighbours::sensed_neighbours;
+
+/// Every agent's command and state from the truth: `positions` (real, every robot) and
+/// `clearances` (the world's, at the same instant); `measurements[i]` gives agent i's
+/// sensed links and operator input (its ranges are replaced by the true distances).
+pub fn oracle_outputs(
+    configs: &[AgentConfig],
+    measurements: &[Measurements],
+    positions: &[Vec3],
+    clearances: &Clearances,
+) -> Vec<AgentOutput> {
+    let n = positions.len();
+    let Some(first) = configs.first() else {
+        return Vec::new();
+    };
+    let params = first.weights;
+    let pairs = pair_weights_from(&params, positions, clearances, false);
+    let spectrum = weighted_framework(positions.to_vec(), &pairs)
+        .map(|f| f.spectrum())
+        .ok();
+    let (lambda7, v) = match &spectrum {
+        Some(s) if s.is_infinitesimally_rigid() => (s.lambda7(), s.rigidity_eigenvector_blocks()),
+        // Not rigid (or degenerate): no rigidity term, the operators alone move the team.
+        _ => (0.0, vec![Vec3::zeros(); n]),
+    };
+    let origin = positions[first.special];
+    let truthful: Vec<Measurements> = measurements
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let mut m = m.clone();
+            for link in &mut m.links {
+                link.range = (positions[i] - positions[link.partner]).norm();
+            }
+            m
+        })
+        .collect();
+    // ‖v‖ = 1, so the estimator's normalisation 3n·v̄2 is 1 at v̄2 = 1/(3n).
+    let mut z = [0.0; CHANNELS];
+    z[6..9].fill(1.0 / (3.0 * n as f64));
+    let state = |i: usize, c: f64| AgentState {
+        id: i,
+        tick: measurements[i].tick,
+        position: positions[i] - origin,
+        eigenvector: v[i],
+        consensus_z: z,
+        consensus_w: [0.0; CHANNELS],
+        lambda7_hat: lambda7,
+        collision_factor: c,
+        anchors: [None; MAX_ANCHORS],
+    };
+    // The collision factors first: c_j is what neighbour j would broadcast.
+    let bare: Vec<AgentState> = (0..n).map(|i| state(i, 1.0)).collect();
+    let factors: Vec<f64> = (0..n)
+        .map(|i| {
+            let nbs = sensed_neighbours(i, &bare[i], &params, &truthful[i], &bare);
+            collision_factor(&params, &nbs, &truthful[i]).0
+        })
+        .collect();
+    let states: Vec<AgentState> = (0..n).map(|i| state(i, factors[i])).collect();
+    configs
+        .iter()
+        .enumerate()
+        .map(|(i, cfg)| {
+            let m = &truthful[i];
+            let nbs = sensed_neighbours(i, &states[i], &cfg.weights, m, &states);
+            let (c_i, grad_c_i) = collision_factor(&cfg.weights, &nbs, m);
+            let weights: Vec<(f64, Vec3)> = nbs
+                .iter()
+                .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
+                .collect();
+            let command = command(cfg, lambda7, &v[i], &z, &nbs, &weights, m);
+            AgentOutput {
+                command,
+                state: states[i],
+            }
+        })
+        .collect()
+}
