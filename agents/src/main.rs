@@ -2,14 +2,11 @@
 //! the resolved scenario, this robot's [`agent_pipeline::Agent`], its iceoryx2 ports, and
 //! [`wire::serve`], which takes part in the run (handshake, lockstep or realtime steps).
 
-use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
-use cli_args::{BadInput, LogArgs, ModeArg};
+use cli_args::AgentArgs;
 use scenario::Scenario;
 use wire::{AgentExit, AgentPorts, AgentRun, Run};
 
@@ -27,53 +24,23 @@ Exit status: 0 when world-sim ends the run (or on SIGINT/SIGTERM), 2 on bad flag
 refused handshake, 1 on an IPC failure."
 )]
 struct Args {
-    /// The run's resolved scenario (the run directory's config.toml).
-    #[arg(long)]
-    config: PathBuf,
-    /// This agent's index in the scenario's agent list.
-    #[arg(long)]
-    id: usize,
-    /// Run id shared by every process of the run (names the iceoryx2 prefix and services).
-    #[arg(long)]
-    run_id: String,
-    /// Lockstep or realtime; must match world-sim's --mode (checked at the handshake).
-    #[arg(long, value_enum, default_value = "lockstep")]
-    mode: ModeArg,
-    /// This robot's step rate in realtime mode, Hz (default rates.agent_hz); in lockstep
-    /// the world's tick sets the pace and the step is 1/rates.agent_hz.
-    #[arg(long, value_name = "HZ")]
-    rate_hz: Option<f64>,
     #[command(flatten)]
-    log: LogArgs,
+    agent: AgentArgs,
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args = Args::parse().agent;
     args.log.init();
     cli_args::exit(&format!("agent {}", args.id), run(&args).map(|()| 0))
 }
 
-fn run(args: &Args) -> Result<()> {
+fn run(args: &AgentArgs) -> Result<()> {
     let scenario = Scenario::load(&args.config, &[])?;
     scenario.refuse_oracle("agent")?;
     let n = scenario.n();
-    if args.id >= n {
-        return Err(BadInput(format!(
-            "--id {} is not an agent of a {n}-agent scenario",
-            args.id
-        ))
-        .into());
-    }
-    let rate_hz = args.rate_hz.unwrap_or(scenario.rates.agent_hz);
-    if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return Err(BadInput(format!("--rate-hz {rate_hz}: must be a positive number")).into());
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("install signal handler")?;
-    }
+    args.check_id(n)?;
+    let rate_hz = args.rate_hz(scenario.rates.agent_hz)?;
+    let stop = cli_args::stop_flag()?;
     let run = Run::new(&args.run_id, n)?;
     let ports = AgentPorts::open(&run, args.id, n)?;
     let mut agent = agent_pipeline::boot_agent(&scenario, args.id);

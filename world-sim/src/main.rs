@@ -6,11 +6,10 @@ mod team;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
 use cli_args::{LogArgs, RunArgs, ScenarioOverrides};
 use rundir::{ExitReason, Recorder};
@@ -88,12 +87,7 @@ fn run(args: &Args) -> Result<u8> {
         .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
     let mode: wire::Mode = args.run.mode.into();
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("install signal handler")?;
-    }
+    let stop = cli_args::stop_flag()?;
     let mut ports = WorldPorts::open(&run, scenario.n())?;
     let truth = ports.truth.take().expect("opened with the ports");
     eprintln!(

@@ -6,6 +6,8 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, ValueEnum};
 
@@ -185,4 +187,63 @@ pub fn exit(name: &str, result: anyhow::Result<u8>) -> ExitCode {
             ExitCode::from(exit_status(&e))
         }
     }
+}
+
+/// The flags of an agent process (the built-in `agent` and any custom one), so that
+/// `swarm launch` can start either.
+#[derive(Args, Debug, Clone)]
+pub struct AgentArgs {
+    /// The run's resolved scenario (the run directory's config.toml).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// This agent's index in the scenario's agent list.
+    #[arg(long)]
+    pub id: usize,
+    /// Run id shared by every process of the run (names the iceoryx2 prefix and services).
+    #[arg(long)]
+    pub run_id: String,
+    /// Lockstep or realtime; must match world-sim's --mode (checked at the handshake).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: ModeArg,
+    /// This robot's step rate in realtime mode, Hz (default rates.agent_hz); in lockstep
+    /// the world's tick sets the pace and the step is 1/rates.agent_hz.
+    #[arg(long, value_name = "HZ")]
+    pub rate_hz: Option<f64>,
+    #[command(flatten)]
+    pub log: LogArgs,
+}
+
+impl AgentArgs {
+    /// The realtime step rate: `--rate-hz` or the scenario's, refused unless positive.
+    pub fn rate_hz(&self, scenario_hz: f64) -> Result<f64, BadInput> {
+        let rate = self.rate_hz.unwrap_or(scenario_hz);
+        if rate.is_finite() && rate > 0.0 {
+            Ok(rate)
+        } else {
+            Err(BadInput(format!(
+                "--rate-hz {rate}: must be a positive number"
+            )))
+        }
+    }
+
+    /// Refuses an `--id` outside a team of `n`.
+    pub fn check_id(&self, n: usize) -> Result<(), BadInput> {
+        if self.id < n {
+            Ok(())
+        } else {
+            Err(BadInput(format!(
+                "--id {} is not an agent of a {n}-agent scenario",
+                self.id
+            )))
+        }
+    }
+}
+
+/// A flag raised by SIGINT or SIGTERM: every process ends its run cleanly on it.
+pub fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let raised = stop.clone();
+    ctrlc::set_handler(move || raised.store(true, Ordering::Relaxed))
+        .map_err(|e| anyhow::anyhow!("install the signal handler: {e}"))?;
+    Ok(stop)
 }

@@ -395,16 +395,17 @@ pub fn start_report(
     let table = format!("estimator.{}", mode.as_str());
     let k2l = gains.k2 * lambda7;
     let dt = 1.0 / scenario.rates.agent_hz;
+    let report = StartReport {
+        lambda7,
+        lambda8,
+        lambda_max: spectrum.lambda_max(),
+        edges,
+        gram_min,
+        gram_max,
+    };
     if mode == EstimatorMode::Oracle {
         // No estimator runs: no gain condition and no estimator step to check.
-        return Ok(StartReport {
-            lambda7,
-            lambda8,
-            lambda_max: spectrum.lambda_max(),
-            edges,
-            gram_min,
-            gram_max,
-        });
+        return Ok(report);
     }
     match mode {
         EstimatorMode::Projected | EstimatorMode::Oracle => {
@@ -460,12 +461,5 @@ pub fn start_report(
         ),
     )?;
 
-    Ok(StartReport {
-        lambda7,
-        lambda8,
-        lambda_max: spectrum.lambda_max(),
-        edges,
-        gram_min,
-        gram_max,
-    })
+    Ok(report)
 }

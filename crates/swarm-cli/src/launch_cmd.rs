@@ -5,7 +5,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -140,12 +139,7 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         eprintln!("launch: cleanup of earlier runs failed: {e}");
     }
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("install signal handler")?;
-    }
+    let stop = cli_args::stop_flag()?;
     let level = args.log.log_level.as_str();
     let mode = wire::Mode::from(args.run.mode).as_str();
     let mut world_sim = Command::new(bin_dir.join("world-sim"));

@@ -2,8 +2,6 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -90,12 +88,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         Some(dir) => dir.clone(),
         None => rundir::default_run_dir(&scenario.name, None),
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("cannot install the Ctrl-C handler")?;
-    }
+    let stop = cli_args::stop_flag()?;
     eprintln!(
         "swarm sim: {} ({} agents, {} estimator, {} s, seed {}), start lambda7 {:.3}, run directory {}",
         scenario.name,

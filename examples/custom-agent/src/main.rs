@@ -8,14 +8,11 @@
 //! tick to a velocity command. Everything else (iceoryx2 ports, boot handshake, lockstep
 //! or realtime pacing, shutdown) is [`wire::serve`].
 
-use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
-use cli_args::{BadInput, LogArgs, ModeArg};
+use cli_args::AgentArgs;
 use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
 use scenario::Scenario;
 use wire::{AgentPorts, AgentRun, Run};
@@ -96,39 +93,20 @@ impl AgentStep for SpringAgent {
     about = "Example: a range-keeping spring controller as a rigidswarm agent process"
 )]
 struct Args {
-    /// The run's resolved scenario (the run directory's config.toml).
-    #[arg(long)]
-    config: PathBuf,
-    /// This agent's index in the scenario's agent list.
-    #[arg(long)]
-    id: usize,
-    /// Run id shared by every process of the run.
-    #[arg(long)]
-    run_id: String,
-    /// Lockstep or realtime; must match world-sim's --mode.
-    #[arg(long, value_enum, default_value = "lockstep")]
-    mode: ModeArg,
     #[command(flatten)]
-    log: LogArgs,
+    agent: AgentArgs,
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args = Args::parse().agent;
     args.log.init();
     cli_args::exit(&format!("custom-agent {}", args.id), run(&args).map(|()| 0))
 }
 
-fn run(args: &Args) -> Result<()> {
+fn run(args: &AgentArgs) -> Result<()> {
     let scenario = Scenario::load(&args.config, &[])?;
-    if args.id >= scenario.n() {
-        return Err(BadInput(format!("--id {} is not an agent of this scenario", args.id)).into());
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
-            .context("install signal handler")?;
-    }
+    args.check_id(scenario.n())?;
+    let stop = cli_args::stop_flag()?;
     let run = Run::new(&args.run_id, scenario.n())?;
     let ports = AgentPorts::open(&run, args.id, scenario.n())?;
     let mut agent = SpringAgent::new(&scenario, args.id);
@@ -139,7 +117,7 @@ fn run(args: &Args) -> Result<()> {
         AgentRun {
             mode: args.mode.into(),
             dt: 1.0 / scenario.rates.agent_hz,
-            rate_hz: scenario.rates.agent_hz,
+            rate_hz: args.rate_hz(scenario.rates.agent_hz)?,
             config_hash: scenario.config_hash(),
         },
         &stop,
