@@ -24,8 +24,6 @@ pub enum SimError {
     Record(#[from] RunDirError),
     #[error(transparent)]
     Drive(#[from] DriveError),
-    #[error("the run diverged (non-finite state) at t = {time:.3} s; files written to {dir}")]
-    Diverged { time: f64, dir: std::path::PathBuf },
 }
 
 /// Loads a scenario (with `--set` overrides) and runs every check, including those that
@@ -121,10 +119,10 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
     )?;
     let summary = recorder.finish(&world, started.elapsed().as_secs_f64(), &exit, None)?;
     match exit {
-        ExitReason::Diverged(time) => Err(SimError::Diverged {
+        ExitReason::Diverged(time) => Err(SimError::Record(RunDirError::Diverged {
             time,
             dir: options.out_dir.to_owned(),
-        }),
+        })),
         _ => Ok(summary),
     }
 }

@@ -89,8 +89,10 @@ fn describe(status: &ExitStatus) -> String {
 /// Sends `signal` to a child by its PID (never by name), if it is still running.
 fn send(process: &Process, signal: i32) {
     if process.status.is_none() {
-        // Safety: kill(2) with a PID this process spawned and has not reaped yet, so the
-        // PID cannot have been reused by another process.
+        // Safety: kill(2) on a PID this process spawned, while its exit is not yet
+        // recorded. The waiter thread may have reaped it just now (the status is on its way
+        // through the channel); Linux hands out PIDs in sequence, so reuse within that
+        // moment is practically excluded.
         unsafe {
             libc::kill(process.pid as libc::pid_t, signal);
         }
