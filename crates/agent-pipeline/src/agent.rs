@@ -1,12 +1,15 @@
 use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
 use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
-use scenario::{Consensus, EigenGains, EstimatorMode, Scenario};
+use scenario::{Consensus, Controller, EigenGains, EstimatorMode, Scenario};
 
 use crate::anchors::AnchorChoice;
 use crate::consensus::{channels, consensus_inputs, consensus_rates};
-use crate::controller::{collision_factor, command, edge_weight};
-use crate::eigen::{eigenvector_rate, lambda7_hat};
+use crate::controller::{
+    NORM_FLOOR, TeamSums, collision_factor, command, controlled_level, edge_weight,
+    eigenvalue_gradient, lambda7_gradient,
+};
+use crate::eigen::{eigenvector_rate, eigenvector8_rate, lambda7_hat, lambda8_hat, u2_bar, v2_bar};
 use crate::neighbours::sensed_neighbours;
 use crate::position::position_rate;
 
@@ -24,8 +27,9 @@ pub struct AgentConfig {
     pub position_gain: f64,
     pub anchor_gain: f64,
     pub consensus: Consensus,
-    pub max_speed: f64,
-    pub warmup: f64,
+    pub controller: Controller,
+    /// Whether an operator steers this robot (its own configuration, not a measurement).
+    pub steered: bool,
 }
 
 impl AgentConfig {
@@ -41,8 +45,18 @@ impl AgentConfig {
             position_gain: scenario.estimator.position_gain,
             anchor_gain: scenario.estimator.anchor_gain,
             consensus: scenario.consensus,
-            max_speed: scenario.controller.max_speed,
-            warmup: scenario.controller.warmup,
+            controller: scenario.controller,
+            steered: scenario.operators.iter().any(|op| op.agent == id),
+        }
+    }
+
+    /// `m_i`, this robot's share of the barrier law's correction: `controller.operator_share`
+    /// for an operator-steered robot, 1 for the others.
+    pub fn barrier_share(&self) -> f64 {
+        if self.steered {
+            self.controller.operator_share
+        } else {
+            1.0
         }
     }
 
@@ -62,20 +76,34 @@ pub struct Agent {
 impl Agent {
     /// A fresh agent with an initial guess of its position in the common frame and an
     /// initial eigenvector estimate (random, so that it is not orthogonal to v).
-    pub fn new(config: AgentConfig, position_guess: Vec3, eigenvector_guess: Vec3) -> Self {
-        let z = consensus_inputs(&position_guess, &eigenvector_guess);
+    pub fn new(
+        config: AgentConfig,
+        position_guess: Vec3,
+        eigenvector_guess: Vec3,
+        eigenvector8_guess: Vec3,
+    ) -> Self {
+        let z = consensus_inputs(
+            &position_guess,
+            &eigenvector_guess,
+            0.0,
+            0.0,
+            &eigenvector8_guess,
+        );
         let mut state = AgentState {
             id: config.id,
             tick: 0,
             position: position_guess,
             eigenvector: eigenvector_guess,
+            eigenvector8: eigenvector8_guess,
             consensus_z: z,
             consensus_w: [0.0; CHANNELS],
             lambda7_hat: 0.0,
+            lambda8_hat: 0.0,
             collision_factor: 1.0,
             anchors: [None; MAX_ANCHORS],
         };
         state.lambda7_hat = lambda7_hat(&config.gains, &state.consensus_z);
+        state.lambda8_hat = lambda8_hat(&config.gains, &state.consensus_z);
         Self {
             config,
             state,
@@ -119,27 +147,49 @@ impl Agent {
             &neighbours,
             &weights,
         );
-        let command = command(
+        let gradient7 = lambda7_gradient(cfg.n, &own.eigenvector, v2_bar(z), &neighbours, &weights);
+        let lambda8 = (3.0 * cfg.n as f64 * u2_bar(z) > NORM_FLOOR).then(|| {
+            let gradient8 = eigenvalue_gradient(
+                cfg.n,
+                &own.eigenvector8,
+                u2_bar(z),
+                &neighbours,
+                &weights,
+                |s| s.eigenvector8,
+            );
+            (own.lambda8_hat, gradient8)
+        });
+        let (level, gradient) = controlled_level(cfg, (own.lambda7_hat, gradient7), lambda8);
+        let team = TeamSums::from_consensus(cfg.n, z);
+        let command = command(cfg, level, &gradient, &team, measurements);
+        let u_rate = eigenvector8_rate(
             cfg,
-            own.lambda7_hat,
-            &own.eigenvector,
+            &own.position,
+            (&own.eigenvector, &own.eigenvector8),
             z,
             &neighbours,
             &weights,
-            measurements,
         );
         let p_rate = position_rate(cfg, &own.position, &neighbours, &command);
-        let (dz, dw) = consensus_rates(cfg, &own, &neighbours);
+        let (dz, dw) = consensus_rates(
+            cfg,
+            &own,
+            &gradient,
+            &measurements.operator_input,
+            &neighbours,
+        );
 
         let mut next = own;
         next.tick = measurements.tick;
         next.position += dt * p_rate;
         next.eigenvector += dt * v_rate;
+        next.eigenvector8 += dt * u_rate;
         for k in 0..channels(cfg.mode) {
             next.consensus_z[k] += dt * dz[k];
             next.consensus_w[k] += dt * dw[k];
         }
         next.lambda7_hat = lambda7_hat(&cfg.gains, &next.consensus_z);
+        next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
         next.collision_factor = c_i;
         next.anchors = if cfg.is_special() {
             self.anchors.choose(measurements)

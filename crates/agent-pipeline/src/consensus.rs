@@ -8,9 +8,17 @@ use crate::AgentConfig;
 use crate::neighbours::Neighbour;
 
 /// The local inputs `u_i` of the consensus filters for position estimate `q = p̂_i` and
-/// eigenvector estimate `v = v̂_i`. Channels 3..6 equal the paper's `z^xy`, `z^xz` and
-/// `−z^yz` (the sign matches column 6 of `T`).
-pub fn consensus_inputs(q: &Vec3, v: &Vec3) -> [f64; CHANNELS] {
+/// eigenvector estimate `v = v̂_i`, the barrier law's `m_i ‖ĝ_i‖²` and `ĝ_i·ξ*_i`, and
+/// λ8-eigenvector estimate `u = û_i`. Channels 3..6 equal the paper's
+/// `z^xy`, `z^xz` and `−z^yz` (the sign matches column 6 of `T`); 11..17 are the same
+/// six for û.
+pub fn consensus_inputs(
+    q: &Vec3,
+    v: &Vec3,
+    gradient_sq: f64,
+    operator_rate: f64,
+    u: &Vec3,
+) -> [f64; CHANNELS] {
     [
         v.x,
         v.y,
@@ -21,6 +29,16 @@ pub fn consensus_inputs(q: &Vec3, v: &Vec3) -> [f64; CHANNELS] {
         v.x * v.x,
         v.y * v.y,
         v.z * v.z,
+        gradient_sq,
+        operator_rate,
+        u.x,
+        u.y,
+        u.z,
+        q.y * u.x - q.x * u.y,
+        q.z * u.x - q.x * u.z,
+        q.z * u.y - q.y * u.z,
+        u.norm_squared(),
+        v.dot(u),
         q.x,
         q.y,
         q.z,
@@ -66,7 +84,7 @@ pub fn pi_consensus_derivative<'a>(
     (dz, dw)
 }
 
-/// How many channels an estimator mode needs: the paper's nine, or all eighteen (the
+/// How many channels an estimator mode needs: the paper's nineteen, or all twenty-eight (the
 /// projected form's Gram matrix).
 pub(crate) fn channels(mode: EstimatorMode) -> usize {
     match mode {
@@ -79,6 +97,8 @@ pub(crate) fn channels(mode: EstimatorMode) -> usize {
 pub(crate) fn consensus_rates(
     cfg: &AgentConfig,
     own: &AgentState,
+    gradient: &Vec3,
+    operator_input: &Vec3,
     neighbours: &[Neighbour],
 ) -> ([f64; CHANNELS], [f64; CHANNELS]) {
     let c = cfg.consensus;
@@ -87,7 +107,13 @@ pub(crate) fn consensus_rates(
         c.k_p,
         c.k_i,
         channels(cfg.mode),
-        &consensus_inputs(&own.position, &own.eigenvector),
+        &consensus_inputs(
+            &own.position,
+            &own.eigenvector,
+            cfg.barrier_share() * gradient.norm_squared(),
+            gradient.dot(operator_input),
+            &own.eigenvector8,
+        ),
         &own.consensus_z,
         &own.consensus_w,
         neighbours

@@ -2,11 +2,11 @@
 //! touching i as agent i estimates them, the normalised λ7 gradient estimate, the
 //! potential's gain and the speed saturation.
 
-use messages::{Measurements, Vec3};
+use messages::{CHANNELS, GRADIENT_SQ, Measurements, OPERATOR_RATE, Vec3};
 use rigidity::weights::{WeightParams, product_rule};
+use scenario::ControlLaw;
 
 use crate::AgentConfig;
-use crate::eigen::v2_bar;
 use crate::neighbours::Neighbour;
 
 /// `c_i = Π_k s(ℓ_ik) · s(o_i)` and `∂c_i/∂p_i`, from the measured ranges and obstacle
@@ -72,11 +72,27 @@ pub(crate) fn lambda7_gradient(
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
-    let normalisation = 3.0 * n as f64 * v2_bar;
+    eigenvalue_gradient(n, eigenvector, v2_bar, neighbours, weights, |s| {
+        s.eigenvector
+    })
+}
+
+/// The same 1-hop gradient `Σ_j 2 W_ij s_ij (x_i − x_j) + s_ij² ∂W_ij/∂p_i`,
+/// `s_ij = d_ij·(x_i − x_j)`, normalised by `‖x‖² = 3n·x̄2`, for the eigenvector x whose
+/// blocks `pick` reads from the broadcasts (v̂ for λ7, û for λ8).
+pub(crate) fn eigenvalue_gradient(
+    n: usize,
+    eigenvector: &Vec3,
+    x2_bar: f64,
+    neighbours: &[Neighbour],
+    weights: &[(f64, Vec3)],
+    pick: impl Fn(&messages::AgentState) -> Vec3,
+) -> Vec3 {
+    let normalisation = 3.0 * n as f64 * x2_bar;
     let mut gradient = Vec3::zeros();
-    if normalisation > 1e-9 {
+    if normalisation > NORM_FLOOR {
         for (nb, &(w, dw)) in neighbours.iter().zip(weights) {
-            let dv = eigenvector - nb.state.eigenvector;
+            let dv = eigenvector - pick(nb.state);
             let s = nb.offset.dot(&dv);
             gradient += 2.0 * w * s * dv + s * s * dw;
         }
@@ -85,25 +101,99 @@ pub(crate) fn lambda7_gradient(
     gradient
 }
 
-/// `ξ_i = −V'(λ̂7_i) ĝ_i + ξ*_i`, saturated at `max_speed`; zero during the warm-up.
+/// Below this estimated `‖x‖²` an eigenvector estimate has collapsed (for û: λ8 above
+/// `k3/k2`, where the iteration has no equilibrium but zero) and gives no gradient.
+pub(crate) const NORM_FLOOR: f64 = 1e-3;
+
+/// The quantity the controller acts on and agent i's block of its gradient: λ̂7 and ĝ_i
+/// for the paper's law; for the barrier law the soft minimum
+/// `μ = −δ ln(e^{−λ7/δ} + e^{−λ8/δ})` of the two lowest non-trivial eigenvalues
+/// (δ = `controller.cluster_width`), whose gradient `w7 ∇λ7 + w8 ∇λ8` (softmax weights)
+/// stays continuous where λ7 and λ8 cross and their own gradients swap. `μ ≤ λ7`, so a
+/// barrier that holds μ holds λ7. Without a λ8 estimate, μ = λ7.
+pub(crate) fn controlled_level(
+    cfg: &AgentConfig,
+    lambda7: (f64, Vec3),
+    lambda8: Option<(f64, Vec3)>,
+) -> (f64, Vec3) {
+    match (cfg.controller.law, lambda8) {
+        (ControlLaw::Barrier, Some((lambda8, gradient8))) => {
+            let width = cfg.controller.cluster_width;
+            let (lambda7, gradient7) = lambda7;
+            let low = lambda7.min(lambda8);
+            // Shifted by the smaller one so that the exponentials cannot underflow.
+            let e7 = (-(lambda7 - low) / width).exp();
+            let e8 = (-(lambda8 - low) / width).exp();
+            let total = e7 + e8;
+            let mu = low - width * total.ln();
+            (mu, (e7 * gradient7 + e8 * gradient8) / total)
+        }
+        _ => lambda7,
+    }
+}
+
+/// What agent i knows, through the consensus, of two team sums the barrier law needs:
+/// `Ŝ = Σ_j m_j ‖ĝ_j‖²` (`m_j` the share of the correction robot j takes) and `ρ̂ = Σ_j ĝ_j·ξ*_j` (how fast the operators move λ7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TeamSums {
+    pub gradient_sq: f64,
+    pub operator_rate: f64,
+}
+
+impl TeamSums {
+    /// `n` times the consensus averages of the channels [`GRADIENT_SQ`] and
+    /// [`OPERATOR_RATE`].
+    pub fn from_consensus(n: usize, z: &[f64; CHANNELS]) -> Self {
+        Self {
+            gradient_sq: n as f64 * z[GRADIENT_SQ],
+            operator_rate: n as f64 * z[OPERATOR_RATE],
+        }
+    }
+}
+
+/// Below this `Ŝ` ((λ/m)²) the gradient carries no usable direction: the barrier law
+/// holds the robot's own term at zero instead of dividing by it.
+const GRADIENT_SQ_FLOOR: f64 = 1e-6;
+
+/// The rate `u` (1/s · λ) at which the barrier law asks the team's own motion to move
+/// λ7: the recovery towards λsafe, or more where the operators' pull `ρ` would take λ7
+/// towards the barrier level faster than `α (λ − λb)`.
+pub fn barrier_rate_demand(
+    controller: &scenario::Controller,
+    potential: &rigidity::PotentialParams,
+    lambda7_hat: f64,
+    operator_rate: f64,
+) -> f64 {
+    let recovery = controller.recovery_rate * (potential.lambda_safe - lambda7_hat).max(0.0);
+    let barrier_level = potential.lambda_min + controller.barrier_margin;
+    let barrier = -controller.barrier_rate * (lambda7_hat - barrier_level) - operator_rate;
+    recovery.max(barrier)
+}
+
+/// `ξ_i`, saturated at `max_speed`, zero during the warm-up: the paper's
+/// `−V'(λ̂7_i) ĝ_i + ξ*_i` (`law = "gradient"`) or the barrier law's
+/// `ξ*_i + u ĝ_i / Ŝ`, under which the team moves λ7 at `Σ_i ĝ_i·ξ_i = u + ρ̂`.
 pub(crate) fn command(
     cfg: &AgentConfig,
     lambda7_hat: f64,
-    eigenvector: &Vec3,
-    z: &[f64; messages::CHANNELS],
-    neighbours: &[Neighbour],
-    weights: &[(f64, Vec3)],
+    gradient: &Vec3,
+    team: &TeamSums,
     measurements: &Measurements,
 ) -> Vec3 {
-    if measurements.time < cfg.warmup {
+    let controller = &cfg.controller;
+    if measurements.time < controller.warmup {
         return Vec3::zeros();
     }
-    let gradient = lambda7_gradient(cfg.n, eigenvector, v2_bar(z), neighbours, weights);
-    let rigidity_velocity = -cfg.potential.derivative(lambda7_hat) * gradient;
-    saturate(
-        rigidity_velocity + measurements.operator_input,
-        cfg.max_speed,
-    )
+    let own = match controller.law {
+        ControlLaw::Gradient => -cfg.potential.derivative(lambda7_hat) * gradient,
+        ControlLaw::Barrier if team.gradient_sq > GRADIENT_SQ_FLOOR => {
+            let demand =
+                barrier_rate_demand(controller, &cfg.potential, lambda7_hat, team.operator_rate);
+            demand * cfg.barrier_share() / team.gradient_sq * gradient
+        }
+        ControlLaw::Barrier => Vec3::zeros(),
+    };
+    saturate(own + measurements.operator_input, controller.max_speed)
 }
 
 fn saturate(v: Vec3, max: f64) -> Vec3 {
@@ -122,7 +212,7 @@ mod tests {
         Obstacles, PointClearance, SegmentClearance, pair_weights, weighted_framework,
     };
     use rigidity::{PotentialParams, lambda7_gradient_weighted};
-    use scenario::{Consensus, EigenGains, EstimatorMode};
+    use scenario::{Consensus, Controller, EigenGains, EstimatorMode};
 
     use super::*;
     use crate::neighbours::sensed_neighbours;
@@ -204,8 +294,12 @@ mod tests {
                 k_p: 100.0,
                 k_i: 40.0,
             },
-            max_speed: 100.0,
-            warmup: 2.0,
+            controller: Controller {
+                max_speed: 100.0,
+                law: ControlLaw::Gradient,
+                ..Controller::default()
+            },
+            steered: false,
         }
     }
 
@@ -244,9 +338,11 @@ mod tests {
             tick: 0,
             position,
             eigenvector,
+            eigenvector8: Vec3::zeros(),
             consensus_z: [0.0; messages::CHANNELS],
             consensus_w: [0.0; messages::CHANNELS],
             lambda7_hat: 0.0,
+            lambda8_hat: 0.0,
             collision_factor: c,
             anchors: [None; MAX_ANCHORS],
         }
@@ -332,8 +428,10 @@ mod tests {
         let broadcasts = truth_broadcasts(&positions, &v);
         // ‖v‖ = 1, so the estimator's norm 3n·v̄2 is 1 at v̄2 = 1/(3n).
         let v2_bar = 1.0 / (3.0 * n as f64);
-        let mut z = [0.0; messages::CHANNELS];
-        z[6..9].fill(v2_bar);
+        let team = TeamSums {
+            gradient_sq: 1.0,
+            operator_rate: 0.0,
+        };
         let lambda7_hat = 9.0;
         for i in 0..n {
             let cfg = config(i, n);
@@ -356,7 +454,7 @@ mod tests {
                 (g - expected).norm() < 1e-9 * (1.0 + expected.norm()),
                 "agent {i}: {g} vs {expected}"
             );
-            let command = command(&cfg, lambda7_hat, &v[i], &z, &nbs, &weights, &m);
+            let command = command(&cfg, lambda7_hat, &g, &team, &m);
             let want = -cfg.potential.derivative(lambda7_hat) * expected;
             assert!(
                 (command - want).norm() < 1e-9 * (1.0 + want.norm()),
@@ -366,8 +464,112 @@ mod tests {
             // During the warm-up the command is held at zero.
             let early = measurements(&positions, i, 1.0);
             assert_eq!(
-                super::command(&cfg, lambda7_hat, &v[i], &z, &nbs, &weights, &early),
+                super::command(&cfg, lambda7_hat, &g, &team, &early),
                 Vec3::zeros()
+            );
+        }
+    }
+
+    /// The soft minimum of the two lowest eigenvalues, centralized, at `positions`.
+    fn soft_min(positions: &[Vec3], width: f64) -> f64 {
+        let pairs = pair_weights(&WeightParams::default(), positions, &sphere());
+        let spectrum = weighted_framework(positions.to_vec(), &pairs)
+            .unwrap()
+            .spectrum();
+        let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
+        -width * ((-l7 / width).exp() + (-l8 / width).exp()).ln()
+    }
+
+    /// The barrier law moves the controlled level at exactly the rate it designs:
+    /// fed the truth (λ7, λ8, their eigenvectors, the team sums), the commands give
+    /// `Σ_i ∇μ_i·ξ_i = ρ + u`, and moving every robot by `h ξ_i` changes the centralized
+    /// soft minimum by `h (ρ + u)` (finite differences).
+    #[test]
+    fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
+        let positions: Vec<Vec3> = placement()[..6].to_vec();
+        let n = positions.len();
+        let params = WeightParams::default();
+        let pairs = pair_weights(&params, &positions, &sphere());
+        let spectrum = weighted_framework(positions.clone(), &pairs)
+            .unwrap()
+            .spectrum();
+        let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
+        let v = spectrum.rigidity_eigenvector_blocks();
+        let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
+        let mut broadcasts = truth_broadcasts(&positions, &v);
+        for (b, u_j) in broadcasts.iter_mut().zip(&u) {
+            b.eigenvector8 = *u_j;
+        }
+        let width = 2.0;
+        let mu = soft_min(&positions, width);
+        let operator = [Vec3::new(0.3, -0.2, 0.1), Vec3::new(-0.1, 0.25, 0.0)];
+        for (lambda_min, branch) in [(mu - 0.3, "barrier"), (mu - 8.0, "recovery")] {
+            let mut cfg = config(0, n);
+            cfg.controller.law = ControlLaw::Barrier;
+            cfg.controller.cluster_width = width;
+            cfg.controller.barrier_margin = 0.0;
+            cfg.potential.lambda_min = lambda_min;
+            cfg.potential.lambda_safe = mu + 1.0;
+            let mut levels = Vec::new();
+            let mut ms = Vec::new();
+            for i in 0..n {
+                let mut m = measurements(&positions, i, 3.0);
+                if i < 2 {
+                    m.operator_input = operator[i];
+                }
+                let nbs = sensed_neighbours(i, &broadcasts[i], &params, &m, &broadcasts);
+                let (c_i, grad_c_i) = collision_factor(&params, &nbs, &m);
+                let weights: Vec<(f64, Vec3)> = nbs
+                    .iter()
+                    .map(|nb| edge_weight(&params, nb, c_i, &grad_c_i))
+                    .collect();
+                let unit = 1.0 / (3.0 * n as f64);
+                let g7 = lambda7_gradient(n, &v[i], unit, &nbs, &weights);
+                let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| s.eigenvector8);
+                levels.push(controlled_level(&cfg, (l7, g7), Some((l8, g8))));
+                ms.push(m);
+            }
+            assert!((levels[0].0 - mu).abs() < 1e-9, "{} vs {mu}", levels[0].0);
+            let team = TeamSums {
+                gradient_sq: levels.iter().map(|(_, g)| g.norm_squared()).sum(),
+                operator_rate: levels
+                    .iter()
+                    .zip(&ms)
+                    .map(|((_, g), m)| g.dot(&m.operator_input))
+                    .sum(),
+            };
+            let demand =
+                barrier_rate_demand(&cfg.controller, &cfg.potential, mu, team.operator_rate);
+            let commands: Vec<Vec3> = levels
+                .iter()
+                .zip(&ms)
+                .map(|((level, g), m)| command(&cfg, *level, g, &team, m))
+                .collect();
+            let rate: f64 = levels
+                .iter()
+                .zip(&commands)
+                .map(|((_, g), c)| g.dot(c))
+                .sum();
+            let want = team.operator_rate + demand;
+            assert!(
+                (rate - want).abs() < 1e-9 * (1.0 + want.abs()),
+                "{branch}: {rate} vs {want}"
+            );
+            let recovery = cfg.controller.recovery_rate * (cfg.potential.lambda_safe - mu);
+            match branch {
+                "barrier" => assert!(demand > recovery + 0.1, "the barrier acts: {demand}"),
+                _ => assert!((demand - recovery).abs() < 1e-12, "only the recovery acts"),
+            }
+            let h = 1e-6;
+            let moved: Vec<Vec3> = positions
+                .iter()
+                .zip(&commands)
+                .map(|(p, c)| p + h * c)
+                .collect();
+            let finite_difference = (soft_min(&moved, width) - mu) / h;
+            assert!(
+                (finite_difference - want).abs() < 1e-4 * (1.0 + want.abs()),
+                "{branch}: d mu/dt {finite_difference} vs designed {want}"
             );
         }
     }

@@ -1,7 +1,7 @@
 //! Power-iteration estimator of the rigidity eigenvector (eq. 17/24 corrected, math.md)
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
-use messages::{CHANNELS, Vec3};
+use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};
 use nalgebra::{Matrix3, Matrix6, Vector6};
 use rigidity::null_space_block;
 use scenario::{EigenGains, EstimatorMode};
@@ -19,6 +19,16 @@ pub(crate) fn v2_bar(z: &[f64; CHANNELS]) -> f64 {
 }
 
 /// `λ̂7 = (k3/k2)(1 − v̄2)`.
+/// `ū2_i = ‖û‖²/(3n)` as agent i estimates it.
+pub(crate) fn u2_bar(z: &[f64; CHANNELS]) -> f64 {
+    z[U_SQ] / 3.0
+}
+
+/// `λ̂8_i = (k3/k2)(1 − ū2_i)`, as λ̂7 from v̄2.
+pub(crate) fn lambda8_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
+    gains.k3 / gains.k2 * (1.0 - u2_bar(z))
+}
+
 pub(crate) fn lambda7_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
     gains.k3 / gains.k2 * (1.0 - v2_bar(z))
 }
@@ -34,25 +44,75 @@ pub(crate) fn eigenvector_rate(
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
-    let averages = Vector6::new(z[0], z[1], z[2], z[3], z[4], z[5]);
+    let g = cfg.gains;
+    -g.k1 * null_space_projection(cfg, position, z, 0)
+        - g.k2 * rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector)
+        - g.k3 * (v2_bar(z) - 1.0) * eigenvector
+}
+
+/// The same iteration for λ8's eigenvector, deflated by v̂ (beyond the paper):
+/// `û̇_i = −k1 (P û)_i − k1 v̂_i (v̂·û)/(v̂·v̂) − k2 (𝓡̂ û)_i − k3 (ū2_i − 1) û_i`, the two
+/// inner products from consensus. At its equilibrium û ⊥ null space, û ⊥ v̂ and
+/// `𝓡̂ û = (k3/k2)(1 − ū2) û`: with v̂ the eigenvector of λ7, û is that of λ8.
+pub(crate) fn eigenvector8_rate(
+    cfg: &AgentConfig,
+    position: &Vec3,
+    own: (&Vec3, &Vec3),
+    z: &[f64; CHANNELS],
+    neighbours: &[Neighbour],
+    weights: &[(f64, Vec3)],
+) -> Vec3 {
+    let (eigenvector, eigenvector8) = own;
+    let g = cfg.gains;
+    let v_sq = 3.0 * v2_bar(z);
+    let deflation = if v_sq > V_SQ_FLOOR {
+        z[V_DOT_U] / v_sq * eigenvector
+    } else {
+        Vec3::zeros()
+    };
+    -g.k1 * (null_space_projection(cfg, position, z, U_NULL_SPACE) + deflation)
+        - g.k2 * rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8)
+        - g.k3 * (u2_bar(z) - 1.0) * eigenvector8
+}
+
+/// Below this mean `‖v̂_i‖²` v̂ carries no direction to deflate by.
+const V_SQ_FLOOR: f64 = 1e-9;
+
+/// `(P x)_i` for the vector x whose `T_iᵀ x_i` averages start at channel `first`.
+fn null_space_projection(
+    cfg: &AgentConfig,
+    position: &Vec3,
+    z: &[f64; CHANNELS],
+    first: usize,
+) -> Vec3 {
+    let averages = Vector6::from_column_slice(&z[first..first + 6]);
     let block = null_space_block(position);
-    let projection: Vec3 = match cfg.mode {
+    match cfg.mode {
         EstimatorMode::Paper => cfg.n as f64 * (block * averages),
         EstimatorMode::Projected | EstimatorMode::Oracle => block * gram_solve(z, &averages),
-    };
-    let mut rigidity_product = Vec3::zeros();
-    for (nb, &(w, _)) in neighbours.iter().zip(weights) {
-        rigidity_product += w * nb.offset * nb.offset.dot(&(eigenvector - nb.state.eigenvector));
     }
-    let g = cfg.gains;
-    -g.k1 * projection - g.k2 * rigidity_product - g.k3 * (v2_bar(z) - 1.0) * eigenvector
+}
+
+/// `(𝓡̂ x)_i = Σ_j W_ij d_ij d_ijᵀ (x_i − x_j)` for the eigenvector block `pick` selects.
+fn rigidity_product(
+    own: &Vec3,
+    neighbours: &[Neighbour],
+    weights: &[(f64, Vec3)],
+    pick: impl Fn(&messages::AgentState) -> Vec3,
+) -> Vec3 {
+    neighbours
+        .iter()
+        .zip(weights)
+        .map(|(nb, &(w, _))| w * nb.offset * nb.offset.dot(&(own - pick(nb.state))))
+        .sum()
 }
 
 /// `(TᵀT/n)⁻¹ a` with the Gram matrix built from the consensus averages of `p̂` and its
 /// second moments: `[[I, A(p̄)], [A(p̄)ᵀ, avg(AᵀA)]]`.
 fn gram_solve(z: &[f64; CHANNELS], a: &Vector6<f64>) -> Vector6<f64> {
-    let (px, py, pz) = (z[9], z[10], z[11]);
-    let (xx, yy, zz, xy, xz, yz) = (z[12], z[13], z[14], z[15], z[16], z[17]);
+    let p = POSITION;
+    let (px, py, pz) = (z[p], z[p + 1], z[p + 2]);
+    let (xx, yy, zz, xy, xz, yz) = (z[p + 3], z[p + 4], z[p + 5], z[p + 6], z[p + 7], z[p + 8]);
     #[rustfmt::skip]
     let rotation = Matrix3::new(
         py,  pz,  0.0,

@@ -56,5 +56,11 @@ pub fn boot_agent(scenario: &scenario::Scenario, id: usize) -> Agent {
     let plan = start[id] - start[scenario.agents.special];
     let guess = plan + scenario.agents.initial_guess_noise * normal3();
     let eigenvector = normal3();
-    Agent::new(AgentConfig::from_scenario(scenario, id), guess, eigenvector)
+    let eigenvector8 = normal3();
+    Agent::new(
+        AgentConfig::from_scenario(scenario, id),
+        guess,
+        eigenvector,
+        eigenvector8,
+    )
 }

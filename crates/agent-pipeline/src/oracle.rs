@@ -4,10 +4,14 @@
 //! law does apart from what estimation adds. Never run by an agent process.
 
 use messages::{AgentOutput, AgentState, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
+use rigidity::to_blocks;
 use rigidity::weights::{Clearances, pair_weights_from, weighted_framework};
 
 use crate::AgentConfig;
-use crate::controller::{collision_factor, command, edge_weight};
+use crate::controller::{
+    TeamSums, collision_factor, command, controlled_level, edge_weight, eigenvalue_gradient,
+    lambda7_gradient,
+};
 use crate::neighbours::sensed_neighbours;
 
 /// Every agent's command and state from the truth: `positions` (real, every robot) and
@@ -28,10 +32,15 @@ pub fn oracle_outputs(
     let spectrum = weighted_framework(positions.to_vec(), &pairs)
         .map(|f| f.spectrum())
         .ok();
-    let (lambda7, v) = match &spectrum {
-        Some(s) if s.is_infinitesimally_rigid() => (s.lambda7(), s.rigidity_eigenvector_blocks()),
+    let (lambda7, v, lambda8, u) = match &spectrum {
+        Some(s) if s.is_infinitesimally_rigid() => (
+            s.lambda7(),
+            s.rigidity_eigenvector_blocks(),
+            s.lambda8().unwrap_or(f64::INFINITY),
+            to_blocks(&s.eigenvectors().column(7).into_owned()),
+        ),
         // Not rigid (or degenerate): no rigidity term, the operators alone move the team.
-        _ => (0.0, vec![Vec3::zeros(); n]),
+        _ => (0.0, vec![Vec3::zeros(); n], 0.0, vec![Vec3::zeros(); n]),
     };
     let origin = positions[first.special];
     let truthful: Vec<Measurements> = measurements
@@ -46,16 +55,21 @@ pub fn oracle_outputs(
         })
         .collect();
     // ‖v‖ = 1, so the estimator's normalisation 3n·v̄2 is 1 at v̄2 = 1/(3n).
+    // The unit eigenvector has ‖v‖² = 3n·v̄2 = 1.
+    let v2_bar = 1.0 / (3.0 * n as f64);
     let mut z = [0.0; CHANNELS];
-    z[6..9].fill(1.0 / (3.0 * n as f64));
+    z[6..9].fill(v2_bar);
+    z[messages::U_SQ] = 3.0 * v2_bar;
     let state = |i: usize, c: f64| AgentState {
         id: i,
         tick: measurements[i].tick,
         position: positions[i] - origin,
         eigenvector: v[i],
+        eigenvector8: u[i],
         consensus_z: z,
         consensus_w: [0.0; CHANNELS],
         lambda7_hat: lambda7,
+        lambda8_hat: lambda8,
         collision_factor: c,
         anchors: [None; MAX_ANCHORS],
     };
@@ -68,7 +82,7 @@ pub fn oracle_outputs(
         })
         .collect();
     let states: Vec<AgentState> = (0..n).map(|i| state(i, factors[i])).collect();
-    configs
+    let levels: Vec<(f64, Vec3)> = configs
         .iter()
         .enumerate()
         .map(|(i, cfg)| {
@@ -79,11 +93,36 @@ pub fn oracle_outputs(
                 .iter()
                 .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
                 .collect();
-            let command = command(cfg, lambda7, &v[i], &z, &nbs, &weights, m);
-            AgentOutput {
-                command,
-                state: states[i],
-            }
+            controlled_level(
+                cfg,
+                (lambda7, lambda7_gradient(n, &v[i], v2_bar, &nbs, &weights)),
+                Some((
+                    lambda8,
+                    eigenvalue_gradient(n, &u[i], v2_bar, &nbs, &weights, |s| s.eigenvector8),
+                )),
+            )
+        })
+        .collect();
+    // The sums the agents' consensus estimates, exact.
+    let team = TeamSums {
+        gradient_sq: configs
+            .iter()
+            .zip(&levels)
+            .map(|(cfg, (_, g))| cfg.barrier_share() * g.norm_squared())
+            .sum(),
+        operator_rate: levels
+            .iter()
+            .zip(&truthful)
+            .map(|((_, g), m)| g.dot(&m.operator_input))
+            .sum(),
+    };
+    configs
+        .iter()
+        .zip(&levels)
+        .enumerate()
+        .map(|(i, (cfg, (level, gradient)))| AgentOutput {
+            command: command(cfg, *level, gradient, &team, &truthful[i]),
+            state: states[i],
         })
         .collect()
 }

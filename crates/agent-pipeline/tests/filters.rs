@@ -170,6 +170,11 @@ fn run_agents(
     eigen_guesses: &[Vec3],
     seconds: f64,
 ) -> Vec<AgentState> {
+    let eigen8_guesses: Vec<Vec3> = eigen_guesses
+        .iter()
+        .enumerate()
+        .map(|(i, v)| Vec3::new(v.z, -v.x, 0.5 * v.y + 0.1 * i as f64))
+        .collect();
     let positions = scenario.start_positions();
     let mut agents: Vec<Agent> = (0..6)
         .map(|i| {
@@ -177,6 +182,7 @@ fn run_agents(
                 AgentConfig::from_scenario(scenario, i),
                 guesses[i],
                 eigen_guesses[i],
+                eigen8_guesses[i],
             )
         })
         .collect();
@@ -240,11 +246,80 @@ fn position_estimator_recovers_a_rigid_placement_from_a_perturbed_start() {
 
 /// λ7 and the eigenvector of `swarm rigidity`'s math for the static framework's weights.
 fn central_spectrum(scenario: &Scenario) -> (f64, Vec<Vec3>) {
-    let p = scenario.start_positions();
-    let pairs = pair_weights(&scenario.weights, &p, &NoObstacles);
-    let spectrum = weighted_framework(p, &pairs).unwrap().spectrum();
+    let spectrum = central_full_spectrum(scenario);
     assert!(spectrum.lambda7_is_simple());
     (spectrum.lambda7(), spectrum.rigidity_eigenvector_blocks())
+}
+
+fn central_full_spectrum(scenario: &Scenario) -> rigidity::Spectrum {
+    let p = scenario.start_positions();
+    let pairs = pair_weights(&scenario.weights, &p, &NoObstacles);
+    weighted_framework(p, &pairs).unwrap().spectrum()
+}
+
+/// `|cos|` between an agent-by-agent estimate and a centralized eigenvector, and the
+/// estimate's norm.
+fn alignment(estimate: &[Vec3], truth: &[Vec3]) -> (f64, f64) {
+    let dot: f64 = estimate.iter().zip(truth).map(|(a, b)| a.dot(b)).sum();
+    let norm = estimate
+        .iter()
+        .map(|a| a.norm_squared())
+        .sum::<f64>()
+        .sqrt();
+    let truth_norm = truth.iter().map(|a| a.norm_squared()).sum::<f64>().sqrt();
+    ((dot / (norm * truth_norm)).abs(), norm)
+}
+
+/// The deflated second iteration against the centralized λ8 and its eigenvector: λ̂8 at
+/// every agent, û's direction, and its norm `sqrt(3n (1 − k2 λ8 / k3))`.
+fn check_lambda8_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
+    let spectrum = central_full_spectrum(scenario);
+    let lambda8 = spectrum.lambda8().unwrap();
+    let eigenvalues = spectrum.eigenvalues();
+    assert!(
+        eigenvalues[7] - eigenvalues[6] > 0.5 && eigenvalues[8] - eigenvalues[7] > 0.5,
+        "lambda8 is simple and apart from lambda7: {:?}",
+        &eigenvalues[6..9]
+    );
+    let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
+    let states = run_agents(
+        scenario,
+        &truth_relative(scenario),
+        &eigen_guesses(),
+        seconds,
+    );
+    for s in &states {
+        let rel = (s.lambda8_hat - lambda8).abs() / lambda8;
+        assert!(
+            rel < tolerance,
+            "agent {}: lambda8_hat {} vs {lambda8}",
+            s.id,
+            s.lambda8_hat
+        );
+    }
+    let estimate: Vec<Vec3> = states.iter().map(|s| s.eigenvector8).collect();
+    let (cos, norm) = alignment(&estimate, &u);
+    assert!(
+        cos > 1.0 - tolerance,
+        "eigenvector8 direction: |cos| = {cos}"
+    );
+    let g = scenario.estimator.gains();
+    let expected_norm = (18.0 * (1.0 - g.k2 * lambda8 / g.k3)).sqrt();
+    assert!(
+        (norm - expected_norm).abs() / expected_norm < tolerance,
+        "norm {norm} vs {expected_norm}"
+    );
+}
+
+#[test]
+fn projected_lambda8_estimator_converges_to_lambda8_and_its_eigenvector() {
+    check_lambda8_estimate(&static_scenario("projected", ""), 12.0, 1e-3);
+}
+
+#[test]
+fn paper_lambda8_estimator_converges_to_lambda8_and_its_eigenvector() {
+    let scenario = static_scenario("paper", "[rates]\nagent_hz = 1000.0\n");
+    check_lambda8_estimate(&scenario, 18.0, 1e-3);
 }
 
 fn check_eigen_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {

@@ -8,11 +8,26 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 
 /// Consensus channels, each tracking the team average of one local quantity:
 /// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
-/// `9..12` `p̂_i`, `12..18` the second moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`.
-/// The paper's estimator needs the first nine; the projected one all eighteen, the last
-/// nine giving the Gram matrix `TᵀT/n`.
-pub const CHANNELS: usize = 18;
-pub const PAPER_CHANNELS: usize = 9;
+/// [`GRADIENT_SQ`] `‖ĝ_i‖²` and [`OPERATOR_RATE`] `ĝ_i·ξ*_i` (the barrier controller's
+/// team sums), `11..17` `T_iᵀ û_i` and [`U_SQ`] `‖û_i‖²`, [`V_DOT_U`] `v̂_i·û_i` (the
+/// deflated iteration for λ8's eigenvector `û`), `19..22` `p̂_i`, `22..28` the second
+/// moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`. The paper's estimator needs the first
+/// nineteen; the projected one all twenty-eight, the last nine giving the Gram matrix
+/// `TᵀT/n`.
+pub const CHANNELS: usize = 28;
+pub const PAPER_CHANNELS: usize = 19;
+/// Channel of `‖ĝ_i‖²`, agent i's squared gradient estimate of the controlled level.
+pub const GRADIENT_SQ: usize = 9;
+/// Channel of `ĝ_i·ξ*_i`, the rate at which agent i's operator input moves that level.
+pub const OPERATOR_RATE: usize = 10;
+/// First of the six channels `T_iᵀ û_i`.
+pub const U_NULL_SPACE: usize = 11;
+/// Channel of `‖û_i‖²`.
+pub const U_SQ: usize = 17;
+/// Channel of `v̂_i·û_i`, what deflation removes from û.
+pub const V_DOT_U: usize = 18;
+/// First of the three channels `p̂_i`; the six second moments follow.
+pub const POSITION: usize = 19;
 
 /// The special agent anchors two neighbours (ι, κ).
 pub const MAX_ANCHORS: usize = 2;
@@ -27,10 +42,15 @@ pub struct AgentState {
     pub position: Vec3,
     /// `v̂_i`: this agent's block of the rigidity eigenvector estimate.
     pub eigenvector: Vec3,
+    /// `û_i`: this agent's block of the estimate of λ8's eigenvector (a second power
+    /// iteration, deflated by v̂).
+    pub eigenvector8: Vec3,
     pub consensus_z: [f64; CHANNELS],
     pub consensus_w: [f64; CHANNELS],
     /// `λ̂7_i` (Corollary V.4).
     pub lambda7_hat: f64,
+    /// `λ̂8_i`, from û as λ̂7 from v̂.
+    pub lambda8_hat: f64,
     /// `c_i`, the collision factor (α is 2-hop information).
     pub collision_factor: f64,
     /// Special agent only: `(ι, m_ι)`, `(κ, m_κ)` with `m = p − p_ic` measured.
@@ -41,7 +61,11 @@ impl AgentState {
     /// Whether every number a neighbour or the recorder reads is finite.
     pub fn is_finite(&self) -> bool {
         let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-        finite(&self.position) && finite(&self.eigenvector) && self.lambda7_hat.is_finite()
+        finite(&self.position)
+            && finite(&self.eigenvector)
+            && finite(&self.eigenvector8)
+            && self.lambda7_hat.is_finite()
+            && self.lambda8_hat.is_finite()
     }
 }
 

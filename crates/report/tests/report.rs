@@ -14,9 +14,12 @@ const CONFIG: &str = concat!(
 
 /// A 20 s run of the default scenario with range noise.
 fn run(dir: &Path) -> rundir::Summary {
+    // The paper's gradient law: it loses and regains links within 20 s, which exercises
+    // the edge events (the smoother barrier law loses its first at 21 s).
     let overrides = [
         "duration=20".to_owned(),
         "sensing.range_noise=0.02".to_owned(),
+        "controller.law=gradient".to_owned(),
     ];
     let (scenario, _) = sim::load_checked(Path::new(CONFIG), &overrides).unwrap();
     let stop = AtomicBool::new(false);

@@ -239,6 +239,28 @@ impl Default for Consensus {
     }
 }
 
+/// How an agent turns its λ7 estimates into a velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControlLaw {
+    /// Rate-shaped barrier (beyond the paper, the default): the team moves λ7 at a
+    /// chosen rate, `ξ_i = ξ*_i + u ĝ_i / Ŝ` with `Ŝ = Σ_j ‖ĝ_j‖²` and
+    /// `u = max(β (λsafe − λ̂7)⁺, −α (λ̂7 − λb) − ρ̂)`, `ρ̂ = Σ_j ĝ_j·ξ*_j`, both sums from
+    /// the consensus. The loop's stiffness is α or β, whatever the framework's gradient.
+    Barrier,
+    /// The paper's eq. (34): `ξ_i = −V'(λ̂7) ĝ_i + ξ*_i` with the `[potential]`.
+    Gradient,
+}
+
+impl ControlLaw {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Barrier => "barrier",
+            Self::Gradient => "gradient",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Controller {
@@ -246,6 +268,26 @@ pub struct Controller {
     pub max_speed: f64,
     /// Commands are held at zero for this long so the estimators settle first, seconds.
     pub warmup: f64,
+    /// `"barrier"` (default) or `"gradient"` (the paper's eq. 34).
+    pub law: ControlLaw,
+    /// Barrier law: `α`, the fastest the team lets λ7 fall towards the barrier level,
+    /// as a rate: `dλ7/dt ≥ −α (λ7 − λb)`, 1/s.
+    pub barrier_rate: f64,
+    /// Barrier law: `λb − λmin`, the margin above `potential.lambda_min` at which the
+    /// barrier holds the estimate λ̂7; it must cover the estimate's error.
+    pub barrier_margin: f64,
+    /// Barrier law: `β`, the rate at which a team left alone brings λ7 back up to
+    /// `potential.lambda_safe`, 1/s.
+    pub recovery_rate: f64,
+    /// Barrier law: `δ`, how close λ7 and λ8 must come (in λ units) before the barrier
+    /// acts on both: the law holds the soft minimum `−δ ln(e^{−λ7/δ} + e^{−λ8/δ})`,
+    /// which lies at most `δ ln 2` below λ7.
+    pub cluster_width: f64,
+    /// Barrier law: the share of the correction an operator-steered robot takes, against
+    /// 1 for the others (in (0, 1]): below 1 the followers, not the operators, do most of
+    /// the work of holding λ7, so that the team follows instead of holding its operators
+    /// back.
+    pub operator_share: f64,
 }
 
 impl Default for Controller {
@@ -253,6 +295,12 @@ impl Default for Controller {
         Self {
             max_speed: 1.0,
             warmup: 2.0,
+            law: ControlLaw::Barrier,
+            barrier_rate: 1.0,
+            barrier_margin: 1.5,
+            recovery_rate: 0.3,
+            cluster_width: 0.5,
+            operator_share: 1.0,
         }
     }
 }

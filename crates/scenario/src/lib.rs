@@ -12,7 +12,7 @@ mod validate;
 
 pub use config::*;
 pub use overrides::{apply_override, with_run_flags};
-pub use validate::{StartReport, start_report};
+pub use validate::{LOOP_GAIN_MARGIN, StartReport, critical_loop_rate, start_report};
 
 use std::path::Path;
 

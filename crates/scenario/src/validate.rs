@@ -1,12 +1,48 @@
 use rigidity::weights::{Obstacles, pair_weights, weighted_framework};
 use rigidity::{RigidityError, Vec3, null_space_basis};
 
-use crate::{ConfigError, EstimatorMode, Scenario};
+use crate::{ConfigError, ControlLaw, EstimatorMode, Quadrotor, Scenario};
 
 const GRAVITY: f64 = 9.81;
 
 /// Largest `stiffness · dt` accepted for the eigenvector estimator's explicit step.
 const STEP_MARGIN: f64 = 1.5;
+
+/// The barrier law's rates must stay this many times below the loop's critical rate.
+pub const LOOP_GAIN_MARGIN: f64 = 4.0;
+
+/// The rate `κ` (1/s) at which a rate-shaped loop `ξ = −κ (λ − λ*) ĝ/‖ĝ‖²` closed
+/// through the quadrotors' velocity tracking starts to oscillate: the loop is
+/// `L(s) = κ e^{−sT} P(s)/s` with `P(s) = (kd s + kp)/(τ s³ + s² + kd s + kp)` (reference
+/// point to position, drag compensated, first-order attitude lag `τ`, one agent step `T`
+/// of delay), and `κ` is its gain at the phase crossover: `1/|P(jω)/(jω)|` where the
+/// phase reaches −180°.
+pub fn critical_loop_rate(q: &Quadrotor, agent_hz: f64) -> f64 {
+    let (kp, kd, tau, delay) = (q.kp, q.kd, q.attitude_time_constant, 1.0 / agent_hz);
+    let mut omega: f64 = 1e-3;
+    let mut last_denominator_phase = 0.0;
+    let mut unwrapped = 0.0;
+    while omega < 1e5 {
+        let (re, im) = (kp - omega * omega, kd * omega - tau * omega.powi(3));
+        let phase = im.atan2(re);
+        let mut step = phase - last_denominator_phase;
+        if step > std::f64::consts::PI {
+            step -= std::f64::consts::TAU;
+        } else if step < -std::f64::consts::PI {
+            step += std::f64::consts::TAU;
+        }
+        unwrapped += step;
+        last_denominator_phase = phase;
+        let loop_phase =
+            (kd * omega).atan2(kp) - unwrapped - std::f64::consts::FRAC_PI_2 - omega * delay;
+        if loop_phase <= -std::f64::consts::PI {
+            let gain = (kd * omega).hypot(kp) / re.hypot(im) / omega;
+            return 1.0 / gain;
+        }
+        omega *= 1.002;
+    }
+    f64::INFINITY
+}
 
 /// Refuses NaN and infinities anywhere in the tree (TOML has `nan` and `inf` literals).
 pub(crate) fn refuse_non_finite(value: &toml::Value, path: &str) -> Result<(), ConfigError> {
@@ -182,6 +218,28 @@ impl Scenario {
             self.controller.warmup,
             "must be shorter than duration",
         )?;
+        let c = &self.controller;
+        if c.law == ControlLaw::Barrier {
+            positive("controller.barrier_rate", c.barrier_rate)?;
+            positive("controller.recovery_rate", c.recovery_rate)?;
+            non_negative("controller.barrier_margin", c.barrier_margin)?;
+            positive("controller.cluster_width", c.cluster_width)?;
+            require(
+                c.operator_share > 0.0 && c.operator_share <= 1.0,
+                "controller.operator_share",
+                c.operator_share,
+                "must be in (0, 1]",
+            )?;
+            let barrier_level = self.potential.lambda_min + c.barrier_margin;
+            require(
+                self.potential.lambda_safe > barrier_level,
+                "potential.lambda_safe",
+                self.potential.lambda_safe,
+                &format!(
+                    "must exceed potential.lambda_min + controller.barrier_margin = {barrier_level} with controller.law = \"barrier\""
+                ),
+            )?;
+        }
 
         let q = &self.quadrotor;
         non_negative("quadrotor.drag", q.drag)?;
@@ -294,6 +352,24 @@ impl Scenario {
                     format!("operators[{k}].segments[{m}]"),
                     format!("{s:?}"),
                     "t_end must be > t_start",
+                )?;
+            }
+        }
+        let c = &self.controller;
+        if c.law == ControlLaw::Barrier {
+            let limit = critical_loop_rate(&self.quadrotor, self.rates.agent_hz) / LOOP_GAIN_MARGIN;
+            for (key, rate) in [
+                ("controller.barrier_rate", c.barrier_rate),
+                ("controller.recovery_rate", c.recovery_rate),
+            ] {
+                require(
+                    rate <= limit,
+                    key,
+                    rate,
+                    &format!(
+                        "must be <= {limit:.2} 1/s: the quadrotors' velocity tracking (quadrotor.kp, kd, attitude_time_constant) makes the loop oscillate above {:.2} 1/s, and the bound keeps a gain margin of {LOOP_GAIN_MARGIN}",
+                        limit * LOOP_GAIN_MARGIN
+                    ),
                 )?;
             }
         }

@@ -199,3 +199,67 @@ fn the_oracle_baseline_feeds_the_controller_the_truth() {
         "recorded as the oracle"
     );
 }
+
+/// The columns of a run-directory CSV by name.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// The default scenario brings λ7 and λ8 within 5 % of each other around t = 19–21 s;
+/// the barrier law acts on their soft minimum, so the commands stay continuous there
+/// (the operators' inputs change only at their waypoints, 35 s and later), and λ7
+/// stays above λmin.
+#[test]
+fn commands_stay_continuous_where_lambda7_meets_lambda8() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(&["duration=22"], dir.path());
+    assert_rigidity_held(&s);
+    let (rh, rigidity) = read_csv(&dir.path().join("rigidity.csv"));
+    let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap();
+    let (l7, gap) = (col(&rh, "lambda7"), col(&rh, "lambda_gap"));
+    let close: Vec<bool> = rigidity.iter().map(|r| r[gap] < 0.05 * r[l7]).collect();
+    let close_count = close.iter().filter(|&&c| c).count();
+    assert!(
+        close_count >= 10,
+        "the run passes a near-crossing ({close_count} samples)"
+    );
+    let (ah, agents) = read_csv(&dir.path().join("agents.csv"));
+    assert_eq!(agents.len(), rigidity.len());
+    let mut largest: f64 = 0.0;
+    for k in 1..agents.len() {
+        if !(close[k] || close[k - 1]) {
+            continue;
+        }
+        for i in 0..6 {
+            let change: f64 = ["x", "y", "z"]
+                .iter()
+                .map(|a| {
+                    let c = col(&ah, &format!("agent{i}_cmd_{a}_mps"));
+                    (agents[k][c] - agents[k - 1][c]).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            largest = largest.max(change);
+        }
+    }
+    // 0.02 s between logged samples: 0.01 m/s is an acceleration of 0.5 m/s².
+    assert!(
+        largest < 0.01,
+        "largest command change between logged samples near the crossing: {largest} m/s"
+    );
+}

@@ -112,7 +112,7 @@ fn a_start_that_is_not_rigid_or_too_weak_is_refused() {
     );
     // Rigid, but λ7 below λmin (Assumption III.4).
     refused(
-        &["potential.lambda_min=20"],
+        &["potential.lambda_min=20", "potential.lambda_safe=30"],
         &["agents.positions", "must exceed potential.lambda_min = 20"],
     );
 }
@@ -182,5 +182,81 @@ fn a_safe_potential_needs_its_safe_level_above_lambda_min() {
     assert_eq!(
         scenario.potential.margin(),
         Some(9.0 - scenario.potential.lambda_min)
+    );
+}
+
+#[test]
+fn barrier_law_gains_that_break_its_conditions_are_refused() {
+    // λb = λmin + margin = 5 + 1.5: the recovery level must lie above it.
+    refused(
+        &["potential.lambda_safe=6.0"],
+        &[
+            "potential.lambda_safe = 6",
+            "lambda_min + controller.barrier_margin = 6.5",
+        ],
+    );
+    // The default quadrotor's loop oscillates above ~14 1/s; a quarter of it is allowed.
+    refused(
+        &["controller.barrier_rate=5.0"],
+        &[
+            "controller.barrier_rate = 5",
+            "must be <= 3.",
+            "oscillate above 1",
+        ],
+    );
+    refused(
+        &["controller.recovery_rate=-0.1"],
+        &["controller.recovery_rate = -0.1", "must be > 0"],
+    );
+    refused(
+        &["controller.operator_share=0.0"],
+        &["controller.operator_share = 0", "(0, 1]"],
+    );
+    refused(
+        &["controller.law=pid"],
+        &["controller.law", "unknown variant `pid`"],
+    );
+    // The paper's law has no barrier conditions: the same rate passes.
+    let ok = ["controller.law=gradient", "controller.barrier_rate=5.0"].map(str::to_owned);
+    sim::load_checked(&default_config(), &ok).expect("gradient law ignores the barrier keys");
+}
+
+#[test]
+fn critical_loop_rate_matches_a_direct_frequency_sweep() {
+    // Independent: the phase of L(jω) = e^{−jωT} P(jω)/(jω) evaluated with complex
+    // arithmetic at the crossover found by bisection on the imaginary part of L.
+    let q = scenario::Quadrotor::default();
+    let agent_hz = 1000.0;
+    let loop_at = |w: f64| {
+        let (kp, kd, tau, delay) = (q.kp, q.kd, q.attitude_time_constant, 1.0 / agent_hz);
+        let num = (kp, kd * w);
+        let den = (kp - w * w, kd * w - tau * w * w * w);
+        let mul = |a: (f64, f64), b: (f64, f64)| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+        let div = |a: (f64, f64), b: (f64, f64)| {
+            let d = b.0 * b.0 + b.1 * b.1;
+            ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
+        };
+        let p = div(num, den);
+        let integrator_and_delay = div(((delay * w).cos(), -(delay * w).sin()), (0.0, w));
+        mul(p, integrator_and_delay)
+    };
+    // Between 4 and 30 rad/s the loop's phase passes −180°: Im L changes sign there.
+    let (mut lo, mut hi) = (4.0_f64, 30.0_f64);
+    assert!(loop_at(lo).1 < 0.0 && loop_at(hi).1 > 0.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if loop_at(mid).1 < 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let l = loop_at(lo);
+    assert!(l.0 < 0.0, "phase -180 deg, not 0");
+    let expected = 1.0 / l.0.hypot(l.1);
+    let computed = scenario::critical_loop_rate(&q, agent_hz);
+    assert!(
+        (computed - expected).abs() / expected < 0.01,
+        "{computed} vs {expected}"
     );
 }
