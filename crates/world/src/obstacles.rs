@@ -22,9 +22,42 @@ pub struct ObstacleMap {
     /// it), a link's line of sight does not (the floor occludes nothing above it).
     floor: f64,
     reach: f64,
+    /// δ of the smooth minimum over features; 0 for the nearest one.
+    blend: f64,
+}
+
+/// Features farther than this many δ beyond `reach` weigh less than e⁻⁸ in the smooth
+/// minimum: leaving them out changes the clearance by less than δ·e⁻⁸.
+const BLEND_REACH: f64 = 8.0;
+
+/// `−δ ln Σ_k e^{−d_k/δ}` over `(distance, gradients…)` features and the matching blend
+/// of their gradients (softmax weights); the nearest feature alone when `blend` is 0.
+fn smooth_min<const G: usize>(
+    features: &[(f64, [Vec3; G])],
+    blend: f64,
+) -> Option<(f64, [Vec3; G])> {
+    let nearest = features.iter().map(|f| f.0).min_by(f64::total_cmp)?;
+    if blend <= 0.0 {
+        return features.iter().find(|f| f.0 == nearest).copied();
+    }
+    let mut total = 0.0;
+    let mut gradient = [Vec3::zeros(); G];
+    for (distance, gradients) in features {
+        let weight = (-(distance - nearest) / blend).exp();
+        total += weight;
+        for (g, f) in gradient.iter_mut().zip(gradients) {
+            *g += weight * f;
+        }
+    }
+    for g in &mut gradient {
+        *g /= total;
+    }
+    Some(((nearest - blend * total.ln()).max(0.0), gradient))
 }
 
 impl ObstacleMap {
+    /// `reach` ≥ `ℓ_safe` makes the clearances exact where the weights use them; the smooth
+    /// minimum of `config.clearance_blend` widens it by [`BLEND_REACH`]·δ.
     pub fn new(config: &WorldConfig, reach: f64) -> Self {
         let mut obstacles = Vec::new();
         let mut push = |pose: Isometry3<f64>, shape: Box<dyn Shape>| {
@@ -56,8 +89,42 @@ impl ObstacleMap {
         Self {
             obstacles,
             floor: config.floor,
-            reach,
+            reach: reach + BLEND_REACH * config.clearance_blend,
+            blend: config.clearance_blend,
         }
+    }
+
+    /// The floor (when within reach) and every obstacle near `point`: distance and the
+    /// gradient of the distance.
+    fn point_features(&self, point: &Vec3) -> Vec<(f64, [Vec3; 1])> {
+        let pt = Point3::from(*point);
+        let height = point.z - self.floor;
+        let mut features: Vec<(f64, [Vec3; 1])> = Vec::new();
+        if height <= self.reach {
+            features.push((height.max(0.0), [Vec3::z()]));
+        }
+        for o in self.near(point, point) {
+            let projection = o.shape.project_point(&o.pose, &pt, true);
+            let offset = point - projection.point.coords;
+            let distance = if projection.is_inside {
+                0.0
+            } else {
+                offset.norm()
+            };
+            let gradient = if distance > 0.0 {
+                offset / distance
+            } else {
+                Vec3::zeros()
+            };
+            features.push((distance, [gradient]));
+        }
+        features
+    }
+
+    /// The distance from `point` to the nearest obstacle or the floor within reach (no
+    /// blending): what a collision is judged on.
+    pub fn nearest_distance(&self, point: &Vec3) -> Option<f64> {
+        smooth_min(&self.point_features(point), 0.0).map(|(d, _)| d)
     }
 
     fn near<'a>(&'a self, lo: &Vec3, hi: &Vec3) -> impl Iterator<Item = &'a Obstacle> + 'a {
@@ -75,47 +142,21 @@ impl ObstacleMap {
 
 impl Obstacles for ObstacleMap {
     fn point_clearance(&self, point: &Vec3) -> Option<PointClearance> {
-        let pt = Point3::from(*point);
-        let height = point.z - self.floor;
-        let mut best = (height <= self.reach).then(|| PointClearance {
-            distance: height.max(0.0),
-            gradient: Vec3::z(),
-        });
-        for o in self.near(point, point) {
-            let projection = o.shape.project_point(&o.pose, &pt, true);
-            let offset = point - projection.point.coords;
-            let distance = if projection.is_inside {
-                0.0
-            } else {
-                offset.norm()
-            };
-            if best.is_none_or(|b| distance < b.distance) {
-                let gradient = if distance > 0.0 {
-                    offset / distance
-                } else {
-                    Vec3::zeros()
-                };
-                best = Some(PointClearance { distance, gradient });
-            }
-        }
-        best
+        smooth_min(&self.point_features(point), self.blend)
+            .map(|(distance, [gradient])| PointClearance { distance, gradient })
     }
 
     fn segment_clearance(&self, a: &Vec3, b: &Vec3) -> Option<SegmentClearance> {
         let segment = Segment::new(Point3::from(*a), Point3::from(*b));
         let identity = Isometry3::identity();
         let ab = b - a;
-        let mut best: Option<SegmentClearance> = None;
+        let mut features: Vec<(f64, [Vec3; 2])> = Vec::new();
         for o in self.near(&a.inf(b), &a.sup(b)) {
             let closest =
                 query::closest_points(&identity, &segment, &o.pose, o.shape.as_ref(), f64::MAX)
                     .expect("convex shapes are supported");
-            let clearance = match closest {
-                ClosestPoints::Intersecting => SegmentClearance {
-                    distance: 0.0,
-                    gradient_a: Vec3::zeros(),
-                    gradient_b: Vec3::zeros(),
-                },
+            match closest {
+                ClosestPoints::Intersecting => features.push((0.0, [Vec3::zeros(); 2])),
                 ClosestPoints::WithinMargin(on_segment, on_obstacle) => {
                     let offset = on_segment - on_obstacle;
                     let distance = offset.norm();
@@ -123,18 +164,17 @@ impl Obstacles for ObstacleMap {
                     // Envelope theorem: the closest point moves with the end points in
                     // proportion to its barycentric position along the segment.
                     let t = ((on_segment.coords - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-                    SegmentClearance {
-                        distance,
-                        gradient_a: (1.0 - t) * unit,
-                        gradient_b: t * unit,
-                    }
+                    features.push((distance, [(1.0 - t) * unit, t * unit]));
                 }
-                ClosestPoints::Disjoint => continue,
-            };
-            if best.is_none_or(|b| clearance.distance < b.distance) {
-                best = Some(clearance);
+                ClosestPoints::Disjoint => {}
             }
         }
-        best
+        smooth_min(&features, self.blend).map(|(distance, [gradient_a, gradient_b])| {
+            SegmentClearance {
+                distance,
+                gradient_a,
+                gradient_b,
+            }
+        })
     }
 }

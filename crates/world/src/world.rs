@@ -333,15 +333,15 @@ impl World {
                 });
             }
         }
-        let clearances = self.clearances();
         for i in 0..n {
             let p = self.robots[i].position;
-            let clearance = clearances.point[i];
+            // Exact, not the weights' blended clearance.
+            let clearance = self.obstacles.nearest_distance(&p);
             let w = &self.scenario.world;
             let floor = p.z < w.floor + radius;
             let outside = (0..3).any(|a| p[a] < w.bounds_min[a] || p[a] > w.bounds_max[a]);
             // The floor is in the clearance too; an obstacle contact is one away from it.
-            let obstacle = !floor && clearance.is_some_and(|c| c.distance < radius);
+            let obstacle = !floor && clearance.is_some_and(|d| d < radius);
             self.contact(pairs + 3 * i, obstacle, || format!("robot {i} - obstacle"));
             self.contact(pairs + 3 * i + 1, floor, || format!("robot {i} - floor"));
             self.contact(pairs + 3 * i + 2, outside, || format!("robot {i} - bounds"));

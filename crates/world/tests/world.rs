@@ -65,10 +65,76 @@ fn point_clearance_matches_closed_forms() {
     );
     let c = floor.point_clearance(&Vec3::new(0.0, 0.0, 1.7)).unwrap();
     assert!((c.distance - 1.2).abs() < 1e-12 && c.gradient == Vec3::z());
+    // Reach 2 m, widened by 8 δ = 0.8 m for the smooth minimum.
     assert!(
-        floor.point_clearance(&Vec3::new(0.0, 0.0, 3.0)).is_none(),
+        floor.point_clearance(&Vec3::new(0.0, 0.0, 3.4)).is_none(),
         "beyond reach"
     );
+}
+
+/// Near the floor and a pillar at once, the clearance is the smooth minimum
+/// `−δ ln(e^{−d1/δ} + e^{−d2/δ})` of the two closed-form distances, its gradient is the
+/// finite difference of it, and the gradient turns continuously where the nearest
+/// feature changes (with δ = 0 it jumps from the pillar's radial direction to z).
+#[test]
+fn blended_clearance_is_the_smooth_minimum_with_a_continuous_gradient() {
+    let config = |blend: f64| WorldConfig {
+        cylinders: vec![CylinderObstacle {
+            center: [0.0, 0.0],
+            radius: 0.5,
+            z_min: 0.0,
+            z_max: 6.0,
+        }],
+        floor: 0.0,
+        clearance_blend: blend,
+        ..WorldConfig::default()
+    };
+    let blend = 0.1;
+    let blended = ObstacleMap::new(&config(blend), 2.0);
+    let nearest = ObstacleMap::new(&config(0.0), 2.0);
+    // Radial distance 1.3 − 0.5 = 0.8 m from the pillar; height z from the floor.
+    let at = |z: f64| Vec3::new(1.3, 0.0, z);
+    for z in [0.6, 0.75, 0.8, 0.85, 1.0] {
+        let c = blended.point_clearance(&at(z)).unwrap();
+        let closed = -blend * ((-0.8_f64 / blend).exp() + (-z / blend).exp()).ln();
+        assert!(
+            (c.distance - closed).abs() < 1e-9,
+            "z {z}: {} vs {closed}",
+            c.distance
+        );
+        let h = 1e-6;
+        for axis in 0..3 {
+            let mut e = Vec3::zeros();
+            e[axis] = h;
+            let fd = (blended.point_clearance(&(at(z) + e)).unwrap().distance
+                - blended.point_clearance(&(at(z) - e)).unwrap().distance)
+                / (2.0 * h);
+            assert!(
+                (fd - c.gradient[axis]).abs() < 1e-6,
+                "z {z} axis {axis}: {fd} vs {}",
+                c.gradient[axis]
+            );
+        }
+    }
+    // Across the switch (z = 0.8), 2 mm apart.
+    let (below, above) = (at(0.799), at(0.801));
+    let jump = |map: &ObstacleMap| {
+        (map.point_clearance(&below).unwrap().gradient
+            - map.point_clearance(&above).unwrap().gradient)
+            .norm()
+    };
+    assert!(
+        jump(&nearest) > 1.0,
+        "the nearest feature's gradient jumps: {}",
+        jump(&nearest)
+    );
+    assert!(
+        jump(&blended) < 0.05,
+        "the blend turns smoothly: {}",
+        jump(&blended)
+    );
+    // Collisions are judged on the exact nearest distance.
+    assert!((blended.nearest_distance(&at(0.6)).unwrap() - 0.6).abs() < 1e-12);
 }
 
 #[test]
