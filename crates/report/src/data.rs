@@ -211,6 +211,10 @@ impl RunData {
         let hats: Vec<&[f64]> = (0..n)
             .map(|i| self.rigidity.col(&format!("lambda7_hat_{i}")))
             .collect::<Result<_, _>>()?;
+        // Absent in run directories written before agents estimated λ8.
+        let hats8: Vec<Option<&[f64]>> = (0..n)
+            .map(|i| self.rigidity.col(&format!("lambda8_hat_{i}")).ok())
+            .collect();
         let at = |c: &[&[f64]; 3], k: usize| Vec3::new(c[0][k], c[1][k], c[2][k]);
         let deaths = self.deaths();
         let special = self.scenario.agents.special;
@@ -230,6 +234,7 @@ impl RunData {
                             live[i].then(|| Estimate {
                                 position: at(&estimate[i], k),
                                 lambda7_hat: hats[i][k],
+                                lambda8_hat: hats8[i].map_or(f64::NAN, |h| h[k]),
                             })
                         })
                         .collect(),

@@ -105,6 +105,15 @@ fn summary_recomputed_from_the_csvs_agrees_with_the_live_one() {
         again.e_lambda_rel_p95,
     );
     exact(
+        "e_lambda8_rel_mean",
+        live.e_lambda8_rel_mean,
+        again.e_lambda8_rel_mean,
+    );
+    assert!(
+        live.e_lambda8_rel_mean.is_finite(),
+        "lambda8 estimates recorded"
+    );
+    exact(
         "position_error_mean",
         live.position_error_mean,
         again.position_error_mean,

@@ -45,7 +45,7 @@ fn own_schema(name: &str) -> Value {
     match name {
         "rigidswarm.Rigidity" => object(
             json!({"t": t, "lambda7": number(), "lambda8": number(), "lambda_gap": number(), "edges": {"type": "integer"},
-                   "e_lambda": number(), "e_lambda_rel": number(), "lambda7_hat": array_of(json!({"type": ["number", "null"]}))}),
+                   "e_lambda": number(), "e_lambda_rel": number(), "lambda7_hat": array_of(json!({"type": ["number", "null"]})), "lambda8_hat": array_of(json!({"type": ["number", "null"]}))}),
             &["t", "lambda7", "lambda8", "edges", "lambda7_hat"],
         ),
         "rigidswarm.Truth" => object(
@@ -257,6 +257,7 @@ pub struct RigidityMsg<'a> {
     pub e_lambda: f64,
     pub e_lambda_rel: f64,
     pub lambda7_hat: &'a [Option<f64>],
+    pub lambda8_hat: &'a [Option<f64>],
 }
 
 #[derive(Serialize)]

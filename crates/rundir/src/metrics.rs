@@ -12,6 +12,8 @@ pub struct Estimate {
     /// `p̂_i` in the common frame.
     pub position: Vec3,
     pub lambda7_hat: f64,
+    /// `λ̂8_i` (NaN where a run directory has none, e.g. written before λ8 was estimated).
+    pub lambda8_hat: f64,
 }
 
 /// One logged instant: the truth, and the estimates of the agents alive then.
@@ -37,6 +39,8 @@ pub struct InstantFigures {
     /// `e_λ = mean_i |λ7 − λ̂7_i|` over live agents (eq. 35), and `e_λ / λ7`.
     pub e_lambda: f64,
     pub e_lambda_rel: f64,
+    /// `mean_i |λ8 − λ̂8_i| / λ8` over live agents with a finite λ̂8 (NaN without any).
+    pub e_lambda8_rel: f64,
     /// The common origin: the special agent, or the first live agent once it is gone.
     pub origin: Option<usize>,
     /// Per agent id: `‖(p̂_i − p̂_c) − (p_i − p_c)‖`, for live agents other than the origin.
@@ -61,6 +65,14 @@ pub fn instant_figures(input: &InstantInput) -> InstantFigures {
             .iter()
             .filter_map(|&i| estimate(i))
             .map(|e| (input.lambda7 - e.lambda7_hat).abs())
+            .collect::<Vec<_>>(),
+    );
+    let e_lambda8 = mean(
+        &live
+            .iter()
+            .filter_map(|&i| estimate(i))
+            .filter(|e| e.lambda8_hat.is_finite())
+            .map(|e| (input.lambda8 - e.lambda8_hat).abs())
             .collect::<Vec<_>>(),
     );
     let origin = if input.live.get(input.special) == Some(&true) {
@@ -90,6 +102,7 @@ pub fn instant_figures(input: &InstantInput) -> InstantFigures {
     InstantFigures {
         e_lambda,
         e_lambda_rel: e_lambda / input.lambda7,
+        e_lambda8_rel: e_lambda8 / input.lambda8,
         origin,
         position_errors,
         tracking_error,
@@ -183,6 +196,7 @@ pub struct Accumulator {
     gap: Vec<f64>,
     e_lambda: Vec<f64>,
     e_lambda_rel: Vec<f64>,
+    e_lambda8_rel: Vec<f64>,
     position_error: Vec<f64>,
     position_error_max: f64,
     tracking_error: Vec<f64>,
@@ -199,6 +213,8 @@ pub struct AccumulatedFigures {
     pub e_lambda_p95: f64,
     pub e_lambda_rel_mean: f64,
     pub e_lambda_rel_p95: f64,
+    pub e_lambda8_rel_mean: f64,
+    pub e_lambda8_rel_p95: f64,
     pub position_error_mean: f64,
     pub position_error_max: f64,
     pub tracking_error_mean: f64,
@@ -219,6 +235,7 @@ impl Accumulator {
             gap: Vec::new(),
             e_lambda: Vec::new(),
             e_lambda_rel: Vec::new(),
+            e_lambda8_rel: Vec::new(),
             position_error: Vec::new(),
             position_error_max: f64::NAN,
             tracking_error: Vec::new(),
@@ -241,6 +258,9 @@ impl Accumulator {
             let errors = figures.position_error_values();
             self.e_lambda.push(figures.e_lambda);
             self.e_lambda_rel.push(figures.e_lambda_rel);
+            if figures.e_lambda8_rel.is_finite() {
+                self.e_lambda8_rel.push(figures.e_lambda8_rel);
+            }
             self.position_error.push(mean(&errors));
             self.position_error_max = self.position_error_max.max(max(&errors));
         }
@@ -267,6 +287,8 @@ impl Accumulator {
             e_lambda_p95: percentile(&self.e_lambda, 0.95),
             e_lambda_rel_mean: mean(&self.e_lambda_rel),
             e_lambda_rel_p95: percentile(&self.e_lambda_rel, 0.95),
+            e_lambda8_rel_mean: mean(&self.e_lambda8_rel),
+            e_lambda8_rel_p95: percentile(&self.e_lambda8_rel, 0.95),
             position_error_mean: mean(&self.position_error),
             position_error_max: self.position_error_max,
             tracking_error_mean: mean(&self.tracking_error),

@@ -90,6 +90,11 @@ impl Files {
             .iter()
             .map(|a| a.map(|(st, _)| st.lambda7_hat))
             .collect();
+        let hats8: Vec<Option<f64>> = s
+            .agents
+            .iter()
+            .map(|a| a.map(|(st, _)| st.lambda8_hat))
+            .collect();
 
         self.row.clear();
         self.row.extend([
@@ -101,6 +106,7 @@ impl Files {
             e_rel,
         ]);
         self.row.extend(hats.iter().map(|h| h.unwrap_or(f64::NAN)));
+        self.row.extend(hats8.iter().map(|h| h.unwrap_or(f64::NAN)));
         self.rigidity.numbers(&t, &self.row)?;
 
         self.row.clear();
@@ -143,6 +149,7 @@ impl Files {
                 e_lambda,
                 e_lambda_rel: e_rel,
                 lambda7_hat: &hats,
+                lambda8_hat: &hats8,
             },
         )?;
         let robots: Vec<RobotMsg> = (0..s.positions.len())
@@ -316,6 +323,7 @@ impl Files {
                 state(i).map(|s| Estimate {
                     position: s.position,
                     lambda7_hat: s.lambda7_hat,
+                    lambda8_hat: s.lambda8_hat,
                 })
             })
             .collect();

@@ -11,7 +11,8 @@ pub const CONFIG_TOML: &str = "config.toml";
 pub const META_JSON: &str = "meta.json";
 pub const SUMMARY_JSON: &str = "summary.json";
 
-/// The fixed columns of `rigidity.csv`; `lambda7_hat_<i>` per agent follow.
+/// The fixed columns of `rigidity.csv`; `lambda7_hat_<i>` per agent follow, then
+/// `lambda8_hat_<i>` per agent.
 pub const RIGIDITY_COLUMNS: [&str; 7] = [
     "t_s",
     "lambda7",
@@ -57,6 +58,7 @@ pub fn rigidity_header(n: usize) -> Vec<String> {
         .iter()
         .map(|s| s.to_string())
         .chain((0..n).map(|i| format!("lambda7_hat_{i}")))
+        .chain((0..n).map(|i| format!("lambda8_hat_{i}")))
         .collect()
 }
 

@@ -47,6 +47,12 @@ pub struct Summary {
     pub e_lambda_rel_mean: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_rel_p95: f64,
+    /// `mean_i |λ8 − λ̂8_i| / λ8` (the agents' deflated second iteration), mean and 95th
+    /// percentile over logged instants after the warm-up.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub e_lambda8_rel_mean: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub e_lambda8_rel_p95: f64,
     /// `‖(p̂_i − p̂_c) − (p_i − p_c)‖` over agents i ≠ c (c the special agent), metres.
     #[serde(deserialize_with = "nan_if_null")]
     pub position_error_mean: f64,
@@ -230,6 +236,8 @@ impl Summary {
             e_lambda_p95: f.e_lambda_p95,
             e_lambda_rel_mean: f.e_lambda_rel_mean,
             e_lambda_rel_p95: f.e_lambda_rel_p95,
+            e_lambda8_rel_mean: f.e_lambda8_rel_mean,
+            e_lambda8_rel_p95: f.e_lambda8_rel_p95,
             position_error_mean: f.position_error_mean,
             position_error_max: f.position_error_max,
             tracking_error_mean: f.tracking_error_mean,
