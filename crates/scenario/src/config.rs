@@ -80,6 +80,11 @@ pub struct WorldConfig {
     pub floor: f64,
     /// Robot radius, metres: two robots closer than twice this have collided.
     pub robot_radius: f64,
+    /// Width δ (m) of the smooth minimum over the obstacles (and the floor) that gives a
+    /// robot's or a line of sight's clearance: `−δ ln Σ_k e^{−d_k/δ}`, at most `δ ln k`
+    /// below the nearest distance, with a gradient that blends between features instead
+    /// of jumping where the nearest one changes. 0: the plain nearest distance.
+    pub clearance_blend: f64,
     pub boxes: Vec<BoxObstacle>,
     pub cylinders: Vec<CylinderObstacle>,
     pub spheres: Vec<SphereObstacle>,
@@ -92,6 +97,7 @@ impl Default for WorldConfig {
             bounds_max: [50.0, 50.0, 20.0],
             floor: 0.0,
             robot_radius: 0.25,
+            clearance_blend: 0.1,
             boxes: Vec::new(),
             cylinders: Vec::new(),
             spheres: Vec::new(),

@@ -142,6 +142,7 @@ impl Scenario {
             )?;
         }
         positive("world.robot_radius", w.robot_radius)?;
+        non_negative("world.clearance_blend", w.clearance_blend)?;
         for (k, b) in w.boxes.iter().enumerate() {
             for axis in 0..3 {
                 positive(
@@ -230,6 +231,7 @@ impl Scenario {
                 c.operator_share,
                 "must be in (0, 1]",
             )?;
+
             let barrier_level = self.potential.lambda_min + c.barrier_margin;
             require(
                 self.potential.lambda_safe > barrier_level,

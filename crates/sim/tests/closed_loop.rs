@@ -52,21 +52,29 @@ fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     let dir = tempfile::tempdir().unwrap();
     let s = run(&[], dir.path());
     assert_rigidity_held(&s);
+    // The barrier law holds the estimate at λmin + 2 instead of maximizing λ7: the team
+    // keeps its links here (it gains two); the range losses show with λmin = 5 below.
     assert!(
-        s.edge_losses >= 2 && s.edge_gains >= 2,
-        "links lost {} / gained {}",
-        s.edge_losses,
-        s.edge_gains
+        s.edge_gains >= 2 && s.edges_max - s.edges_min >= 2,
+        "links gained {}, edges {}..{}",
+        s.edge_gains,
+        s.edges_min,
+        s.edges_max
     );
     assert!(
-        s.e_lambda_rel_mean <= 0.05,
+        s.e_lambda_rel_mean <= 0.02,
         "e_lambda_rel_mean {}",
         s.e_lambda_rel_mean
     );
     assert!(
-        s.e_lambda_rel_p95 <= 0.20,
+        s.e_lambda_rel_p95 <= 0.06,
         "e_lambda_rel_p95 {}",
         s.e_lambda_rel_p95
+    );
+    assert!(
+        s.e_lambda8_rel_mean <= 0.05,
+        "e_lambda8_rel_mean {}",
+        s.e_lambda8_rel_mean
     );
     assert!(
         s.position_error_mean <= 0.05,
@@ -82,6 +90,72 @@ fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     for file in ["config.toml", "rigidity.csv", "events.csv", "summary.json"] {
         assert!(dir.path().join(file).is_file(), "{file} written");
     }
+}
+
+/// Every scenario of `configs/`: λ7 stays above λmin and comes within 25 % of it (the
+/// barrier is used and holds), and the robots fly smooth paths (oscillation index, as in
+/// `summary.json`, at most 0.10 median and 0.25 for the worst robot).
+#[test]
+fn every_scenario_moves_smoothly_and_holds_its_barrier() {
+    let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
+    let mut seen = 0;
+    for entry in std::fs::read_dir(configs).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if path.extension().is_none_or(|e| e != "toml") || name == "iceoryx2.toml" {
+            continue;
+        }
+        seen += 1;
+        let (scenario, _) = sim::load_checked(&path, &[]).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let stop = AtomicBool::new(false);
+        let s = sim::run(
+            &scenario,
+            &RunOptions {
+                out_dir: dir.path(),
+                progress: false,
+                stop: &stop,
+            },
+        )
+        .unwrap();
+        assert_rigidity_held(&s);
+        assert!(
+            s.lambda7_min <= 1.25 * s.lambda_min,
+            "{name}: lambda7 min {} never came within 25 % of lambda_min {}",
+            s.lambda7_min,
+            s.lambda_min
+        );
+        assert!(
+            s.oscillation_median <= 0.10 && s.oscillation_max <= 0.25,
+            "{name}: oscillation {} / {}",
+            s.oscillation_median,
+            s.oscillation_max
+        );
+    }
+    assert!(
+        seen >= 3,
+        "configs/ holds the default, open-field and pillar-on-path"
+    );
+}
+
+#[test]
+fn range_losses_are_harmless_with_a_lower_lambda_min() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(
+        &[
+            "potential.lambda_min=5",
+            "potential.lambda_safe=10",
+            "controller.barrier_margin=1.5",
+        ],
+        dir.path(),
+    );
+    assert_rigidity_held(&s);
+    assert!(
+        s.edge_losses_range >= 2 && s.edge_gains >= 2,
+        "links lost {} / gained {}",
+        s.edge_losses_range,
+        s.edge_gains
+    );
 }
 
 #[test]
@@ -220,14 +294,14 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-/// The default scenario brings λ7 and λ8 within 5 % of each other around t = 19–21 s;
-/// the barrier law acts on their soft minimum, so the commands stay continuous there
-/// (the operators' inputs change only at their waypoints, 35 s and later), and λ7
-/// stays above λmin.
+/// The default scenario brings λ7 and λ8 within 5 % of each other from t ≈ 26 s on; the
+/// barrier law acts on their soft minimum, so the commands stay continuous there (the
+/// operators' inputs change only at their waypoints, 35 s and later), and λ7 stays above
+/// λmin.
 #[test]
 fn commands_stay_continuous_where_lambda7_meets_lambda8() {
     let dir = tempfile::tempdir().unwrap();
-    let s = run(&["duration=22"], dir.path());
+    let s = run(&["duration=34"], dir.path());
     assert_rigidity_held(&s);
     let (rh, rigidity) = read_csv(&dir.path().join("rigidity.csv"));
     let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap();

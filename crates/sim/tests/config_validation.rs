@@ -177,22 +177,22 @@ fn a_safe_potential_needs_its_safe_level_above_lambda_min() {
         &["potential.shape=safest"],
         &["potential.shape", "unknown variant `safest`"],
     );
-    let ok = ["potential.shape=safe", "potential.lambda_safe=9.0"].map(str::to_owned);
+    let ok = ["potential.shape=safe", "potential.lambda_safe=10.0"].map(str::to_owned);
     let (scenario, _) = sim::load_checked(&default_config(), &ok).expect("a valid safe level");
     assert_eq!(
         scenario.potential.margin(),
-        Some(9.0 - scenario.potential.lambda_min)
+        Some(10.0 - scenario.potential.lambda_min)
     );
 }
 
 #[test]
 fn barrier_law_gains_that_break_its_conditions_are_refused() {
-    // λb = λmin + margin = 5 + 1.5: the recovery level must lie above it.
+    // λb = λmin + margin = 7.5 + 2: the recovery level must lie above it.
     refused(
-        &["potential.lambda_safe=6.0"],
+        &["potential.lambda_safe=9.0"],
         &[
-            "potential.lambda_safe = 6",
-            "lambda_min + controller.barrier_margin = 6.5",
+            "potential.lambda_safe = 9",
+            "lambda_min + controller.barrier_margin = 9.5",
         ],
     );
     // The default quadrotor's loop oscillates above ~14 1/s; a quarter of it is allowed.

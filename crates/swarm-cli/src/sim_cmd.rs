@@ -72,6 +72,26 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             potential.lambda_min
         ),
     }
+    let c = &scenario.controller;
+    match c.law {
+        scenario::ControlLaw::Barrier => {
+            let critical =
+                scenario::critical_loop_rate(&scenario.quadrotor, scenario.rates.agent_hz);
+            println!(
+                "controller     barrier: holds the estimate above lambda_b = {} (lambda_min {} + margin {}, which the estimate's error must stay inside), recovers to lambda_safe {}; barrier_rate {} and recovery_rate {} 1/s against a limit of {:.2} (the loop oscillates above {critical:.2} 1/s)",
+                potential.lambda_min + c.barrier_margin,
+                potential.lambda_min,
+                c.barrier_margin,
+                potential.lambda_safe,
+                c.barrier_rate,
+                c.recovery_rate,
+                critical / scenario::LOOP_GAIN_MARGIN,
+            );
+        }
+        scenario::ControlLaw::Gradient => {
+            println!("controller     gradient: the paper's eq. 34 with the potential above")
+        }
+    }
     println!("start lambda7  {:.6}", report.lambda7);
     println!("start lambda8  {:.6}", report.lambda8);
     println!("start edges    {}", report.edges);
