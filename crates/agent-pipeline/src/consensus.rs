@@ -1,6 +1,8 @@
 //! PI average consensus (eqs. 26–33, vectorized over the channels of [`CHANNELS`]).
 
-use messages::{AgentState, Vec3};
+use messages::{
+    AgentState, GRADIENT_SQ, OPERATOR_RATE, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
+};
 pub use messages::{CHANNELS, PAPER_CHANNELS};
 use scenario::EstimatorMode;
 
@@ -19,26 +21,15 @@ pub fn consensus_inputs(
     operator_rate: f64,
     u: &Vec3,
 ) -> [f64; CHANNELS] {
-    [
-        v.x,
-        v.y,
-        v.z,
-        q.y * v.x - q.x * v.y,
-        q.z * v.x - q.x * v.z,
-        q.z * v.y - q.y * v.z,
-        v.x * v.x,
-        v.y * v.y,
-        v.z * v.z,
-        gradient_sq,
-        operator_rate,
-        u.x,
-        u.y,
-        u.z,
-        q.y * u.x - q.x * u.y,
-        q.z * u.x - q.x * u.z,
-        q.z * u.y - q.y * u.z,
-        u.norm_squared(),
-        v.dot(u),
+    let mut inputs = [0.0; CHANNELS];
+    inputs[0..6].copy_from_slice(&null_space_coordinates(q, v));
+    inputs[6..9].copy_from_slice(&[v.x * v.x, v.y * v.y, v.z * v.z]);
+    inputs[GRADIENT_SQ] = gradient_sq;
+    inputs[OPERATOR_RATE] = operator_rate;
+    inputs[U_NULL_SPACE..U_NULL_SPACE + 6].copy_from_slice(&null_space_coordinates(q, u));
+    inputs[U_SQ] = u.norm_squared();
+    inputs[V_DOT_U] = v.dot(u);
+    inputs[POSITION..POSITION + 9].copy_from_slice(&[
         q.x,
         q.y,
         q.z,
@@ -48,6 +39,19 @@ pub fn consensus_inputs(
         q.x * q.y,
         q.x * q.z,
         q.y * q.z,
+    ]);
+    inputs
+}
+
+/// `T_iᵀ x_i` at `q = p̂_i`: the three translations, then the rotations' coordinates.
+fn null_space_coordinates(q: &Vec3, x: &Vec3) -> [f64; 6] {
+    [
+        x.x,
+        x.y,
+        x.z,
+        q.y * x.x - q.x * x.y,
+        q.z * x.x - q.x * x.z,
+        q.z * x.y - q.y * x.z,
     ]
 }
 

@@ -414,11 +414,7 @@ mod tests {
     fn agent_gradient_and_command_equal_the_centralized_one_hop_gradient() {
         let positions = placement();
         let n = positions.len();
-        let params = WeightParams::default();
-        let pairs = pair_weights(&params, &positions, &sphere());
-        let spectrum = weighted_framework(positions.clone(), &pairs)
-            .unwrap()
-            .spectrum();
+        let (pairs, spectrum) = centralized(&positions);
         assert!(
             spectrum.lambda7_is_simple(),
             "{:?}",
@@ -436,12 +432,7 @@ mod tests {
         for i in 0..n {
             let cfg = config(i, n);
             let m = measurements(&positions, i, 3.0);
-            let nbs = sensed_neighbours(i, &broadcasts[i], &params, &m, &broadcasts);
-            let (c_i, grad_c_i) = collision_factor(&params, &nbs, &m);
-            let weights: Vec<(f64, Vec3)> = nbs
-                .iter()
-                .map(|nb| edge_weight(&params, nb, c_i, &grad_c_i))
-                .collect();
+            let (nbs, weights) = agent_weights(i, &broadcasts, &m);
             let g = lambda7_gradient(n, &v[i], v2_bar, &nbs, &weights);
             // The paper's 1-hop controller: the terms of the pairs touching i.
             let touching: Vec<_> = pairs
@@ -470,12 +461,35 @@ mod tests {
         }
     }
 
-    /// The soft minimum of the two lowest eigenvalues, centralized, at `positions`.
-    fn soft_min(positions: &[Vec3], width: f64) -> f64 {
+    /// The pair weights and the spectrum of the placement, centralized.
+    fn centralized(positions: &[Vec3]) -> (Vec<rigidity::weights::PairWeight>, rigidity::Spectrum) {
         let pairs = pair_weights(&WeightParams::default(), positions, &sphere());
         let spectrum = weighted_framework(positions.to_vec(), &pairs)
             .unwrap()
             .spectrum();
+        (pairs, spectrum)
+    }
+
+    /// Agent i's sensed neighbours and its `(W_ij, ∂W_ij/∂p_i)`, from its measurements and
+    /// the broadcasts.
+    fn agent_weights<'a>(
+        i: usize,
+        broadcasts: &'a [AgentState],
+        m: &'a Measurements,
+    ) -> (Vec<Neighbour<'a>>, Vec<(f64, Vec3)>) {
+        let params = WeightParams::default();
+        let nbs = sensed_neighbours(i, &broadcasts[i], &params, m, broadcasts);
+        let (c_i, grad_c_i) = collision_factor(&params, &nbs, m);
+        let weights = nbs
+            .iter()
+            .map(|nb| edge_weight(&params, nb, c_i, &grad_c_i))
+            .collect();
+        (nbs, weights)
+    }
+
+    /// The soft minimum of the two lowest eigenvalues, centralized, at `positions`.
+    fn soft_min(positions: &[Vec3], width: f64) -> f64 {
+        let (_, spectrum) = centralized(positions);
         let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
         -width * ((-l7 / width).exp() + (-l8 / width).exp()).ln()
     }
@@ -488,11 +502,7 @@ mod tests {
     fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
         let positions: Vec<Vec3> = placement()[..6].to_vec();
         let n = positions.len();
-        let params = WeightParams::default();
-        let pairs = pair_weights(&params, &positions, &sphere());
-        let spectrum = weighted_framework(positions.clone(), &pairs)
-            .unwrap()
-            .spectrum();
+        let (_, spectrum) = centralized(&positions);
         let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
         let v = spectrum.rigidity_eigenvector_blocks();
         let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
@@ -517,12 +527,7 @@ mod tests {
                 if i < 2 {
                     m.operator_input = operator[i];
                 }
-                let nbs = sensed_neighbours(i, &broadcasts[i], &params, &m, &broadcasts);
-                let (c_i, grad_c_i) = collision_factor(&params, &nbs, &m);
-                let weights: Vec<(f64, Vec3)> = nbs
-                    .iter()
-                    .map(|nb| edge_weight(&params, nb, c_i, &grad_c_i))
-                    .collect();
+                let (nbs, weights) = agent_weights(i, &broadcasts, &m);
                 let unit = 1.0 / (3.0 * n as f64);
                 let g7 = lambda7_gradient(n, &v[i], unit, &nbs, &weights);
                 let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| s.eigenvector8);

@@ -270,6 +270,35 @@ fn alignment(estimate: &[Vec3], truth: &[Vec3]) -> (f64, f64) {
     ((dot / (norm * truth_norm)).abs(), norm)
 }
 
+/// Every agent's eigenvalue estimate within `tolerance` (relative) of `lambda`, the
+/// stacked eigenvector estimate aligned with `truth`, and its norm at Theorem V.1's
+/// `sqrt(3n (1 − k2 λ / k3))`.
+fn check_eigenpair(
+    scenario: &Scenario,
+    what: &str,
+    lambda: f64,
+    hats: &[f64],
+    estimate: &[Vec3],
+    truth: &[Vec3],
+    tolerance: f64,
+) {
+    for (i, hat) in hats.iter().enumerate() {
+        let rel = (hat - lambda).abs() / lambda;
+        assert!(rel < tolerance, "agent {i}: {what}_hat {hat} vs {lambda}");
+    }
+    let (cos, norm) = alignment(estimate, truth);
+    assert!(
+        cos > 1.0 - tolerance,
+        "{what} eigenvector direction: |cos| = {cos}"
+    );
+    let g = scenario.estimator.gains();
+    let expected_norm = (18.0 * (1.0 - g.k2 * lambda / g.k3)).sqrt();
+    assert!(
+        (norm - expected_norm).abs() / expected_norm < tolerance,
+        "{what} eigenvector norm {norm} vs {expected_norm}"
+    );
+}
+
 /// The deflated second iteration against the centralized λ8 and its eigenvector: λ̂8 at
 /// every agent, û's direction, and its norm `sqrt(3n (1 − k2 λ8 / k3))`.
 fn check_lambda8_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
@@ -288,26 +317,10 @@ fn check_lambda8_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
         &eigen_guesses(),
         seconds,
     );
-    for s in &states {
-        let rel = (s.lambda8_hat - lambda8).abs() / lambda8;
-        assert!(
-            rel < tolerance,
-            "agent {}: lambda8_hat {} vs {lambda8}",
-            s.id,
-            s.lambda8_hat
-        );
-    }
+    let hats: Vec<f64> = states.iter().map(|s| s.lambda8_hat).collect();
     let estimate: Vec<Vec3> = states.iter().map(|s| s.eigenvector8).collect();
-    let (cos, norm) = alignment(&estimate, &u);
-    assert!(
-        cos > 1.0 - tolerance,
-        "eigenvector8 direction: |cos| = {cos}"
-    );
-    let g = scenario.estimator.gains();
-    let expected_norm = (18.0 * (1.0 - g.k2 * lambda8 / g.k3)).sqrt();
-    assert!(
-        (norm - expected_norm).abs() / expected_norm < tolerance,
-        "norm {norm} vs {expected_norm}"
+    check_eigenpair(
+        scenario, "lambda8", lambda8, &hats, &estimate, &u, tolerance,
     );
 }
 
@@ -330,36 +343,10 @@ fn check_eigen_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
         &eigen_guesses(),
         seconds,
     );
-    for s in &states {
-        let rel = (s.lambda7_hat - lambda7).abs() / lambda7;
-        assert!(
-            rel < tolerance,
-            "agent {}: lambda7_hat {} vs {lambda7}",
-            s.id,
-            s.lambda7_hat
-        );
-    }
-    let estimate: Vec<f64> = states
-        .iter()
-        .flat_map(|s| s.eigenvector.iter().copied().collect::<Vec<_>>())
-        .collect();
-    let truth: Vec<f64> = v
-        .iter()
-        .flat_map(|b| b.iter().copied().collect::<Vec<_>>())
-        .collect();
-    let dot: f64 = estimate.iter().zip(&truth).map(|(a, b)| a * b).sum();
-    let norm = estimate.iter().map(|a| a * a).sum::<f64>().sqrt();
-    assert!(
-        (dot / norm).abs() > 1.0 - tolerance,
-        "eigenvector direction: |cos| = {}",
-        (dot / norm).abs()
-    );
-    // Theorem V.1: the norm settles at sqrt(3n (1 − k2 λ7 / k3)).
-    let g = scenario.estimator.gains();
-    let expected_norm = (18.0 * (1.0 - g.k2 * lambda7 / g.k3)).sqrt();
-    assert!(
-        (norm - expected_norm).abs() / expected_norm < tolerance,
-        "norm {norm} vs {expected_norm}"
+    let hats: Vec<f64> = states.iter().map(|s| s.lambda7_hat).collect();
+    let estimate: Vec<Vec3> = states.iter().map(|s| s.eigenvector).collect();
+    check_eigenpair(
+        scenario, "lambda7", lambda7, &hats, &estimate, &v, tolerance,
     );
 }
 

@@ -17,9 +17,14 @@ fn default_config() -> PathBuf {
 fn run(overrides: &[&str], dir: &Path) -> Summary {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let (scenario, _) = sim::load_checked(&default_config(), &overrides).unwrap();
-    let stop = AtomicBool::new(false);
+    run_scenario(&scenario, dir, false)
+}
+
+/// `stopped`: the stop flag is set before the first tick (as after an early Ctrl-C).
+fn run_scenario(scenario: &scenario::Scenario, dir: &Path, stopped: bool) -> Summary {
+    let stop = AtomicBool::new(stopped);
     sim::run(
-        &scenario,
+        scenario,
         &RunOptions {
             out_dir: dir,
             progress: false,
@@ -108,16 +113,7 @@ fn every_scenario_moves_smoothly_and_holds_its_barrier() {
         seen += 1;
         let (scenario, _) = sim::load_checked(&path, &[]).unwrap();
         let dir = tempfile::tempdir().unwrap();
-        let stop = AtomicBool::new(false);
-        let s = sim::run(
-            &scenario,
-            &RunOptions {
-                out_dir: dir.path(),
-                progress: false,
-                stop: &stop,
-            },
-        )
-        .unwrap();
+        let s = run_scenario(&scenario, dir.path(), false);
         assert_rigidity_held(&s);
         assert!(
             s.lambda7_min <= 1.25 * s.lambda_min,
@@ -231,16 +227,7 @@ fn same_config_and_seed_give_the_same_numbers() {
 fn a_stopped_run_still_writes_every_file() {
     let dir = tempfile::tempdir().unwrap();
     let (scenario, _) = sim::load_checked(&default_config(), &[]).unwrap();
-    let stop = AtomicBool::new(true);
-    let s = sim::run(
-        &scenario,
-        &RunOptions {
-            out_dir: dir.path(),
-            progress: false,
-            stop: &stop,
-        },
-    )
-    .unwrap();
+    let s = run_scenario(&scenario, dir.path(), true);
     assert!(!s.completed);
     assert_eq!(s.exit_reason, "stopped");
     let summary: Summary =
