@@ -54,19 +54,38 @@ impl Table {
                     header.len()
                 )));
             }
-            for (column, field) in columns.iter_mut().zip(record.iter()) {
-                let value = if field.is_empty() {
+            for ((column, field), name) in columns.iter_mut().zip(record.iter()).zip(&header) {
+                let value: f64 = if field.is_empty() {
                     f64::NAN
                 } else {
                     field.parse().map_err(|_| {
                         malformed(format!("row {}: {field:?} is not a number", line + 2))
                     })?
                 };
+                // NaN marks what a dead agent no longer reports; an infinity is never data
+                // (and would hang the plots' axis ranges).
+                if value.is_infinite() {
+                    return Err(malformed(format!(
+                        "row {}: {name} = {field:?} is not finite",
+                        line + 2
+                    )));
+                }
                 column.push(value);
             }
         }
         if columns[0].is_empty() {
             return Err(malformed("no data rows".to_owned()));
+        }
+        let mut previous = f64::NEG_INFINITY;
+        for (row, &t) in columns[0].iter().enumerate() {
+            if !(t >= 0.0 && t > previous) {
+                return Err(malformed(format!(
+                    "row {}: {} = {t} must be a time >= 0 after the previous row's {previous}",
+                    row + 2,
+                    header[0]
+                )));
+            }
+            previous = t;
         }
         Ok(Self {
             path: path.to_owned(),
@@ -293,7 +312,9 @@ fn load_events(path: &Path) -> Result<Vec<Event>, ReportError> {
         let field = |k: usize| r.get(k).unwrap_or("");
         let time: f64 = field(0)
             .parse()
-            .map_err(|_| malformed(format!("row {}: bad time {:?}", line + 2, field(0))))?;
+            .ok()
+            .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+            .ok_or_else(|| malformed(format!("row {}: bad time {:?}", line + 2, field(0))))?;
         let kind = EventKind::parse(field(1), field(2), field(3)).ok_or_else(|| {
             malformed(format!(
                 "row {}: unknown event {:?} {:?} {:?}",

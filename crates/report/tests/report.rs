@@ -308,3 +308,37 @@ fn report_refuses_truncated_and_empty_directories_naming_the_file() {
         "{error}"
     );
 }
+
+/// An infinity anywhere (which used to hang the plots' axis ranges at 100 % CPU), a time
+/// that is NaN, negative or not increasing: refused, naming the file, the row and the
+/// column.
+#[test]
+fn report_refuses_non_finite_values_and_bad_times() {
+    let dir = tempfile::tempdir().unwrap();
+    run(dir.path());
+    let rigidity = dir.path().join("rigidity.csv");
+    let text = std::fs::read_to_string(&rigidity).unwrap();
+    let lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let edit = |row: usize, column: usize, value: &str, lines: &[String]| -> String {
+        let mut out = lines.to_vec();
+        let mut fields: Vec<&str> = out[row].split(',').collect();
+        fields[column] = value;
+        out[row] = fields.join(",");
+        out.join("\n") + "\n"
+    };
+    let cases = [
+        (5, 1, "inf", "lambda7 = \"inf\" is not finite"),
+        (7, 3, "-inf", "lambda_gap = \"-inf\" is not finite"),
+        (4, 0, "NaN", "t_s = NaN must be a time"),
+        (1, 0, "-0.5", "t_s = -0.5 must be a time"),
+        (9, 0, "0.04", "must be a time >= 0 after the previous row's"),
+    ];
+    for (row, column, value, expected) in cases {
+        std::fs::write(&rigidity, edit(row, column, value, &lines)).unwrap();
+        let error = report::report(dir.path()).unwrap_err().to_string();
+        assert!(
+            error.contains("rigidity.csv") && error.contains(expected),
+            "{value}: {error}"
+        );
+    }
+}
