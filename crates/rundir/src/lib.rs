@@ -32,6 +32,40 @@ pub enum RunDirError {
     Mcap { path: PathBuf, reason: String },
     #[error("the run diverged (non-finite state) at t = {time:.3} s; files written to {dir}")]
     Diverged { time: f64, dir: PathBuf },
+    #[error("{dir}: {reason}")]
+    Occupied { dir: PathBuf, reason: &'static str },
+}
+
+/// Makes `dir` ready for a new run without mixing its files with anything already there:
+/// a missing or empty directory is used as is; an existing non-empty one is refused unless
+/// `force`, and then only emptied when it is an earlier run directory (it holds
+/// `config.toml` or `meta.json`), so that a mistyped `--out` never deletes other files.
+pub fn claim_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries.count(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(RunDirError::io(dir)(e)),
+    };
+    if entries == 0 {
+        return Ok(());
+    }
+    if !force {
+        return Err(RunDirError::Occupied {
+            dir: dir.to_owned(),
+            reason: "exists and is not empty; choose another --out, or pass --force to replace the earlier run in it",
+        });
+    }
+    let is_run_dir = [schema::CONFIG_TOML, schema::META_JSON]
+        .iter()
+        .any(|f| dir.join(f).is_file());
+    if !is_run_dir {
+        return Err(RunDirError::Occupied {
+            dir: dir.to_owned(),
+            reason: "is not a run directory (no config.toml or meta.json); --force only replaces an earlier run",
+        });
+    }
+    std::fs::remove_dir_all(dir).map_err(RunDirError::io(dir))?;
+    std::fs::create_dir_all(dir).map_err(RunDirError::io(dir))
 }
 
 impl RunDirError {

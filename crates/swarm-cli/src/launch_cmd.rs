@@ -47,6 +47,10 @@ pub struct LaunchArgs {
     /// directory); any program with the agent's flags, e.g. examples/custom-agent.
     #[arg(long, value_name = "PATH")]
     agent_bin: Option<PathBuf>,
+    /// Replace an earlier run in an existing non-empty --out (refused without it, and
+    /// refused for a directory that is not a run directory).
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -110,6 +114,7 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         .out
         .clone()
         .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
+    rundir::claim_run_dir(&out, args.force)?;
     std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display()))?;
     // The one resolved scenario of the run: every process loads this file.
     let resolved = out.join(rundir::schema::CONFIG_TOML);

@@ -4,6 +4,32 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// `println!` that hands the write error back (a closed pipe, a full disk) instead of
+/// panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*).map_err(crate::StdoutError)
+    }};
+}
+
+/// Writing to stdout failed. A reader that closed the pipe (`swarm check … | head -1`)
+/// ends the command quietly with status 0; any other failure (`> /dev/full`) is status 1.
+#[derive(Debug)]
+pub(crate) struct StdoutError(pub std::io::Error);
+
+impl std::fmt::Display for StdoutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("cannot write to stdout")
+    }
+}
+
+impl std::error::Error for StdoutError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
+}
+
 mod launch_cmd;
 mod rigidity_cmd;
 mod sim_cmd;
@@ -25,7 +51,10 @@ fn exit_code(error: &anyhow::Error) -> u8 {
                 .downcast_ref::<wire::WireError>()
                 .is_some_and(|e| !e.is_bad_input())
     });
-    if failed_run {
+    let stdout_failed = error
+        .chain()
+        .any(|cause| cause.downcast_ref::<StdoutError>().is_some());
+    if failed_run || stdout_failed {
         EXIT_RUN_FAILED
     } else {
         EXIT_BAD_INPUT
@@ -69,6 +98,15 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => ExitCode::from(code),
+        Err(error)
+            if error.chain().any(|cause| {
+                cause
+                    .downcast_ref::<StdoutError>()
+                    .is_some_and(|e| e.0.kind() == std::io::ErrorKind::BrokenPipe)
+            }) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(error) => {
             // One line: the chain of causes joined, so scripts can grep it.
             eprintln!("swarm: error: {error:#}");

@@ -59,8 +59,8 @@ pub fn run(args: &RigidityArgs) -> Result<()> {
         serde_json::from_str(&text).with_context(|| format!("{name}: invalid framework JSON"))?;
     let report = analyse(parsed).with_context(|| format!("{name}: invalid framework"))?;
     let mut stdout = std::io::stdout().lock();
-    serde_json::to_writer_pretty(&mut stdout, &report)?;
-    writeln!(stdout)?;
+    serde_json::to_writer_pretty(&mut stdout, &report).map_err(|e| crate::StdoutError(e.into()))?;
+    writeln!(stdout).map_err(crate::StdoutError)?;
     Ok(())
 }
 

@@ -44,13 +44,17 @@ pub struct SimArgs {
     /// Run directory; default runs/<scenario>-<UTC timestamp>/.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Replace an earlier run in an existing non-empty --out (refused without it, and
+    /// refused for a directory that is not a run directory).
+    #[arg(long)]
+    force: bool,
 }
 
 pub fn check(args: &CheckArgs) -> Result<()> {
     let (scenario, report) = sim::load_checked(&args.config, &args.overrides)?;
-    println!("{}: ok", args.config.display());
-    println!("scenario       {}", scenario.name);
-    println!(
+    outln!("{}: ok", args.config.display())?;
+    outln!("scenario       {}", scenario.name)?;
+    outln!(
         "agents         {} (special {}, operators {:?})",
         scenario.n(),
         scenario.agents.special,
@@ -59,25 +63,26 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             .iter()
             .map(|o| o.agent)
             .collect::<Vec<_>>()
-    );
-    println!("estimator      {}", scenario.estimator.mode.as_str());
+    )?;
+    outln!("estimator      {}", scenario.estimator.mode.as_str())?;
     let potential = &scenario.potential;
     match potential.margin() {
-        Some(margin) => println!(
+        Some(margin) => outln!(
             "potential      safe: no force above lambda_safe {}; margin {margin:.3} over lambda_min {} (the estimate's error must stay inside it)",
-            potential.lambda_safe, potential.lambda_min
-        ),
-        None => println!(
+            potential.lambda_safe,
+            potential.lambda_min
+        )?,
+        None => outln!(
             "potential      inverse: k/(lambda - lambda_min), lambda_min {}",
             potential.lambda_min
-        ),
+        )?,
     }
     let c = &scenario.controller;
     match c.law {
         scenario::ControlLaw::Barrier => {
             let critical =
                 scenario::critical_loop_rate(&scenario.quadrotor, scenario.rates.agent_hz);
-            println!(
+            outln!(
                 "controller     barrier: holds the estimate above lambda_b = {} (lambda_min {} + margin {}, which the estimate's error must stay inside), recovers to lambda_safe {}; barrier_rate {} and recovery_rate {} 1/s against a limit of {:.2} (the loop oscillates above {critical:.2} 1/s)",
                 potential.lambda_min + c.barrier_margin,
                 potential.lambda_min,
@@ -86,19 +91,20 @@ pub fn check(args: &CheckArgs) -> Result<()> {
                 c.barrier_rate,
                 c.recovery_rate,
                 critical / scenario::LOOP_GAIN_MARGIN,
-            );
+            )?;
         }
         scenario::ControlLaw::Gradient => {
-            println!("controller     gradient: the paper's eq. 34 with the potential above")
+            outln!("controller     gradient: the paper's eq. 34 with the potential above")?
         }
     }
-    println!("start lambda7  {:.6}", report.lambda7);
-    println!("start lambda8  {:.6}", report.lambda8);
-    println!("start edges    {}", report.edges);
-    println!(
+    outln!("start lambda7  {:.6}", report.lambda7)?;
+    outln!("start lambda8  {:.6}", report.lambda8)?;
+    outln!("start edges    {}", report.edges)?;
+    outln!(
         "mu(T'T)        {:.4} .. {:.4}",
-        report.gram_min, report.gram_max
-    );
+        report.gram_min,
+        report.gram_max
+    )?;
     Ok(())
 }
 
@@ -108,6 +114,7 @@ pub fn run(args: &SimArgs) -> Result<()> {
         Some(dir) => dir.clone(),
         None => rundir::default_run_dir(&scenario.name, None),
     };
+    rundir::claim_run_dir(&out, args.force)?;
     let stop = cli_args::stop_flag()?;
     eprintln!(
         "swarm sim: {} ({} agents, {} estimator, {} s, seed {}), start lambda7 {:.3}, run directory {}",
@@ -131,25 +138,28 @@ pub fn run(args: &SimArgs) -> Result<()> {
     if let Err(e) = report::report(&out) {
         eprintln!("swarm sim: plots not written: {e}");
     }
-    print_summary(&summary);
-    println!("run directory: {}", out.display());
+    print_summary(&summary)?;
+    outln!("run directory: {}", out.display())?;
     Ok(())
 }
 
 /// The short human summary printed at the end of a run and by `swarm report`.
-pub fn print_summary(summary: &rundir::Summary) {
-    println!(
+pub fn print_summary(summary: &rundir::Summary) -> Result<()> {
+    outln!(
         "{}: {} s simulated in {:.2} s ({:.0}x real time)",
-        summary.exit_reason, summary.duration_s, summary.wall_s, summary.realtime_factor
-    );
-    println!(
+        summary.exit_reason,
+        summary.duration_s,
+        summary.wall_s,
+        summary.realtime_factor
+    )?;
+    outln!(
         "lambda7 min {:.3} (lambda_min {}), below min {:.1}% | gap min {:.3}",
         summary.lambda7_min,
         summary.lambda_min,
         100.0 * summary.lambda7_below_min_fraction,
         summary.lambda_gap_min
-    );
-    println!(
+    )?;
+    outln!(
         "e_lambda rel mean {:.2}% p95 {:.2}% | position error mean {:.3} m max {:.3} m | tracking mean {:.4} m max {:.4} m",
         100.0 * summary.e_lambda_rel_mean,
         100.0 * summary.e_lambda_rel_p95,
@@ -157,8 +167,8 @@ pub fn print_summary(summary: &rundir::Summary) {
         summary.position_error_max,
         summary.tracking_error_mean,
         summary.tracking_error_max
-    );
-    println!(
+    )?;
+    outln!(
         "edges {}..{}, {} lost ({} range, {} occlusion), {} gained | min pair distance {:.3} m | collisions {}",
         summary.edges_min,
         summary.edges_max,
@@ -168,7 +178,15 @@ pub fn print_summary(summary: &rundir::Summary) {
         summary.edge_gains,
         summary.min_pair_distance,
         summary.collisions
-    );
+    )?;
+    outln!(
+        "oscillation median {:.3} max {:.3} | centroid displacement {:.2} m | e_lambda8 rel mean {:.2}%",
+        summary.oscillation_median,
+        summary.oscillation_max,
+        summary.centroid_displacement,
+        100.0 * summary.e_lambda8_rel_mean
+    )?;
+    Ok(())
 }
 
 #[derive(Args)]
@@ -196,11 +214,11 @@ pub fn report(args: &ReportArgs) -> Result<()> {
     };
     std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("write {}", path.display()))?;
-    print_summary(&summary);
-    println!(
+    print_summary(&summary)?;
+    outln!(
         "plots: {} (.png, .svg); summary: {}",
         report::FIGURES.join(", "),
         path.display()
-    );
+    )?;
     Ok(())
 }

@@ -183,3 +183,93 @@ fn report_rebuilds_plots_and_refuses_a_bad_directory() {
         "{stderr}"
     );
 }
+
+/// A reader that closed the pipe (`swarm check … | head -1`) ends the command quietly with
+/// status 0; a full disk (`> /dev/full`) is status 1 with one line on stderr. Neither
+/// panics (status 101).
+#[test]
+fn output_to_a_closed_pipe_or_a_full_disk_is_an_error_not_a_panic() {
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let closed = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(["check", CONFIG])
+        .stdout(writer)
+        .output()
+        .expect("spawn swarm");
+    let stderr = String::from_utf8_lossy(&closed.stderr);
+    assert_eq!(closed.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let out = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(["check", CONFIG])
+        .stdout(full)
+        .output()
+        .expect("spawn swarm");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("cannot write to stdout") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}
+
+/// An existing non-empty `--out` is refused (status 2, the directory named); `--force`
+/// replaces an earlier run (no stale file survives) but never empties a directory that is
+/// not a run directory.
+#[test]
+fn an_existing_out_directory_is_refused_unless_forced_and_a_run_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let sim = |extra: &[&str]| {
+        let mut args = vec![
+            "sim",
+            CONFIG,
+            "--duration",
+            "3",
+            "--out",
+            run.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        swarm(&args)
+    };
+    assert!(sim(&[]).status.success());
+    let stale = run.join("stale.txt");
+    std::fs::write(&stale, "from an earlier run").unwrap();
+    let refused = sim(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("not empty") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert!(stale.is_file(), "nothing touched when refused");
+    let forced = sim(&["--force"]);
+    assert!(
+        forced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&forced.stderr)
+    );
+    assert!(!stale.exists(), "the earlier run's files are gone");
+    assert!(run.join("summary.json").is_file());
+
+    let other = dir.path().join("photos");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("holiday.jpg"), "not a run").unwrap();
+    let out = swarm(&[
+        "sim",
+        CONFIG,
+        "--duration",
+        "3",
+        "--force",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not a run directory"), "{stderr}");
+    assert!(other.join("holiday.jpg").is_file());
+}
