@@ -121,6 +121,12 @@ pub struct SegmentClearance {
 pub trait Obstacles {
     fn point_clearance(&self, point: &Vec3) -> Option<PointClearance>;
     fn segment_clearance(&self, a: &Vec3, b: &Vec3) -> Option<SegmentClearance>;
+    /// The name of the obstacle nearest to `point` (as a config path, e.g.
+    /// `world.cylinders[2]`), for messages; `None` when there is none within reach or the
+    /// implementation keeps no names.
+    fn nearest_name(&self, _point: &Vec3) -> Option<String> {
+        None
+    }
 }
 
 /// Empty space.

@@ -8,6 +8,9 @@ const GRAVITY: f64 = 9.81;
 /// Largest `stiffness · dt` accepted for the eigenvector estimator's explicit step.
 const STEP_MARGIN: f64 = 1.5;
 
+/// Highest physics (and so agent) rate: beyond it a single simulated second takes minutes.
+pub const MAX_RATE_HZ: f64 = 100_000.0;
+
 /// The barrier law's rates must stay this many times below the loop's critical rate.
 pub const LOOP_GAIN_MARGIN: f64 = 4.0;
 
@@ -266,6 +269,14 @@ impl Scenario {
         positive("rates.physics_hz", r.physics_hz)?;
         positive("rates.log_hz", r.log_hz)?;
         require(
+            r.physics_hz <= MAX_RATE_HZ,
+            "rates.physics_hz",
+            r.physics_hz,
+            &format!(
+                "must be at most {MAX_RATE_HZ} Hz (each simulated second costs physics_hz RK4 steps per robot)"
+            ),
+        )?;
+        require(
             is_whole_multiple(r.physics_hz, r.agent_hz),
             "rates.physics_hz",
             r.physics_hz,
@@ -418,6 +429,24 @@ pub fn start_report(
 ) -> Result<StartReport, ConfigError> {
     let positions = scenario.start_positions();
     let params = &scenario.weights;
+    // A robot in or next to an obstacle has no weighted link at all; say so, not that
+    // the framework is not rigid.
+    for (i, p) in positions.iter().enumerate() {
+        if let Some(c) = obstacles.point_clearance(p) {
+            let name = obstacles
+                .nearest_name(p)
+                .unwrap_or_else(|| "an obstacle".to_owned());
+            require(
+                c.distance > params.min_clearance,
+                format!("agents.positions[{i}]"),
+                format!("{:?}", scenario.agents.positions[i]),
+                &format!(
+                    "is {:.3} m from {name}: must be more than weights.min_clearance = {} m",
+                    c.distance, params.min_clearance
+                ),
+            )?;
+        }
+    }
     let pairs = pair_weights(params, &positions, obstacles);
     let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
     let framework = weighted_framework(positions.clone(), &pairs)

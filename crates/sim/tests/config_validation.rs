@@ -107,6 +107,8 @@ fn a_start_that_is_not_rigid_or_too_weak_is_refused() {
     refused(
         &[
             "agents.positions=[[0.0,0.0,3.0],[4.0,0.0,3.0],[0.0,4.0,3.0],[4.0,4.0,3.0],[2.0,2.0,3.0],[-2.0,2.0,3.0]]",
+            // Clear of the pillars (one stands 0.3 m from [4, 4]).
+            "world.cylinders=[]",
         ],
         &["agents.positions", "not infinitesimally rigid"],
     );
@@ -182,6 +184,36 @@ fn a_safe_potential_needs_its_safe_level_above_lambda_min() {
     assert_eq!(
         scenario.potential.margin(),
         Some(10.0 - scenario.potential.lambda_min)
+    );
+}
+
+#[test]
+fn a_start_inside_or_next_to_an_obstacle_names_the_obstacle() {
+    // This used to be reported as "not infinitesimally rigid".
+    refused(
+        &["world.cylinders=[{center=[2.5,-1.0],radius=0.3,z_min=0.0,z_max=8.0}]"],
+        &[
+            "agents.positions[0] = [2.84, -1.36, 5.26]",
+            "is 0.195 m from world.cylinders[0]",
+            "weights.min_clearance",
+        ],
+    );
+    refused(
+        &["agents.positions.1=[-2.4,0.46,0.9]"],
+        &["agents.positions[1]", "from world.floor"],
+    );
+}
+
+#[test]
+fn rates_beyond_the_cap_are_refused() {
+    // 1e12 Hz used to pass and then hold the run in one tick, deaf to Ctrl-C.
+    refused(
+        &[
+            "rates.physics_hz=1e12",
+            "rates.agent_hz=1e12",
+            "rates.log_hz=50",
+        ],
+        &["rates.physics_hz = 1000000000000", "at most 100000 Hz"],
     );
 }
 

@@ -24,7 +24,7 @@ rank                   rank of the weighted rigidity matrix (relative tolerance 
 infinitesimally_rigid  lambda7 > 0 under the same tolerance, i.e. rank = 3n - 6\n  \
 eigenvalues            all 3n eigenvalues, ascending\n  \
 gradient               d(lambda7)/d(p_i), n x 3, weights held fixed; null when lambda7 is not simple\n\n\
-Bad input (n < 3, NaN or infinity, index out of range, self-loop, duplicate edge, negative \
+Bad input (n < 3, n > 400, a coordinate beyond ±1e6 m, NaN or infinity, index out of range, self-loop, duplicate edge, negative \
 weight, wrong number of weights, malformed JSON, unknown keys) exits with status 2 and one \
 line on stderr."
 )]
@@ -81,13 +81,37 @@ fn read_input(path: Option<&PathBuf>) -> Result<(String, String)> {
     }
 }
 
-fn analyse(input: FrameworkJson) -> Result<RigidityReport, rigidity::RigidityError> {
+/// Largest team `swarm rigidity` decomposes: the dense 3n × 3n eigen-decomposition takes
+/// about a second here and grows as n³ (n = 2000: minutes).
+const MAX_AGENTS: usize = 400;
+/// Largest coordinate magnitude, metres: far beyond any team, and far from the squares
+/// of the rigidity matrix overflowing.
+const MAX_COORDINATE: f64 = 1e6;
+
+fn analyse(input: FrameworkJson) -> Result<RigidityReport> {
+    let n = input.positions.len();
+    if n > MAX_AGENTS {
+        anyhow::bail!(
+            "{n} positions: at most {MAX_AGENTS} agents (the decomposition grows as n^3)"
+        );
+    }
+    if let Some((i, p)) = input
+        .positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.iter().any(|x| x.abs() > MAX_COORDINATE))
+    {
+        anyhow::bail!("positions[{i}] = {p:?}: coordinates must be within ±{MAX_COORDINATE} m");
+    }
     let positions: Vec<Vec3> = input.positions.iter().map(|&p| Vec3::from(p)).collect();
     let pairs = input
         .edges
         .unwrap_or_else(|| complete_graph(positions.len()));
     let framework = Framework::from_parts(positions, &pairs, input.weights.as_deref())?;
     let spectrum = framework.spectrum();
+    if spectrum.eigenvalues().iter().any(|x| !x.is_finite()) {
+        anyhow::bail!("the weighted rigidity matrix overflows (weights too large)");
+    }
     let gradient = spectrum.lambda7_is_simple().then(|| {
         lambda7_gradient_fixed(&framework, &spectrum.rigidity_eigenvector_blocks())
             .iter()

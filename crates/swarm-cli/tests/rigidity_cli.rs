@@ -86,6 +86,23 @@ fn bad_inputs_exit_2_with_one_clear_line() {
     );
     assert_refused(r#"{"positions": [[0,0,0],"#, "EOF while parsing");
     assert_refused("", "EOF while parsing");
+    // Numbers whose squares overflow used to give status 0 with null eigenvalues.
+    assert_refused(
+        r#"{"positions": [[1e200,0,0],[0,1,0],[0,0,1],[1,1,1]]}"#,
+        "positions[0] = [1e200, 0.0, 0.0]: coordinates must be within",
+    );
+    assert_refused(
+        &format!(r#"{{"positions": {TETRA}, "weights": [1e308,1e308,1e308,1e308,1e308,1e308]}}"#),
+        "the weighted rigidity matrix overflows",
+    );
+    // n = 2000 used to decompose for minutes without a word.
+    let many: Vec<String> = (0..401)
+        .map(|i| format!("[{i},{},{}]", i * i % 7, i % 3))
+        .collect();
+    assert_refused(
+        &format!(r#"{{"positions": [{}]}}"#, many.join(",")),
+        "401 positions: at most 400 agents",
+    );
 }
 
 #[test]

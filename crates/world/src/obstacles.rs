@@ -7,6 +7,8 @@ use rigidity::weights::{Obstacles, PointClearance, SegmentClearance};
 use scenario::WorldConfig;
 
 struct Obstacle {
+    /// Its config path, e.g. `world.cylinders[2]`.
+    name: String,
     pose: Isometry3<f64>,
     shape: Box<dyn Shape>,
     aabb: Aabb,
@@ -60,28 +62,36 @@ impl ObstacleMap {
     /// minimum of `config.clearance_blend` widens it by [`BLEND_REACH`]·δ.
     pub fn new(config: &WorldConfig, reach: f64) -> Self {
         let mut obstacles = Vec::new();
-        let mut push = |pose: Isometry3<f64>, shape: Box<dyn Shape>| {
+        let mut push = |name: String, pose: Isometry3<f64>, shape: Box<dyn Shape>| {
             let aabb = shape.compute_aabb(&pose);
-            obstacles.push(Obstacle { pose, shape, aabb });
+            obstacles.push(Obstacle {
+                name,
+                pose,
+                shape,
+                aabb,
+            });
         };
-        for b in &config.boxes {
+        for (k, b) in config.boxes.iter().enumerate() {
             push(
+                format!("world.boxes[{k}]"),
                 Isometry3::translation(b.center[0], b.center[1], b.center[2]),
                 Box::new(Cuboid::new(Vector3::from(b.half_extents))),
             );
         }
-        for c in &config.cylinders {
+        for (k, c) in config.cylinders.iter().enumerate() {
             // parry's cylinder axis is y; turn it to z.
             let rotation =
                 UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
             let centre = Translation3::new(c.center[0], c.center[1], 0.5 * (c.z_min + c.z_max));
             push(
+                format!("world.cylinders[{k}]"),
                 Isometry3::from_parts(centre, rotation),
                 Box::new(Cylinder::new(0.5 * (c.z_max - c.z_min), c.radius)),
             );
         }
-        for s in &config.spheres {
+        for (k, s) in config.spheres.iter().enumerate() {
             push(
+                format!("world.spheres[{k}]"),
                 Isometry3::translation(s.center[0], s.center[1], s.center[2]),
                 Box::new(Ball::new(s.radius)),
             );
@@ -141,6 +151,21 @@ impl ObstacleMap {
 }
 
 impl Obstacles for ObstacleMap {
+    fn nearest_name(&self, point: &Vec3) -> Option<String> {
+        let features = self.point_features(point);
+        let floor = usize::from(point.z - self.floor <= self.reach);
+        let (index, _) = features
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.0.total_cmp(&b.1.0))?;
+        if index < floor {
+            return Some("world.floor".to_owned());
+        }
+        self.near(point, point)
+            .nth(index - floor)
+            .map(|o| o.name.clone())
+    }
+
     fn point_clearance(&self, point: &Vec3) -> Option<PointClearance> {
         smooth_min(&self.point_features(point), self.blend)
             .map(|(distance, [gradient])| PointClearance { distance, gradient })
