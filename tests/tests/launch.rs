@@ -297,6 +297,39 @@ fn realtime_run_completes_with_a_complete_run_directory() {
     assert!(launch.leftovers().is_empty());
 }
 
+/// An agent stopped (SIGSTOP) for a moment and continued is not a death: its interrupted
+/// wait is retried, the run completes with all six agents, rigid, and nothing is left in
+/// /dev/shm (issue 11: it used to exit silently with status 0).
+#[test]
+fn an_agent_stopped_and_continued_rejoins_the_lockstep_run() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped");
+    let mut launch = Launch::start("t-sigstop", &out, &["--duration", "12"]);
+    let (_, agents) = launch.pids();
+    launch
+        .wait_line("launch: run", Duration::from_secs(30))
+        .unwrap();
+    thread::sleep(Duration::from_millis(1500));
+    let victim = agents[3];
+    signal(victim, "-STOP");
+    thread::sleep(Duration::from_millis(200));
+    signal(victim, "-CONT");
+    thread::sleep(Duration::from_millis(500));
+    assert!(
+        alive(victim),
+        "agent 3 alive after SIGCONT:\n{}",
+        launch.output()
+    );
+    let status = launch.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", launch.output());
+    let s = launch.summary();
+    assert_eq!(s["completed"], true, "{}", launch.output());
+    assert!(s["lambda7_min"].as_f64().unwrap() > s["lambda_min"].as_f64().unwrap());
+    assert!(!launch.output().contains("died"), "{}", launch.output());
+    assert!(launch.leftovers().is_empty());
+}
+
 /// Kills agent 3 with SIGKILL a little into the run.
 fn kill_agent_mid_run(flags: &[&str], run_id: &str) -> (Launch, Instant, i32, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
