@@ -305,7 +305,9 @@ fn an_agent_stopped_and_continued_rejoins_the_lockstep_run() {
     let _guard = serial();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");
-    let mut launch = Launch::start("t-sigstop", &out, &["--duration", "12"]);
+    // Long enough that the run is still going when the agent is continued: lockstep runs
+    // ~6x faster than real time on a quiet machine.
+    let mut launch = Launch::start("t-sigstop", &out, &["--duration", "60"]);
     let (_, agents) = launch.pids();
     launch
         .wait_line("launch: run", Duration::from_secs(30))

@@ -133,7 +133,8 @@ pub(crate) fn controlled_level(
 }
 
 /// What agent i knows, through the consensus, of two team sums the barrier law needs:
-/// `Ŝ = Σ_j m_j ‖ĝ_j‖²` (`m_j` the share of the correction robot j takes) and `ρ̂ = Σ_j ĝ_j·ξ*_j` (how fast the operators move λ7).
+/// `Ŝ = Σ_j m_j ‖ĝ_j‖²` (`m_j` the share of the correction robot j takes) and
+/// `ρ̂ = Σ_j ĝ_j·ξ*_j` (how fast the operators move the controlled level).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct TeamSums {
     pub gradient_sq: f64,
@@ -155,27 +156,28 @@ impl TeamSums {
 /// holds the robot's own term at zero instead of dividing by it.
 const GRADIENT_SQ_FLOOR: f64 = 1e-6;
 
-/// The rate `u` (1/s · λ) at which the barrier law asks the team's own motion to move
-/// λ7: the recovery towards λsafe, or more where the operators' pull `ρ` would take λ7
-/// towards the barrier level faster than `α (λ − λb)`.
-pub fn barrier_rate_demand(
+/// The rate `u` (λ units per second) at which the barrier law asks the team's own motion
+/// to move the controlled level μ: the recovery towards λsafe, or more where the
+/// operators' pull `ρ` would take μ towards the barrier level faster than `α (μ − λb)`.
+pub(crate) fn barrier_rate_demand(
     controller: &scenario::Controller,
     potential: &rigidity::PotentialParams,
-    lambda7_hat: f64,
+    level: f64,
     operator_rate: f64,
 ) -> f64 {
-    let recovery = controller.recovery_rate * (potential.lambda_safe - lambda7_hat).max(0.0);
+    let recovery = controller.recovery_rate * (potential.lambda_safe - level).max(0.0);
     let barrier_level = potential.lambda_min + controller.barrier_margin;
-    let barrier = -controller.barrier_rate * (lambda7_hat - barrier_level) - operator_rate;
+    let barrier = -controller.barrier_rate * (level - barrier_level) - operator_rate;
     recovery.max(barrier)
 }
 
-/// `ξ_i`, saturated at `max_speed`, zero during the warm-up: the paper's
+/// `ξ_i`, saturated at `max_speed`, zero during the warm-up, for the controlled `level`
+/// and agent i's block `gradient` of its gradient ([`controlled_level`]): the paper's
 /// `−V'(λ̂7_i) ĝ_i + ξ*_i` (`law = "gradient"`) or the barrier law's
-/// `ξ*_i + u ĝ_i / Ŝ`, under which the team moves λ7 at `Σ_i ĝ_i·ξ_i = u + ρ̂`.
+/// `ξ*_i + u m_i ĝ_i / Ŝ`, under which the team moves μ at `Σ_i ĝ_i·ξ_i = u + ρ̂`.
 pub(crate) fn command(
     cfg: &AgentConfig,
-    lambda7_hat: f64,
+    level: f64,
     gradient: &Vec3,
     team: &TeamSums,
     measurements: &Measurements,
@@ -185,10 +187,9 @@ pub(crate) fn command(
         return Vec3::zeros();
     }
     let own = match controller.law {
-        ControlLaw::Gradient => -cfg.potential.derivative(lambda7_hat) * gradient,
+        ControlLaw::Gradient => -cfg.potential.derivative(level) * gradient,
         ControlLaw::Barrier if team.gradient_sq > GRADIENT_SQ_FLOOR => {
-            let demand =
-                barrier_rate_demand(controller, &cfg.potential, lambda7_hat, team.operator_rate);
+            let demand = barrier_rate_demand(controller, &cfg.potential, level, team.operator_rate);
             demand * cfg.barrier_share() / team.gradient_sq * gradient
         }
         ControlLaw::Barrier => Vec3::zeros(),
