@@ -303,18 +303,9 @@ fn realtime_run_completes_with_a_complete_run_directory() {
 #[test]
 fn an_agent_stopped_and_continued_rejoins_the_lockstep_run() {
     let _guard = serial();
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("stopped");
-    // Long enough that the run is still going when the agent is continued: lockstep runs
-    // ~6x faster than real time on a quiet machine.
-    let mut launch = Launch::start("t-sigstop", &out, &["--duration", "60"]);
-    let (_, agents) = launch.pids();
-    launch
-        .wait_line("launch: run", Duration::from_secs(30))
-        .unwrap();
-    thread::sleep(Duration::from_millis(1500));
-    let victim = agents[3];
-    signal(victim, "-STOP");
+    // A 60 s run (as in `signal_agent_mid_run`) is still going when the agent is
+    // continued: lockstep runs ~6x faster than real time on a quiet machine.
+    let (mut launch, _, victim, _dir) = signal_agent_mid_run("-STOP", &[], "t-sigstop");
     thread::sleep(Duration::from_millis(200));
     signal(victim, "-CONT");
     thread::sleep(Duration::from_millis(500));
@@ -332,10 +323,14 @@ fn an_agent_stopped_and_continued_rejoins_the_lockstep_run() {
     assert!(launch.leftovers().is_empty());
 }
 
-/// Kills agent 3 with SIGKILL a little into the run.
-fn kill_agent_mid_run(flags: &[&str], run_id: &str) -> (Launch, Instant, i32, tempfile::TempDir) {
+/// Sends `sig` to agent 3 a little into a 60 s run.
+fn signal_agent_mid_run(
+    sig: &str,
+    flags: &[&str],
+    run_id: &str,
+) -> (Launch, Instant, i32, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("kill");
+    let out = dir.path().join("signalled");
     let mut args = vec!["--duration", "60"];
     args.extend_from_slice(flags);
     let launch = Launch::start(run_id, &out, &args);
@@ -345,8 +340,13 @@ fn kill_agent_mid_run(flags: &[&str], run_id: &str) -> (Launch, Instant, i32, te
         .unwrap();
     thread::sleep(Duration::from_millis(1500));
     let victim = agents[3];
-    signal(victim, "-KILL");
+    signal(victim, sig);
     (launch, Instant::now(), victim, dir)
+}
+
+/// Kills agent 3 with SIGKILL a little into the run.
+fn kill_agent_mid_run(flags: &[&str], run_id: &str) -> (Launch, Instant, i32, tempfile::TempDir) {
+    signal_agent_mid_run("-KILL", flags, run_id)
 }
 
 #[test]
