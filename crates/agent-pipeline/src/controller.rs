@@ -42,7 +42,7 @@ pub(crate) fn edge_weight(
     let (beta, d_beta) = params.beta(range);
     let (gamma_los, d_gamma_los) = match nb.link.los_clearance {
         Some(clearance) => {
-            let (value, derivative) = params.clearance_factor(clearance);
+            let (value, derivative) = params.los_factor(clearance);
             (value, derivative * nb.link.los_gradient)
         }
         None => (1.0, Vec3::zeros()),

@@ -18,6 +18,14 @@ pub struct WeightParams {
     pub min_clearance: f64,
     /// `ℓ_safe`: above this distance the collision and occlusion factors are 1.
     pub safe_clearance: f64,
+    /// `ℓ_min` of the line-of-sight factor γb alone, when it differs from the collision
+    /// distance: how close a segment may pass an obstacle surface before the range sensor
+    /// loses the link. The paper uses one `ℓ_min` for both; `None` keeps it so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub los_min_clearance: Option<f64>,
+    /// `ℓ_safe` of γb alone (`None`: `safe_clearance`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub los_safe_clearance: Option<f64>,
     /// `ℓ0`: desired inter-agent distance (peak of β).
     pub formation_distance: f64,
     /// `σβ`: width of β.
@@ -31,6 +39,8 @@ impl Default for WeightParams {
             sensing_fade_start: 4.8,
             min_clearance: 1.0,
             safe_clearance: 1.6,
+            los_min_clearance: None,
+            los_safe_clearance: None,
             formation_distance: 4.0,
             formation_sigma: 2.0,
         }
@@ -59,6 +69,26 @@ impl WeightParams {
                 reason: "must be < safe_clearance (l_min < l_safe)",
             });
         }
+        if let Some(value) = self.los_min_clearance {
+            positive("los_min_clearance", value)?;
+        }
+        if let Some(value) = self.los_safe_clearance {
+            positive("los_safe_clearance", value)?;
+        }
+        if self.los_min() >= self.los_safe() {
+            return Err(RigidityError::InvalidParameter {
+                key: "los_min_clearance",
+                value: self.los_min(),
+                reason: "must be < los_safe_clearance (each defaults to min_clearance / safe_clearance)",
+            });
+        }
+        if self.los_safe() >= self.sensing_range {
+            return Err(RigidityError::InvalidParameter {
+                key: "los_safe_clearance",
+                value: self.los_safe(),
+                reason: "must be < sensing_range",
+            });
+        }
         if self.safe_clearance >= self.sensing_range {
             return Err(RigidityError::InvalidParameter {
                 key: "safe_clearance",
@@ -76,12 +106,31 @@ impl WeightParams {
         (value, -ds / width)
     }
 
-    /// s((ℓ − ℓ_min)/(ℓ_safe − ℓ_min)) and its derivative: γb of a line-of-sight clearance,
-    /// and each factor of the collision term c_u.
+    /// s((ℓ − ℓ_min)/(ℓ_safe − ℓ_min)) and its derivative: each factor of the collision
+    /// term c_u.
     pub fn clearance_factor(&self, clearance: f64) -> (f64, f64) {
-        let width = self.safe_clearance - self.min_clearance;
-        let (value, ds) = smoothstep((clearance - self.min_clearance) / width);
-        (value, ds / width)
+        step_factor(clearance, self.min_clearance, self.safe_clearance)
+    }
+
+    /// γb of a line-of-sight clearance and its derivative: the clearance factor with the
+    /// line-of-sight distances.
+    pub fn los_factor(&self, clearance: f64) -> (f64, f64) {
+        step_factor(clearance, self.los_min(), self.los_safe())
+    }
+
+    /// The line of sight's `ℓ_min`: `los_min_clearance`, else `min_clearance`.
+    pub fn los_min(&self) -> f64 {
+        self.los_min_clearance.unwrap_or(self.min_clearance)
+    }
+
+    /// The line of sight's `ℓ_safe`: `los_safe_clearance`, else `safe_clearance`.
+    pub fn los_safe(&self) -> f64 {
+        self.los_safe_clearance.unwrap_or(self.safe_clearance)
+    }
+
+    /// How far from an obstacle any clearance factor still sees it.
+    pub fn obstacle_reach(&self) -> f64 {
+        self.safe_clearance.max(self.los_safe())
     }
 
     /// β(ℓ) = exp(−(ℓ − ℓ0)² / (2σβ²)) and dβ/dℓ.
@@ -96,8 +145,14 @@ impl WeightParams {
     /// obstacles, line-of-sight clearance `ℓ_uvo > ℓ_min`. Every weight is exactly zero
     /// outside this set.
     pub fn link_sensed(&self, distance: f64, los_clearance: Option<f64>) -> bool {
-        distance < self.sensing_range && los_clearance.is_none_or(|c| c > self.min_clearance)
+        distance < self.sensing_range && los_clearance.is_none_or(|c| c > self.los_min())
     }
+}
+
+fn step_factor(clearance: f64, min: f64, safe: f64) -> (f64, f64) {
+    let width = safe - min;
+    let (value, ds) = smoothstep((clearance - min) / width);
+    (value, ds / width)
 }
 
 /// Distance from a point to the nearest obstacle and its gradient w.r.t. the point.
@@ -320,7 +375,7 @@ pub fn pair_weights_from(
             let (beta, d_beta) = params.beta(distance);
             let (gamma_los, los_grad_u, los_grad_v) = match clearances.segment[pairs.len()] {
                 Some(c) => {
-                    let (value, derivative) = params.clearance_factor(c.distance);
+                    let (value, derivative) = params.los_factor(c.distance);
                     (value, derivative * c.gradient_a, derivative * c.gradient_b)
                 }
                 None => (1.0, Vec3::zeros(), Vec3::zeros()),

@@ -62,6 +62,46 @@ fn scalar_factors_match_finite_differences() {
     assert_eq!(params.beta(params.formation_distance).0, 1.0);
 }
 
+/// Separate line-of-sight distances move γb and the sensing gate, and only those: the
+/// collision factor keeps `min_clearance`/`safe_clearance`.
+#[test]
+fn line_of_sight_distances_shape_gamma_b_and_the_gate_only() {
+    let paper = WeightParams::default();
+    assert_eq!(paper.los_factor(0.8), paper.clearance_factor(0.8));
+    let params = WeightParams {
+        los_min_clearance: Some(0.3),
+        los_safe_clearance: Some(0.8),
+        ..WeightParams::default()
+    };
+    params.validate().unwrap();
+    let mut rng = rng(11);
+    for _ in 0..200 {
+        let clearance: f64 = rng.random_range(0.2..1.0);
+        assert_close(
+            "los_factor",
+            params.los_factor(clearance).1,
+            scalar_derivative(|l| params.los_factor(l).0, clearance),
+        );
+    }
+    assert_eq!(params.los_factor(0.3), (0.0, 0.0));
+    assert_eq!(params.los_factor(0.8).0, 1.0);
+    assert_eq!(params.clearance_factor(1.0), (0.0, 0.0));
+    // 0.9 m: a clear line of sight, but a collision factor that is still fading.
+    assert_eq!(params.los_factor(0.9), (1.0, 0.0));
+    assert_eq!(params.clearance_factor(0.9).0, 0.0);
+    assert!(params.link_sensed(4.0, Some(0.5)));
+    assert!(!paper.link_sensed(4.0, Some(0.5)));
+    assert!(!params.link_sensed(4.0, Some(0.3)));
+
+    let mut crossed = WeightParams {
+        los_min_clearance: Some(0.9),
+        ..params
+    };
+    assert!(crossed.validate().is_err(), "los_min >= los_safe refused");
+    crossed.los_min_clearance = Some(f64::NAN);
+    assert!(crossed.validate().is_err(), "NaN refused");
+}
+
 #[test]
 fn potential_derivative_matches_finite_differences() {
     let potential = PotentialParams::default();
@@ -156,7 +196,20 @@ fn sphere() -> Sphere {
 
 #[test]
 fn collision_factor_and_pair_weight_gradients_match_finite_differences() {
-    let params = WeightParams::default();
+    for params in [
+        WeightParams::default(),
+        WeightParams {
+            los_min_clearance: Some(0.4),
+            los_safe_clearance: Some(1.1),
+            ..WeightParams::default()
+        },
+    ] {
+        check_pair_weight_gradients(&params);
+    }
+}
+
+fn check_pair_weight_gradients(params: &WeightParams) {
+    let params = *params;
     let obstacles = sphere();
     let mut rng = rng(4);
     let mut active_alpha = 0;

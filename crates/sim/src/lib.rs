@@ -39,7 +39,7 @@ pub fn load_checked(
 
 /// The start checks of [`start_report`] against this scenario's obstacles.
 pub fn check_start(scenario: &Scenario) -> Result<StartReport, ConfigError> {
-    let obstacles = ObstacleMap::new(&scenario.world, scenario.weights.safe_clearance);
+    let obstacles = ObstacleMap::new(&scenario.world, scenario.weights.obstacle_reach());
     start_report(scenario, &obstacles)
 }
 

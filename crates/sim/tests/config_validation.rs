@@ -67,6 +67,17 @@ fn negative_and_inconsistent_values_are_refused() {
         &["weights.min_clearance = 1.7", "l_min < l_safe"],
     );
     refused(
+        &[
+            "weights.los_min_clearance=0.9",
+            "weights.los_safe_clearance=0.8",
+        ],
+        &["weights.los_min_clearance = 0.9", "los_safe_clearance"],
+    );
+    refused(
+        &["weights.los_safe_clearance=6.5"],
+        &["weights.los_safe_clearance = 6.5", "sensing_range"],
+    );
+    refused(
         &["weights.sensing_fade_start=6.5"],
         &["weights.sensing_fade_start = 6.5", "D_fade < D"],
     );

@@ -66,17 +66,6 @@ pub fn check(args: &CheckArgs) -> Result<()> {
     )?;
     outln!("estimator      {}", scenario.estimator.mode.as_str())?;
     let potential = &scenario.potential;
-    match potential.margin() {
-        Some(margin) => outln!(
-            "potential      safe: no force above lambda_safe {}; margin {margin:.3} over lambda_min {} (the estimate's error must stay inside it)",
-            potential.lambda_safe,
-            potential.lambda_min
-        )?,
-        None => outln!(
-            "potential      inverse: k/(lambda - lambda_min), lambda_min {}",
-            potential.lambda_min
-        )?,
-    }
     let c = &scenario.controller;
     match c.law {
         scenario::ControlLaw::Barrier => {
@@ -93,7 +82,19 @@ pub fn check(args: &CheckArgs) -> Result<()> {
                 critical / scenario::LOOP_GAIN_MARGIN,
             )?;
         }
+        // The potential V shapes only the gradient law's command.
         scenario::ControlLaw::Gradient => {
+            match potential.margin() {
+                Some(margin) => outln!(
+                    "potential      safe: no force above lambda_safe {}; margin {margin:.3} over lambda_min {} (the estimate's error must stay inside it)",
+                    potential.lambda_safe,
+                    potential.lambda_min
+                )?,
+                None => outln!(
+                    "potential      inverse: k/(lambda - lambda_min), lambda_min {}",
+                    potential.lambda_min
+                )?,
+            }
             outln!("controller     gradient: the paper's eq. 34 with the potential above")?
         }
     }

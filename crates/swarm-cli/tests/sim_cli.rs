@@ -26,6 +26,11 @@ fn check_prints_the_start_figures() {
     for key in ["start lambda7", "start lambda8", "start edges"] {
         assert!(text.contains(key), "{key} missing from {text}");
     }
+    // The potential shapes only the gradient law: the barrier law's summary leaves it out.
+    assert!(text.contains("controller     barrier") && !text.contains("potential "));
+    let out = swarm(&["check", CONFIG, "--set", "controller.law=gradient"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("potential      inverse") && text.contains("controller     gradient"));
 }
 
 #[test]

@@ -64,7 +64,7 @@ impl World {
         let start = scenario.start_positions();
         let substeps = (scenario.rates.physics_hz / scenario.rates.agent_hz).round() as usize;
         let mut world = Self {
-            obstacles: ObstacleMap::new(&scenario.world, scenario.weights.safe_clearance),
+            obstacles: ObstacleMap::new(&scenario.world, scenario.weights.obstacle_reach()),
             references: start.clone(),
             robots: start.iter().map(|&p| hover_state(p)).collect(),
             rng: StdRng::seed_from_u64(scenario.seed ^ WORLD_STREAM),
