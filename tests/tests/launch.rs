@@ -387,15 +387,26 @@ fn a_killed_agent_is_detected_within_a_second_and_ends_the_run() {
 }
 
 #[test]
-fn with_continue_the_run_completes_and_the_dead_agents_robot_hovers() {
+fn with_continue_the_run_completes_unsound_and_the_dead_agents_robot_hovers() {
     let _guard = serial();
     let (mut launch, _, _, _dir) = kill_agent_mid_run(
         &["--on-agent-death", "continue", "--set", "duration=20"],
         "t-kill-continue",
     );
     let status = launch.wait(Duration::from_secs(120));
-    assert!(status.success(), "{}", launch.output());
+    // The five left cannot hold a six-robot framework's lambda7 (the team does not yet
+    // learn it shrank): the run goes to its end, and says it was unsound (status 5).
+    assert_eq!(status.code(), Some(5), "{}", launch.output());
     assert_eq!(launch.summary()["completed"], true);
+    assert!(
+        launch.summary()["failures"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!("rigidity_lost")),
+        "{}",
+        launch.output()
+    );
+    assert!(launch.output().contains("FAILED"));
     let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
     let death: f64 = events
         .lines()

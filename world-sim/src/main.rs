@@ -32,7 +32,8 @@ config.toml; every agent must load the same resolved config and use the same --m
 handshake refuses it.\n\n\
 Exit status: 0 completed, 1 failed (IPC error, diverged, agents never ready), 2 bad flags or \
 config or a refused handshake, 3 ended because an agent died (--on-agent-death stop), 4 stopped \
-by SIGINT/SIGTERM (files written)."
+by SIGINT/SIGTERM (files written), 5 completed unsound (rigidity lost, a collision or a \
+diverged estimate; a FAILED line on stderr names it)."
 )]
 struct Args {
     /// Scenario TOML (normally the run directory's resolved config.toml).
@@ -154,7 +155,11 @@ fn run(args: &Args) -> Result<u8> {
         summary.collisions,
         out.display()
     );
+    if let Some(line) = summary.failure_line() {
+        eprintln!("world-sim: FAILED: {line}");
+    }
     Ok(match exit {
+        ExitReason::Completed if !summary.failures.is_empty() => rundir::EXIT_RUN_UNSOUND,
         ExitReason::Completed => 0,
         ExitReason::Diverged(_) => 1,
         ExitReason::AgentDied { .. } => 3,

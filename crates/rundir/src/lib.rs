@@ -17,7 +17,9 @@ use std::path::{Path, PathBuf};
 pub use mcap_log::MCAP_CHANNELS;
 pub use meta::{ExitReason, Meta, default_run_dir, utc_iso, utc_stamp};
 pub use recorder::Recorder;
-pub use summary::{MessageStats, RunCounts, Summary, mean, percentile};
+pub use summary::{
+    ESTIMATE_DIVERGED_REL, EXIT_RUN_UNSOUND, MessageStats, RunCounts, Summary, mean, percentile,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunDirError {

@@ -83,9 +83,71 @@ pub struct Summary {
     pub wall_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub realtime_factor: f64,
+    /// What went wrong in a run that ran to its end: `rigidity_lost` (true λ7 ≤ λmin at a
+    /// logged instant), `collision`, `estimate_diverged` (e_λ rel p95 above
+    /// [`ESTIMATE_DIVERGED_REL`] or a non-finite estimator figure). Empty for a sound run;
+    /// `swarm sim`, `swarm report` and world-sim then exit with status 5.
+    #[serde(default)]
+    pub failures: Vec<String>,
     /// Only for multi-process runs.
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub messages: Option<MessageStats>,
+}
+
+/// An estimate off by ten times λ7 itself at 5 % of the logged instants has run away: the
+/// run's estimate diverged. (An agent that estimates nothing, λ̂ = 0, is off by exactly
+/// λ7: useless, but not diverging.)
+pub const ESTIMATE_DIVERGED_REL: f64 = 10.0;
+
+/// The exit status of a run whose summary records a failure (`Summary::failures`).
+pub const EXIT_RUN_UNSOUND: u8 = 5;
+
+impl Summary {
+    /// The failures of a run with these figures (see [`Summary::failures`]).
+    fn failures_of(&self) -> Vec<String> {
+        let mut failures = Vec::new();
+        if self.lambda7_below_min_fraction > 0.0 {
+            failures.push("rigidity_lost".to_owned());
+        }
+        if self.collisions > 0 {
+            failures.push("collision".to_owned());
+        }
+        // NaN means no instant after the warm-up (a short run); infinity a blown estimate.
+        let blown = |x: f64| x.is_infinite() || x > ESTIMATE_DIVERGED_REL;
+        if blown(self.e_lambda_rel_p95) || self.position_error_max.is_infinite() {
+            failures.push("estimate_diverged".to_owned());
+        }
+        failures
+    }
+
+    /// One loud line naming each failure with its figure, or `None` for a sound run.
+    pub fn failure_line(&self) -> Option<String> {
+        if self.failures.is_empty() {
+            return None;
+        }
+        let parts: Vec<String> = self
+            .failures
+            .iter()
+            .map(|f| match f.as_str() {
+                "rigidity_lost" => format!(
+                    "RIGIDITY LOST: true lambda7 min {:.3} <= lambda_min {} for {:.1}% of the run",
+                    self.lambda7_min,
+                    self.lambda_min,
+                    100.0 * self.lambda7_below_min_fraction
+                ),
+                "collision" => format!(
+                    "COLLISION: {} (min pair distance {:.3} m)",
+                    self.collisions, self.min_pair_distance
+                ),
+                "estimate_diverged" => format!(
+                    "ESTIMATE DIVERGED: e_lambda rel p95 {:.3e} (limit {ESTIMATE_DIVERGED_REL})",
+                    self.e_lambda_rel_p95
+                ),
+                other => other.to_uppercase(),
+            })
+            .collect();
+        Some(format!("{}: {}", self.scenario, parts.join("; ")))
+    }
 }
 
 /// Message figures of a multi-process run (world-sim's view).
@@ -218,7 +280,7 @@ impl Summary {
         wall_s: f64,
         messages: Option<MessageStats>,
     ) -> Self {
-        Self {
+        let mut summary = Self {
             scenario: scenario.name.clone(),
             seed: scenario.seed,
             estimator: scenario.estimator.mode.as_str().to_owned(),
@@ -257,7 +319,121 @@ impl Summary {
             } else {
                 duration_s / wall_s.max(1e-9)
             },
+            failures: Vec::new(),
             messages,
+        };
+        summary.failures = summary.failures_of();
+        summary
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sound() -> Summary {
+        Summary {
+            scenario: "s".into(),
+            seed: 1,
+            estimator: "projected".into(),
+            completed: true,
+            exit_reason: "completed".into(),
+            lambda_min: 7.5,
+            lambda7_min: 8.0,
+            lambda7_below_min_fraction: 0.0,
+            lambda_gap_min: 0.5,
+            lambda_gap_small_fraction: 0.0,
+            oscillation_median: 0.01,
+            oscillation_max: 0.02,
+            centroid_displacement: 10.0,
+            e_lambda_mean: 0.01,
+            e_lambda_p95: 0.02,
+            e_lambda_rel_mean: 0.001,
+            e_lambda_rel_p95: 0.003,
+            e_lambda8_rel_mean: 0.01,
+            e_lambda8_rel_p95: 0.02,
+            position_error_mean: 0.01,
+            position_error_max: 0.05,
+            tracking_error_mean: 0.01,
+            tracking_error_max: 0.02,
+            min_pair_distance: 2.5,
+            collisions: 0,
+            edges_min: 13,
+            edges_max: 15,
+            edge_losses: 0,
+            edge_losses_range: 0,
+            edge_losses_occlusion: 0,
+            edge_gains: 0,
+            duration_s: 10.0,
+            wall_s: 0.1,
+            realtime_factor: 100.0,
+            failures: Vec::new(),
+            messages: None,
+        }
+    }
+
+    #[test]
+    fn failures_name_each_unsound_figure_and_only_those() {
+        assert!(sound().failures_of().is_empty());
+        assert_eq!(sound().failure_line(), None);
+        // A short run has no estimator sample: NaN is not a divergence.
+        let short = Summary {
+            e_lambda_rel_p95: f64::NAN,
+            position_error_max: f64::NAN,
+            ..sound()
+        };
+        assert!(short.failures_of().is_empty());
+        let blind = Summary {
+            e_lambda_rel_p95: 1.0000001,
+            ..sound()
+        };
+        assert!(
+            blind.failures_of().is_empty(),
+            "lambda_hat = 0 is not diverging"
+        );
+
+        let lost = Summary {
+            lambda7_min: 6.0,
+            lambda7_below_min_fraction: 0.05,
+            ..sound()
+        };
+        assert_eq!(lost.failures_of(), ["rigidity_lost"]);
+        let collided = Summary {
+            collisions: 2,
+            min_pair_distance: 0.3,
+            ..sound()
+        };
+        assert_eq!(collided.failures_of(), ["collision"]);
+        for (rel, pos) in [
+            (1.1e13, 0.05),
+            (f64::INFINITY, 0.05),
+            (0.01, f64::INFINITY),
+            (10.5, 0.05),
+        ] {
+            let blown = Summary {
+                e_lambda_rel_p95: rel,
+                position_error_max: pos,
+                ..sound()
+            };
+            assert_eq!(blown.failures_of(), ["estimate_diverged"], "{rel} {pos}");
+        }
+        let all = Summary {
+            failures: vec![
+                "rigidity_lost".into(),
+                "collision".into(),
+                "estimate_diverged".into(),
+            ],
+            collisions: 1,
+            ..lost
+        };
+        let line = all.failure_line().unwrap();
+        for part in [
+            "RIGIDITY LOST",
+            "6.000",
+            "COLLISION: 1",
+            "ESTIMATE DIVERGED",
+        ] {
+            assert!(line.contains(part), "{part} missing from {line}");
         }
     }
 }

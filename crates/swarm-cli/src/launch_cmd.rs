@@ -26,7 +26,8 @@ talking over iceoryx2 shared memory under a run id of their own. The scenario is
 file, every --set, --seed and --duration), written to the run directory's config.toml, and every \
 process loads that file; world-sim refuses an agent whose resolved config or mode differs. Prints \
 the PIDs and the run directory, waits, and exits with world-sim's status (0 completed, 1 failed, 2 \
-bad input, 3 an agent died, 4 stopped by a signal). Ctrl-C or SIGTERM stops every process it \
+bad input, 3 an agent died, 4 stopped by a signal, 5 completed unsound: rigidity lost, a \
+collision or a diverged estimate, named on a FAILED line). Ctrl-C or SIGTERM stops every process it \
 started, by PID; the logs are flushed; the run's shared-memory files are removed. When an agent \
 dies by a signal, says which and how. The world-sim and agent binaries are taken from the directory \
 of this executable (or --bin-dir); --agent-bin starts another agent program (e.g. \

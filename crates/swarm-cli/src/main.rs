@@ -70,8 +70,11 @@ fn exit_code(error: &anyhow::Error) -> u8 {
 sensing (Zelazo, Franchi, Bülthoff, Robuffo Giordano). `swarm` is the user-facing command; \
 run `swarm <COMMAND> --help` for each command's input and output formats.\n\n\
 Exit status: 0 on success, 2 on bad input (the reason is one line on stderr), 1 when a \
-run started but failed (diverged, or its files could not be written); `swarm launch` exits \
-with world-sim's status (see `swarm launch --help`)."
+run started but failed (diverged, or its files could not be written), 5 when a run (or the \
+run `swarm report` rebuilds) went to its end unsound: rigidity lost (true lambda7 <= \
+lambda_min), a collision, or the estimate diverged; a line starting FAILED on stderr says \
+which, and summary.json lists them under \"failures\". `swarm launch` exits with world-sim's \
+status (see `swarm launch --help`)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -92,8 +95,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Rigidity(args) => rigidity_cmd::run(&args).map(|()| 0),
         Command::Check(args) => sim_cmd::check(&args).map(|()| 0),
-        Command::Sim(args) => sim_cmd::run(&args).map(|()| 0),
-        Command::Report(args) => sim_cmd::report(&args).map(|()| 0),
+        Command::Sim(args) => sim_cmd::run(&args),
+        Command::Report(args) => sim_cmd::report(&args),
         Command::Launch(args) => launch_cmd::run(&args),
     };
     match result {

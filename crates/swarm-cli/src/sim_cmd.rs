@@ -109,7 +109,7 @@ pub fn check(args: &CheckArgs) -> Result<()> {
     Ok(())
 }
 
-pub fn run(args: &SimArgs) -> Result<()> {
+pub fn run(args: &SimArgs) -> Result<u8> {
     let (scenario, report) = sim::load_checked(&args.config, &args.scenario.assignments())?;
     let out = match &args.out {
         Some(dir) => dir.clone(),
@@ -141,7 +141,19 @@ pub fn run(args: &SimArgs) -> Result<()> {
     }
     print_summary(&summary)?;
     outln!("run directory: {}", out.display())?;
-    Ok(())
+    Ok(unsound_status("swarm sim", &summary))
+}
+
+/// 0 for a sound run; for one whose summary records failures, one loud line on stderr and
+/// [`rundir::EXIT_RUN_UNSOUND`].
+pub fn unsound_status(command: &str, summary: &rundir::Summary) -> u8 {
+    match summary.failure_line() {
+        Some(line) => {
+            eprintln!("{command}: FAILED: {line}");
+            rundir::EXIT_RUN_UNSOUND
+        }
+        None => 0,
+    }
 }
 
 /// The short human summary printed at the end of a run and by `swarm report`.
@@ -205,7 +217,7 @@ pub struct ReportArgs {
     run_dir: PathBuf,
 }
 
-pub fn report(args: &ReportArgs) -> Result<()> {
+pub fn report(args: &ReportArgs) -> Result<u8> {
     let summary = report::report(&args.run_dir)?;
     let live = args.run_dir.join(rundir::schema::SUMMARY_JSON);
     let path = if live.is_file() {
@@ -221,5 +233,5 @@ pub fn report(args: &ReportArgs) -> Result<()> {
         report::FIGURES.join(", "),
         path.display()
     )?;
-    Ok(())
+    Ok(unsound_status("swarm report", &summary))
 }

@@ -278,3 +278,40 @@ fn an_existing_out_directory_is_refused_unless_forced_and_a_run_directory() {
     assert!(stderr.contains("not a run directory"), "{stderr}");
     assert!(other.join("holiday.jpg").is_file());
 }
+
+/// A run that goes to its end with λ7 below λmin is not a success: status 5, a FAILED line
+/// naming the figure, `failures` in summary.json; `swarm report` of the same directory says
+/// the same. The paper's law with a potential too weak to hold the team against the
+/// operators (gain 0.01) loses rigidity in the open field within 30 s.
+#[test]
+fn a_run_that_loses_rigidity_exits_5_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("weak");
+    let open_field = CONFIG.replace("paper-six-quadrotors", "open-field");
+    let out = swarm(&[
+        "sim",
+        &open_field,
+        "--out",
+        run.to_str().unwrap(),
+        "--duration",
+        "30",
+        "--set",
+        "controller.law=gradient",
+        "--set",
+        "potential.gain=0.01",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(5), "{stderr}");
+    assert!(
+        stderr.contains("FAILED") && stderr.contains("RIGIDITY LOST"),
+        "{stderr}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["failures"], serde_json::json!(["rigidity_lost"]));
+    assert!(summary["lambda7_min"].as_f64().unwrap() < 7.5);
+
+    let out = swarm(&["report", run.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(5));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("RIGIDITY LOST"));
+}
