@@ -29,12 +29,14 @@ pub struct Table {
 }
 
 impl Table {
-    pub fn load(path: &Path, required: &[&str]) -> Result<Self, ReportError> {
+    /// `unfinished`: the run ended without a summary (killed), so its last line may be
+    /// cut short; it is dropped instead of refused.
+    pub fn load(path: &Path, required: &[&str], unfinished: bool) -> Result<Self, ReportError> {
         let malformed = |reason: String| ReportError::Malformed {
             path: path.to_owned(),
             reason,
         };
-        let (mut reader, header) = open_csv(path)?;
+        let (mut reader, header) = open_csv(path, unfinished)?;
         if header.is_empty() || header == [""] {
             return Err(malformed("empty file (no header)".to_owned()));
         }
@@ -112,6 +114,13 @@ impl Table {
     pub fn time(&self) -> &[f64] {
         &self.columns[0]
     }
+
+    /// Keeps the first `rows` rows.
+    fn truncate(&mut self, rows: usize) {
+        for column in &mut self.columns {
+            column.truncate(rows);
+        }
+    }
 }
 
 /// Everything a run directory holds.
@@ -144,16 +153,34 @@ impl RunData {
             reason: e.message().to_owned(),
         })?;
         let n = scenario.n();
+        let live_summary: Option<rundir::Summary> =
+            std::fs::read_to_string(dir.join(schema::SUMMARY_JSON))
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+        // A run killed before its end (SIGKILL, power loss) wrote no summary; its files
+        // were flushed about once a second, not all at the same instant.
+        let unfinished = live_summary.is_none();
         let load = |name: &str, header: Vec<String>| {
             Table::load(
                 &dir.join(name),
                 &header.iter().map(String::as_str).collect::<Vec<_>>(),
+                unfinished,
             )
         };
-        let rigidity = load(schema::RIGIDITY_CSV, schema::rigidity_header(n))?;
-        let truth = load(schema::TRUTH_CSV, schema::truth_header(n))?;
-        let agents = load(schema::AGENTS_CSV, schema::agents_header(n))?;
-        let weights = load(schema::WEIGHTS_CSV, schema::weights_header(n))?;
+        let mut rigidity = load(schema::RIGIDITY_CSV, schema::rigidity_header(n))?;
+        let mut truth = load(schema::TRUTH_CSV, schema::truth_header(n))?;
+        let mut agents = load(schema::AGENTS_CSV, schema::agents_header(n))?;
+        let mut weights = load(schema::WEIGHTS_CSV, schema::weights_header(n))?;
+        if unfinished {
+            let rows = [&rigidity, &truth, &agents, &weights]
+                .iter()
+                .map(|t| t.rows())
+                .min()
+                .unwrap_or(0);
+            for table in [&mut rigidity, &mut truth, &mut agents, &mut weights] {
+                table.truncate(rows);
+            }
+        }
         for table in [&truth, &agents, &weights] {
             if table.rows() != rigidity.rows() {
                 return Err(ReportError::Malformed {
@@ -166,10 +193,7 @@ impl RunData {
                 });
             }
         }
-        let events = load_events(&dir.join(schema::EVENTS_CSV))?;
-        let live_summary = std::fs::read_to_string(dir.join(schema::SUMMARY_JSON))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
+        let events = load_events(&dir.join(schema::EVENTS_CSV), unfinished)?;
         Ok(Self {
             scenario,
             rigidity,
@@ -294,12 +318,12 @@ impl InstantInputOwned {
 }
 
 /// `events.csv`, every row typed; an unknown event or a bad field is refused.
-fn load_events(path: &Path) -> Result<Vec<Event>, ReportError> {
+fn load_events(path: &Path, unfinished: bool) -> Result<Vec<Event>, ReportError> {
     let malformed = |reason: String| ReportError::Malformed {
         path: path.to_owned(),
         reason,
     };
-    let (mut reader, header) = open_csv(path)?;
+    let (mut reader, header) = open_csv(path, unfinished)?;
     if header != schema::EVENT_COLUMNS {
         return Err(malformed(format!(
             "header {header:?}, expected {:?}",
@@ -333,19 +357,37 @@ fn load_events(path: &Path) -> Result<Vec<Event>, ReportError> {
     Ok(events)
 }
 
+/// A CSV file read into memory.
+type CsvReader = csv::Reader<std::io::Cursor<Vec<u8>>>;
+
 /// A CSV file of the run directory opened, with its header; a missing file or an
-/// unreadable header is refused with the file's name.
-fn open_csv(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), ReportError> {
+/// unreadable header is refused with the file's name. `unfinished`: a last line without
+/// its newline (the writer was killed mid-line) is left out.
+fn open_csv(
+    path: &Path,
+    unfinished: bool,
+) -> Result<(CsvReader, Vec<String>), ReportError> {
     if !path.is_file() {
         return Err(ReportError::Missing {
             path: path.to_owned(),
         });
     }
+    let mut bytes = std::fs::read(path).map_err(|e| ReportError::Malformed {
+        path: path.to_owned(),
+        reason: e.to_string(),
+    })?;
+    if unfinished && bytes.last().is_some_and(|&b| b != b'\n') {
+        // Keep the header even if it is the cut line: then the file has no rows.
+        let cut = bytes.iter().rposition(|&b| b == b'\n');
+        if let Some(end) = cut {
+            bytes.truncate(end + 1);
+        }
+    }
     let malformed = |e: csv::Error| ReportError::Malformed {
         path: path.to_owned(),
         reason: e.to_string(),
     };
-    let mut reader = csv::Reader::from_path(path).map_err(malformed)?;
+    let mut reader = csv::Reader::from_reader(std::io::Cursor::new(bytes));
     let header = reader
         .headers()
         .map_err(malformed)?

@@ -29,7 +29,12 @@ pub fn recompute_summary(data: &RunData) -> Result<Summary, ReportError> {
     Ok(Summary::assemble(
         s,
         live.map_or_else(
-            || "unknown (no summary.json)".to_owned(),
+            || {
+                format!(
+                    "ended without a summary (killed?) after t = {:.3} s",
+                    t.last().copied().unwrap_or(0.0)
+                )
+            },
             |l| l.exit_reason.clone(),
         ),
         live.is_some_and(|l| l.completed),

@@ -283,6 +283,22 @@ fn report_refuses_truncated_and_empty_directories_naming_the_file() {
         error.contains("truth.csv") && error.contains("truncated"),
         "{error}"
     );
+    // The same cut in a run that was killed (no summary.json): the cut line and the rows
+    // the other files have beyond it are left out, and the rest is reported.
+    let live = dir.path().join("summary.json");
+    let kept = std::fs::read_to_string(&live).unwrap();
+    std::fs::remove_file(&live).unwrap();
+    std::fs::write(&truth, &text[..text.len() / 2]).unwrap();
+    let summary = report::report(dir.path()).unwrap();
+    assert!(!summary.completed && summary.exit_reason.contains("without a summary"));
+    let whole_rows = text[..text.len() / 2].matches('\n').count() - 1;
+    let expected = whole_rows as f64 / 50.0;
+    assert!(
+        (summary.duration_s - expected).abs() < 0.05,
+        "{} s reported, {expected} s in whole rows",
+        summary.duration_s
+    );
+    std::fs::write(&live, kept).unwrap();
     std::fs::write(&truth, &text).unwrap();
     // A file missing.
     std::fs::remove_file(dir.path().join("weights.csv")).unwrap();

@@ -17,8 +17,8 @@ use crate::mcap_log::{
 };
 use crate::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
 use crate::schema::{
-    AGENTS_CSV, CONFIG_TOML, EVENT_COLUMNS, META_JSON, RIGIDITY_CSV, SUMMARY_JSON, TRUTH_CSV,
-    WEIGHTS_CSV, agents_header, rigidity_header, truth_header, weights_header,
+    AGENTS_CSV, CONFIG_TOML, EVENT_COLUMNS, EVENTS_CSV, META_JSON, RIGIDITY_CSV, SUMMARY_JSON,
+    TRUTH_CSV, WEIGHTS_CSV, agents_header, rigidity_header, truth_header, weights_header,
 };
 use crate::summary::{MessageStats, RunCounts};
 use crate::table::Table;
@@ -58,8 +58,10 @@ const BATCH: usize = 25;
 
 enum Job {
     Samples(Vec<Snapshot>),
-    /// Write the events, close every file.
-    Finish(Vec<Event>),
+    /// Events as they happen: appended to `events.csv` (flushed at once) and `run.mcap`.
+    Events(Vec<Event>),
+    /// Close every file.
+    Finish,
 }
 
 /// The files a run writes, owned by the writer thread so that formatting never slows
@@ -69,6 +71,7 @@ struct Files {
     truth: Table,
     agents: Table,
     weights: Table,
+    events: Table,
     mcap: McapLog,
     dir: PathBuf,
     rows_since_flush: usize,
@@ -244,11 +247,15 @@ impl Files {
         self.weights.flush()
     }
 
-    fn finish(&mut self, events: Vec<Event>) -> Result<(), RunDirError> {
+    fn finish(&mut self) -> Result<(), RunDirError> {
         self.flush()?;
-        let header = EVENT_COLUMNS.map(str::to_owned);
-        let mut table = Table::create(&self.dir, crate::schema::EVENTS_CSV, &header)?;
-        for e in &events {
+        self.mcap.finish()
+    }
+
+    /// Events are rare and what a reader of a killed run needs most: each batch reaches
+    /// the disk at once.
+    fn write_events(&mut self, events: &[Event]) -> Result<(), RunDirError> {
+        for e in events {
             let subject = e.kind.subject();
             self.mcap.write(
                 "/events",
@@ -261,10 +268,10 @@ impl Files {
                 },
             )?;
             let time = format!("{:.6}", e.time);
-            table.row([time.as_str(), e.kind.name(), &subject, &e.detail])?;
+            self.events
+                .row([time.as_str(), e.kind.name(), &subject, &e.detail])?;
         }
-        table.flush()?;
-        self.mcap.finish()
+        self.events.flush()
     }
 
     /// The writer thread: every job in order; the first error ends it and is returned.
@@ -277,8 +284,9 @@ impl Files {
                         self.write(&sample)?;
                     }
                 }
-                Job::Finish(events) => {
-                    self.finish(events)?;
+                Job::Events(events) => self.write_events(&events)?,
+                Job::Finish => {
+                    self.finish()?;
                     return Ok(self.stats);
                 }
             }
@@ -384,7 +392,13 @@ pub struct Recorder {
     pending: Vec<Snapshot>,
     edges_min: u64,
     edges_max: u64,
+    /// Every event so far (the world's, collisions, agent deaths), in the order recorded.
     events: Vec<Event>,
+    /// How many of the world's events and collisions are in `events` already.
+    world_events_seen: usize,
+    collisions_seen: usize,
+    /// How many of `events` the writer thread has been handed.
+    events_sent: usize,
     /// Agents whose process is alive (all, in one-process runs).
     live: Vec<bool>,
 }
@@ -408,6 +422,7 @@ impl Recorder {
         let truth = Table::create(dir, TRUTH_CSV, &truth_header(n))?;
         let agents = Table::create(dir, AGENTS_CSV, &agents_header(n))?;
         let weights = Table::create(dir, WEIGHTS_CSV, &weights_header(n))?;
+        let events = Table::create(dir, EVENTS_CSV, &EVENT_COLUMNS.map(str::to_owned))?;
         let meta = Meta {
             version: env!("CARGO_PKG_VERSION"),
             git_commit: option_env!("RIGIDSWARM_GIT_COMMIT"),
@@ -426,6 +441,7 @@ impl Recorder {
             truth,
             agents,
             weights,
+            events,
             mcap: McapLog::create(dir)?,
             dir: dir.to_owned(),
             rows_since_flush: 0,
@@ -456,6 +472,9 @@ impl Recorder {
             edges_min: u64::MAX,
             edges_max: 0,
             events: Vec::new(),
+            world_events_seen: 0,
+            collisions_seen: 0,
+            events_sent: 0,
             live: vec![true; n],
         };
         recorder.write_meta()?;
@@ -497,7 +516,34 @@ impl Recorder {
             let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH));
             self.send(Job::Samples(batch))?;
         }
-        Ok(())
+        self.collect_events(world);
+        self.send_events()
+    }
+
+    /// Takes the world's events and collisions since the last call into `events`.
+    fn collect_events(&mut self, world: &World) {
+        let start = self.events.len();
+        let collisions = &world.collisions()[self.collisions_seen..];
+        self.events.extend(collisions.iter().map(|c| Event {
+            time: c.time,
+            kind: EventKind::Collision,
+            detail: c.what.clone(),
+        }));
+        self.collisions_seen += collisions.len();
+        let events = &world.events()[self.world_events_seen..];
+        self.events.extend(events.iter().cloned());
+        self.world_events_seen += events.len();
+        self.events[start..].sort_by(|a, b| a.time.total_cmp(&b.time));
+    }
+
+    /// Hands the events not yet written to the writer thread.
+    fn send_events(&mut self) -> Result<(), RunDirError> {
+        if self.events_sent == self.events.len() {
+            return Ok(());
+        }
+        let new = self.events[self.events_sent..].to_vec();
+        self.events_sent = self.events.len();
+        self.send(Job::Events(new))
     }
 
     /// Hands a job to the writer thread; if it stopped on an error, returns that error.
@@ -537,7 +583,10 @@ impl Recorder {
 
     /// Records an agent process that died: an event, and from now on the truth figures
     /// are those of the live team (its robot is still in `truth.csv` and counts in α).
-    pub fn agent_died(&mut self, time: f64, agent: usize) {
+    pub fn agent_died(&mut self, world: &World, agent: usize) -> Result<(), RunDirError> {
+        let time = world.time();
+        // The world's events up to now come first: the file stays in time order.
+        self.collect_events(world);
         if let Some(alive) = self.live.get_mut(agent) {
             *alive = false;
         }
@@ -546,6 +595,7 @@ impl Recorder {
             kind: EventKind::AgentDied { agent },
             detail: "process died; its robot hovers".to_owned(),
         });
+        self.send_events()
     }
 
     /// Flushes every file and writes `events.csv`, `summary.json` and the final
@@ -557,26 +607,16 @@ impl Recorder {
         exit: &ExitReason,
         messages: Option<MessageStats>,
     ) -> Result<Summary, RunDirError> {
-        let mut events: Vec<Event> = world
-            .collisions()
-            .iter()
-            .map(|c| Event {
-                time: c.time,
-                kind: EventKind::Collision,
-                detail: c.what.clone(),
-            })
-            .collect();
-        events.extend(world.events().iter().cloned());
-        events.append(&mut self.events);
-        events.sort_by(|a, b| a.time.total_cmp(&b.time));
+        self.collect_events(world);
         let counts = RunCounts::from_events(
-            &events,
+            &self.events,
             world.min_pair_distance(),
             (self.edges_min, self.edges_max),
         );
         let rest = std::mem::take(&mut self.pending);
         self.send(Job::Samples(rest))?;
-        self.send(Job::Finish(events))?;
+        self.send_events()?;
+        self.send(Job::Finish)?;
         self.join_writer()?;
 
         let figures = self

@@ -84,7 +84,7 @@ pub fn drive(
         }
         let (exchanged, _) = exchange(world, team, k, options.stop)?;
         for agent in team.take_deaths() {
-            recorder.agent_died(world.time(), agent);
+            recorder.agent_died(world, agent)?;
             tracing::warn!("agent {agent} died at t = {:.3} s", world.time());
             if options.on_agent_death == OnAgentDeath::Stop {
                 exit = ExitReason::AgentDied {

@@ -158,13 +158,21 @@ pub fn unsound_status(command: &str, summary: &rundir::Summary) -> u8 {
 
 /// The short human summary printed at the end of a run and by `swarm report`.
 pub fn print_summary(summary: &rundir::Summary) -> Result<()> {
-    outln!(
-        "{}: {} s simulated in {:.2} s ({:.0}x real time)",
-        summary.exit_reason,
-        summary.duration_s,
-        summary.wall_s,
-        summary.realtime_factor
-    )?;
+    if summary.wall_s.is_finite() {
+        outln!(
+            "{}: {} s simulated in {:.2} s ({:.0}x real time)",
+            summary.exit_reason,
+            summary.duration_s,
+            summary.wall_s,
+            summary.realtime_factor
+        )?;
+    } else {
+        outln!(
+            "{}: {} s simulated (wall time not recorded)",
+            summary.exit_reason,
+            summary.duration_s
+        )?;
+    }
     outln!(
         "lambda7 min {:.3} (lambda_min {}), below min {:.1}% | gap min {:.3}",
         summary.lambda7_min,

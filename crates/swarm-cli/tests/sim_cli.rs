@@ -315,3 +315,53 @@ fn a_run_that_loses_rigidity_exits_5_and_says_so() {
     assert_eq!(out.status.code(), Some(5));
     assert!(String::from_utf8_lossy(&out.stderr).contains("RIGIDITY LOST"));
 }
+
+/// A run killed with SIGKILL leaves no summary, but its events and CSVs are on disk as
+/// they happened: `swarm report` rebuilds its summary (completed: false, saying it ended
+/// without one) with the events recorded before the kill.
+#[test]
+fn a_sigkilled_run_is_reported_from_what_it_wrote() {
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args(["sim", CONFIG, "--duration", "100000", "--out"])
+        .arg(&run)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn swarm sim");
+    // Operator input starts at t = 2 s and a link appears at t ≈ 2.3 s (the first event
+    // rows); then some more seconds of CSV rows.
+    let events = run.join("events.csv");
+    let rigidity = run.join("rigidity.csv");
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let lines = |p: &std::path::Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count());
+    while (lines(&events) < 4 || lines(&rigidity) < 500) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(lines(&events) >= 4, "events written as they happen");
+    assert!(!run.join("summary.json").exists());
+
+    let out = swarm(&["report", run.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["completed"], false);
+    assert!(
+        summary["exit_reason"]
+            .as_str()
+            .unwrap()
+            .contains("without a summary"),
+        "{summary}"
+    );
+    assert!(summary["edge_gains"].as_u64().unwrap() >= 1, "{summary}");
+    assert!(summary["duration_s"].as_f64().unwrap() >= 9.0, "{summary}");
+    assert!(summary["lambda7_min"].as_f64().unwrap() > 7.5, "{summary}");
+}
