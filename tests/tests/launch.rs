@@ -323,6 +323,71 @@ fn an_agent_stopped_and_continued_rejoins_the_lockstep_run() {
     assert!(launch.leftovers().is_empty());
 }
 
+/// Realtime: an agent stopped for a second no longer leaves its robot flying on its last
+/// command. World-sim holds the robot at hover after 50 ms without a command (an event
+/// says so), its reference stays put, and when the agent is continued it skips the steps
+/// it missed, its commands come back (another event), and the run completes without a
+/// collision or a death.
+#[test]
+fn realtime_a_stalled_agents_robot_is_held_at_hover_until_it_resumes() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stalled");
+    let mut launch = Launch::start(
+        "t-rt-stall",
+        &out,
+        &["--mode", "realtime", "--duration", "8"],
+    );
+    let (_, agents) = launch.pids();
+    launch
+        .wait_line("launch: run", Duration::from_secs(30))
+        .unwrap();
+    thread::sleep(Duration::from_millis(2500));
+    let victim = agents[3];
+    signal(victim, "-STOP");
+    thread::sleep(Duration::from_millis(1000));
+    signal(victim, "-CONT");
+    let status = launch.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", launch.output());
+    let s = launch.summary();
+    assert_eq!(s["completed"], true);
+    assert_eq!(s["collisions"], 0);
+    assert!(!launch.output().contains("died"), "{}", launch.output());
+    let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
+    let time_of = |event: &str| -> Option<f64> {
+        events
+            .lines()
+            .filter(|l| l.contains(event) && l.split(',').nth(2) == Some("3"))
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .find(|t: &f64| *t > 1.0)
+    };
+    let held = time_of("commands stalled").unwrap_or_else(|| panic!("no stall event:\n{events}"));
+    let resumed = time_of("commands resumed")
+        .filter(|t| *t > held)
+        .unwrap_or_else(|| panic!("no resume event after the stall:\n{events}"));
+    assert!(resumed - held > 0.5, "held {held} s, resumed {resumed} s");
+    // While held, robot 3's reference point does not move.
+    let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "robot3_ref_x_m").unwrap();
+    let during: Vec<f64> = truth
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| {
+            let t: f64 = r[0].parse().unwrap();
+            t > held + 0.05 && t < resumed - 0.05
+        })
+        .map(|r| r[col].parse().unwrap())
+        .collect();
+    assert!(during.len() > 5, "{} rows while held", during.len());
+    assert!(
+        during.iter().all(|x| *x == during[0]),
+        "the held robot's reference moved"
+    );
+    assert!(launch.leftovers().is_empty());
+}
+
 /// Sends `sig` to agent 3 a little into a 60 s run.
 fn signal_agent_mid_run(
     sig: &str,

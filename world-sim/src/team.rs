@@ -10,7 +10,7 @@ use agent_pipeline::{AgentState, Measurements};
 use anyhow::{Result, anyhow, bail};
 use rigidity::Vec3;
 use rundir::{MessageStats, percentile};
-use sim::{Exchange, Team, TeamError};
+use sim::{Exchange, Stall, Team, TeamError};
 use wire::{
     AgentLinkPorts, BOOT_TICK, CmdMsg, End, Mode, Run, SenseMsg, StateMsg, WireError, WorldPorts,
 };
@@ -18,6 +18,11 @@ use wire::{
 /// How often a waiting world-sim checks that the agent processes are alive; well under
 /// the 1 s in which a dead agent must be noticed.
 const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
+
+/// Realtime: an agent that is alive but sends no new command for this long (stopped,
+/// starved of CPU) has its robot held at hover instead of flying on its last command;
+/// ~50 ticks at 1 kHz, far more than the isolated misses of a busy machine.
+const HOLD_AFTER: Duration = Duration::from_millis(50);
 
 /// One agent as world-sim sees it.
 struct Link {
@@ -30,6 +35,9 @@ struct Link {
     ready: Option<CmdMsg>,
     /// Latest state broadcast.
     latest: Option<StateMsg>,
+    /// Realtime: consecutive ticks without a new command, and whether the robot is held.
+    missed: u64,
+    held: bool,
 }
 
 impl Link {
@@ -90,6 +98,9 @@ pub struct IpcTeam {
     jitter_us: Vec<f64>,
     dropped: u64,
     late: u64,
+    /// Realtime: missed ticks after which a robot is held ([`HOLD_AFTER`]).
+    hold_after_ticks: u64,
+    stalls: Vec<Stall>,
 }
 
 impl IpcTeam {
@@ -103,6 +114,8 @@ impl IpcTeam {
                 command_tick: i64::MIN,
                 ready: None,
                 latest: None,
+                missed: 0,
+                held: false,
             })
             .collect::<Vec<_>>();
         Self {
@@ -119,6 +132,8 @@ impl IpcTeam {
             jitter_us: Vec::new(),
             dropped: 0,
             late: 0,
+            hold_after_ticks: ((HOLD_AFTER.as_secs_f64() * agent_hz).ceil() as u64).max(2),
+            stalls: Vec::new(),
         }
     }
 
@@ -253,7 +268,7 @@ impl IpcTeam {
 
     fn collect_commands(&mut self) {
         for (command, link) in self.commands.iter_mut().zip(&self.links) {
-            *command = if link.alive {
+            *command = if link.alive && !link.held {
                 link.command
             } else {
                 Vec3::zeros()
@@ -317,7 +332,7 @@ impl IpcTeam {
             }
         }
         let tick = tick as i64;
-        for link in self.links.iter_mut().filter(|l| l.alive) {
+        for (agent, link) in self.links.iter_mut().enumerate().filter(|(_, l)| l.alive) {
             let newer = link.drain()?;
             // A command is due for the previous tick's measurements: none new at all is a
             // dropped message, one answering an older tick a late one.
@@ -328,11 +343,34 @@ impl IpcTeam {
                     self.late += 1;
                 }
             }
+            if newer {
+                link.missed = 0;
+                if link.held {
+                    link.held = false;
+                    self.stalls.push(Stall {
+                        agent,
+                        held: false,
+                        missed_ticks: 0,
+                    });
+                }
+            } else if tick > 0 {
+                link.missed += 1;
+                if !link.held && link.missed >= self.hold_after_ticks {
+                    link.held = true;
+                    self.stalls.push(Stall {
+                        agent,
+                        held: true,
+                        missed_ticks: link.missed,
+                    });
+                }
+            }
         }
         if self.last_liveness.elapsed() >= LIVENESS_PERIOD {
             self.check_liveness()?;
         }
-        self.publish(measurements, false)?;
+        // The first tick wakes the agents out of their boot wait; afterwards they poll on
+        // their own clocks.
+        self.publish(measurements, tick == 0)?;
         self.collect_commands();
         Ok(Exchange::Commands)
     }
@@ -365,6 +403,10 @@ impl Team for IpcTeam {
 
     fn take_deaths(&mut self) -> Vec<usize> {
         std::mem::take(&mut self.deaths)
+    }
+
+    fn take_stalls(&mut self) -> Vec<Stall> {
+        std::mem::take(&mut self.stalls)
     }
 
     fn message_stats(&self) -> Option<MessageStats> {

@@ -363,10 +363,7 @@ type CsvReader = csv::Reader<std::io::Cursor<Vec<u8>>>;
 /// A CSV file of the run directory opened, with its header; a missing file or an
 /// unreadable header is refused with the file's name. `unfinished`: a last line without
 /// its newline (the writer was killed mid-line) is left out.
-fn open_csv(
-    path: &Path,
-    unfinished: bool,
-) -> Result<(CsvReader, Vec<String>), ReportError> {
+fn open_csv(path: &Path, unfinished: bool) -> Result<(CsvReader, Vec<String>), ReportError> {
     if !path.is_file() {
         return Err(ReportError::Missing {
             path: path.to_owned(),

@@ -598,7 +598,32 @@ impl Recorder {
         self.send_events()
     }
 
-    /// Flushes every file and writes `events.csv`, `summary.json` and the final
+    /// Records an agent whose commands stalled (its robot held at hover) or resumed.
+    pub fn commands_stalled(
+        &mut self,
+        world: &World,
+        agent: usize,
+        held: bool,
+        missed_ticks: u64,
+    ) -> Result<(), RunDirError> {
+        self.collect_events(world);
+        self.events.push(if held {
+            Event {
+                time: world.time(),
+                kind: EventKind::CommandsStalled { agent },
+                detail: format!("no command for {missed_ticks} ticks; its robot hovers"),
+            }
+        } else {
+            Event {
+                time: world.time(),
+                kind: EventKind::CommandsResumed { agent },
+                detail: String::new(),
+            }
+        });
+        self.send_events()
+    }
+
+    /// Flushes every file, writes the last events, `summary.json` and the final
     /// `meta.json`; `messages` adds the multi-process runtime's message figures.
     pub fn finish(
         mut self,

@@ -83,6 +83,23 @@ pub fn drive(
             observe(world);
         }
         let (exchanged, _) = exchange(world, team, k, options.stop)?;
+        for stall in team.take_stalls() {
+            recorder.commands_stalled(world, stall.agent, stall.held, stall.missed_ticks)?;
+            if stall.held {
+                tracing::warn!(
+                    "agent {} sent no command for {} ticks: its robot is held at hover (t = {:.3} s)",
+                    stall.agent,
+                    stall.missed_ticks,
+                    world.time()
+                );
+            } else {
+                tracing::warn!(
+                    "agent {}'s commands are back (t = {:.3} s)",
+                    stall.agent,
+                    world.time()
+                );
+            }
+        }
         for agent in team.take_deaths() {
             recorder.agent_died(world, agent)?;
             tracing::warn!("agent {agent} died at t = {:.3} s", world.time());

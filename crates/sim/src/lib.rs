@@ -14,7 +14,7 @@ use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
 pub use drive::{DriveError, DriveOptions, OnAgentDeath, all_finite, drive};
-pub use team::{Exchange, InProcessTeam, OracleTeam, Team, TeamError};
+pub use team::{Exchange, InProcessTeam, OracleTeam, Stall, Team, TeamError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {

@@ -19,6 +19,16 @@ pub enum Exchange {
     Stopped,
 }
 
+/// An agent whose commands stopped coming (it is alive but silent) or came back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stall {
+    pub agent: usize,
+    /// `true`: its robot is now held at hover; `false`: its commands are back.
+    pub held: bool,
+    /// Ticks without a new command when the hold began (0 on resuming).
+    pub missed_ticks: u64,
+}
+
 /// Why a team could not exchange a tick (an IPC failure, for a multi-process team).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
@@ -45,6 +55,11 @@ pub trait Team {
     fn observe_truth(&mut self, _world: &World) {}
     /// Agents whose process died since the last call (never any for in-process teams).
     fn take_deaths(&mut self) -> Vec<usize> {
+        Vec::new()
+    }
+    /// Agents whose commands stalled or resumed since the last call (realtime
+    /// multi-process teams only).
+    fn take_stalls(&mut self) -> Vec<Stall> {
         Vec::new()
     }
     /// Message figures for `summary.json` (multi-process teams).

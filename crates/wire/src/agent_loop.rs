@@ -53,6 +53,16 @@ pub enum AgentExit {
 /// How often an agent checks that world-sim's node is still alive.
 const WORLD_CHECK_PERIOD: Duration = Duration::from_millis(300);
 
+/// Realtime: a neighbour's broadcast older than this (in ticks of the world's clock, at the
+/// agent's rate) is left out of the step, so an agent never mixes a stalled or dead
+/// neighbour's frozen estimates into its consensus.
+pub const STATE_MAX_AGE: Duration = Duration::from_millis(100);
+
+/// Realtime: an agent this far behind its own clock (it was stopped or starved of CPU)
+/// skips the steps it missed instead of running them back to back on one measurement;
+/// world-sim held its robot meanwhile, so there is no motion to catch up on.
+pub const RESYNC_AFTER: Duration = Duration::from_millis(50);
+
 struct Session<'a> {
     ports: &'a AgentPorts,
     config: &'a iceoryx2::config::Config,
@@ -128,6 +138,17 @@ fn ended(msg: &SenseMsg) -> Result<Option<AgentExit>, WireError> {
 }
 
 /// Takes part in the run until world-sim ends it or `stop` is raised.
+/// The latest broadcast of each neighbour, unless it is more than `max_age_ticks` older
+/// than the measurements of `tick`.
+fn fresh_states(histories: &[History], tick: i64, max_age_ticks: i64) -> Vec<AgentState> {
+    histories
+        .iter()
+        .filter_map(|h| h.latest())
+        .filter(|s| s.tick >= tick.saturating_sub(max_age_ticks))
+        .map(StateMsg::to_state)
+        .collect()
+}
+
 pub fn serve(
     world: &crate::Run,
     ports: &AgentPorts,
@@ -230,8 +251,9 @@ fn realtime(
         return Err(WireError::Rate(rate));
     }
     let period = Duration::from_secs_f64(1.0 / rate);
+    let max_age_ticks = (STATE_MAX_AGE.as_secs_f64() * rate).ceil() as i64;
     let mut latest = first;
-    let start = Instant::now();
+    let mut start = Instant::now();
     let mut k: u32 = 0;
     loop {
         if stop.load(Ordering::Relaxed) {
@@ -246,11 +268,7 @@ fn realtime(
         let _ = session.ports.wake.try_wait(|_| {});
         session.check_world()?;
         session.drain_states()?;
-        let states: Vec<AgentState> = session
-            .histories
-            .iter()
-            .filter_map(|h| h.latest().map(StateMsg::to_state))
-            .collect();
+        let states = fresh_states(&session.histories, latest.tick, max_age_ticks);
         let out = agent.step(1.0 / rate, &latest.to_measurements(), &states);
         session.publish(&out.state, latest.tick, &out.command)?;
         // The next step is due at a fixed phase of the agent's own clock, so a late
@@ -260,6 +278,58 @@ fn realtime(
         let now = Instant::now();
         if due > now {
             std::thread::sleep(due - now);
+        } else if now - due > RESYNC_AFTER {
+            tracing::warn!(
+                id = session.ports.id,
+                behind_s = (now - due).as_secs_f64(),
+                "agent fell behind its clock (stopped or starved): skipping the missed steps"
+            );
+            start = now;
+            k = 0;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use messages::{CHANNELS, MAX_ANCHORS, Vec3};
+
+    fn state(id: usize) -> AgentState {
+        AgentState {
+            id,
+            tick: 0,
+            position: Vec3::new(id as f64, 0.0, 0.0),
+            eigenvector: Vec3::zeros(),
+            eigenvector8: Vec3::zeros(),
+            consensus_z: [0.0; CHANNELS],
+            consensus_w: [0.0; CHANNELS],
+            lambda7_hat: 1.0,
+            lambda8_hat: 2.0,
+            collision_factor: 1.0,
+            anchors: [None; MAX_ANCHORS],
+        }
+    }
+
+    /// A neighbour whose broadcasts stopped (stalled or dead) drops out of the step once
+    /// its latest is more than the age limit behind; a fresh one, or one exactly at the
+    /// limit, stays.
+    #[test]
+    fn stale_neighbour_states_are_left_out() {
+        let mut histories = vec![History::default(), History::default(), History::default()];
+        for tick in 0..=1000 {
+            histories[0].push(StateMsg::from_state(&state(1), tick));
+        }
+        histories[1].push(StateMsg::from_state(&state(2), 900));
+        histories[2].push(StateMsg::from_state(&state(3), 899));
+        let ids = |v: Vec<AgentState>| v.iter().map(|s| s.id).collect::<Vec<_>>();
+        assert_eq!(ids(fresh_states(&histories, 1000, 100)), [1, 2]);
+        assert_eq!(ids(fresh_states(&histories, 1000, 200)), [1, 2, 3]);
+        // At boot every broadcast is the boot state: all fresh for the first measurements.
+        let mut boot = vec![History::default(), History::default()];
+        for (k, h) in boot.iter_mut().enumerate() {
+            h.push(StateMsg::from_state(&state(k), BOOT_TICK));
+        }
+        assert_eq!(ids(fresh_states(&boot, 0, 100)), [0, 1]);
     }
 }

@@ -53,6 +53,15 @@ pub enum EventKind {
     OperatorOff {
         agent: usize,
     },
+    /// An agent alive but silent (stalled, overloaded) for a bounded number of ticks:
+    /// world-sim holds its robot at hover until its commands come back (realtime runs).
+    CommandsStalled {
+        agent: usize,
+    },
+    /// The stalled agent's commands are back; its robot follows them again.
+    CommandsResumed {
+        agent: usize,
+    },
 }
 
 impl EventKind {
@@ -65,6 +74,8 @@ impl EventKind {
             Self::AgentDied { .. } => "agent died",
             Self::OperatorOn { .. } => "operator input on",
             Self::OperatorOff { .. } => "operator input off",
+            Self::CommandsStalled { .. } => "commands stalled",
+            Self::CommandsResumed { .. } => "commands resumed",
         }
     }
 
@@ -75,7 +86,9 @@ impl EventKind {
             Self::EdgeLost { u, v, .. } | Self::EdgeGained { u, v } => format!("{u}-{v}"),
             Self::AgentDied { agent }
             | Self::OperatorOn { agent }
-            | Self::OperatorOff { agent } => agent.to_string(),
+            | Self::OperatorOff { agent }
+            | Self::CommandsStalled { agent }
+            | Self::CommandsResumed { agent } => agent.to_string(),
             Self::Collision => String::new(),
         }
     }
@@ -104,6 +117,8 @@ impl EventKind {
             "agent died" => Self::AgentDied { agent: agent()? },
             "operator input on" => Self::OperatorOn { agent: agent()? },
             "operator input off" => Self::OperatorOff { agent: agent()? },
+            "commands stalled" => Self::CommandsStalled { agent: agent()? },
+            "commands resumed" => Self::CommandsResumed { agent: agent()? },
             _ => return None,
         })
     }
