@@ -30,6 +30,7 @@ impl std::error::Error for StdoutError {
     }
 }
 
+mod batch_cmd;
 mod launch_cmd;
 mod rigidity_cmd;
 mod sim_cmd;
@@ -86,6 +87,7 @@ enum Command {
     Rigidity(rigidity_cmd::RigidityArgs),
     Check(sim_cmd::CheckArgs),
     Sim(sim_cmd::SimArgs),
+    Batch(batch_cmd::BatchArgs),
     Report(sim_cmd::ReportArgs),
     Launch(launch_cmd::LaunchArgs),
 }
@@ -96,6 +98,7 @@ fn main() -> ExitCode {
         Command::Rigidity(args) => rigidity_cmd::run(&args).map(|()| 0),
         Command::Check(args) => sim_cmd::check(&args).map(|()| 0),
         Command::Sim(args) => sim_cmd::run(&args),
+        Command::Batch(args) => batch_cmd::run(&args),
         Command::Report(args) => sim_cmd::report(&args),
         Command::Launch(args) => launch_cmd::run(&args),
     };

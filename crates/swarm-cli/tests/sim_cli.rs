@@ -365,3 +365,113 @@ fn a_sigkilled_run_is_reported_from_what_it_wrote() {
     assert!(summary["duration_s"].as_f64().unwrap() >= 9.0, "{summary}");
     assert!(summary["lambda7_min"].as_f64().unwrap() > 7.5, "{summary}");
 }
+
+/// `swarm batch` runs every seed, writes one row per run and the aggregate, keeps only
+/// the run directories of runs that were not sound, and exits 5 when any was not.
+#[test]
+fn batch_writes_a_row_per_seed_an_aggregate_and_keeps_unsound_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let sound = dir.path().join("sound");
+    let out = swarm(&[
+        "batch",
+        CONFIG,
+        "--seeds",
+        "1..3",
+        "--jobs",
+        "2",
+        "--duration",
+        "4",
+        "--set",
+        "sensing.range_noise=0.02",
+        "--out",
+        sound.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let table = std::fs::read_to_string(sound.join("batch.csv")).unwrap();
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(&header[..3], ["seed", "status", "failures"]);
+    let lambda7_col = header.iter().position(|h| *h == "lambda7_min").unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let mut seeds: Vec<&str> = rows.iter().map(|r| r[0]).collect();
+    seeds.sort();
+    assert_eq!(seeds, ["1", "2", "3"]);
+    assert!(
+        rows.iter()
+            .all(|r| r[1] == "sound" && r.len() == header.len())
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sound.join("batch_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["runs"], 3);
+    assert_eq!(summary["sound"], 3);
+    let lambda7: Vec<f64> = rows
+        .iter()
+        .map(|r| r[lambda7_col].parse().unwrap())
+        .collect();
+    let min = lambda7.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(
+        summary["figures"]["lambda7_min"]["min"].as_f64().unwrap(),
+        min
+    );
+    // Sound runs leave no directory behind.
+    assert_eq!(std::fs::read_dir(sound.join("runs")).unwrap().count(), 0);
+
+    // A potential too weak to hold the team: every seed loses rigidity.
+    let weak = dir.path().join("weak");
+    let open_field = CONFIG.replace("paper-six-quadrotors", "open-field");
+    let out = swarm(&[
+        "batch",
+        &open_field,
+        "--seeds",
+        "4,5",
+        "--duration",
+        "30",
+        "--set",
+        "controller.law=gradient",
+        "--set",
+        "potential.gain=0.01",
+        "--out",
+        weak.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(5),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(weak.join("batch_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["unsound"], 2);
+    assert_eq!(summary["failures_by_kind"]["rigidity_lost"], 2);
+    assert_eq!(summary["unsound_seeds"], serde_json::json!([4, 5]));
+    for seed in [4, 5] {
+        assert!(
+            weak.join(format!("runs/seed-{seed}/summary.json"))
+                .is_file()
+        );
+    }
+
+    // Bad input: status 2, the flag named.
+    for (flags, named) in [
+        (vec!["--seeds", "9..2"], "--seeds"),
+        (vec!["--seeds", "1,1"], "twice"),
+        (vec!["--seed", "3"], "--seeds"),
+        (vec!["--jobs", "0"], "--jobs"),
+    ] {
+        let mut args = vec!["batch", CONFIG];
+        args.extend(flags.iter());
+        let out = swarm(&args);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(named),
+            "{flags:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
