@@ -10,6 +10,7 @@ use crate::controller::{
     eigenvalue_gradient, lambda7_gradient,
 };
 use crate::eigen::{eigenvector_rate, eigenvector8_rate, lambda7_hat, lambda8_hat, u2_bar, v2_bar};
+use crate::link_filter::LinkFilter;
 use crate::neighbours::sensed_neighbours;
 use crate::position::position_rate;
 
@@ -26,6 +27,9 @@ pub struct AgentConfig {
     pub gains: EigenGains,
     pub position_gain: f64,
     pub anchor_gain: f64,
+    /// `estimator.range_gate`, `estimator.link_hold` ([`crate::link_filter`]).
+    pub range_gate: f64,
+    pub link_hold: f64,
     pub consensus: Consensus,
     pub controller: Controller,
     /// Whether an operator steers this robot (its own configuration, not a measurement).
@@ -44,6 +48,8 @@ impl AgentConfig {
             gains: scenario.estimator.gains(),
             position_gain: scenario.estimator.position_gain,
             anchor_gain: scenario.estimator.anchor_gain,
+            range_gate: scenario.estimator.effective_range_gate(&scenario.sensing),
+            link_hold: scenario.estimator.link_hold,
             consensus: scenario.consensus,
             controller: scenario.controller,
             steered: scenario.operators.iter().any(|op| op.agent == id),
@@ -71,6 +77,7 @@ pub struct Agent {
     config: AgentConfig,
     state: AgentState,
     anchors: AnchorChoice,
+    links: LinkFilter,
 }
 
 impl Agent {
@@ -105,6 +112,7 @@ impl Agent {
         state.lambda7_hat = lambda7_hat(&config.gains, &state.consensus_z);
         state.lambda8_hat = lambda8_hat(&config.gains, &state.consensus_z);
         Self {
+            links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
             config,
             state,
             anchors: AnchorChoice::default(),
@@ -130,6 +138,8 @@ impl Agent {
         measurements: &Measurements,
         broadcasts: &[AgentState],
     ) -> AgentOutput {
+        let filtered = self.links.apply(measurements, dt, &self.config.weights);
+        let measurements = &filtered;
         let cfg = &self.config;
         let own = self.state;
         let neighbours = sensed_neighbours(cfg.id, &own, &cfg.weights, measurements, broadcasts);

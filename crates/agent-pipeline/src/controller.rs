@@ -290,6 +290,8 @@ mod tests {
             },
             position_gain: 0.2,
             anchor_gain: 10.0,
+            range_gate: 0.0,
+            link_hold: 0.0,
             consensus: Consensus {
                 gamma: 100.0,
                 k_p: 100.0,

@@ -19,6 +19,7 @@ mod anchors;
 mod consensus;
 mod controller;
 mod eigen;
+mod link_filter;
 mod neighbours;
 mod oracle;
 mod position;

@@ -138,6 +138,22 @@ pub struct Sensing {
     pub range_noise: f64,
     /// Standard deviation of the special agent's bearing noise, radians.
     pub bearing_noise: f64,
+    /// Probability that a sensed link's measurement is missing at a tick (both ends miss
+    /// it together: the two-way ranging exchange failed). Not a topology change: no event.
+    pub dropout: f64,
+    /// Range outliers: with probability `rate` per sensed link and tick, `size` metres
+    /// are added to the range (both ends, and the special agent's relative position).
+    pub outliers: Outliers,
+    /// Seconds between a measurement and its delivery to the agents (rounded to whole
+    /// agent ticks); the operators' inputs are not delayed.
+    pub latency: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Outliers {
+    pub rate: f64,
+    pub size: f64,
 }
 
 impl Default for Sensing {
@@ -145,6 +161,9 @@ impl Default for Sensing {
         Self {
             range_noise: 0.0,
             bearing_noise: 0.0,
+            dropout: 0.0,
+            outliers: Outliers::default(),
+            latency: 0.0,
         }
     }
 }
@@ -193,6 +212,14 @@ pub struct Estimator {
     pub projected: EigenGains,
     /// Gains used when `mode = "paper"` (needs a shorter step: `rates.agent_hz = 1000`).
     pub paper: EigenGains,
+    /// A range that jumps by more than this many metres from the link's last accepted one
+    /// is an outlier: the last accepted measurement stands in for it (0: no gate). Never
+    /// tighter than 8 `sensing.range_noise` ([`Estimator::effective_range_gate`]).
+    pub range_gate: f64,
+    /// Seconds a link missing from the measurements (a dropout) or gated out is held at
+    /// its last accepted measurement; a link whose weight had faded to ~0 (a real loss
+    /// through range or occlusion) is never held.
+    pub link_hold: f64,
 }
 
 impl Default for Estimator {
@@ -211,11 +238,24 @@ impl Default for Estimator {
                 k2: 1.0,
                 k3: 30.0,
             },
+            range_gate: 0.3,
+            link_hold: 0.05,
         }
     }
 }
 
 impl Estimator {
+    /// The gate the agents apply: `range_gate`, widened to 8 σ of the range noise (the
+    /// sensor's datasheet figure, which an agent knows) so that it never throws good
+    /// ranges away; 0 stays off.
+    pub fn effective_range_gate(&self, sensing: &Sensing) -> f64 {
+        if self.range_gate == 0.0 {
+            0.0
+        } else {
+            self.range_gate.max(8.0 * sensing.range_noise)
+        }
+    }
+
     /// The gains of the selected mode (the oracle estimates nothing: the projected ones,
     /// unused).
     pub fn gains(&self) -> EigenGains {

@@ -193,6 +193,41 @@ impl Scenario {
 
         non_negative("sensing.range_noise", self.sensing.range_noise)?;
         non_negative("sensing.bearing_noise", self.sensing.bearing_noise)?;
+        let probability = |key: &str, value: f64| {
+            require(
+                (0.0..1.0).contains(&value),
+                key,
+                value,
+                "must be a probability in [0, 1)",
+            )
+        };
+        probability("sensing.dropout", self.sensing.dropout)?;
+        probability("sensing.outliers.rate", self.sensing.outliers.rate)?;
+        require(
+            self.sensing.outliers.size.abs() <= self.weights.sensing_range,
+            "sensing.outliers.size",
+            self.sensing.outliers.size,
+            "must be within ±weights.sensing_range",
+        )?;
+        require(
+            (0.0..=1.0).contains(&self.sensing.latency),
+            "sensing.latency",
+            self.sensing.latency,
+            "must be in [0, 1] s",
+        )?;
+        non_negative("estimator.range_gate", self.estimator.range_gate)?;
+        require(
+            self.estimator.range_gate == 0.0 || self.estimator.link_hold > 0.0,
+            "estimator.link_hold",
+            self.estimator.link_hold,
+            "must be > 0 while estimator.range_gate is on (a gated range is bridged for link_hold)",
+        )?;
+        require(
+            (0.0..=1.0).contains(&self.estimator.link_hold),
+            "estimator.link_hold",
+            self.estimator.link_hold,
+            "must be in [0, 1] s",
+        )?;
         self.weights
             .validate()
             .map_err(|e| in_table("weights", e))?;

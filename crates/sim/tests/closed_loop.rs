@@ -166,6 +166,39 @@ fn default_scenario_holds_rigidity_with_range_noise() {
     );
 }
 
+/// Range noise σ = 2 cm, 5 % of link measurements dropped and 0.1 % of ranges off by
+/// +1 m, for 40 s: the agents' range gate and link hold keep the estimate as good as with
+/// noise alone, and rigidity held; without them the same faults cost an order of
+/// magnitude in e_λ (measured: 7 % vs 0.4 % mean over 120 s).
+#[test]
+fn dropouts_and_outliers_are_gated_and_bridged() {
+    let faults = [
+        "duration=40",
+        "sensing.range_noise=0.02",
+        "sensing.dropout=0.05",
+        "sensing.outliers.rate=0.001",
+        "sensing.outliers.size=1.0",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let filtered = run(&faults, &dir.path().join("filtered"));
+    assert_rigidity_held(&filtered);
+    assert!(
+        filtered.e_lambda_rel_mean <= 0.02 && filtered.e_lambda_rel_p95 <= 0.06,
+        "e_lambda rel mean {} p95 {}",
+        filtered.e_lambda_rel_mean,
+        filtered.e_lambda_rel_p95
+    );
+    let mut raw = faults.to_vec();
+    raw.extend(["estimator.range_gate=0", "estimator.link_hold=0"]);
+    let unfiltered = run(&raw, &dir.path().join("raw"));
+    assert!(
+        unfiltered.e_lambda_rel_mean > 5.0 * filtered.e_lambda_rel_mean,
+        "gate and hold matter: {} without, {} with",
+        unfiltered.e_lambda_rel_mean,
+        filtered.e_lambda_rel_mean
+    );
+}
+
 #[test]
 fn paper_estimator_holds_rigidity_with_its_own_gains_and_step() {
     let dir = tempfile::tempdir().unwrap();

@@ -77,6 +77,24 @@ fn negative_and_inconsistent_values_are_refused() {
         &["weights.los_safe_clearance=6.5"],
         &["weights.los_safe_clearance = 6.5", "sensing_range"],
     );
+    refused(&["sensing.dropout=1.0"], &["sensing.dropout = 1", "[0, 1)"]);
+    refused(
+        &["sensing.outliers.rate=-0.1"],
+        &["sensing.outliers.rate = -0.1", "[0, 1)"],
+    );
+    refused(
+        &["sensing.outliers.size=7"],
+        &["sensing.outliers.size = 7", "sensing_range"],
+    );
+    refused(&["sensing.latency=2"], &["sensing.latency = 2", "[0, 1]"]);
+    refused(
+        &["estimator.range_gate=-1"],
+        &["estimator.range_gate = -1", ">= 0"],
+    );
+    refused(
+        &["estimator.link_hold=0"],
+        &["estimator.link_hold = 0", "range_gate is on"],
+    );
     refused(
         &["weights.sensing_fade_start=6.5"],
         &["weights.sensing_fade_start = 6.5", "D_fade < D"],

@@ -1,6 +1,6 @@
 use messages::{LinkMeasurement, Measurements};
-use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rigidity::Vec3;
 use std::cell::RefCell;
@@ -32,12 +32,20 @@ pub struct Collision {
 /// drawn from the same scenario seed.
 const WORLD_STREAM: u64 = 0x05EE_D0F0_A11D;
 
+/// Seed offset of the sensing faults (dropouts, outliers): a stream of its own, so that
+/// turning faults on leaves the range noise of every other link as it was.
+const FAULT_STREAM: u64 = 0x0FA0_17ED_5EED;
+
 pub struct World {
     scenario: Scenario,
     obstacles: ObstacleMap,
     references: Vec<Vec3>,
     robots: Vec<QuadrotorState>,
     rng: StdRng,
+    fault_rng: StdRng,
+    /// `sensing.latency` in agent ticks, and the measurements not yet delivered.
+    latency_ticks: usize,
+    delayed: std::collections::VecDeque<Vec<Measurements>>,
     tick: u64,
     time: f64,
     dt: f64,
@@ -68,6 +76,9 @@ impl World {
             references: start.clone(),
             robots: start.iter().map(|&p| hover_state(p)).collect(),
             rng: StdRng::seed_from_u64(scenario.seed ^ WORLD_STREAM),
+            fault_rng: StdRng::seed_from_u64(scenario.seed ^ FAULT_STREAM),
+            latency_ticks: (scenario.sensing.latency * scenario.rates.agent_hz).round() as usize,
+            delayed: std::collections::VecDeque::new(),
             tick: 0,
             time: 0.0,
             dt: 1.0 / scenario.rates.agent_hz,
@@ -227,7 +238,18 @@ impl World {
                 if !sensed {
                     continue;
                 }
-                let range = (distance + sensing.range_noise * self.normal()).max(1e-3);
+                // A failed exchange: this tick's measurement of the link is missing at both
+                // ends (the link is still there; no event).
+                if sensing.dropout > 0.0 && self.fault_rng.random::<f64>() < sensing.dropout {
+                    continue;
+                }
+                let mut range = distance + sensing.range_noise * self.normal();
+                if sensing.outliers.rate > 0.0
+                    && self.fault_rng.random::<f64>() < sensing.outliers.rate
+                {
+                    range += sensing.outliers.size;
+                }
+                let range = range.max(1e-3);
                 let (clearance, grad_u, grad_v) = match los {
                     Some(c) => (Some(c.distance), c.gradient_a, c.gradient_b),
                     None => (None, Vec3::zeros(), Vec3::zeros()),
@@ -278,7 +300,28 @@ impl World {
             }
             out[op.agent].operator_input = input;
         }
-        out
+        self.delay(out)
+    }
+
+    /// `sensing.latency`: the measurements of `latency_ticks` ago (the oldest there is
+    /// while the first ones are on their way), stamped with this tick and carrying this
+    /// tick's operator inputs.
+    fn delay(&mut self, now: Vec<Measurements>) -> Vec<Measurements> {
+        if self.latency_ticks == 0 {
+            return now;
+        }
+        self.delayed.push_back(now.clone());
+        let mut old = if self.delayed.len() > self.latency_ticks {
+            self.delayed.pop_front().expect("not empty")
+        } else {
+            self.delayed.front().expect("not empty").clone()
+        };
+        for (o, n) in old.iter_mut().zip(&now) {
+            o.tick = n.tick;
+            o.time = n.time;
+            o.operator_input = n.operator_input;
+        }
+        old
     }
 
     fn normal(&mut self) -> f64 {

@@ -350,3 +350,88 @@ fn collisions_are_detected_once_per_contact() {
             .any(|c| c.what == "robot 2 - floor")
     );
 }
+
+/// The range of link 0–1 in each of `ticks` consecutive sensings (None: missing), the
+/// robots held still.
+fn ranges_01(config: &Scenario, ticks: usize) -> Vec<Option<(f64, f64)>> {
+    let mut world = World::new(config);
+    (0..ticks)
+        .map(|_| {
+            let m = world.sense();
+            world.step(&[Vec3::zeros(); 3]);
+            let at =
+                |i: usize, j: usize| m[i].links.iter().find(|l| l.partner == j).map(|l| l.range);
+            match (at(0, 1), at(1, 0)) {
+                (Some(a), Some(b)) => Some((a, b)),
+                (None, None) => None,
+                other => panic!("one end only: {other:?}"),
+            }
+        })
+        .collect()
+}
+
+/// Dropouts remove a link's measurement at both ends at the configured rate; outliers
+/// add their size at the configured rate; neither is an edge event, and both are seeded.
+#[test]
+fn dropouts_and_outliers_hit_both_ends_at_their_rates() {
+    let config = two_robot_world(
+        [-2.0, 2.0, 3.0],
+        [2.0, 2.0, 3.0],
+        "[sensing]\ndropout = 0.1\noutliers = { rate = 0.05, size = 1.0 }\n",
+    );
+    let ticks = 20_000;
+    let ranges = ranges_01(&config, ticks);
+    assert_eq!(ranges, ranges_01(&config, ticks), "seeded");
+    let missing = ranges.iter().filter(|r| r.is_none()).count() as f64 / ticks as f64;
+    // Binomial: σ = sqrt(0.1·0.9/20000) ≈ 0.002.
+    assert!((missing - 0.1).abs() < 0.01, "dropout share {missing}");
+    let present: Vec<(f64, f64)> = ranges.iter().flatten().copied().collect();
+    assert!(
+        present.iter().all(|(a, b)| a == b),
+        "both ends see the same range"
+    );
+    let outliers = present
+        .iter()
+        .filter(|(a, _)| (*a - 5.0).abs() < 1e-9)
+        .count() as f64
+        / present.len() as f64;
+    assert!((outliers - 0.05).abs() < 0.01, "outlier share {outliers}");
+    assert!(
+        present
+            .iter()
+            .all(|(a, _)| (*a - 4.0).abs() < 1e-9 || (*a - 5.0).abs() < 1e-9)
+    );
+    let mut world = World::new(&config);
+    for _ in 0..1000 {
+        world.sense();
+    }
+    assert!(world.events().is_empty(), "a dropout is not an edge loss");
+}
+
+/// With latency L, the measurements delivered at tick k are those taken at k − L ticks
+/// (the first one until then), stamped with tick k.
+#[test]
+fn latency_delivers_the_measurements_of_l_ticks_ago() {
+    let base = |extra: &str| {
+        two_robot_world(
+            [-2.0, 2.0, 3.0],
+            [2.0, 2.0, 3.0],
+            &format!("[sensing]\nrange_noise = 0.05\n{extra}"),
+        )
+    };
+    let config = base("latency = 0.006\n");
+    let lag = (0.006 * config.rates.agent_hz).round() as usize;
+    assert!(lag >= 2);
+    let (mut now, mut late) = (World::new(&base("")), World::new(&config));
+    let mut fresh = Vec::new();
+    for k in 0..10u64 {
+        fresh.push(now.sense());
+        let delayed = late.sense();
+        assert_eq!(delayed[0].tick, k);
+        let source = &fresh[(k as usize).saturating_sub(lag)];
+        let range = |m: &[messages::Measurements]| m[0].links[0].range;
+        assert_eq!(range(&delayed), range(source), "tick {k}");
+        now.step(&[Vec3::zeros(); 3]);
+        late.step(&[Vec3::zeros(); 3]);
+    }
+}
