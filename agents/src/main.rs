@@ -2,6 +2,8 @@
 //! the resolved scenario, this robot's [`agent_pipeline::Agent`], its iceoryx2 ports, and
 //! [`wire::serve`], which takes part in the run (handshake, lockstep or realtime steps).
 
+mod scripted;
+
 use std::process::ExitCode;
 
 use anyhow::Result;
@@ -43,7 +45,11 @@ fn run(args: &AgentArgs) -> Result<()> {
     let stop = cli_args::stop_flag()?;
     let run = Run::new(&args.run_id, n)?;
     let ports = AgentPorts::open(&run, args.id, n)?;
-    let mut agent = agent_pipeline::boot_agent(&scenario, args.id);
+    let mut agent = scripted::Scripted::new(
+        agent_pipeline::boot_agent(&scenario, args.id),
+        args.id,
+        &scenario.faults,
+    );
     let exit = wire::serve(
         &run,
         &ports,

@@ -388,6 +388,53 @@ fn realtime_a_stalled_agents_robot_is_held_at_hover_until_it_resumes() {
     assert!(launch.leftovers().is_empty());
 }
 
+/// A scripted kill (`[[faults]]`, here through `--set`) replays in the multi-process
+/// lockstep run exactly as in `swarm sim`: agent 3's process kills itself (SIGKILL) at
+/// t = 3 s, world-sim records the death at the same tick and goes on with the others, and
+/// the time series and events are identical to the in-process run's. Without membership
+/// the team then loses rigidity, and both runs say so (status 5).
+#[test]
+fn a_scripted_kill_replays_bit_for_bit_in_lockstep() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("scripted");
+    let fault = r#"faults=[{kind="kill", agent=3, at=3.0}]"#;
+    let mut launch = Launch::start(
+        "t-scripted-kill",
+        &out,
+        &["--duration", "6", "--set", fault],
+    );
+    let (_, agents) = launch.pids();
+    let status = launch.wait(Duration::from_secs(120));
+    assert_eq!(status.code(), Some(5), "{}", launch.output());
+    assert!(!alive(agents[3]));
+    assert_eq!(launch.summary()["completed"], true);
+
+    let (scenario, _) =
+        sim::load_checked(&config(), &["duration=6".to_owned(), fault.to_owned()]).unwrap();
+    let single = dir.path().join("single");
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let summary = sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: &single,
+            progress: false,
+            stop: &stop,
+        },
+    )
+    .unwrap();
+    assert!(summary.failures.contains(&"rigidity_lost".to_owned()));
+    assert_same_files(
+        &out,
+        &single,
+        &["rigidity.csv", "truth.csv", "events.csv"],
+        "scripted kill",
+    );
+    let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
+    assert!(events.contains("3.000000,agent died,3,"), "{events}");
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
 /// Sends `sig` to agent 3 a little into a 60 s run.
 fn signal_agent_mid_run(
     sig: &str,

@@ -118,7 +118,16 @@ fn run(args: &Args) -> Result<u8> {
         &DriveOptions {
             stop: &stop,
             progress: false,
-            on_agent_death: args.run.on_agent_death.into(),
+            // A scripted kill is meant: the run goes on with the others.
+            on_agent_death: if scenario
+                .faults
+                .iter()
+                .any(|f| matches!(f, scenario::Fault::Kill { .. }))
+            {
+                sim::OnAgentDeath::Continue
+            } else {
+                args.run.on_agent_death.into()
+            },
             duration: scenario.duration,
             agent_hz: scenario.rates.agent_hz,
             log_hz: scenario.rates.log_hz,

@@ -19,10 +19,8 @@ use wire::{
 /// the 1 s in which a dead agent must be noticed.
 const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
 
-/// Realtime: an agent that is alive but sends no new command for this long (stopped,
-/// starved of CPU) has its robot held at hover instead of flying on its last command;
-/// ~50 ticks at 1 kHz, far more than the isolated misses of a busy machine.
-const HOLD_AFTER: Duration = Duration::from_millis(50);
+/// Realtime: [`messages::HOLD_AFTER_S`].
+const HOLD_AFTER: Duration = Duration::from_millis((messages::HOLD_AFTER_S * 1000.0) as u64);
 
 /// One agent as world-sim sees it.
 struct Link {

@@ -6,6 +6,15 @@
 /// A 3-vector in the world-aligned frame (the same type as `rigidity::Vec3`).
 pub type Vec3 = nalgebra::Vector3<f64>;
 
+/// Seconds without a new command from an agent that is alive (stopped, starved of CPU)
+/// after which its robot is held at hover instead of flying on its last command: ~50
+/// ticks at 1 kHz, far more than the isolated misses of a busy machine.
+pub const HOLD_AFTER_S: f64 = 0.05;
+
+/// Seconds after which a neighbour's broadcast is too old to use (a stalled or dead
+/// neighbour's frozen estimates are left out of the step).
+pub const STATE_MAX_AGE_S: f64 = 0.1;
+
 /// Consensus channels, each tracking the team average of one local quantity:
 /// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
 /// [`GRADIENT_SQ`] `‖ĝ_i‖²` and [`OPERATOR_RATE`] `ĝ_i·ξ*_i` (the barrier controller's

@@ -39,6 +39,67 @@ pub struct Scenario {
     /// Operator input profiles, one per operator-steered agent.
     #[serde(default)]
     pub operators: Vec<Operator>,
+    /// Scripted faults, replayed at their simulated times.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<Fault>,
+}
+
+/// A fault scripted in the scenario (`[[faults]]`, `kind = …`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Fault {
+    /// Agent `agent` stops stepping for `duration` s from `at` (a frozen process): its
+    /// robot is held at hover, its neighbours age its broadcast out; then it resumes.
+    Stall {
+        agent: usize,
+        at: f64,
+        duration: f64,
+    },
+    /// Agent `agent` dies at `at`: its robot hovers, the run goes on with the others.
+    Kill { agent: usize, at: f64 },
+    /// Link `link[0]–link[1]` is not measured for `duration` s from `at` (a radio or
+    /// ranging failure: at both ends, whatever the geometry).
+    DropLink {
+        link: [usize; 2],
+        at: f64,
+        duration: f64,
+    },
+}
+
+impl Fault {
+    pub fn at(&self) -> f64 {
+        match *self {
+            Self::Stall { at, .. } | Self::Kill { at, .. } | Self::DropLink { at, .. } => at,
+        }
+    }
+
+    /// When it ends (`None`: never, a kill).
+    pub fn until(&self) -> Option<f64> {
+        match *self {
+            Self::Stall { at, duration, .. } | Self::DropLink { at, duration, .. } => {
+                Some(at + duration)
+            }
+            Self::Kill { .. } => None,
+        }
+    }
+
+    /// Whether it is in effect at `time`.
+    pub fn active(&self, time: f64) -> bool {
+        time >= self.at() && self.until().is_none_or(|end| time < end)
+    }
+
+    /// For events and messages: `stall agent 2`, `kill agent 3`, `drop link 0-1`.
+    pub fn describe(&self) -> String {
+        match *self {
+            Self::Stall {
+                agent, duration, ..
+            } => format!("stall agent {agent} for {duration} s"),
+            Self::Kill { agent, .. } => format!("kill agent {agent}"),
+            Self::DropLink { link, duration, .. } => {
+                format!("drop link {}-{} for {duration} s", link[0], link[1])
+            }
+        }
+    }
 }
 
 fn default_name() -> String {

@@ -1,7 +1,7 @@
 use rigidity::weights::{Obstacles, pair_weights, weighted_framework};
 use rigidity::{RigidityError, Vec3, null_space_basis};
 
-use crate::{ConfigError, ControlLaw, EstimatorMode, Quadrotor, Scenario};
+use crate::{ConfigError, ControlLaw, EstimatorMode, Fault, Quadrotor, Scenario};
 
 const GRAVITY: f64 = 9.81;
 
@@ -362,6 +362,46 @@ impl Scenario {
                 position_stiffness * dt
             ),
         )?;
+
+        for (k, fault) in self.faults.iter().enumerate() {
+            let key = |field: &str| format!("faults[{k}].{field}");
+            require(
+                fault.at() >= 0.0 && fault.at() < self.duration,
+                key("at"),
+                fault.at(),
+                &format!("must be in [0, duration = {})", self.duration),
+            )?;
+            match *fault {
+                Fault::Stall {
+                    agent, duration, ..
+                } => {
+                    require(
+                        agent < n,
+                        key("agent"),
+                        agent,
+                        &format!("must index one of the {n} agents"),
+                    )?;
+                    positive(&key("duration"), duration)?;
+                }
+                Fault::Kill { agent, .. } => {
+                    require(
+                        agent < n,
+                        key("agent"),
+                        agent,
+                        &format!("must index one of the {n} agents"),
+                    )?;
+                }
+                Fault::DropLink { link, duration, .. } => {
+                    require(
+                        link[0] < n && link[1] < n && link[0] != link[1],
+                        key("link"),
+                        format!("{link:?}"),
+                        &format!("must be two different agents of the {n}"),
+                    )?;
+                    positive(&key("duration"), duration)?;
+                }
+            }
+        }
 
         let mut seen = Vec::new();
         for (k, op) in self.operators.iter().enumerate() {

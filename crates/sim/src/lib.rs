@@ -110,7 +110,16 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
         &DriveOptions {
             stop: options.stop,
             progress: options.progress,
-            on_agent_death: OnAgentDeath::Stop,
+            // A scripted kill is meant: the run goes on with the others.
+            on_agent_death: if scenario
+                .faults
+                .iter()
+                .any(|f| matches!(f, scenario::Fault::Kill { .. }))
+            {
+                OnAgentDeath::Continue
+            } else {
+                OnAgentDeath::Stop
+            },
             duration: scenario.duration,
             agent_hz: scenario.rates.agent_hz,
             log_hz: scenario.rates.log_hz,

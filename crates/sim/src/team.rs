@@ -7,7 +7,7 @@ use agent_pipeline::{Agent, AgentConfig, AgentState, Measurements, boot_agent};
 use rigidity::Vec3;
 use rigidity::weights::Clearances;
 use rundir::MessageStats;
-use scenario::Scenario;
+use scenario::{Fault, Scenario};
 use world::World;
 
 /// How one tick's exchange with the team ended.
@@ -68,25 +68,55 @@ pub trait Team {
     }
 }
 
-/// Every agent in this process: lockstep, no IPC.
+/// Every agent in this process: lockstep, no IPC. Replays the scenario's scripted
+/// `stall` and `kill` faults as the multi-process runtime meets them: a stalled agent does
+/// not step, its robot is held at hover after [`messages::HOLD_AFTER_S`] and its frozen
+/// broadcast is left out after [`messages::STATE_MAX_AGE_S`]; a killed one is gone.
 pub struct InProcessTeam {
     agents: Vec<Agent>,
     broadcasts: Vec<AgentState>,
     commands: Vec<Vec3>,
     dt: f64,
+    faults: Vec<Fault>,
+    /// Per agent: its last broadcast and the time of the measurements it answered.
+    latest: Vec<Option<(AgentState, f64)>>,
+    dead: Vec<bool>,
+    /// Per agent: when its current stall began, and whether its robot is held.
+    stalled_since: Vec<Option<f64>>,
+    held: Vec<bool>,
+    deaths: Vec<usize>,
+    stalls: Vec<Stall>,
 }
 
 impl InProcessTeam {
     pub fn new(scenario: &Scenario) -> Self {
-        let agents: Vec<Agent> = (0..scenario.n())
-            .map(|id| boot_agent(scenario, id))
-            .collect();
+        let n = scenario.n();
+        let agents: Vec<Agent> = (0..n).map(|id| boot_agent(scenario, id)).collect();
         Self {
             broadcasts: agents.iter().map(|a| *a.state()).collect(),
-            commands: vec![Vec3::zeros(); scenario.n()],
+            latest: agents.iter().map(|a| Some((*a.state(), 0.0))).collect(),
+            commands: vec![Vec3::zeros(); n],
             agents,
             dt: 1.0 / scenario.rates.agent_hz,
+            faults: scenario.faults.clone(),
+            dead: vec![false; n],
+            stalled_since: vec![None; n],
+            held: vec![false; n],
+            deaths: Vec::new(),
+            stalls: Vec::new(),
         }
+    }
+
+    fn killed(&self, agent: usize, time: f64) -> bool {
+        self.faults
+            .iter()
+            .any(|f| matches!(*f, Fault::Kill { agent: a, at } if a == agent && time >= at))
+    }
+
+    fn stalled(&self, agent: usize, time: f64) -> bool {
+        self.faults
+            .iter()
+            .any(|f| matches!(*f, Fault::Stall { agent: a, .. } if a == agent) && f.active(time))
     }
 
     pub fn agents(&self) -> &[Agent] {
@@ -114,18 +144,61 @@ impl Team for InProcessTeam {
         measurements: &[Measurements],
         _stop: &AtomicBool,
     ) -> Result<Exchange, TeamError> {
-        let previous = std::mem::take(&mut self.broadcasts);
-        for ((agent, m), command) in self
-            .agents
-            .iter_mut()
-            .zip(measurements)
-            .zip(&mut self.commands)
-        {
-            let out = agent.step(self.dt, m, &previous);
-            *command = out.command;
-            self.broadcasts.push(out.state);
+        let time = measurements.first().map_or(0.0, |m| m.time);
+        // What the agents hold of each other: the broadcasts of the previous tick, a
+        // stalled agent's frozen one until it is too old.
+        let previous: Vec<AgentState> = self
+            .latest
+            .iter()
+            .flatten()
+            .filter(|(_, t)| time - t <= messages::STATE_MAX_AGE_S + 1e-9)
+            .map(|(s, _)| *s)
+            .collect();
+        for (i, m) in measurements.iter().enumerate().take(self.agents.len()) {
+            if !self.dead[i] && self.killed(i, time) {
+                self.dead[i] = true;
+                self.deaths.push(i);
+                self.latest[i] = None;
+            }
+            if self.dead[i] {
+                self.commands[i] = Vec3::zeros();
+                continue;
+            }
+            if self.stalled(i, time) {
+                let since = *self.stalled_since[i].get_or_insert(time);
+                if !self.held[i] && time - since >= messages::HOLD_AFTER_S - 1e-9 {
+                    self.held[i] = true;
+                    self.commands[i] = Vec3::zeros();
+                    self.stalls.push(Stall {
+                        agent: i,
+                        held: true,
+                        missed_ticks: ((time - since) / self.dt).round() as u64,
+                    });
+                }
+                continue;
+            }
+            self.stalled_since[i] = None;
+            if std::mem::take(&mut self.held[i]) {
+                self.stalls.push(Stall {
+                    agent: i,
+                    held: false,
+                    missed_ticks: 0,
+                });
+            }
+            let out = self.agents[i].step(self.dt, m, &previous);
+            self.commands[i] = out.command;
+            self.latest[i] = Some((out.state, time));
         }
+        self.broadcasts = self.latest.iter().flatten().map(|(s, _)| *s).collect();
         Ok(Exchange::Commands)
+    }
+
+    fn take_deaths(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.deaths)
+    }
+
+    fn take_stalls(&mut self) -> Vec<Stall> {
+        std::mem::take(&mut self.stalls)
     }
 }
 

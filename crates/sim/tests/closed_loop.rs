@@ -357,3 +357,146 @@ fn commands_stay_continuous_where_lambda7_meets_lambda8() {
         "largest command change between logged samples near the crossing: {largest} m/s"
     );
 }
+
+/// The default scenario with `[[faults]]` appended, `duration` seconds.
+fn with_faults(faults: &str, duration: f64) -> scenario::Scenario {
+    let text = std::fs::read_to_string(default_config()).unwrap() + faults;
+    let scenario =
+        scenario::Scenario::from_toml_str(&text, "faults", &[format!("duration={duration}")])
+            .unwrap();
+    sim::check_start(&scenario).unwrap();
+    scenario
+}
+
+fn event_times(dir: &Path, event: &str, subject: &str) -> Vec<f64> {
+    std::fs::read_to_string(dir.join("events.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .filter(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f[1] == event && f[2] == subject
+        })
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The reference x of `robot` at every logged instant in [from, to).
+fn reference_x(dir: &Path, robot: usize, from: f64, to: f64) -> Vec<f64> {
+    let (header, rows) = read_csv(&dir.join("truth.csv"));
+    let col = header
+        .iter()
+        .position(|h| *h == format!("robot{robot}_ref_x_m"))
+        .unwrap();
+    rows.iter()
+        .filter(|r| r[0] >= from && r[0] < to)
+        .map(|r| r[col])
+        .collect()
+}
+
+/// A scripted stall of agent 2 replays in-process as the multi-process runtime meets it:
+/// events mark the fault, the stalled agent's robot is held at hover from 50 ms on and
+/// released when it resumes. Without a membership protocol the five others estimate a
+/// six-robot framework with one broadcast missing, so λ7 falls below λmin during the
+/// stall (measured: to 1.4); it must come back within 2 s of the stall's end, with no
+/// collision and no divergence, and the run must say it lost rigidity.
+#[test]
+fn a_scripted_stall_holds_the_robot_and_the_team_recovers_after_it() {
+    let scenario = with_faults(
+        "\n[[faults]]\nkind = \"stall\"\nagent = 2\nat = 5.0\nduration = 2.0\n",
+        14.0,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_scenario(&scenario, dir.path(), false);
+    assert!(s.completed, "{}", s.exit_reason);
+    assert_eq!(s.collisions, 0);
+    assert_eq!(event_times(dir.path(), "fault on", "0"), [5.0]);
+    assert_eq!(event_times(dir.path(), "fault off", "0"), [7.0]);
+    let held = event_times(dir.path(), "commands stalled", "2");
+    let resumed = event_times(dir.path(), "commands resumed", "2");
+    assert_eq!(held.len(), 1);
+    assert!((held[0] - 5.05).abs() < 2e-3, "held at {}", held[0]);
+    assert_eq!(resumed, [7.0]);
+    let during = reference_x(dir.path(), 2, held[0] + 0.01, 7.0);
+    assert!(during.len() > 50);
+    assert!(during.iter().all(|x| *x == during[0]), "held robot moved");
+    let after = reference_x(dir.path(), 2, 7.5, 14.0);
+    assert!(
+        after.iter().any(|x| *x != during[0]),
+        "released robot moves again"
+    );
+    // Rigid before the stall and again within 2 s of its end.
+    let (header, rows) = read_csv(&dir.path().join("rigidity.csv"));
+    let lambda7 = header.iter().position(|h| h == "lambda7").unwrap();
+    for row in rows.iter().filter(|r| r[0] < 5.0 || r[0] >= 9.0) {
+        assert!(
+            row[lambda7] > s.lambda_min,
+            "t = {}: lambda7 {}",
+            row[0],
+            row[lambda7]
+        );
+    }
+    if s.lambda7_below_min_fraction > 0.0 {
+        assert!(s.failures.contains(&"rigidity_lost".to_owned()));
+    }
+}
+
+/// A scripted dropped link (1–3, one of the strongest, for 2 s, at both ends whatever
+/// the geometry) is marked by events, is not an edge loss, and is survived: the sudden
+/// loss of a weight near 1 is a hard transient for the estimate (measured: λ̂7 down to 5.2,
+/// the geometric λ7 to 7.23 < λmin), so λ7 must hold before it and be back within 2 s of
+/// its end, with no collision and no divergence.
+#[test]
+fn a_scripted_dropped_link_is_survived() {
+    let scenario = with_faults(
+        "\n[[faults]]\nkind = \"drop_link\"\nlink = [1, 3]\nat = 5.0\nduration = 2.0\n",
+        10.0,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_scenario(&scenario, dir.path(), false);
+    assert!(s.completed, "{}", s.exit_reason);
+    assert_eq!(s.collisions, 0);
+    assert!(!s.failures.contains(&"estimate_diverged".to_owned()));
+    assert_eq!(event_times(dir.path(), "fault on", "0"), [5.0]);
+    assert_eq!(event_times(dir.path(), "fault off", "0"), [7.0]);
+    assert!(event_times(dir.path(), "edge lost", "1-3").is_empty());
+    let (header, rows) = read_csv(&dir.path().join("rigidity.csv"));
+    let lambda7 = header.iter().position(|h| h == "lambda7").unwrap();
+    let hat = header.iter().position(|h| h == "lambda7_hat_1").unwrap();
+    for row in rows.iter().filter(|r| r[0] < 5.0 || r[0] >= 9.0) {
+        assert!(
+            row[lambda7] > s.lambda_min,
+            "t = {}: lambda7 {}",
+            row[0],
+            row[lambda7]
+        );
+    }
+    // The fault is felt: agent 1 estimates a framework without the link.
+    let dip = rows
+        .iter()
+        .filter(|r| r[0] >= 5.0 && r[0] < 7.0)
+        .map(|r| r[lambda7] - r[hat])
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        dip > 1.0,
+        "lambda7_hat_1 followed the dropped link by {dip}"
+    );
+}
+
+/// A scripted kill: the run goes on with the others (recorded as a death at the scripted
+/// time, the robot hovering from then on), and, with no membership protocol yet, says it
+/// lost the rigidity of the team it started with instead of claiming success.
+#[test]
+fn a_scripted_kill_is_a_death_the_run_survives_and_reports() {
+    let scenario = with_faults("\n[[faults]]\nkind = \"kill\"\nagent = 3\nat = 4.0\n", 12.0);
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_scenario(&scenario, dir.path(), false);
+    assert!(s.completed, "{}", s.exit_reason);
+    assert_eq!(event_times(dir.path(), "agent died", "3"), [4.0]);
+    let after = reference_x(dir.path(), 3, 4.01, 12.0);
+    assert!(after.iter().all(|x| *x == after[0]), "dead robot moved");
+    assert_eq!(s.collisions, 0);
+    if s.lambda7_below_min_fraction > 0.0 {
+        assert!(s.failures.contains(&"rigidity_lost".to_owned()));
+    }
+}

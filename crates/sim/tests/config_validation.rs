@@ -77,6 +77,26 @@ fn negative_and_inconsistent_values_are_refused() {
         &["weights.los_safe_clearance=6.5"],
         &["weights.los_safe_clearance = 6.5", "sensing_range"],
     );
+    refused(
+        &[r#"faults=[{kind="stall", agent=6, at=1.0, duration=1.0}]"#],
+        &["faults[0].agent = 6", "6 agents"],
+    );
+    refused(
+        &[r#"faults=[{kind="kill", agent=1, at=500.0}]"#],
+        &["faults[0].at = 500", "duration"],
+    );
+    refused(
+        &[r#"faults=[{kind="drop_link", link=[2, 2], at=1.0, duration=1.0}]"#],
+        &["faults[0].link", "two different agents"],
+    );
+    refused(
+        &[r#"faults=[{kind="stall", agent=1, at=1.0, duration=0.0}]"#],
+        &["faults[0].duration = 0"],
+    );
+    refused(
+        &[r#"faults=[{kind="explode", agent=1, at=1.0}]"#],
+        &["faults[0].kind", "unknown variant"],
+    );
     refused(&["sensing.dropout=1.0"], &["sensing.dropout = 1", "[0, 1)"]);
     refused(
         &["sensing.outliers.rate=-0.1"],

@@ -98,6 +98,14 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             outln!("controller     gradient: the paper's eq. 34 with the potential above")?
         }
     }
+    if !scenario.faults.is_empty() {
+        let script: Vec<String> = scenario
+            .faults
+            .iter()
+            .map(|f| format!("{} at {} s", f.describe(), f.at()))
+            .collect();
+        outln!("faults         {}", script.join("; "))?;
+    }
     outln!("start lambda7  {:.6}", report.lambda7)?;
     outln!("start lambda8  {:.6}", report.lambda8)?;
     outln!("start edges    {}", report.edges)?;

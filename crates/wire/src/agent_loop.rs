@@ -55,8 +55,9 @@ const WORLD_CHECK_PERIOD: Duration = Duration::from_millis(300);
 
 /// Realtime: a neighbour's broadcast older than this (in ticks of the world's clock, at the
 /// agent's rate) is left out of the step, so an agent never mixes a stalled or dead
-/// neighbour's frozen estimates into its consensus.
-pub const STATE_MAX_AGE: Duration = Duration::from_millis(100);
+/// neighbour's frozen estimates into its consensus ([`messages::STATE_MAX_AGE_S`]).
+pub const STATE_MAX_AGE: Duration =
+    Duration::from_millis((messages::STATE_MAX_AGE_S * 1000.0) as u64);
 
 /// Realtime: an agent this far behind its own clock (it was stopped or starved of CPU)
 /// skips the steps it missed instead of running them back to back on one measurement;

@@ -62,6 +62,13 @@ pub enum EventKind {
     CommandsResumed {
         agent: usize,
     },
+    /// A scripted fault (`faults[index]`) began or ended; the detail describes it.
+    FaultOn {
+        index: usize,
+    },
+    FaultOff {
+        index: usize,
+    },
 }
 
 impl EventKind {
@@ -76,6 +83,8 @@ impl EventKind {
             Self::OperatorOff { .. } => "operator input off",
             Self::CommandsStalled { .. } => "commands stalled",
             Self::CommandsResumed { .. } => "commands resumed",
+            Self::FaultOn { .. } => "fault on",
+            Self::FaultOff { .. } => "fault off",
         }
     }
 
@@ -89,6 +98,7 @@ impl EventKind {
             | Self::OperatorOff { agent }
             | Self::CommandsStalled { agent }
             | Self::CommandsResumed { agent } => agent.to_string(),
+            Self::FaultOn { index } | Self::FaultOff { index } => index.to_string(),
             Self::Collision => String::new(),
         }
     }
@@ -119,6 +129,8 @@ impl EventKind {
             "operator input off" => Self::OperatorOff { agent: agent()? },
             "commands stalled" => Self::CommandsStalled { agent: agent()? },
             "commands resumed" => Self::CommandsResumed { agent: agent()? },
+            "fault on" => Self::FaultOn { index: agent()? },
+            "fault off" => Self::FaultOff { index: agent()? },
             _ => return None,
         })
     }

@@ -63,6 +63,8 @@ pub struct World {
     clearances: RefCell<Option<(u64, Clearances)>>,
     events: Vec<Event>,
     operator_on: Vec<bool>,
+    /// Which of the scenario's scripted faults are in effect.
+    fault_on: Vec<bool>,
 }
 
 impl World {
@@ -93,6 +95,7 @@ impl World {
             clearances: RefCell::new(None),
             events: Vec::new(),
             operator_on: vec![false; scenario.operators.len()],
+            fault_on: vec![false; scenario.faults.len()],
             scenario: scenario.clone(),
         };
         world.check_contacts();
@@ -190,6 +193,7 @@ impl World {
         let sensing = self.scenario.sensing;
         let special = self.scenario.agents.special;
         let clearances = self.clearances();
+        self.mark_faults();
         let mut out: Vec<Measurements> = (0..n)
             .map(|i| Measurements {
                 tick: self.tick,
@@ -236,6 +240,9 @@ impl World {
                 }
                 self.sensed[k] = sensed;
                 if !sensed {
+                    continue;
+                }
+                if self.link_dropped(u, v) {
                     continue;
                 }
                 // A failed exchange: this tick's measurement of the link is missing at both
@@ -301,6 +308,38 @@ impl World {
             out[op.agent].operator_input = input;
         }
         self.delay(out)
+    }
+
+    /// `fault on` / `fault off` events as scripted faults begin and end (whoever carries
+    /// them out: the world drops links, the team stalls and kills agents).
+    fn mark_faults(&mut self) {
+        for (index, fault) in self.scenario.faults.iter().enumerate() {
+            let on = fault.active(self.time);
+            if on != self.fault_on[index] {
+                self.fault_on[index] = on;
+                self.events.push(Event {
+                    time: self.time,
+                    kind: if on {
+                        EventKind::FaultOn { index }
+                    } else {
+                        EventKind::FaultOff { index }
+                    },
+                    detail: fault.describe(),
+                });
+            }
+        }
+    }
+
+    /// Whether a scripted `drop_link` fault holds the link's measurements back now.
+    fn link_dropped(&self, u: usize, v: usize) -> bool {
+        self.scenario
+            .faults
+            .iter()
+            .zip(&self.fault_on)
+            .any(|(f, &on)| {
+                on && matches!(*f, scenario::Fault::DropLink { link, .. }
+                if (link[0] == u && link[1] == v) || (link[0] == v && link[1] == u))
+            })
     }
 
     /// `sensing.latency`: the measurements of `latency_ticks` ago (the oldest there is
