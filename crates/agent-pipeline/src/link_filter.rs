@@ -3,7 +3,9 @@
 //! link missing for a tick (a dropout) is not a lost link. Both are bridged with the last
 //! accepted measurement for a bounded time. A link whose weight had faded to ~0 is never
 //! held: that is how a real loss (range, occlusion) ends, smoothly, so holding it would
-//! only keep a zero weight alive.
+//! only keep a zero weight alive. A link with no accepted measurement yet (new, or back
+//! after a gap) is taken only once two consecutive ranges agree within the gate, so an
+//! outlier is never the reference the next ranges are gated against.
 
 use messages::{LinkMeasurement, Measurements, Vec3};
 use rigidity::weights::WeightParams;
@@ -31,6 +33,8 @@ pub(crate) struct LinkFilter {
     gate: f64,
     hold: f64,
     last: Vec<Option<Held>>,
+    /// A new link's first range, waiting for a second one that agrees with it.
+    pending: Vec<Option<f64>>,
     /// Ranges gated out and links bridged so far (for tests and logs).
     pub(crate) rejected: u64,
     pub(crate) bridged: u64,
@@ -43,6 +47,7 @@ impl LinkFilter {
             gate,
             hold,
             last: vec![None; n],
+            pending: vec![None; n],
             rejected: 0,
             bridged: 0,
         }
@@ -76,6 +81,12 @@ impl LinkFilter {
                 continue;
             };
             seen[link.partner] = true;
+            if slot.is_none() && self.gate > 0.0 {
+                let first = self.pending[link.partner].replace(link.range);
+                if first.is_none_or(|r| (link.range - r).abs() > self.gate) {
+                    continue;
+                }
+            }
             let relative = relative_of(link.partner);
             let outlier = match slot {
                 Some(held) if self.gate > 0.0 && held.age + dt <= self.hold + AGE_SLACK => {
@@ -104,6 +115,7 @@ impl LinkFilter {
             if seen[partner] {
                 continue;
             }
+            self.pending[partner] = None;
             match slot {
                 Some(held)
                     if held.age + dt <= self.hold + AGE_SLACK && held.factor >= HOLD_MIN_FACTOR =>
@@ -160,6 +172,9 @@ mod tests {
     fn an_outlier_is_replaced_by_the_last_accepted_range() {
         let weights = WeightParams::default();
         let mut filter = LinkFilter::new(3, 0.3, 0.05);
+        // New links: taken once two ranges agree.
+        let first = filter.apply(&tick(vec![link(1, 4.0), link(2, 3.0)]), DT, &weights);
+        assert!(first.links.is_empty());
         filter.apply(&tick(vec![link(1, 4.0), link(2, 3.0)]), DT, &weights);
         let out = filter.apply(&tick(vec![link(1, 5.0), link(2, 3.001)]), DT, &weights);
         assert_eq!(out.links[0].range, 4.0, "the +1 m outlier is gated out");
@@ -170,9 +185,24 @@ mod tests {
     }
 
     #[test]
+    fn a_new_link_whose_first_range_is_an_outlier_waits_for_two_that_agree() {
+        let weights = WeightParams::default();
+        let mut filter = LinkFilter::new(2, 0.3, 0.05);
+        let ranges: Vec<Option<f64>> = [5.0, 4.0, 4.001, 4.002]
+            .iter()
+            .map(|&r| {
+                let out = filter.apply(&tick(vec![link(1, r)]), DT, &weights);
+                out.links.first().map(|l| l.range)
+            })
+            .collect();
+        assert_eq!(ranges, [None, None, Some(4.001), Some(4.002)]);
+    }
+
+    #[test]
     fn a_dropout_is_bridged_for_the_hold_time_then_the_link_goes() {
         let weights = WeightParams::default();
         let mut filter = LinkFilter::new(2, 0.3, 0.005);
+        filter.apply(&tick(vec![link(1, 4.0)]), DT, &weights);
         filter.apply(&tick(vec![link(1, 4.0)]), DT, &weights);
         for k in 0..5 {
             let out = filter.apply(&tick(vec![]), DT, &weights);
@@ -180,8 +210,14 @@ mod tests {
             assert_eq!(out.links[0].range, 4.0);
         }
         assert!(filter.apply(&tick(vec![]), DT, &weights).links.is_empty());
-        // A link that comes back is taken as measured, whatever its range (no stale
-        // reference to gate against).
+        // A link that comes back is new: no stale reference to gate against, taken once
+        // two ranges agree.
+        assert!(
+            filter
+                .apply(&tick(vec![link(1, 4.5)]), DT, &weights)
+                .links
+                .is_empty()
+        );
         let out = filter.apply(&tick(vec![link(1, 4.5)]), DT, &weights);
         assert_eq!(out.links[0].range, 4.5);
     }
@@ -191,11 +227,9 @@ mod tests {
         let weights = WeightParams::default();
         let mut filter = LinkFilter::new(2, 0.3, 0.05);
         // γa(5.9995 m) ≈ 1e-9: the link was fading out.
-        filter.apply(
-            &tick(vec![link(1, weights.sensing_range - 5e-4)]),
-            DT,
-            &weights,
-        );
+        let fading = tick(vec![link(1, weights.sensing_range - 5e-4)]);
+        filter.apply(&fading, DT, &weights);
+        assert_eq!(filter.apply(&fading, DT, &weights).links.len(), 1);
         assert!(filter.apply(&tick(vec![]), DT, &weights).links.is_empty());
     }
 
@@ -203,6 +237,7 @@ mod tests {
     fn a_gated_range_that_persists_beyond_the_hold_is_accepted() {
         let weights = WeightParams::default();
         let mut filter = LinkFilter::new(2, 0.3, 0.003);
+        filter.apply(&tick(vec![link(1, 4.0)]), DT, &weights);
         filter.apply(&tick(vec![link(1, 4.0)]), DT, &weights);
         let ranges: Vec<f64> = (0..6)
             .map(|_| filter.apply(&tick(vec![link(1, 5.0)]), DT, &weights).links[0].range)
