@@ -44,6 +44,11 @@ fn run(args: &AgentArgs) -> Result<()> {
     let rate_hz = args.rate_hz(scenario.rates.agent_hz)?;
     let stop = cli_args::stop_flag()?;
     let run = Run::new(&args.run_id, n)?;
+    wire::ensure_unused(
+        run.config(),
+        &args.run_id,
+        Some(&format!("agent-{}", args.id)),
+    )?;
     let ports = AgentPorts::open(&run, args.id, n)?;
     let mut agent = scripted::Scripted::new(
         agent_pipeline::boot_agent(&scenario, args.id),

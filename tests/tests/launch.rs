@@ -435,6 +435,73 @@ fn a_scripted_kill_replays_bit_for_bit_in_lockstep() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// A run id in use is refused, naming the process that holds it: a second launch (before
+/// it starts anything), a second world-sim, a second agent with a running agent's id. The
+/// live run is not disturbed (it used to fail with `ExceedsMaxSupportedPublishers`).
+#[test]
+fn a_live_run_id_or_agent_id_is_refused_by_name() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("first");
+    let mut launch = Launch::start("t-in-use", &out, &["--duration", "30"]);
+    launch
+        .wait_line("launch: run", Duration::from_secs(30))
+        .unwrap();
+    let (ws, agents) = launch.pids();
+    let resolved = out.join("config.toml");
+    let bin = root().join("target/release");
+    let refused = |cmd: &mut Command, who: &str| {
+        let o = cmd.output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{who}: {stderr}");
+        assert!(stderr.contains("is in use"), "{who}: {stderr}");
+        stderr.to_string()
+    };
+    let second = refused(
+        Command::new(bin.join("swarm"))
+            .arg("launch")
+            .arg(config())
+            .args([
+                "--run-id",
+                "t-in-use",
+                "--out",
+                dir.path().join("second").to_str().unwrap(),
+            ]),
+        "launch",
+    );
+    assert!(
+        !dir.path().join("second").exists(),
+        "nothing started: {second}"
+    );
+    let world = refused(
+        Command::new(bin.join("world-sim"))
+            .arg("--config")
+            .arg(&resolved)
+            .args(["--run-id", "t-in-use", "--out"])
+            .arg(dir.path().join("third")),
+        "world-sim",
+    );
+    assert!(
+        world.contains(&format!("world-sim is running (pid {ws})")),
+        "{world}"
+    );
+    let agent = refused(
+        Command::new(bin.join("agent"))
+            .arg("--config")
+            .arg(&resolved)
+            .args(["--id", "2", "--run-id", "t-in-use"]),
+        "agent",
+    );
+    assert!(
+        agent.contains(&format!("agent-2 is running (pid {})", agents[2])),
+        "{agent}"
+    );
+    let status = launch.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", launch.output());
+    assert_eq!(launch.summary()["completed"], true);
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
 /// Sends `sig` to agent 3 a little into a 60 s run.
 fn signal_agent_mid_run(
     sig: &str,

@@ -81,6 +81,7 @@ fn run(args: &Args) -> Result<u8> {
     scenario.refuse_oracle("world-sim")?;
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     let run = Run::new(&run_id, scenario.n())?;
+    wire::ensure_unused(run.config(), &run_id, Some("world-sim"))?;
     let out = args
         .run
         .out

@@ -109,7 +109,9 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
     let (scenario, _) = sim::load_checked(&args.config, &args.scenario.assignments())?;
     scenario.refuse_oracle("swarm launch")?;
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
-    wire::Run::new(&run_id, scenario.n())?;
+    let run = wire::Run::new(&run_id, scenario.n())?;
+    // Before anything starts: a second launch under a live run's id would join it.
+    wire::ensure_unused(run.config(), &run_id, None)?;
     let out = args
         .run
         .out

@@ -36,6 +36,10 @@ pub enum WireError {
     Rate(f64),
     #[error("world-sim is gone (its process ended without ending the run)")]
     WorldGone,
+    #[error(
+        "run id {run:?} is in use: {node} is running (pid {pid}); choose another --run-id, or end that run first"
+    )]
+    InUse { run: String, node: String, pid: i32 },
 }
 
 impl WireError {
@@ -243,6 +247,27 @@ pub struct NodeInfo {
     pub name: String,
     pub pid: Option<i32>,
     pub alive: bool,
+}
+
+/// Refuses when a live process already holds `node` in the run of `config` (`None`:
+/// any node at all), naming it: a second world-sim or a second agent with the same id
+/// would otherwise join (and corrupt) a running run.
+pub fn ensure_unused(config: &Config, run: &str, node: Option<&str>) -> Result<(), WireError> {
+    let taken = list_nodes(config)?
+        .into_iter()
+        .find(|n| n.alive && node.is_none_or(|name| n.name == name));
+    match taken {
+        Some(n) => Err(WireError::InUse {
+            run: run.to_owned(),
+            node: if n.name.is_empty() {
+                "a process".to_owned()
+            } else {
+                n.name
+            },
+            pid: n.pid.unwrap_or(-1),
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Every node registered under a configuration (a run's prefix).
