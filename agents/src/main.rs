@@ -49,14 +49,31 @@ fn run(args: &AgentArgs) -> Result<()> {
         &args.run_id,
         Some(&format!("agent-{}", args.id)),
     )?;
-    let ports = AgentPorts::open(&run, args.id, n)?;
+    let result = serve(args, &scenario, &run, rate_hz, &stop);
+    // Its node is gone with the ports; the last process of the run out also removes the
+    // run's management segment (a hand-run agent leaves nothing in /dev/shm).
+    if let Err(e) = wire::close_run(run.config(), &run.prefix()) {
+        tracing::warn!("cleanup of run {}: {e}", run.id());
+    }
+    result
+}
+
+fn serve(
+    args: &AgentArgs,
+    scenario: &Scenario,
+    run: &Run,
+    rate_hz: f64,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<()> {
+    let n = scenario.n();
+    let ports = AgentPorts::open(run, args.id, n)?;
     let mut agent = scripted::Scripted::new(
-        agent_pipeline::boot_agent(&scenario, args.id),
+        agent_pipeline::boot_agent(scenario, args.id),
         args.id,
         &scenario.faults,
     );
     let exit = wire::serve(
-        &run,
+        run,
         &ports,
         &mut agent,
         AgentRun {
@@ -65,7 +82,7 @@ fn run(args: &AgentArgs) -> Result<()> {
             rate_hz,
             config_hash: scenario.config_hash(),
         },
-        &stop,
+        stop,
     )?;
     if exit == AgentExit::RunEnded {
         tracing::info!(id = args.id, "world-sim ended the run");

@@ -502,6 +502,59 @@ fn a_live_run_id_or_agent_id_is_refused_by_name() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// World-sim and six agents started by hand (no launcher to clean up after them) leave
+/// nothing in /dev/shm: each removes its node, and the last one out the run's management
+/// segment (it used to stay until the next launch).
+#[test]
+fn a_hand_run_world_sim_and_agents_leave_nothing_behind() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let (scenario, _) = sim::load_checked(&config(), &["duration=3".to_owned()]).unwrap();
+    let resolved = dir.path().join("config.toml");
+    std::fs::write(&resolved, scenario.to_toml()).unwrap();
+    let bin = root().join("target/release");
+    let run_id = "t-by-hand";
+    let mut world = Command::new(bin.join("world-sim"))
+        .arg("--config")
+        .arg(&resolved)
+        .args(["--run-id", run_id, "--out"])
+        .arg(dir.path().join("run"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut agents: Vec<Child> = (0..scenario.n())
+        .map(|i| {
+            Command::new(bin.join("agent"))
+                .arg("--config")
+                .arg(&resolved)
+                .args(["--id", &i.to_string(), "--run-id", run_id])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let reap = |child: &mut Child, who: &str| loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("{who} did not end");
+        }
+        thread::sleep(Duration::from_millis(20));
+    };
+    assert!(reap(&mut world, "world-sim").success());
+    for (i, a) in agents.iter_mut().enumerate() {
+        assert!(reap(a, &format!("agent {i}")).success());
+    }
+    let run = wire::Run::new(run_id, 0).unwrap();
+    let left = wire::leftover_files(run.config(), &run.prefix());
+    assert!(left.is_empty(), "{left:?}");
+}
+
 /// Sends `sig` to agent 3 a little into a 60 s run.
 fn signal_agent_mid_run(
     sig: &str,

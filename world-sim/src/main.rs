@@ -88,9 +88,41 @@ fn run(args: &Args) -> Result<u8> {
         .clone()
         .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
     let mode: wire::Mode = args.run.mode.into();
+    let result = serve(args, &scenario, &run, &run_id, &out, mode);
+    // Its node is gone with the ports; the last process of the run out also removes the
+    // run's management segment, so a hand-run world-sim leaves nothing in /dev/shm.
+    close_own_run(&run);
+    result
+}
 
+/// Removes what this process's run left, once no node of it is alive (otherwise the last
+/// process out does it, or the launcher).
+pub fn close_own_run(run: &Run) {
+    match wire::close_run(run.config(), &run.prefix()) {
+        Ok(left) if !left.is_empty() => {
+            tracing::debug!(
+                "{} file(s) of run {} left to its other processes",
+                left.len(),
+                run.id()
+            )
+        }
+        Ok(_) => {}
+        Err(e) => tracing::warn!("cleanup of run {}: {e}", run.id()),
+    }
+}
+
+fn serve(
+    args: &Args,
+    scenario: &scenario::Scenario,
+    run: &Run,
+    run_id: &str,
+    out: &std::path::Path,
+    mode: wire::Mode,
+) -> Result<u8> {
+    let scenario = scenario.clone();
+    let out = out.to_path_buf();
     let stop = cli_args::stop_flag()?;
-    let mut ports = WorldPorts::open(&run, scenario.n())?;
+    let mut ports = WorldPorts::open(run, scenario.n())?;
     let truth = ports.truth.take().expect("opened with the ports");
     eprintln!(
         "world-sim: run {run_id}, {} agents, {} mode, run directory {}",
@@ -98,7 +130,7 @@ fn run(args: &Args) -> Result<u8> {
         mode.as_str(),
         out.display()
     );
-    let mut team = IpcTeam::new(run, ports, mode, scenario.rates.agent_hz);
+    let mut team = IpcTeam::new(run.clone(), ports, mode, scenario.rates.agent_hz);
     team.boot(
         scenario.config_hash(),
         Duration::from_secs_f64(args.run.startup_timeout.max(0.1)),
@@ -110,7 +142,7 @@ fn run(args: &Args) -> Result<u8> {
         return Ok(4);
     }
     let started = Instant::now();
-    let mut recorder = Recorder::create(&scenario, &out, mode.as_str(), Some(&run_id))?;
+    let mut recorder = Recorder::create(&scenario, &out, mode.as_str(), Some(run_id))?;
     let mut world = World::new(&scenario);
     let outcome = sim::drive(
         &mut world,
