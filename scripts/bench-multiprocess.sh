@@ -30,4 +30,17 @@ printf '%-44s p50 %.0f us, p99 %.0f us; %s dropped, %s late commands\n' "realtim
   "$(field "$tmp/rt/summary.json" loop_jitter_p50_us)" "$(field "$tmp/rt/summary.json" loop_jitter_p99_us)" \
   "$(field "$tmp/rt/summary.json" messages_dropped)" "$(field "$tmp/rt/summary.json" messages_late)"
 
+# The default scenario in realtime at its 1 kHz, 60 s: the share of agent ticks whose
+# command did not reach world-sim in time (issue 11 aims at < 1 %).
+RIGIDSWARM_NO_BUILD=1 scripts/launch.sh "$config" --mode realtime --duration 60 --out "$tmp/rt1k" > /dev/null 2>&1
+python3 - "$tmp/rt1k/summary.json" "$tmp/rt1k/config.toml" <<'PY'
+import json, sys, tomllib
+s = json.load(open(sys.argv[1]))
+c = tomllib.load(open(sys.argv[2], "rb"))
+ticks = s["duration_s"] * c["rates"]["agent_hz"] * len(c["agents"]["positions"])
+print(f"{'realtime mode at 1 kHz, 60 s, missed commands':<44} {s['messages_dropped']} of {ticks:.0f} agent ticks "
+      f"({100 * s['messages_dropped'] / ticks:.2f} %), {s['messages_late']} late; "
+      f"jitter p50 {s['loop_jitter_p50_us']:.0f} us, p99 {s['loop_jitter_p99_us']:.0f} us")
+PY
+
 cargo bench --quiet -p wire --bench latency 2> /dev/null | grep -v "^$"

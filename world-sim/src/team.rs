@@ -366,9 +366,9 @@ impl IpcTeam {
         if self.last_liveness.elapsed() >= LIVENESS_PERIOD {
             self.check_liveness()?;
         }
-        // The first tick wakes the agents out of their boot wait; afterwards they poll on
-        // their own clocks.
-        self.publish(measurements, tick == 0)?;
+        // Every tick wakes the agents: each steps on the measurements as they arrive, so
+        // its command is in before the next tick.
+        self.publish(measurements, true)?;
         self.collect_commands();
         Ok(Exchange::Commands)
     }

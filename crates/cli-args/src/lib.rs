@@ -74,7 +74,8 @@ pub enum ModeArg {
     /// Tick k's measurements go out only after every live agent's command for k − 1:
     /// deterministic, as fast as the machine allows, the same numbers as `swarm sim`.
     Lockstep,
-    /// World-sim ticks on the wall clock; agents step at their own rate on the latest data.
+    /// World-sim ticks on the wall clock and wakes the agents; each steps on a new
+    /// measurement as it arrives, on its own clock with the latest data otherwise.
     Realtime,
 }
 

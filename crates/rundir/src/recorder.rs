@@ -81,6 +81,15 @@ struct Files {
     stats: Accumulator,
 }
 
+/// The writer runs behind the loop (a bounded channel in between): on a busy machine the
+/// loop, and in realtime the agents' steps, come first. Linux nice values are per thread.
+fn lower_this_threads_priority() {
+    // SAFETY: setpriority on the calling thread (who = 0) only changes its nice value.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
+    }
+}
+
 /// Rate of the 3D scene in `run.mcap`, Hz (at most the log rate).
 const SCENE_HZ: f64 = 10.0;
 
@@ -459,7 +468,10 @@ impl Recorder {
         let (jobs, receiver) = mpsc::sync_channel(8192 / BATCH);
         let writer = std::thread::Builder::new()
             .name("recorder".to_owned())
-            .spawn(move || files.run(receiver))
+            .spawn(move || {
+                lower_this_threads_priority();
+                files.run(receiver)
+            })
             .map_err(RunDirError::io(dir))?;
         let recorder = Self {
             scenario: scenario.clone(),

@@ -104,6 +104,9 @@ fn send(process: &Process, signal: i32) {
     }
 }
 
+/// Nice value of the agent processes in realtime mode (world-sim keeps 0).
+const REALTIME_AGENT_NICE: libc::c_int = 5;
+
 /// Runs the launch; returns the exit status.
 pub fn run(args: &LaunchArgs) -> Result<u8> {
     let (scenario, _) = sim::load_checked(&args.config, &args.scenario.assignments())?;
@@ -173,6 +176,19 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             .arg(&resolved)
             .args(["--id", &i.to_string(), "--run-id", &run_id, "--mode", mode])
             .args(["--log-level", level]);
+        if mode == "realtime" {
+            // World-sim's tick comes first on a busy machine: when it wakes late it runs
+            // ticks back to back and every agent misses one. The agents, each a short
+            // step per tick, still get the CPU they need.
+            use std::os::unix::process::CommandExt;
+            // SAFETY: only setpriority between fork and exec (async-signal-safe).
+            unsafe {
+                agent.pre_exec(|| {
+                    libc::setpriority(libc::PRIO_PROCESS, 0, REALTIME_AGENT_NICE);
+                    Ok(())
+                });
+            }
+        }
         commands.push((format!("agent {i}"), agent));
     }
     let mut processes = Vec::with_capacity(commands.len());

@@ -1,5 +1,6 @@
 //! An agent's side of a run, for any [`AgentStep`]: the boot handshake, then one step per
-//! measurement message (lockstep) or at its own rate on the latest data (realtime).
+//! measurement message (lockstep) or, in realtime, on each new measurement as it arrives
+//! (at most at twice its rate) and on its own clock with the latest data otherwise.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -59,9 +60,9 @@ const WORLD_CHECK_PERIOD: Duration = Duration::from_millis(300);
 pub const STATE_MAX_AGE: Duration =
     Duration::from_millis((messages::STATE_MAX_AGE_S * 1000.0) as u64);
 
-/// Realtime: an agent this far behind its own clock (it was stopped or starved of CPU)
-/// skips the steps it missed instead of running them back to back on one measurement;
-/// world-sim held its robot meanwhile, so there is no motion to catch up on.
+/// Realtime: an agent that steps this late (it was stopped or starved of CPU) says so; it
+/// never runs the missed steps back to back on one measurement: world-sim held its robot
+/// meanwhile, so there is no motion to catch up on.
 pub const RESYNC_AFTER: Duration = Duration::from_millis(50);
 
 struct Session<'a> {
@@ -254,8 +255,9 @@ fn realtime(
     let period = Duration::from_secs_f64(1.0 / rate);
     let max_age_ticks = (STATE_MAX_AGE.as_secs_f64() * rate).ceil() as i64;
     let mut latest = first;
-    let mut start = Instant::now();
-    let mut k: u32 = 0;
+    // The first measurement is fresh: step on it at once.
+    let mut stepped_tick = i64::MIN;
+    let mut last_step = Instant::now() - period;
     loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(AgentExit::Stopped);
@@ -266,28 +268,36 @@ fn realtime(
             }
             latest = msg;
         }
-        let _ = session.ports.wake.try_wait(|_| {});
-        session.check_world()?;
-        session.drain_states()?;
-        let states = fresh_states(&session.histories, latest.tick, max_age_ticks);
-        let out = agent.step(1.0 / rate, &latest.to_measurements(), &states);
-        session.publish(&out.state, latest.tick, &out.command)?;
-        // The next step is due at a fixed phase of the agent's own clock, so a late
-        // wake-up does not shift every later step.
-        k = k.wrapping_add(1);
-        let due = start + period * k;
         let now = Instant::now();
-        if due > now {
-            std::thread::sleep(due - now);
-        } else if now - due > RESYNC_AFTER {
-            tracing::warn!(
-                id = session.ports.id,
-                behind_s = (now - due).as_secs_f64(),
-                "agent fell behind its clock (stopped or starved): skipping the missed steps"
-            );
-            start = now;
-            k = 0;
+        let since = now - last_step;
+        // A new measurement is stepped on as soon as it is here (world-sim wakes the
+        // agents every tick), at most twice the agent's own rate; without one, the agent
+        // steps on its own clock with the latest it has. Its command then reaches
+        // world-sim within the tick instead of at a phase of its own.
+        let fresh = latest.tick > stepped_tick;
+        if (fresh && since >= period / 2) || since >= period {
+            if since > RESYNC_AFTER + period {
+                tracing::warn!(
+                    id = session.ports.id,
+                    behind_s = since.as_secs_f64(),
+                    "agent stepped late (stopped or starved): the steps it missed are skipped"
+                );
+            }
+            session.check_world()?;
+            session.drain_states()?;
+            let states = fresh_states(&session.histories, latest.tick, max_age_ticks);
+            let out = agent.step(1.0 / rate, &latest.to_measurements(), &states);
+            session.publish(&out.state, latest.tick, &out.command)?;
+            stepped_tick = latest.tick;
+            last_step = now;
+            continue;
         }
+        let until_due = if fresh {
+            period / 2 - since
+        } else {
+            period - since
+        };
+        wait(&session.ports.wake, until_due)?;
     }
 }
 

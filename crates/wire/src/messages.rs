@@ -15,7 +15,8 @@ pub const BOOT_TICK: i64 = -1;
 pub enum Mode {
     /// Tick k's measurements go out only after every live agent's command for k − 1.
     Lockstep = 0,
-    /// World-sim ticks on the wall clock; agents step at their own rate on the latest data.
+    /// World-sim ticks on the wall clock and wakes the agents; each steps on a new
+    /// measurement as it arrives, on its own clock with the latest data otherwise.
     Realtime = 1,
 }
 
