@@ -196,6 +196,24 @@ fn assert_same_files(multi: &Path, single: &Path, files: &[&str], case: &str) {
     }
 }
 
+/// `robot`'s reference x in `truth.csv` at the logged instants strictly inside (from, to).
+fn reference_x(out: &Path, robot: usize, from: f64, to: f64) -> Vec<f64> {
+    let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    let name = format!("robot{robot}_ref_x_m");
+    let col = header.iter().position(|h| *h == name).unwrap();
+    truth
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| {
+            let t: f64 = r[0].parse().unwrap();
+            t > from && t < to
+        })
+        .map(|r| r[col].parse().unwrap())
+        .collect()
+}
+
 fn alive(pid: i32) -> bool {
     Path::new(&format!("/proc/{pid}")).exists()
         && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
@@ -367,19 +385,7 @@ fn realtime_a_stalled_agents_robot_is_held_at_hover_until_it_resumes() {
         .unwrap_or_else(|| panic!("no resume event after the stall:\n{events}"));
     assert!(resumed - held > 0.5, "held {held} s, resumed {resumed} s");
     // While held, robot 3's reference point does not move.
-    let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
-    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == "robot3_ref_x_m").unwrap();
-    let during: Vec<f64> = truth
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .filter(|r| {
-            let t: f64 = r[0].parse().unwrap();
-            t > held + 0.05 && t < resumed - 0.05
-        })
-        .map(|r| r[col].parse().unwrap())
-        .collect();
+    let during = reference_x(&out, 3, held + 0.05, resumed - 0.05);
     assert!(during.len() > 5, "{} rows while held", during.len());
     assert!(
         during.iter().all(|x| *x == during[0]),
@@ -650,16 +656,7 @@ fn with_continue_the_run_completes_unsound_and_the_dead_agents_robot_hovers() {
         .parse()
         .unwrap();
     // Its reference point holds still from the death on (the quadrotor hovers at it).
-    let truth = std::fs::read_to_string(launch.out.join("truth.csv")).unwrap();
-    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == "robot3_ref_x_m").unwrap();
-    let after: Vec<f64> = truth
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .filter(|r| r[0].parse::<f64>().unwrap() > death + 0.1)
-        .map(|r| r[col].parse().unwrap())
-        .collect();
+    let after = reference_x(&launch.out, 3, death + 0.1, f64::INFINITY);
     assert!(after.len() > 10);
     assert!(
         after.iter().all(|x| *x == after[0]),

@@ -365,6 +365,14 @@ impl Scenario {
 
         for (k, fault) in self.faults.iter().enumerate() {
             let key = |field: &str| format!("faults[{k}].{field}");
+            let agent_exists = |agent: usize| {
+                require(
+                    agent < n,
+                    key("agent"),
+                    agent,
+                    &format!("must index one of the {n} agents"),
+                )
+            };
             require(
                 fault.at() >= 0.0 && fault.at() < self.duration,
                 key("at"),
@@ -375,22 +383,10 @@ impl Scenario {
                 Fault::Stall {
                     agent, duration, ..
                 } => {
-                    require(
-                        agent < n,
-                        key("agent"),
-                        agent,
-                        &format!("must index one of the {n} agents"),
-                    )?;
+                    agent_exists(agent)?;
                     positive(&key("duration"), duration)?;
                 }
-                Fault::Kill { agent, .. } => {
-                    require(
-                        agent < n,
-                        key("agent"),
-                        agent,
-                        &format!("must index one of the {n} agents"),
-                    )?;
-                }
+                Fault::Kill { agent, .. } => agent_exists(agent)?,
                 Fault::DropLink { link, duration, .. } => {
                     require(
                         link[0] < n && link[1] < n && link[0] != link[1],

@@ -381,6 +381,21 @@ fn event_times(dir: &Path, event: &str, subject: &str) -> Vec<f64> {
         .collect()
 }
 
+/// True λ7 above λmin at every logged instant outside [from, to).
+#[track_caller]
+fn assert_rigid_outside(dir: &Path, lambda_min: f64, from: f64, to: f64) {
+    let (header, rows) = read_csv(&dir.join("rigidity.csv"));
+    let lambda7 = header.iter().position(|h| h == "lambda7").unwrap();
+    for row in rows.iter().filter(|r| r[0] < from || r[0] >= to) {
+        assert!(
+            row[lambda7] > lambda_min,
+            "t = {}: lambda7 {}",
+            row[0],
+            row[lambda7]
+        );
+    }
+}
+
 /// The reference x of `robot` at every logged instant in [from, to).
 fn reference_x(dir: &Path, robot: usize, from: f64, to: f64) -> Vec<f64> {
     let (header, rows) = read_csv(&dir.join("truth.csv"));
@@ -426,16 +441,7 @@ fn a_scripted_stall_holds_the_robot_and_the_team_recovers_after_it() {
         "released robot moves again"
     );
     // Rigid before the stall and again within 2 s of its end.
-    let (header, rows) = read_csv(&dir.path().join("rigidity.csv"));
-    let lambda7 = header.iter().position(|h| h == "lambda7").unwrap();
-    for row in rows.iter().filter(|r| r[0] < 5.0 || r[0] >= 9.0) {
-        assert!(
-            row[lambda7] > s.lambda_min,
-            "t = {}: lambda7 {}",
-            row[0],
-            row[lambda7]
-        );
-    }
+    assert_rigid_outside(dir.path(), s.lambda_min, 5.0, 9.0);
     if s.lambda7_below_min_fraction > 0.0 {
         assert!(s.failures.contains(&"rigidity_lost".to_owned()));
     }
@@ -460,17 +466,10 @@ fn a_scripted_dropped_link_is_survived() {
     assert_eq!(event_times(dir.path(), "fault on", "0"), [5.0]);
     assert_eq!(event_times(dir.path(), "fault off", "0"), [7.0]);
     assert!(event_times(dir.path(), "edge lost", "1-3").is_empty());
+    assert_rigid_outside(dir.path(), s.lambda_min, 5.0, 9.0);
     let (header, rows) = read_csv(&dir.path().join("rigidity.csv"));
     let lambda7 = header.iter().position(|h| h == "lambda7").unwrap();
     let hat = header.iter().position(|h| h == "lambda7_hat_1").unwrap();
-    for row in rows.iter().filter(|r| r[0] < 5.0 || r[0] >= 9.0) {
-        assert!(
-            row[lambda7] > s.lambda_min,
-            "t = {}: lambda7 {}",
-            row[0],
-            row[lambda7]
-        );
-    }
     // The fault is felt: agent 1 estimates a framework without the link.
     let dip = rows
         .iter()
