@@ -10,7 +10,7 @@ use crate::controller::{
     eigenvalue_gradient, lambda7_gradient,
 };
 use crate::eigen::{eigenvector_rate, eigenvector8_rate, lambda7_hat, lambda8_hat, u2_bar, v2_bar};
-use crate::link_filter::LinkFilter;
+use crate::link_filter::{LinkFilter, sanitize};
 use crate::neighbours::sensed_neighbours;
 use crate::position::position_rate;
 
@@ -138,8 +138,16 @@ impl Agent {
         measurements: &Measurements,
         broadcasts: &[AgentState],
     ) -> AgentOutput {
-        let filtered = self.links.apply(measurements, dt, &self.config.weights);
+        let clean = sanitize(measurements, self.config.id, self.config.n);
+        let filtered = self.links.apply(&clean, dt, &self.config.weights);
         let measurements = &filtered;
+        // A neighbour's broadcast that is not finite, or not of this team, is not used.
+        let broadcasts: Vec<AgentState> = broadcasts
+            .iter()
+            .filter(|s| s.id < self.config.n && usable(s))
+            .copied()
+            .collect();
+        let broadcasts = broadcasts.as_slice();
         let cfg = &self.config;
         let own = self.state;
         let neighbours = sensed_neighbours(cfg.id, &own, &cfg.weights, measurements, broadcasts);
@@ -227,4 +235,18 @@ impl AgentStep for Agent {
     ) -> AgentOutput {
         Agent::step(self, dt, measurements, broadcasts)
     }
+}
+
+/// Whether every number of a neighbour's broadcast that the step reads is finite.
+fn usable(s: &AgentState) -> bool {
+    s.is_finite()
+        && s.collision_factor.is_finite()
+        && s.consensus_z
+            .iter()
+            .chain(&s.consensus_w)
+            .all(|x| x.is_finite())
+        && s.anchors
+            .iter()
+            .flatten()
+            .all(|(_, m)| m.iter().all(|x| x.is_finite()))
 }

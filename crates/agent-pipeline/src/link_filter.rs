@@ -27,6 +27,34 @@ struct Held {
     factor: f64,
 }
 
+/// What no sensor should give and no agent may act on: links to itself or to an id
+/// outside the team, ranges that are not finite and positive, clearances or gradients
+/// that are not finite, a non-finite operator input (taken as none). Left out here, so
+/// garbage on the wire never reaches the filters.
+pub(crate) fn sanitize(measured: &Measurements, id: usize, n: usize) -> Measurements {
+    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+    let mut m = measured.clone();
+    m.links.retain(|l| {
+        l.partner < n
+            && l.partner != id
+            && l.range.is_finite()
+            && l.range > 0.0
+            && l.los_clearance.is_none_or(f64::is_finite)
+            && finite(&l.los_gradient)
+    });
+    m.relative_positions
+        .retain(|(j, r)| *j < n && *j != id && finite(r));
+    if m.obstacle_clearance
+        .is_some_and(|(c, g)| !c.is_finite() || !finite(&g))
+    {
+        m.obstacle_clearance = None;
+    }
+    if !finite(&m.operator_input) {
+        m.operator_input = Vec3::zeros();
+    }
+    m
+}
+
 /// Per-partner memory of the last accepted measurement.
 #[derive(Debug, Clone)]
 pub(crate) struct LinkFilter {
