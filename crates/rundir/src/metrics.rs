@@ -183,8 +183,12 @@ pub fn motion_figures(paths: &[Vec<Vec3>], sample_hz: f64) -> MotionFigures {
 /// unreliable).
 pub const SMALL_GAP_SHARE: f64 = 0.05;
 
+/// Below this true λ7 the live team is not rigid: there is no rigidity eigenvalue to
+/// estimate, and e_λ / λ7 would only measure the division.
+pub const RIGID_LAMBDA7_FLOOR: f64 = 1e-6;
+
 /// The run's figures accumulated over its logged instants. Estimator figures count
-/// after the warm-up only.
+/// after the warm-up only; the e_λ figures only where the live team is rigid.
 #[derive(Debug, Clone)]
 pub struct Accumulator {
     warmup: f64,
@@ -256,10 +260,12 @@ impl Accumulator {
         self.tracking_error_max = self.tracking_error_max.max(figures.tracking_error);
         if input.time >= self.warmup {
             let errors = figures.position_error_values();
-            self.e_lambda.push(figures.e_lambda);
-            self.e_lambda_rel.push(figures.e_lambda_rel);
-            if figures.e_lambda8_rel.is_finite() {
-                self.e_lambda8_rel.push(figures.e_lambda8_rel);
+            if input.lambda7 > RIGID_LAMBDA7_FLOOR {
+                self.e_lambda.push(figures.e_lambda);
+                self.e_lambda_rel.push(figures.e_lambda_rel);
+                if figures.e_lambda8_rel.is_finite() {
+                    self.e_lambda8_rel.push(figures.e_lambda8_rel);
+                }
             }
             self.position_error.push(mean(&errors));
             self.position_error_max = self.position_error_max.max(max(&errors));

@@ -73,3 +73,42 @@ fn motion_figures_take_the_median_and_the_centroid_displacement() {
     let expected = Vec3::new(4.9, (-0.2 - 0.2) / 3.0, 0.0).norm();
     assert!((f.centroid_displacement - expected).abs() < 1e-12);
 }
+
+/// e_λ is the error of estimating the live team's rigidity eigenvalue: instants where the
+/// team is not rigid (λ7 ≈ 1e-14 after a death) have none, and would only blow e_λ / λ7
+/// up (the issue measured 1.1e13); they are left out of the e_λ figures.
+#[test]
+fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
+    use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
+    let positions = [Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+    let live = [true; 3];
+    let estimates: Vec<Option<Estimate>> = (0..3)
+        .map(|i| {
+            Some(Estimate {
+                position: positions[i],
+                lambda7_hat: 10.5,
+                lambda8_hat: 12.0,
+            })
+        })
+        .collect();
+    let mut accumulator = Accumulator::new(0.0, 5.0, 10.0);
+    for (k, lambda7) in [10.0, 10.0, 1e-14, 1e-14].into_iter().enumerate() {
+        let input = InstantInput {
+            time: k as f64 * 0.1,
+            lambda7,
+            lambda8: 12.0,
+            positions: &positions,
+            references: &positions,
+            live: &live,
+            estimates: &estimates,
+            special: 0,
+        };
+        let figures = instant_figures(&input);
+        accumulator.push(&input, &figures);
+    }
+    let f = accumulator.finish();
+    assert!((f.e_lambda_rel_mean - 0.05).abs() < 1e-12, "{}", f.e_lambda_rel_mean);
+    assert!((f.e_lambda_mean - 0.5).abs() < 1e-12);
+    // λ7 itself still says rigidity was lost.
+    assert_eq!(f.lambda7_below_min_fraction, 0.5);
+}
