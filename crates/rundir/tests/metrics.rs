@@ -80,7 +80,11 @@ fn motion_figures_take_the_median_and_the_centroid_displacement() {
 #[test]
 fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
     use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
-    let positions = [Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
+    let positions = [
+        Vec3::zeros(),
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+    ];
     let live = [true; 3];
     let estimates: Vec<Option<Estimate>> = (0..3)
         .map(|i| {
@@ -107,7 +111,11 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
         accumulator.push(&input, &figures);
     }
     let f = accumulator.finish();
-    assert!((f.e_lambda_rel_mean - 0.05).abs() < 1e-12, "{}", f.e_lambda_rel_mean);
+    assert!(
+        (f.e_lambda_rel_mean - 0.05).abs() < 1e-12,
+        "{}",
+        f.e_lambda_rel_mean
+    );
     assert!((f.e_lambda_mean - 0.5).abs() < 1e-12);
     // λ7 itself still says rigidity was lost.
     assert_eq!(f.lambda7_below_min_fraction, 0.5);

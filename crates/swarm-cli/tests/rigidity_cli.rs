@@ -213,3 +213,78 @@ fn help_explains_the_format() {
         assert!(help.contains(key), "--help lacks {key}");
     }
 }
+
+mod garbage {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+
+    use proptest::prelude::*;
+
+    fn number() -> impl Strategy<Value = String> {
+        prop_oneof![
+            4 => (-10.0f64..10.0).prop_map(|x| format!("{x}")),
+            1 => prop::sample::select(vec![
+                "1e308", "-1e308", "1e400", "NaN", "null", "\"x\"", "[]", "{}", "0", "-0",
+            ])
+            .prop_map(str::to_owned),
+        ]
+    }
+
+    fn point() -> impl Strategy<Value = String> {
+        prop_oneof![
+            6 => proptest::collection::vec(number(), 3).prop_map(|v| format!("[{}]", v.join(","))),
+            1 => proptest::collection::vec(number(), 0..5).prop_map(|v| format!("[{}]", v.join(","))),
+        ]
+    }
+
+    /// JSON-ish framework documents: good ones, wrong shapes, bad numbers, bad indices,
+    /// unknown keys, and plain text.
+    fn document() -> impl Strategy<Value = String> {
+        let positions = proptest::collection::vec(point(), 0..8)
+            .prop_map(|p| format!("\"positions\": [{}]", p.join(",")));
+        let edges = proptest::collection::vec((0i64..10, -1i64..10), 0..12).prop_map(|e| {
+            let pairs: Vec<String> = e.iter().map(|(a, b)| format!("[{a},{b}]")).collect();
+            format!("\"edges\": [{}]", pairs.join(","))
+        });
+        let weights = proptest::collection::vec(number(), 0..12)
+            .prop_map(|w| format!("\"weights\": [{}]", w.join(",")));
+        prop_oneof![
+            8 => (positions, proptest::option::of(edges), proptest::option::of(weights), any::<bool>())
+                .prop_map(|(p, e, w, extra)| {
+                    let mut parts = vec![p];
+                    parts.extend(e);
+                    parts.extend(w);
+                    if extra {
+                        parts.push("\"colour\": 1".to_owned());
+                    }
+                    format!("{{{}}}", parts.join(","))
+                }),
+            1 => "[ -~]{0,40}",
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Whatever JSON comes in, `swarm rigidity` answers (status 0) or refuses it with
+        /// one line (status 2); it never panics (101).
+        #[test]
+        fn any_document_is_answered_or_refused_in_one_line(doc in document()) {
+            let mut child = Command::new(env!("CARGO_BIN_EXE_swarm"))
+                .arg("rigidity")
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            child.stdin.take().unwrap().write_all(doc.as_bytes()).unwrap();
+            let out = child.wait_with_output().unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            match out.status.code() {
+                Some(0) => prop_assert!(serde_json::from_slice::<serde_json::Value>(&out.stdout).is_ok()),
+                Some(2) => prop_assert_eq!(stderr.trim_end().lines().count(), 1, "{}", stderr),
+                other => prop_assert!(false, "status {:?} for {}: {}", other, doc, stderr),
+            }
+        }
+    }
+}
