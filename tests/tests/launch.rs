@@ -182,6 +182,22 @@ impl Launch {
     }
 }
 
+/// The default scenario with `overrides`, in one process (`swarm sim`'s run), into `out`.
+fn run_in_process(overrides: &[&str], out: &Path) -> rundir::Summary {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let (scenario, _) = sim::load_checked(&config(), &overrides).unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: out,
+            progress: false,
+            stop: &stop,
+        },
+    )
+    .unwrap()
+}
+
 /// The files are byte for byte the same in the multi-process and the in-process run.
 fn assert_same_files(multi: &Path, single: &Path, files: &[&str], case: &str) {
     for file in files {
@@ -267,18 +283,8 @@ fn lockstep_run_holds_rigidity_and_equals_swarm_sim_bit_for_bit() {
     assert!(s["tracking_error_mean"].as_f64().unwrap() <= 0.05);
 
     // The same scenario in one process: identical time series.
-    let (scenario, _) = sim::load_checked(&config(), &["duration=10".to_owned()]).unwrap();
     let single = dir.path().join("single");
-    let stop = std::sync::atomic::AtomicBool::new(false);
-    sim::run(
-        &scenario,
-        &sim::RunOptions {
-            out_dir: &single,
-            progress: false,
-            stop: &stop,
-        },
-    )
-    .unwrap();
+    run_in_process(&["duration=10"], &single);
     assert_same_files(&out, &single, &["rigidity.csv", "truth.csv"], "lockstep");
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
@@ -416,19 +422,8 @@ fn a_scripted_kill_replays_bit_for_bit_in_lockstep() {
     assert!(!alive(agents[3]));
     assert_eq!(launch.summary()["completed"], true);
 
-    let (scenario, _) =
-        sim::load_checked(&config(), &["duration=6".to_owned(), fault.to_owned()]).unwrap();
     let single = dir.path().join("single");
-    let stop = std::sync::atomic::AtomicBool::new(false);
-    let summary = sim::run(
-        &scenario,
-        &sim::RunOptions {
-            out_dir: &single,
-            progress: false,
-            stop: &stop,
-        },
-    )
-    .unwrap();
+    let summary = run_in_process(&["duration=6", fault], &single);
     assert!(summary.failures.contains(&"rigidity_lost".to_owned()));
     assert_same_files(
         &out,

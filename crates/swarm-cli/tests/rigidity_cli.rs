@@ -215,9 +215,6 @@ fn help_explains_the_format() {
 }
 
 mod garbage {
-    use std::io::Write;
-    use std::process::{Command, Stdio};
-
     use proptest::prelude::*;
 
     fn number() -> impl Strategy<Value = String> {
@@ -270,15 +267,7 @@ mod garbage {
         /// one line (status 2); it never panics (101).
         #[test]
         fn any_document_is_answered_or_refused_in_one_line(doc in document()) {
-            let mut child = Command::new(env!("CARGO_BIN_EXE_swarm"))
-                .arg("rigidity")
-                .stdin(Stdio::piped())
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
-            child.stdin.take().unwrap().write_all(doc.as_bytes()).unwrap();
-            let out = child.wait_with_output().unwrap();
+            let out = super::swarm_rigidity(&doc);
             let stderr = String::from_utf8_lossy(&out.stderr);
             match out.status.code() {
                 Some(0) => prop_assert!(serde_json::from_slice::<serde_json::Value>(&out.stdout).is_ok()),
