@@ -105,7 +105,8 @@ fn finite(s: &AgentState) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(128))]
+    // A fixed seed: the same cases on every run and every machine (reproducible CI).
+    #![proptest_config(ProptestConfig { rng_seed: proptest::test_runner::RngSeed::Fixed(1), ..ProptestConfig::with_cases(128) })]
 
     #[test]
     fn garbage_in_never_panics_and_never_poisons_the_agent(

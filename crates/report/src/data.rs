@@ -20,6 +20,9 @@ pub enum ReportError {
     Plot { path: PathBuf, reason: String },
 }
 
+/// The largest magnitude a run directory's number may have.
+const MAX_MAGNITUDE: f64 = 1e15;
+
 /// One CSV file: its header and its columns as numbers (an empty field is NaN).
 #[derive(Debug, Clone)]
 pub struct Table {
@@ -69,6 +72,14 @@ impl Table {
                 if value.is_infinite() {
                     return Err(malformed(format!(
                         "row {}: {name} = {field:?} is not finite",
+                        line + 2
+                    )));
+                }
+                // No figure of a run comes near this (positions are within ±1e6 m); a
+                // plot axis over ±1e308 overflows the plotting library.
+                if value.abs() > MAX_MAGNITUDE {
+                    return Err(malformed(format!(
+                        "row {}: {name} = {field:?} is beyond ±{MAX_MAGNITUDE:e}",
                         line + 2
                     )));
                 }

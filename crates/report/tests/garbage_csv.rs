@@ -100,7 +100,8 @@ fn apply(text: &str, mutation: &Mutation) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    // A fixed seed: the same cases on every run and every machine (reproducible CI).
+    #![proptest_config(ProptestConfig { rng_seed: proptest::test_runner::RngSeed::Fixed(1), ..ProptestConfig::with_cases(24) })]
 
     #[test]
     fn a_damaged_run_directory_is_reported_or_refused_by_name(

@@ -261,7 +261,8 @@ mod garbage {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(64))]
+        // A fixed seed: the same cases on every run and every machine (reproducible CI).
+    #![proptest_config(ProptestConfig { rng_seed: proptest::test_runner::RngSeed::Fixed(1), ..ProptestConfig::with_cases(64) })]
 
         /// Whatever JSON comes in, `swarm rigidity` answers (status 0) or refuses it with
         /// one line (status 2); it never panics (101).
