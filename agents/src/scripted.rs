@@ -8,9 +8,12 @@ use scenario::Fault;
 /// An agent that freezes (`stall`) or dies by SIGKILL (`kill`) when its script says.
 pub struct Scripted<A> {
     inner: A,
-    /// `(at, seconds)` of each stall not yet carried out, and the kill time.
+    /// `(at, seconds)` of each stall not yet carried out, and the kill times.
     stalls: Vec<(f64, f64)>,
-    kill_at: Option<f64>,
+    kill_at: Vec<f64>,
+    /// The time of this process's first measurements: a restarted process carries out
+    /// only the faults scripted after it started.
+    started: Option<f64>,
 }
 
 impl<A: AgentStep> Scripted<A> {
@@ -32,11 +35,12 @@ impl<A: AgentStep> Scripted<A> {
                 Fault::Kill { agent, at } if agent == id => Some(at),
                 _ => None,
             })
-            .reduce(f64::min);
+            .collect();
         Self {
             inner,
             stalls,
             kill_at,
+            started: None,
         }
     }
 }
@@ -53,7 +57,8 @@ impl<A: AgentStep> AgentStep for Scripted<A> {
         broadcasts: &[AgentState],
     ) -> AgentOutput {
         let time = measurements.time;
-        if self.kill_at.is_some_and(|at| time >= at) {
+        let started = *self.started.get_or_insert(time);
+        if self.kill_at.iter().any(|&at| time >= at && at >= started) {
             tracing::warn!("scripted fault: killing this agent (SIGKILL) at t = {time:.3} s");
             // As a crash does: no clean-up, no goodbye; world-sim notices the dead node.
             // SAFETY: raise only sends a signal to this process.
@@ -61,6 +66,7 @@ impl<A: AgentStep> AgentStep for Scripted<A> {
                 libc::raise(libc::SIGKILL);
             }
         }
+        self.stalls.retain(|&(at, _)| at >= started);
         if let Some(k) = self.stalls.iter().position(|&(at, _)| time >= at) {
             let (_, seconds) = self.stalls.swap_remove(k);
             tracing::warn!(
@@ -69,5 +75,9 @@ impl<A: AgentStep> AgentStep for Scripted<A> {
             std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
         }
         self.inner.step(dt, measurements, broadcasts)
+    }
+
+    fn join_in_flight(&mut self) {
+        self.inner.join_in_flight();
     }
 }

@@ -130,7 +130,14 @@ fn serve(
         mode.as_str(),
         out.display()
     );
-    let mut team = IpcTeam::new(run.clone(), ports, mode, scenario.rates.agent_hz);
+    let mut team = IpcTeam::new(
+        run.clone(),
+        ports,
+        mode,
+        scenario.rates.agent_hz,
+        scenario.faults.clone(),
+        scenario.config_hash(),
+    );
     team.boot(
         scenario.config_hash(),
         Duration::from_secs_f64(args.run.startup_timeout.max(0.1)),
@@ -141,6 +148,7 @@ fn serve(
         team.wait_for_agents_to_leave(Duration::from_secs(2));
         return Ok(4);
     }
+    let world_kill_at = scenario::FaultScript::world_kill_at(scenario.faults.as_slice());
     let started = Instant::now();
     let mut recorder = Recorder::create(&scenario, &out, mode.as_str(), Some(run_id))?;
     let mut world = World::new(&scenario);
@@ -152,11 +160,7 @@ fn serve(
             stop: &stop,
             progress: false,
             // A scripted kill is meant: the run goes on with the others.
-            on_agent_death: if scenario
-                .faults
-                .iter()
-                .any(|f| matches!(f, scenario::Fault::Kill { .. }))
-            {
+            on_agent_death: if scenario::FaultScript::scripts_a_kill(scenario.faults.as_slice()) {
                 sim::OnAgentDeath::Continue
             } else {
                 args.run.on_agent_death.into()
@@ -166,6 +170,17 @@ fn serve(
             log_hz: scenario.rates.log_hz,
         },
         &mut |world| {
+            if world_kill_at.is_some_and(|at| world.time() >= at) {
+                tracing::warn!(
+                    "scripted fault: killing world-sim (SIGKILL) at t = {:.3} s",
+                    world.time()
+                );
+                // As a crash does: no summary, no goodbye; the agents notice the dead node.
+                // SAFETY: raise only sends a signal to this process.
+                unsafe {
+                    libc::raise(libc::SIGKILL);
+                }
+            }
             let _ = truth.send_copy(TruthMsg::new(
                 world.tick() as i64,
                 world.time(),

@@ -19,6 +19,9 @@ use wire::{
 /// the 1 s in which a dead agent must be noticed.
 const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
 
+/// How long a lockstep world-sim waits for a scripted restart's new process.
+const REJOIN_WAIT: Duration = Duration::from_secs(30);
+
 /// Realtime: [`messages::HOLD_AFTER_S`].
 const HOLD_AFTER: Duration = Duration::from_millis((messages::HOLD_AFTER_S * 1000.0) as u64);
 
@@ -36,6 +39,14 @@ struct Link {
     /// Realtime: consecutive ticks without a new command, and whether the robot is held.
     missed: u64,
     held: bool,
+    /// When it died (simulated time of the tick that noticed), while dead.
+    died_at: Option<f64>,
+    /// A "ready" came after the run began: a new process has the id (the old one died,
+    /// perhaps before the liveness check saw it).
+    rebooted: bool,
+    /// The process id of its node, once seen: another process under its name is a
+    /// restart (the old one died).
+    pid: Option<i32>,
 }
 
 impl Link {
@@ -50,6 +61,7 @@ impl Link {
         {
             if sample.tick == BOOT_TICK {
                 self.ready = Some(*sample);
+                self.rebooted |= self.command_tick >= 0;
             }
             if sample.tick > self.command_tick {
                 self.command = sample.velocity();
@@ -99,10 +111,24 @@ pub struct IpcTeam {
     /// Realtime: missed ticks after which a robot is held ([`HOLD_AFTER`]).
     hold_after_ticks: u64,
     stalls: Vec<Stall>,
+    /// The scenario's scripted faults (when a dead agent's restart is due) and the
+    /// run's config hash (a restarted agent must agree with it).
+    faults: Vec<scenario::Fault>,
+    config_hash: u64,
+    rejoins: Vec<usize>,
+    /// Simulated time of the tick being exchanged.
+    time: f64,
 }
 
 impl IpcTeam {
-    pub fn new(run: Run, mut ports: WorldPorts, mode: Mode, agent_hz: f64) -> Self {
+    pub fn new(
+        run: Run,
+        mut ports: WorldPorts,
+        mode: Mode,
+        agent_hz: f64,
+        faults: Vec<scenario::Fault>,
+        config_hash: u64,
+    ) -> Self {
         let links = std::mem::take(&mut ports.agents)
             .into_iter()
             .map(|p| Link {
@@ -114,6 +140,9 @@ impl IpcTeam {
                 latest: None,
                 missed: 0,
                 held: false,
+                died_at: None,
+                rebooted: false,
+                pid: None,
             })
             .collect::<Vec<_>>();
         Self {
@@ -132,7 +161,75 @@ impl IpcTeam {
             late: 0,
             hold_after_ticks: ((HOLD_AFTER.as_secs_f64() * agent_hz).ceil() as u64).max(2),
             stalls: Vec::new(),
+            faults,
+            config_hash,
+            rejoins: Vec::new(),
+            time: 0.0,
         }
+    }
+
+    /// Admits new processes of dead agents that said "ready" with this run's config and
+    /// mode: at once, or at their scripted restart. In lockstep a due scripted restart
+    /// is waited for (bounded), so that the run replays as `swarm sim` does.
+    fn admit_rejoins(&mut self, stop: &AtomicBool) -> Result<(), WireError> {
+        use scenario::FaultScript;
+        let time = self.time;
+        for i in 0..self.links.len() {
+            let Some(died_at) = self.links[i].died_at else {
+                continue;
+            };
+            let scripted = self.faults.as_slice().restart_after(i, died_at);
+            if scripted.is_some_and(|at| time < at - 1e-9) {
+                // Not due yet: its new process waits, ready, for its time.
+                continue;
+            }
+            let deadline = Instant::now() + REJOIN_WAIT;
+            loop {
+                let link = &mut self.links[i];
+                link.drain()?;
+                if let Some(ready) = link.ready {
+                    if ready.config_hash == self.config_hash
+                        && Mode::from_code(ready.mode) == Some(self.mode)
+                    {
+                        break;
+                    }
+                    let _ = link
+                        .ports
+                        .sense
+                        .send_copy(SenseMsg::end(BOOT_TICK, End::ConfigMismatch));
+                    let _ = link.ports.wake.notify();
+                    tracing::warn!(
+                        "a restarted agent {i} disagrees with the run's config or mode: refused"
+                    );
+                    link.ready = None;
+                }
+                let due = scripted.is_some() && self.mode == Mode::Lockstep;
+                if !due || Instant::now() > deadline || stop.load(Ordering::Relaxed) {
+                    if due {
+                        tracing::warn!(
+                            "agent {i}'s scripted restart did not come within {REJOIN_WAIT:?}: going on without it"
+                        );
+                        // Not waited for again.
+                        self.links[i].died_at = Some(f64::INFINITY);
+                    }
+                    break;
+                }
+                wire::wait(&self.ports.listener, Duration::from_millis(20))?;
+            }
+            let link = &mut self.links[i];
+            if link.ready.is_some() && link.died_at.is_some_and(f64::is_finite) {
+                link.alive = true;
+                link.died_at = None;
+                link.command = Vec3::zeros();
+                link.command_tick = BOOT_TICK;
+                link.missed = 0;
+                link.held = false;
+                link.rebooted = false;
+                link.pid = None;
+                self.rejoins.push(i);
+            }
+        }
+        Ok(())
     }
 
     /// Waits until every agent has broadcast its boot state and said "ready" with this
@@ -179,6 +276,9 @@ impl IpcTeam {
                 .iter()
                 .all(|l| l.ready.is_some() && l.latest.is_some())
             {
+                // Which process each agent is: another one under its name later is a
+                // restart.
+                self.check_liveness()?;
                 return Ok(());
             }
             if stop.load(Ordering::Relaxed) {
@@ -225,16 +325,30 @@ impl IpcTeam {
         }
     }
 
-    /// Marks agents whose process is gone (node dead or absent); their stale resources
-    /// are removed through iceoryx2.
+    /// Marks agents whose process is gone (node dead or absent, or a new process with
+    /// its id said "ready"); their stale resources are removed through iceoryx2.
     fn check_liveness(&mut self) -> Result<(), WireError> {
         self.last_liveness = Instant::now();
         let nodes = wire::list_nodes(self.run.config())?;
         let mut any = false;
         for (i, link) in self.links.iter_mut().enumerate() {
             let name = format!("agent-{i}");
-            if link.alive && !nodes.iter().any(|node| node.alive && node.name == name) {
+            let node = nodes.iter().find(|node| {
+                node.alive && node.name == name && (link.pid.is_none() || node.pid == link.pid)
+            });
+            if link.alive && link.pid.is_none() {
+                link.pid = node.and_then(|n| n.pid);
+            }
+            let gone = node.is_none();
+            if link.alive && (gone || link.rebooted) {
+                link.pid = None;
                 link.alive = false;
+                link.died_at = Some(self.time);
+                // A new process must say "ready" (again, if it already did).
+                if !std::mem::take(&mut link.rebooted) {
+                    link.ready = None;
+                }
+                link.latest = None;
                 link.command = Vec3::zeros();
                 self.deaths.push(i);
                 any = true;
@@ -299,8 +413,11 @@ impl IpcTeam {
             if stop.load(Ordering::Relaxed) {
                 return Ok(Exchange::Stopped);
             }
-            if self.last_liveness.elapsed() >= LIVENESS_PERIOD {
+            if self.last_liveness.elapsed() >= LIVENESS_PERIOD
+                || self.links.iter().any(|l| l.alive && l.rebooted)
+            {
                 self.check_liveness()?;
+                continue;
             }
             wire::wait(&self.ports.listener, LIVENESS_PERIOD)?;
         }
@@ -363,7 +480,9 @@ impl IpcTeam {
                 }
             }
         }
-        if self.last_liveness.elapsed() >= LIVENESS_PERIOD {
+        if self.last_liveness.elapsed() >= LIVENESS_PERIOD
+            || self.links.iter().any(|l| l.alive && l.rebooted)
+        {
             self.check_liveness()?;
         }
         // Every tick wakes the agents: each steps on the measurements as they arrive, so
@@ -392,6 +511,10 @@ impl Team for IpcTeam {
         measurements: &[Measurements],
         stop: &AtomicBool,
     ) -> Result<Exchange, TeamError> {
+        self.time = measurements.first().map_or(self.time, |m| m.time);
+        if self.links.iter().any(|l| l.died_at.is_some()) {
+            self.admit_rejoins(stop).map_err(team_error)?;
+        }
         match self.mode {
             Mode::Lockstep => self.lockstep(tick, measurements, stop),
             Mode::Realtime => self.realtime(tick, measurements),
@@ -401,6 +524,10 @@ impl Team for IpcTeam {
 
     fn take_deaths(&mut self) -> Vec<usize> {
         std::mem::take(&mut self.deaths)
+    }
+
+    fn take_rejoins(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.rejoins)
     }
 
     fn take_stalls(&mut self) -> Vec<Stall> {

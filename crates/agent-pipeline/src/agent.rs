@@ -11,6 +11,7 @@ use crate::controller::{
 };
 use crate::eigen::{eigenvector_rate, eigenvector8_rate, lambda7_hat, lambda8_hat, u2_bar, v2_bar};
 use crate::link_filter::{LinkFilter, sanitize};
+use crate::membership::{JoinStep, Joiner, merge_heard};
 use crate::neighbours::sensed_neighbours;
 use crate::position::position_rate;
 
@@ -78,6 +79,13 @@ pub struct Agent {
     state: AgentState,
     anchors: AnchorChoice,
     links: LinkFilter,
+    /// Set by [`Agent::join_in_flight`]: the next steps boot the estimates from the
+    /// neighbours ([`crate::membership`]) before anything else.
+    joining: Option<Joiner>,
+    /// The robots counted alive at the last step, and until when the agent hovers since
+    /// that count last changed (`controller.settle_time`).
+    counted: usize,
+    hold_until: f64,
 }
 
 impl Agent {
@@ -108,15 +116,36 @@ impl Agent {
             lambda8_hat: 0.0,
             collision_factor: 1.0,
             anchors: [None; MAX_ANCHORS],
+            heard: messages::boot_heard(config.n),
+            joined: true,
         };
         state.lambda7_hat = lambda7_hat(&config.gains, &state.consensus_z);
         state.lambda8_hat = lambda8_hat(&config.gains, &state.consensus_z);
+        let counted = config.n;
         Self {
             links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
             config,
             state,
             anchors: AnchorChoice::default(),
+            joining: None,
+            counted,
+            hold_until: f64::NEG_INFINITY,
         }
+    }
+
+    /// This agent (re)starts in a run already under way: instead of its boot guesses it
+    /// takes its estimates from its neighbours at its first steps, and until it can
+    /// (fewer than [`crate::MIN_BOOT_NEIGHBOURS`] neighbours in reach) it commands hover
+    /// and broadcasts `joined = false`.
+    pub fn join_in_flight(&mut self) {
+        self.joining = Some(Joiner::default());
+        self.state.joined = false;
+        self.state.heard = [-1.0; messages::MAX_TEAM];
+    }
+
+    /// Whether this agent is still waiting to boot from its neighbours.
+    pub fn is_joining(&self) -> bool {
+        self.joining.is_some()
     }
 
     pub fn config(&self) -> &AgentConfig {
@@ -141,16 +170,65 @@ impl Agent {
         let clean = sanitize(measurements, self.config.id, self.config.n);
         let filtered = self.links.apply(&clean, dt, &self.config.weights);
         let measurements = &filtered;
-        // A neighbour's broadcast that is not finite, or not of this team, is not used.
+        // A neighbour's broadcast that is not finite, not of this team or not yet joined
+        // is not used.
         let broadcasts: Vec<AgentState> = broadcasts
             .iter()
-            .filter(|s| s.id < self.config.n && usable(s))
+            .filter(|s| s.id < self.config.n && s.joined && usable(s))
             .copied()
             .collect();
         let broadcasts = broadcasts.as_slice();
+        if let Some(joiner) = &mut self.joining {
+            // The filtered links need two agreeing ranges: a joining agent boots on the
+            // clean ones of this tick.
+            match joiner.step(self.config.id, &clean, broadcasts) {
+                JoinStep::Booted(boot) => {
+                    let state = &mut self.state;
+                    state.position = boot.position;
+                    state.eigenvector = boot.eigenvector;
+                    state.eigenvector8 = boot.eigenvector8;
+                    state.consensus_z = boot.consensus_z;
+                    state.consensus_w = [0.0; CHANNELS];
+                    state.heard = boot.heard;
+                    state.joined = true;
+                    state.lambda7_hat = lambda7_hat(&self.config.gains, &state.consensus_z);
+                    state.lambda8_hat = lambda8_hat(&self.config.gains, &state.consensus_z);
+                    self.joining = None;
+                    self.counted = state.live_count(measurements.time, self.config.n);
+                    self.hold_until = measurements.time + self.config.controller.settle_time;
+                }
+                step @ (JoinStep::Wait | JoinStep::Probe(_)) => {
+                    let command = match step {
+                        JoinStep::Probe(velocity) => velocity,
+                        _ => Vec3::zeros(),
+                    };
+                    self.state.tick = measurements.tick;
+                    return AgentOutput {
+                        command,
+                        state: self.state,
+                    };
+                }
+            }
+        }
         let cfg = &self.config;
         let own = self.state;
         let neighbours = sensed_neighbours(cfg.id, &own, &cfg.weights, measurements, broadcasts);
+        let heard = merge_heard(
+            &own.heard,
+            cfg.id,
+            measurements.time,
+            neighbours.iter().map(|nb| nb.state.heard),
+        );
+        // The team size of every normalisation: the robots this agent knows alive.
+        let n_live = {
+            let probe = AgentState { heard, ..own };
+            probe.live_count(measurements.time, cfg.n)
+        };
+        if n_live != self.counted {
+            self.counted = n_live;
+            self.hold_until = measurements.time + cfg.controller.settle_time;
+        }
+        let holding = measurements.time < self.hold_until;
         let (c_i, grad_c_i) = collision_factor(&cfg.weights, &neighbours, measurements);
         let weights: Vec<(f64, Vec3)> = neighbours
             .iter()
@@ -159,16 +237,18 @@ impl Agent {
         let z = &own.consensus_z;
         let v_rate = eigenvector_rate(
             cfg,
+            n_live,
             &own.position,
             &own.eigenvector,
             z,
             &neighbours,
             &weights,
         );
-        let gradient7 = lambda7_gradient(cfg.n, &own.eigenvector, v2_bar(z), &neighbours, &weights);
-        let lambda8 = (3.0 * cfg.n as f64 * u2_bar(z) > NORM_FLOOR).then(|| {
+        let gradient7 =
+            lambda7_gradient(n_live, &own.eigenvector, v2_bar(z), &neighbours, &weights);
+        let lambda8 = (3.0 * n_live as f64 * u2_bar(z) > NORM_FLOOR).then(|| {
             let gradient8 = eigenvalue_gradient(
-                cfg.n,
+                n_live,
                 &own.eigenvector8,
                 u2_bar(z),
                 &neighbours,
@@ -178,10 +258,15 @@ impl Agent {
             (own.lambda8_hat, gradient8)
         });
         let (level, gradient) = controlled_level(cfg, (own.lambda7_hat, gradient7), lambda8);
-        let team = TeamSums::from_consensus(cfg.n, z);
-        let command = command(cfg, level, &gradient, &team, measurements);
+        let team = TeamSums::from_consensus(n_live, z);
+        let command = if holding {
+            Vec3::zeros()
+        } else {
+            command(cfg, level, &gradient, &team, measurements)
+        };
         let u_rate = eigenvector8_rate(
             cfg,
+            n_live,
             &own.position,
             (&own.eigenvector, &own.eigenvector8),
             z,
@@ -209,6 +294,7 @@ impl Agent {
         next.lambda7_hat = lambda7_hat(&cfg.gains, &next.consensus_z);
         next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
         next.collision_factor = c_i;
+        next.heard = heard;
         next.anchors = if cfg.is_special() {
             self.anchors.choose(measurements)
         } else {
@@ -234,6 +320,10 @@ impl AgentStep for Agent {
         broadcasts: &[AgentState],
     ) -> AgentOutput {
         Agent::step(self, dt, measurements, broadcasts)
+    }
+
+    fn join_in_flight(&mut self) {
+        Agent::join_in_flight(self)
     }
 }
 

@@ -348,6 +348,8 @@ mod tests {
             lambda8_hat: 0.0,
             collision_factor: c,
             anchors: [None; MAX_ANCHORS],
+            heard: messages::boot_heard(messages::MAX_TEAM),
+            joined: true,
         }
     }
 

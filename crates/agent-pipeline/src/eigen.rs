@@ -38,6 +38,7 @@ pub(crate) fn lambda7_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
 /// the `W_ij` of `neighbours`, in order.
 pub(crate) fn eigenvector_rate(
     cfg: &AgentConfig,
+    n_live: usize,
     position: &Vec3,
     eigenvector: &Vec3,
     z: &[f64; CHANNELS],
@@ -45,7 +46,7 @@ pub(crate) fn eigenvector_rate(
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
     let g = cfg.gains;
-    -g.k1 * null_space_projection(cfg, position, z, 0)
+    -g.k1 * null_space_projection(cfg, n_live, position, z, 0)
         - g.k2 * rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector)
         - g.k3 * (v2_bar(z) - 1.0) * eigenvector
 }
@@ -56,6 +57,7 @@ pub(crate) fn eigenvector_rate(
 /// `𝓡̂ û = (k3/k2)(1 − ū2) û`: with v̂ the eigenvector of λ7, û is that of λ8.
 pub(crate) fn eigenvector8_rate(
     cfg: &AgentConfig,
+    n_live: usize,
     position: &Vec3,
     own: (&Vec3, &Vec3),
     z: &[f64; CHANNELS],
@@ -70,7 +72,7 @@ pub(crate) fn eigenvector8_rate(
     } else {
         Vec3::zeros()
     };
-    -g.k1 * (null_space_projection(cfg, position, z, U_NULL_SPACE) + deflation)
+    -g.k1 * (null_space_projection(cfg, n_live, position, z, U_NULL_SPACE) + deflation)
         - g.k2 * rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8)
         - g.k3 * (u2_bar(z) - 1.0) * eigenvector8
 }
@@ -78,9 +80,12 @@ pub(crate) fn eigenvector8_rate(
 /// Below this mean `‖v̂_i‖²` v̂ carries no direction to deflate by.
 const V_SQ_FLOOR: f64 = 1e-9;
 
-/// `(P x)_i` for the vector x whose `T_iᵀ x_i` averages start at channel `first`.
+/// `(P x)_i` for the vector x whose `T_iᵀ x_i` averages start at channel `first`, in a
+/// team of `n_live` robots (the paper's `TTᵀ` sums over them; the projector's averages
+/// do not depend on the count).
 fn null_space_projection(
     cfg: &AgentConfig,
+    n_live: usize,
     position: &Vec3,
     z: &[f64; CHANNELS],
     first: usize,
@@ -88,7 +93,7 @@ fn null_space_projection(
     let averages = Vector6::from_column_slice(&z[first..first + 6]);
     let block = null_space_block(position);
     match cfg.mode {
-        EstimatorMode::Paper => cfg.n as f64 * (block * averages),
+        EstimatorMode::Paper => n_live as f64 * (block * averages),
         EstimatorMode::Projected | EstimatorMode::Oracle => block * gram_solve(z, &averages),
     }
 }

@@ -20,12 +20,14 @@ mod consensus;
 mod controller;
 mod eigen;
 mod link_filter;
+mod membership;
 mod neighbours;
 mod oracle;
 mod position;
 
 pub use agent::{Agent, AgentConfig};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};
+pub use membership::MIN_BOOT_NEIGHBOURS;
 pub use messages::{
     AgentOutput, AgentState, AgentStep, LinkMeasurement, MAX_ANCHORS, Measurements,
 };

@@ -72,6 +72,8 @@ pub fn oracle_outputs(
         lambda8_hat: lambda8,
         collision_factor: c,
         anchors: [None; MAX_ANCHORS],
+        heard: messages::boot_heard(messages::MAX_TEAM),
+        joined: true,
     };
     // The collision factors first: c_j is what neighbour j would broadcast.
     let bare: Vec<AgentState> = (0..n).map(|i| state(i, 1.0)).collect();

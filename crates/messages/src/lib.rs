@@ -15,6 +15,16 @@ pub const HOLD_AFTER_S: f64 = 0.05;
 /// neighbour's frozen estimates are left out of the step).
 pub const STATE_MAX_AGE_S: f64 = 0.1;
 
+/// Largest team a run supports: the fixed capacity of every per-robot array that crosses
+/// between processes.
+pub const MAX_TEAM: usize = 16;
+
+/// Seconds without news of a robot (its own heartbeat, relayed hop by hop) after which its
+/// team mates count it gone: a dead or stalled agent leaves the team's normalisations.
+/// Far above the relay delay (one agent tick per hop), just above [`STATE_MAX_AGE_S`]
+/// (after which its broadcast is out of every step already).
+pub const MEMBER_TIMEOUT_S: f64 = 0.15;
+
 /// Consensus channels, each tracking the team average of one local quantity:
 /// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
 /// [`GRADIENT_SQ`] `‖ĝ_i‖²` and [`OPERATOR_RATE`] `ĝ_i·ξ*_i` (the barrier controller's
@@ -64,6 +74,13 @@ pub struct AgentState {
     pub collision_factor: f64,
     /// Special agent only: `(ι, m_ι)`, `(κ, m_κ)` with `m = p − p_ic` measured.
     pub anchors: [Option<(usize, Vec3)>; MAX_ANCHORS],
+    /// Membership without a centre: per robot id, the simulated time of the newest
+    /// heartbeat of it this agent knows (its own, or relayed by a neighbour: a
+    /// max-consensus); negative = never heard of.
+    pub heard: [f64; MAX_TEAM],
+    /// `false` while a (re)started agent has not yet booted its estimates from its
+    /// neighbours: its broadcast is not to be used.
+    pub joined: bool,
 }
 
 impl AgentState {
@@ -76,6 +93,28 @@ impl AgentState {
             && self.lambda7_hat.is_finite()
             && self.lambda8_hat.is_finite()
     }
+
+    /// The robots this agent counts alive at simulated time `time` among ids `0..n`:
+    /// those heard of within [`MEMBER_TIMEOUT_S`].
+    pub fn alive(&self, time: f64, n: usize) -> impl Iterator<Item = usize> + '_ {
+        (0..n.min(MAX_TEAM))
+            .filter(move |&k| self.heard[k] >= 0.0 && time - self.heard[k] <= MEMBER_TIMEOUT_S)
+    }
+
+    /// How many robots this agent counts alive at `time` (at least itself).
+    pub fn live_count(&self, time: f64, n: usize) -> usize {
+        self.alive(time, n).count().max(1)
+    }
+}
+
+/// The heartbeats of a team booted together at t = 0: every configured robot counts as
+/// heard of at the start.
+pub fn boot_heard(n: usize) -> [f64; MAX_TEAM] {
+    let mut heard = [-1.0; MAX_TEAM];
+    for h in heard.iter_mut().take(n) {
+        *h = 0.0;
+    }
+    heard
 }
 
 /// One step's result: the velocity command and the state to broadcast.
@@ -130,4 +169,8 @@ pub trait AgentStep {
         measurements: &Measurements,
         broadcasts: &[AgentState],
     ) -> AgentOutput;
+    /// Called once, before the first step, on an agent (re)started into a run already
+    /// under way: it has no boot state its neighbours share and should take its
+    /// estimates from them. The default does nothing (the boot guesses stand).
+    fn join_in_flight(&mut self) {}
 }

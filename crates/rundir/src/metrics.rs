@@ -196,6 +196,7 @@ pub struct Accumulator {
     log_hz: f64,
     /// Per robot, its real position at every logged instant.
     paths: Vec<Vec<Vec3>>,
+    times: Vec<f64>,
     lambda7: Vec<f64>,
     gap: Vec<f64>,
     e_lambda: Vec<f64>,
@@ -208,7 +209,7 @@ pub struct Accumulator {
 }
 
 /// What an [`Accumulator`] gives at the end of a run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct AccumulatedFigures {
     pub lambda7_min: f64,
     pub lambda7_below_min_fraction: f64,
@@ -226,6 +227,9 @@ pub struct AccumulatedFigures {
     /// Share of logged instants with `λ8 − λ7 < SMALL_GAP_SHARE · λ7`.
     pub lambda_gap_small_fraction: f64,
     pub motion: MotionFigures,
+    /// Each stretch of logged instants with true λ7 ≤ λmin: `[first such instant, first
+    /// instant back above]` (the last instant when the run ends below).
+    pub below_min: Vec<[f64; 2]>,
 }
 
 impl Accumulator {
@@ -235,6 +239,7 @@ impl Accumulator {
             lambda_min,
             log_hz,
             paths: Vec::new(),
+            times: Vec::new(),
             lambda7: Vec::new(),
             gap: Vec::new(),
             e_lambda: Vec::new(),
@@ -254,6 +259,7 @@ impl Accumulator {
         for (path, p) in self.paths.iter_mut().zip(input.positions) {
             path.push(*p);
         }
+        self.times.push(input.time);
         self.lambda7.push(input.lambda7);
         self.gap.push(input.lambda8 - input.lambda7);
         self.tracking_error.push(figures.tracking_error);
@@ -301,7 +307,27 @@ impl Accumulator {
             tracking_error_max: self.tracking_error_max,
             lambda_gap_small_fraction: share(small_gaps),
             motion: motion_figures(&self.paths, self.log_hz),
+            below_min: self.below_min_intervals(),
         }
+    }
+
+    fn below_min_intervals(&self) -> Vec<[f64; 2]> {
+        let mut intervals = Vec::new();
+        let mut start = None;
+        for (&t, &l) in self.times.iter().zip(&self.lambda7) {
+            match (start, l <= self.lambda_min) {
+                (None, true) => start = Some(t),
+                (Some(s), false) => {
+                    intervals.push([s, t]);
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        if let (Some(s), Some(&end)) = (start, self.times.last()) {
+            intervals.push([s, end]);
+        }
+        intervals
     }
 }
 

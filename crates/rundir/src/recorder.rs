@@ -329,15 +329,21 @@ impl Files {
             time,
             dir: self.dir.clone(),
         };
-        let spectrum = weighted_framework(live_positions, &live_pairs)
-            .map_err(|_| diverged())?
-            .spectrum();
-        let lambda7 = spectrum.lambda7();
-        let lambda8 = spectrum.lambda8().ok_or_else(diverged)?;
+        // Fewer than three live robots have no λ7 (3n − 6 < 2 non-trivial modes): not a
+        // rigid team, but not a divergence either.
+        let (lambda7, lambda8) = if live_positions.len() < 3 {
+            (0.0, 0.0)
+        } else {
+            let spectrum = weighted_framework(live_positions, &live_pairs)
+                .map_err(|_| diverged())?
+                .spectrum();
+            (spectrum.lambda7(), spectrum.lambda8().ok_or_else(diverged)?)
+        };
         let edges = live_pairs.iter().filter(|p| p.weight > 0.0).count();
+        // A joining agent's broadcast holds no estimate yet.
         let estimates: Vec<Option<Estimate>> = (0..n)
             .map(|i| {
-                state(i).map(|s| Estimate {
+                state(i).filter(|s| s.joined).map(|s| Estimate {
                     position: s.position,
                     lambda7_hat: s.lambda7_hat,
                     lambda8_hat: s.lambda8_hat,
@@ -410,6 +416,10 @@ pub struct Recorder {
     events_sent: usize,
     /// Agents whose process is alive (all, in one-process runs).
     live: Vec<bool>,
+    /// Per agent: since when its robot is held at hover (its agent silent).
+    held_since: Vec<Option<f64>>,
+    /// Per agent: how many robots it counted alive at the last logged instant.
+    counted: Vec<usize>,
 }
 
 impl Recorder {
@@ -488,6 +498,8 @@ impl Recorder {
             collisions_seen: 0,
             events_sent: 0,
             live: vec![true; n],
+            held_since: vec![None; n],
+            counted: vec![n; n],
         };
         recorder.write_meta()?;
         Ok(recorder)
@@ -513,6 +525,8 @@ impl Recorder {
         for s in states.iter().filter(|s| s.id < n) {
             by_id[s.id] = Some(*s);
         }
+        self.collect_events(world);
+        self.note_team_counts(world.time(), &by_id);
         let snapshot = Snapshot {
             time: world.time(),
             positions: world.positions(),
@@ -521,15 +535,50 @@ impl Recorder {
             clearances: world.clearances(),
             states: by_id,
             commands: commands.to_vec(),
-            live: self.live.clone(),
+            live: self.live_team(world.time()),
         };
         self.pending.push(snapshot);
         if self.pending.len() >= BATCH {
             let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH));
             self.send(Job::Samples(batch))?;
         }
-        self.collect_events(world);
         self.send_events()
+    }
+
+    /// The live team at `time`: agents alive whose robot is not held longer than their
+    /// team mates take to count them gone.
+    fn live_team(&self, time: f64) -> Vec<bool> {
+        self.live
+            .iter()
+            .zip(&self.held_since)
+            .map(|(&alive, since)| {
+                alive && since.is_none_or(|t| time - t <= messages::MEMBER_TIMEOUT_S + 1e-9)
+            })
+            .collect()
+    }
+
+    /// A "team count" event for each live, joined agent whose membership count changed.
+    fn note_team_counts(&mut self, time: f64, by_id: &[Option<AgentState>]) {
+        let n = by_id.len();
+        for (agent, state) in by_id.iter().enumerate() {
+            // A silent agent's frozen broadcast says nothing of the team now.
+            let Some(state) = state.filter(|s| {
+                s.joined && self.live[agent] && time - s.heard[agent] <= messages::MEMBER_TIMEOUT_S
+            }) else {
+                continue;
+            };
+            let alive: Vec<usize> = state.alive(time, n).collect();
+            let count = alive.len().max(1);
+            if count != self.counted[agent] {
+                self.counted[agent] = count;
+                let ids: Vec<String> = alive.iter().map(usize::to_string).collect();
+                self.events.push(Event {
+                    time,
+                    kind: EventKind::TeamCount { agent },
+                    detail: format!("{count} alive: {}", ids.join(" ")),
+                });
+            }
+        }
     }
 
     /// Takes the world's events and collisions since the last call into `events`.
@@ -602,10 +651,32 @@ impl Recorder {
         if let Some(alive) = self.live.get_mut(agent) {
             *alive = false;
         }
+        if let Some(since) = self.held_since.get_mut(agent) {
+            *since = None;
+        }
+        // A new process of it starts knowing nothing: its first count is news.
+        if let Some(counted) = self.counted.get_mut(agent) {
+            *counted = 0;
+        }
         self.events.push(Event {
             time,
             kind: EventKind::AgentDied { agent },
             detail: "process died; its robot hovers".to_owned(),
+        });
+        self.send_events()
+    }
+
+    /// Records a new process of a dead agent joining the run: the truth figures count its
+    /// robot again.
+    pub fn agent_rejoined(&mut self, world: &World, agent: usize) -> Result<(), RunDirError> {
+        self.collect_events(world);
+        if let Some(alive) = self.live.get_mut(agent) {
+            *alive = true;
+        }
+        self.events.push(Event {
+            time: world.time(),
+            kind: EventKind::AgentRejoined { agent },
+            detail: "a new process joined; it boots from its neighbours".to_owned(),
         });
         self.send_events()
     }
@@ -619,6 +690,11 @@ impl Recorder {
         missed_ticks: u64,
     ) -> Result<(), RunDirError> {
         self.collect_events(world);
+        // A robot held at hover for a silent agent leaves the live team once its team
+        // mates count it gone (after `MEMBER_TIMEOUT_S`), until its commands are back.
+        if let Some(since) = self.held_since.get_mut(agent) {
+            *since = held.then(|| world.time());
+        }
         self.events.push(if held {
             Event {
                 time: world.time(),

@@ -89,9 +89,55 @@ pub struct Summary {
     /// `swarm sim`, `swarm report` and world-sim then exit with status 5.
     #[serde(default)]
     pub failures: Vec<String>,
+    /// Every stretch of the run with true λ7 ≤ λmin: when it began and ended, and whether
+    /// it began within [`RECOVERY_ONSET_S`] of a change
+    /// of the live team (an agent died, rejoined, stalled or resumed) and ended within
+    /// [`RECOVERY_LIMIT_S`]: a bounded recovery, not a failure. Any other dip is
+    /// `rigidity_lost`.
+    #[serde(default)]
+    pub recoveries: Vec<Recovery>,
+    /// The longest dip of `recoveries`, seconds (0 without any).
+    #[serde(default)]
+    pub recovery_longest_s: f64,
     /// Only for multi-process runs.
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub messages: Option<MessageStats>,
+}
+
+/// One stretch of a run with true λ7 ≤ λmin ([`Summary::recoveries`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Recovery {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub length_s: f64,
+    /// Began within [`RECOVERY_ONSET_S`] after a change of the live team and lasted at
+    /// most [`RECOVERY_LIMIT_S`].
+    pub after_team_change: bool,
+}
+
+/// A dip below λmin that begins this soon after the live team changed is that change's
+/// consequence (the estimate needs a few tenths of a second to see the new team).
+pub const RECOVERY_ONSET_S: f64 = 1.0;
+/// The longest dip below λmin after a team change that still counts as a bounded
+/// recovery.
+pub const RECOVERY_LIMIT_S: f64 = 10.0;
+
+fn recoveries(below_min: &[[f64; 2]], team_changes: &[f64]) -> Vec<Recovery> {
+    below_min
+        .iter()
+        .map(|&[start_s, end_s]| {
+            let length_s = end_s - start_s;
+            let caused = team_changes
+                .iter()
+                .any(|&t| t <= start_s + 1e-9 && start_s - t <= RECOVERY_ONSET_S);
+            Recovery {
+                start_s,
+                end_s,
+                length_s,
+                after_team_change: caused && length_s <= RECOVERY_LIMIT_S,
+            }
+        })
+        .collect()
 }
 
 /// An estimate off by ten times λ7 itself at 5 % of the logged instants has run away: the
@@ -106,7 +152,13 @@ impl Summary {
     /// The failures of a run with these figures (see [`Summary::failures`]).
     fn failures_of(&self) -> Vec<String> {
         let mut failures = Vec::new();
-        if self.lambda7_below_min_fraction > 0.0 {
+        let recovered = self
+            .recoveries
+            .iter()
+            .filter(|r| r.after_team_change)
+            .count();
+        let dips = self.recoveries.len();
+        if self.lambda7_below_min_fraction > 0.0 && (dips == 0 || recovered < dips) {
             failures.push("rigidity_lost".to_owned());
         }
         if self.collisions > 0 {
@@ -130,10 +182,17 @@ impl Summary {
             .iter()
             .map(|f| match f.as_str() {
                 "rigidity_lost" => format!(
-                    "RIGIDITY LOST: true lambda7 min {:.3} <= lambda_min {} for {:.1}% of the run",
+                    "RIGIDITY LOST: true lambda7 min {:.3} <= lambda_min {} for {:.1}% of the run{}",
                     self.lambda7_min,
                     self.lambda_min,
-                    100.0 * self.lambda7_below_min_fraction
+                    100.0 * self.lambda7_below_min_fraction,
+                    self.recoveries
+                        .iter()
+                        .find(|r| !r.after_team_change)
+                        .map_or(String::new(), |r| format!(
+                            " (from t = {:.2} s for {:.2} s, not a bounded recovery after a team change)",
+                            r.start_s, r.length_s
+                        ))
                 ),
                 "collision" => format!(
                     "COLLISION: {} (min pair distance {:.3} m)",
@@ -198,7 +257,7 @@ pub(crate) fn max(values: &[f64]) -> f64 {
 }
 
 /// The figures counted from the run's events and per-tick observations.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunCounts {
     pub min_pair_distance: f64,
     pub edges_min: u64,
@@ -208,6 +267,8 @@ pub struct RunCounts {
     pub edge_losses_range: u64,
     pub edge_losses_occlusion: u64,
     pub edge_gains: u64,
+    /// When the live team changed: an agent died, rejoined, stalled or resumed.
+    pub team_changes: Vec<f64>,
 }
 
 impl RunCounts {
@@ -240,6 +301,19 @@ impl RunCounts {
                 )
             }),
             edge_gains: count(&|k| matches!(k, EventKind::EdgeGained { .. })),
+            team_changes: events
+                .iter()
+                .filter(|e| {
+                    matches!(
+                        e.kind,
+                        EventKind::AgentDied { .. }
+                            | EventKind::AgentRejoined { .. }
+                            | EventKind::CommandsStalled { .. }
+                            | EventKind::CommandsResumed { .. }
+                    )
+                })
+                .map(|e| e.time)
+                .collect(),
         }
     }
 }
@@ -319,9 +393,16 @@ impl Summary {
             } else {
                 duration_s / wall_s.max(1e-9)
             },
+            recoveries: recoveries(&f.below_min, &c.team_changes),
+            recovery_longest_s: 0.0,
             failures: Vec::new(),
             messages,
         };
+        summary.recovery_longest_s = summary
+            .recoveries
+            .iter()
+            .map(|r| r.length_s)
+            .fold(0.0, f64::max);
         summary.failures = summary.failures_of();
         summary
     }
@@ -367,9 +448,38 @@ mod tests {
             duration_s: 10.0,
             wall_s: 0.1,
             realtime_factor: 100.0,
+            recoveries: Vec::new(),
+            recovery_longest_s: 0.0,
             failures: Vec::new(),
             messages: None,
         }
+    }
+
+    /// A dip below λmin is a bounded recovery only when it begins within a second after
+    /// a change of the live team and lasts at most ten; otherwise rigidity was lost.
+    #[test]
+    fn dips_after_a_team_change_are_recoveries_and_others_are_not() {
+        let dips = [[20.1, 22.0], [30.0, 31.0], [40.5, 52.0]];
+        let found = recoveries(&dips, &[20.0, 40.0]);
+        let bounded: Vec<bool> = found.iter().map(|r| r.after_team_change).collect();
+        // 30 s: no change before it; 40.5 s: after one, but 11.5 s long.
+        assert_eq!(bounded, [true, false, false]);
+        assert!((found[0].length_s - 1.9).abs() < 1e-12);
+        let recovered = Summary {
+            lambda7_below_min_fraction: 0.02,
+            recoveries: found[..1].to_vec(),
+            ..sound()
+        };
+        assert!(recovered.failures_of().is_empty());
+        let mut lost = Summary {
+            lambda7_below_min_fraction: 0.02,
+            recoveries: found,
+            ..sound()
+        };
+        lost.failures = lost.failures_of();
+        assert_eq!(lost.failures, ["rigidity_lost"]);
+        let line = lost.failure_line().unwrap();
+        assert!(line.contains("from t = 30.00 s for 1.00 s"), "{line}");
     }
 
     #[test]

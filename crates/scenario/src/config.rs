@@ -57,6 +57,13 @@ pub enum Fault {
     },
     /// Agent `agent` dies at `at`: its robot hovers, the run goes on with the others.
     Kill { agent: usize, at: f64 },
+    /// A new process of agent `agent` (killed before) joins the run at `at`: it boots its
+    /// estimates from its neighbours and the team counts it again.
+    Restart { agent: usize, at: f64 },
+    /// World-sim dies at `at` (SIGKILL; multi-process runs): the agents leave within 1 s,
+    /// the launcher cleans up and `swarm report` rebuilds the summary. `swarm sim` ends
+    /// the run there as a kill would.
+    KillWorld { at: f64 },
     /// Link `link[0]–link[1]` is not measured for `duration` s from `at` (a radio or
     /// ranging failure: at both ends, whatever the geometry).
     DropLink {
@@ -66,10 +73,74 @@ pub enum Fault {
     },
 }
 
+/// What the scripted faults say of one agent's process at a time, for every runtime.
+pub trait FaultScript {
+    /// Whether agent `agent` is dead at `time`: killed at or before it, and not restarted
+    /// since.
+    fn agent_down(&self, agent: usize, time: f64) -> bool;
+    /// The time of the first scripted restart of `agent` after `after`.
+    fn restart_after(&self, agent: usize, after: f64) -> Option<f64>;
+    /// Whether any agent is scripted to die: the run then goes on without it.
+    fn scripts_a_kill(&self) -> bool;
+    /// When world-sim is scripted to die.
+    fn world_kill_at(&self) -> Option<f64>;
+}
+
+impl FaultScript for [Fault] {
+    fn agent_down(&self, agent: usize, time: f64) -> bool {
+        let last = |pick: fn(&Fault) -> Option<(usize, f64)>| {
+            self.iter()
+                .filter_map(pick)
+                .filter(|&(a, at)| a == agent && at <= time)
+                .map(|(_, at)| at)
+                .reduce(f64::max)
+        };
+        let killed = last(|f| match *f {
+            Fault::Kill { agent, at } => Some((agent, at)),
+            _ => None,
+        });
+        let restarted = last(|f| match *f {
+            Fault::Restart { agent, at } => Some((agent, at)),
+            _ => None,
+        });
+        match (killed, restarted) {
+            (Some(k), Some(r)) => k > r,
+            (Some(_), None) => true,
+            (None, _) => false,
+        }
+    }
+
+    fn restart_after(&self, agent: usize, after: f64) -> Option<f64> {
+        self.iter()
+            .filter_map(|f| match *f {
+                Fault::Restart { agent: a, at } if a == agent && at > after => Some(at),
+                _ => None,
+            })
+            .reduce(f64::min)
+    }
+
+    fn scripts_a_kill(&self) -> bool {
+        self.iter().any(|f| matches!(f, Fault::Kill { .. }))
+    }
+
+    fn world_kill_at(&self) -> Option<f64> {
+        self.iter()
+            .filter_map(|f| match *f {
+                Fault::KillWorld { at } => Some(at),
+                _ => None,
+            })
+            .reduce(f64::min)
+    }
+}
+
 impl Fault {
     pub fn at(&self) -> f64 {
         match *self {
-            Self::Stall { at, .. } | Self::Kill { at, .. } | Self::DropLink { at, .. } => at,
+            Self::Stall { at, .. }
+            | Self::Kill { at, .. }
+            | Self::Restart { at, .. }
+            | Self::KillWorld { at }
+            | Self::DropLink { at, .. } => at,
         }
     }
 
@@ -79,7 +150,7 @@ impl Fault {
             Self::Stall { at, duration, .. } | Self::DropLink { at, duration, .. } => {
                 Some(at + duration)
             }
-            Self::Kill { .. } => None,
+            Self::Kill { .. } | Self::Restart { .. } | Self::KillWorld { .. } => None,
         }
     }
 
@@ -95,6 +166,8 @@ impl Fault {
                 agent, duration, ..
             } => format!("stall agent {agent} for {duration} s"),
             Self::Kill { agent, .. } => format!("kill agent {agent}"),
+            Self::Restart { agent, .. } => format!("restart agent {agent}"),
+            Self::KillWorld { .. } => "kill world-sim".to_owned(),
             Self::DropLink { link, duration, .. } => {
                 format!("drop link {}-{} for {duration} s", link[0], link[1])
             }
@@ -395,6 +468,10 @@ pub struct Controller {
     /// the work of holding λ7, so that the team follows instead of holding its operators
     /// back.
     pub operator_share: f64,
+    /// Seconds an agent hovers (operator input included) after the number of robots it
+    /// counts alive changes (a team mate died, stalled, came back or joined), so that its
+    /// estimates settle on the new team before it moves on them; 0 = never hold.
+    pub settle_time: f64,
 }
 
 impl Default for Controller {
@@ -408,6 +485,7 @@ impl Default for Controller {
             recovery_rate: 0.3,
             cluster_width: 0.5,
             operator_share: 1.0,
+            settle_time: 0.5,
         }
     }
 }

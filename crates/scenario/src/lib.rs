@@ -124,4 +124,22 @@ impl Scenario {
         }
         Ok(())
     }
+
+    /// Refuses a `kill_world` fault where there is no world-sim process to kill.
+    pub fn refuse_world_kill(&self, what: &str) -> Result<(), ConfigError> {
+        match self
+            .faults
+            .iter()
+            .position(|f| matches!(f, Fault::KillWorld { .. }))
+        {
+            Some(k) => Err(ConfigError::invalid(
+                format!("faults[{k}].kind"),
+                "\"kill_world\"",
+                format!(
+                    "kills the world-sim process of a multi-process run (swarm launch); {what} runs the world in its own process and refuses it"
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
 }

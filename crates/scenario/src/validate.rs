@@ -1,7 +1,7 @@
 use rigidity::weights::{Obstacles, pair_weights, weighted_framework};
 use rigidity::{RigidityError, Vec3, null_space_basis};
 
-use crate::{ConfigError, ControlLaw, EstimatorMode, Fault, Quadrotor, Scenario};
+use crate::{ConfigError, ControlLaw, EstimatorMode, Fault, FaultScript, Quadrotor, Scenario};
 
 const GRAVITY: f64 = 9.81;
 
@@ -251,6 +251,7 @@ impl Scenario {
         positive("consensus.k_i", self.consensus.k_i)?;
         positive("controller.max_speed", self.controller.max_speed)?;
         non_negative("controller.warmup", self.controller.warmup)?;
+        non_negative("controller.settle_time", self.controller.settle_time)?;
         require(
             self.controller.warmup < self.duration,
             "controller.warmup",
@@ -387,6 +388,18 @@ impl Scenario {
                     positive(&key("duration"), duration)?;
                 }
                 Fault::Kill { agent, .. } => agent_exists(agent)?,
+                Fault::Restart { agent, at } => {
+                    agent_exists(agent)?;
+                    require(
+                        self.faults.as_slice().agent_down(agent, at - 1e-9),
+                        key("at"),
+                        at,
+                        &format!(
+                            "restarts agent {agent}, which is not dead then: a [[faults]] kind = \"kill\" of it must come first"
+                        ),
+                    )?;
+                }
+                Fault::KillWorld { .. } => {}
                 Fault::DropLink { link, duration, .. } => {
                     require(
                         link[0] < n && link[1] < n && link[0] != link[1],

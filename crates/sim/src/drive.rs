@@ -110,6 +110,10 @@ pub fn drive(
                 };
             }
         }
+        for agent in team.take_rejoins() {
+            recorder.agent_rejoined(world, agent)?;
+            tracing::warn!("agent {agent} rejoined at t = {:.3} s", world.time());
+        }
         if exchanged == Exchange::Stopped {
             exit = ExitReason::Stopped;
         }

@@ -95,6 +95,7 @@ pub struct RunOptions<'a> {
 /// Runs a checked scenario in this process to its end (or until `stop`), writing the
 /// run directory.
 pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimError> {
+    scenario.refuse_world_kill("swarm sim")?;
     let started = Instant::now();
     let mut recorder = Recorder::create(scenario, options.out_dir, "in-process", None)?;
     let mut world = World::new(scenario);
@@ -111,11 +112,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
             stop: options.stop,
             progress: options.progress,
             // A scripted kill is meant: the run goes on with the others.
-            on_agent_death: if scenario
-                .faults
-                .iter()
-                .any(|f| matches!(f, scenario::Fault::Kill { .. }))
-            {
+            on_agent_death: if scenario::FaultScript::scripts_a_kill(scenario.faults.as_slice()) {
                 OnAgentDeath::Continue
             } else {
                 OnAgentDeath::Stop

@@ -7,7 +7,7 @@ use agent_pipeline::{Agent, AgentConfig, AgentState, Measurements, boot_agent};
 use rigidity::Vec3;
 use rigidity::weights::Clearances;
 use rundir::MessageStats;
-use scenario::{Fault, Scenario};
+use scenario::{Fault, FaultScript, Scenario};
 use world::World;
 
 /// How one tick's exchange with the team ended.
@@ -53,8 +53,13 @@ pub trait Team {
     /// The truth before a tick's exchange. Only the oracle baseline reads it; every real
     /// team ignores it (agents never see truth).
     fn observe_truth(&mut self, _world: &World) {}
-    /// Agents whose process died since the last call (never any for in-process teams).
+    /// Agents whose process died since the last call.
     fn take_deaths(&mut self) -> Vec<usize> {
+        Vec::new()
+    }
+    /// Agents that (re)joined the run in flight since the last call (a new process of a
+    /// dead agent).
+    fn take_rejoins(&mut self) -> Vec<usize> {
         Vec::new()
     }
     /// Agents whose commands stalled or resumed since the last call (realtime
@@ -69,10 +74,13 @@ pub trait Team {
 }
 
 /// Every agent in this process: lockstep, no IPC. Replays the scenario's scripted
-/// `stall` and `kill` faults as the multi-process runtime meets them: a stalled agent does
-/// not step, its robot is held at hover after [`messages::HOLD_AFTER_S`] and its frozen
-/// broadcast is left out after [`messages::STATE_MAX_AGE_S`]; a killed one is gone.
+/// `stall`, `kill` and `restart` faults as the multi-process runtime meets them: a
+/// stalled agent does not step, its robot is held at hover after
+/// [`messages::HOLD_AFTER_S`] and its frozen broadcast is left out after
+/// [`messages::STATE_MAX_AGE_S`]; a killed one is gone; a restarted one is a fresh agent
+/// that joins in flight (boots from its neighbours' broadcasts of the previous tick).
 pub struct InProcessTeam {
+    scenario: Scenario,
     agents: Vec<Agent>,
     broadcasts: Vec<AgentState>,
     commands: Vec<Vec3>,
@@ -85,6 +93,7 @@ pub struct InProcessTeam {
     stalled_since: Vec<Option<f64>>,
     held: Vec<bool>,
     deaths: Vec<usize>,
+    rejoins: Vec<usize>,
     stalls: Vec<Stall>,
 }
 
@@ -93,6 +102,7 @@ impl InProcessTeam {
         let n = scenario.n();
         let agents: Vec<Agent> = (0..n).map(|id| boot_agent(scenario, id)).collect();
         Self {
+            scenario: scenario.clone(),
             broadcasts: agents.iter().map(|a| *a.state()).collect(),
             latest: agents.iter().map(|a| Some((*a.state(), 0.0))).collect(),
             commands: vec![Vec3::zeros(); n],
@@ -103,14 +113,9 @@ impl InProcessTeam {
             stalled_since: vec![None; n],
             held: vec![false; n],
             deaths: Vec::new(),
+            rejoins: Vec::new(),
             stalls: Vec::new(),
         }
-    }
-
-    fn killed(&self, agent: usize, time: f64) -> bool {
-        self.faults
-            .iter()
-            .any(|f| matches!(*f, Fault::Kill { agent: a, at } if a == agent && time >= at))
     }
 
     fn stalled(&self, agent: usize, time: f64) -> bool {
@@ -155,10 +160,18 @@ impl Team for InProcessTeam {
             .map(|(s, _)| *s)
             .collect();
         for (i, m) in measurements.iter().enumerate().take(self.agents.len()) {
-            if !self.dead[i] && self.killed(i, time) {
+            let down = self.faults.as_slice().agent_down(i, time);
+            if !self.dead[i] && down {
                 self.dead[i] = true;
                 self.deaths.push(i);
                 self.latest[i] = None;
+            } else if self.dead[i] && !down {
+                // A new process: nothing of the old one survives.
+                let mut fresh = boot_agent(&self.scenario, i);
+                fresh.join_in_flight();
+                self.agents[i] = fresh;
+                self.dead[i] = false;
+                self.rejoins.push(i);
             }
             if self.dead[i] {
                 self.commands[i] = Vec3::zeros();
@@ -195,6 +208,10 @@ impl Team for InProcessTeam {
 
     fn take_deaths(&mut self) -> Vec<usize> {
         std::mem::take(&mut self.deaths)
+    }
+
+    fn take_rejoins(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.rejoins)
     }
 
     fn take_stalls(&mut self) -> Vec<Stall> {

@@ -411,10 +411,10 @@ fn reference_x(dir: &Path, robot: usize, from: f64, to: f64) -> Vec<f64> {
 
 /// A scripted stall of agent 2 replays in-process as the multi-process runtime meets it:
 /// events mark the fault, the stalled agent's robot is held at hover from 50 ms on and
-/// released when it resumes. Without a membership protocol the five others estimate a
-/// six-robot framework with one broadcast missing, so λ7 falls below λmin during the
-/// stall (measured: to 1.4); it must come back within 2 s of the stall's end, with no
-/// collision and no divergence, and the run must say it lost rigidity.
+/// released when it resumes. The held robot leaves the live team; the five others are a
+/// weak framework without it (measured: λ7 1.0), and the returning robot is left behind
+/// (λ7 1.6): both dips must be bounded recoveries after the team changes, over within
+/// 2 s of the stall's end, with no collision and no divergence.
 #[test]
 fn a_scripted_stall_holds_the_robot_and_the_team_recovers_after_it() {
     let scenario = with_faults(
@@ -442,9 +442,8 @@ fn a_scripted_stall_holds_the_robot_and_the_team_recovers_after_it() {
     );
     // Rigid before the stall and again within 2 s of its end.
     assert_rigid_outside(dir.path(), s.lambda_min, 5.0, 9.0);
-    if s.lambda7_below_min_fraction > 0.0 {
-        assert!(s.failures.contains(&"rigidity_lost".to_owned()));
-    }
+    assert!(s.failures.is_empty(), "{:?} {:?}", s.failures, s.recoveries);
+    assert!(s.recoveries.iter().all(|r| r.after_team_change));
 }
 
 /// A scripted dropped link (1–3, one of the strongest, for 2 s, at both ends whatever
@@ -482,20 +481,68 @@ fn a_scripted_dropped_link_is_survived() {
     );
 }
 
-/// A scripted kill: the run goes on with the others (recorded as a death at the scripted
-/// time, the robot hovering from then on), and, with no membership protocol yet, says it
-/// lost the rigidity of the team it started with instead of claiming success.
+/// Issue 11's scripted faults on the default scenario, in-process: stall agent 2 for 3 s
+/// at 10 s, kill agent 3 at 20 s, restart it at 40 s. Membership follows (every survivor
+/// counts five within 0.2 s of the death, all six count six again after the rejoin), the
+/// dead robot hovers, the restarted agent boots from its neighbours and its λ̂7 agrees
+/// with the truth at the end; no collision; every dip below λmin is a bounded recovery
+/// after a team change (measured: 2.0, 1.6, 2.0 and 3.0 s), so the run is sound.
 #[test]
-fn a_scripted_kill_is_a_death_the_run_survives_and_reports() {
-    let scenario = with_faults("\n[[faults]]\nkind = \"kill\"\nagent = 3\nat = 4.0\n", 12.0);
+fn scripted_stall_kill_and_restart_recover_within_bounded_time() {
+    let scenario = with_faults(
+        "\n[[faults]]\nkind = \"stall\"\nagent = 2\nat = 10.0\nduration = 3.0\n\
+         \n[[faults]]\nkind = \"kill\"\nagent = 3\nat = 20.0\n\
+         \n[[faults]]\nkind = \"restart\"\nagent = 3\nat = 40.0\n",
+        60.0,
+    );
     let dir = tempfile::tempdir().unwrap();
     let s = run_scenario(&scenario, dir.path(), false);
     assert!(s.completed, "{}", s.exit_reason);
-    assert_eq!(event_times(dir.path(), "agent died", "3"), [4.0]);
-    let after = reference_x(dir.path(), 3, 4.01, 12.0);
-    assert!(after.iter().all(|x| *x == after[0]), "dead robot moved");
     assert_eq!(s.collisions, 0);
-    if s.lambda7_below_min_fraction > 0.0 {
-        assert!(s.failures.contains(&"rigidity_lost".to_owned()));
+    assert!(s.failures.is_empty(), "{:?} {:?}", s.failures, s.recoveries);
+    assert!(!s.recoveries.is_empty(), "the faults are felt");
+    for r in &s.recoveries {
+        assert!(r.after_team_change && r.length_s <= 4.0, "{r:?}");
     }
+    assert_eq!(event_times(dir.path(), "agent died", "3"), [20.0]);
+    assert_eq!(event_times(dir.path(), "agent rejoined", "3"), [40.0]);
+    let dead = reference_x(dir.path(), 3, 20.01, 40.0);
+    assert!(dead.iter().all(|x| *x == dead[0]), "dead robot moved");
+    let counts = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    let last_count = |agent: usize, before: f64| {
+        counts
+            .lines()
+            .rev()
+            .filter(|l| l.contains(&format!(",team count,{agent},")))
+            .find(|l| l.split(',').next().unwrap().parse::<f64>().unwrap() < before)
+            .map(|l| {
+                (
+                    l.split(',').next().unwrap().parse::<f64>().unwrap(),
+                    l.to_owned(),
+                )
+            })
+    };
+    for agent in [0, 1, 2, 4, 5] {
+        let (t, line) = last_count(agent, 40.0).expect("a team count after the death");
+        assert!(
+            t > 20.0 && t < 20.2 && line.ends_with("5 alive: 0 1 2 4 5"),
+            "{line}"
+        );
+    }
+    for agent in 0..6 {
+        let (t, line) = last_count(agent, 60.0).unwrap();
+        assert!(
+            t > 40.0 && t < 42.0 && line.ends_with("6 alive: 0 1 2 3 4 5"),
+            "{line}"
+        );
+    }
+    let (header, rows) = read_csv(&dir.path().join("rigidity.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let last = rows.last().unwrap();
+    let (truth, hat3) = (last[col("lambda7")], last[col("lambda7_hat_3")]);
+    assert!(truth > s.lambda_min, "six robots rigid at the end: {truth}");
+    assert!(
+        (hat3 - truth).abs() < 0.02 * truth,
+        "the restarted agent estimates lambda7 {hat3}, truth {truth}"
+    );
 }

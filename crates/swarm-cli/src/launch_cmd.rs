@@ -168,8 +168,7 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             "--startup-timeout",
             &args.run.startup_timeout.to_string(),
         ]);
-    let mut commands = vec![("world-sim".to_owned(), world_sim)];
-    for i in 0..scenario.n() {
+    let agent_command = |i: usize| {
         let mut agent = Command::new(&agent_bin);
         agent
             .arg("--config")
@@ -189,7 +188,11 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
                 });
             }
         }
-        commands.push((format!("agent {i}"), agent));
+        agent
+    };
+    let mut commands = vec![("world-sim".to_owned(), world_sim)];
+    for i in 0..scenario.n() {
+        commands.push((format!("agent {i}"), agent_command(i)));
     }
     let mut processes = Vec::with_capacity(commands.len());
     for (role, mut command) in commands {
@@ -217,7 +220,26 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         agent_pids.join(" "),
         out.display()
     );
-    let status = supervise(&mut processes, &stop);
+    // A scripted restart: the killed agent's new process is started as soon as the old
+    // one is gone; world-sim admits it at the scripted time.
+    let mut restarts: Vec<usize> = (0..scenario.n())
+        .map(|i| {
+            scenario
+                .faults
+                .iter()
+                .filter(|f| matches!(f, scenario::Fault::Restart { agent, .. } if *agent == i))
+                .count()
+        })
+        .collect();
+    let mut respawn = |i: usize| -> Option<Command> {
+        let left = restarts.get_mut(i)?;
+        if *left == 0 {
+            return None;
+        }
+        *left -= 1;
+        Some(agent_command(i))
+    };
+    let status = supervise(&mut processes, &stop, &mut respawn);
     if let Err(e) = wire::cleanup(Some(&run_id)) {
         eprintln!("launch: cleanup of run {run_id} failed: {e}");
     }
@@ -229,23 +251,38 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             .map_or_else(|| "did not end".to_owned(), describe),
         out.display()
     );
+    // World-sim died (a crash, a kill): nobody wrote the summary. Rebuild it from the
+    // flushed files, as `swarm report` does.
+    let world_killed = processes[0].status.is_some_and(|s| s.code().is_none());
+    if world_killed && !out.join(rundir::schema::SUMMARY_JSON).is_file() {
+        eprintln!("launch: rebuilding the summary from the run directory (swarm report)");
+        if let Err(e) = crate::sim_cmd::report_dir(&out) {
+            eprintln!("launch: swarm report {}: {e:#}", out.display());
+        }
+    }
     Ok(status)
 }
 
 /// Waits for every process (a thread per child blocks in wait(2)), forwards a stop
 /// request, reports agents that end abnormally, and ends the agents once world-sim is
 /// done. Returns the launch's exit status.
-fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
+fn supervise(
+    processes: &mut Vec<Process>,
+    stop: &AtomicBool,
+    respawn: &mut dyn FnMut(usize) -> Option<Command>,
+) -> u8 {
     let (done, exits) = mpsc::channel();
-    for (k, p) in processes.iter_mut().enumerate() {
+    let watch = |k: usize, p: &mut Process| {
         let mut child = p.child.take().expect("spawned");
         let done = done.clone();
         std::thread::spawn(move || {
             let status = child.wait();
             let _ = done.send((k, status));
         });
+    };
+    for (k, p) in processes.iter_mut().enumerate() {
+        watch(k, p);
     }
-    drop(done);
     let mut stopping = false;
     let mut agent_failure: Option<u8> = None;
     let mut world_done_at: Option<Instant> = None;
@@ -290,6 +327,31 @@ fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
                             send(p, libc::SIGTERM);
                         }
                     }
+                } else if let Some(mut command) =
+                    (!stopping && world_done_at.is_none() && status.code().is_none())
+                        .then(|| agent_id(&processes[k].role).and_then(&mut *respawn))
+                        .flatten()
+                {
+                    let role = processes[k].role.clone();
+                    eprintln!(
+                        "launch: {role} (pid {}) {}: starting it again (scripted restart)",
+                        processes[k].pid,
+                        describe(&status)
+                    );
+                    match command.spawn() {
+                        Ok(child) => {
+                            let mut p = Process {
+                                role,
+                                pid: child.id(),
+                                child: Some(child),
+                                status: None,
+                            };
+                            watch(processes.len(), &mut p);
+                            eprintln!("launch: {} restarted (pid {})", p.role, p.pid);
+                            processes.push(p);
+                        }
+                        Err(e) => eprintln!("launch: restart {role}: {e}"),
+                    }
                 } else if !stopping && !status.success() {
                     eprintln!(
                         "launch: {} (pid {}) {}",
@@ -314,6 +376,12 @@ fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
     }
+    if let Some(at) = world_done_at {
+        eprintln!(
+            "launch: every process gone {:.2} s after world-sim ended",
+            at.elapsed().as_secs_f64()
+        );
+    }
     let world = processes[0].status;
     match (agent_failure, world.and_then(|s| s.code())) {
         (Some(code), _) => code,
@@ -321,6 +389,11 @@ fn supervise(processes: &mut [Process], stop: &AtomicBool) -> u8 {
         // World-sim killed by a signal: the run failed.
         (None, None) => 1,
     }
+}
+
+/// The id of an "agent N" role.
+fn agent_id(role: &str) -> Option<usize> {
+    role.strip_prefix("agent ")?.parse().ok()
 }
 
 /// Reaps processes that were started before a failed spawn.

@@ -234,10 +234,15 @@ pub struct ReportArgs {
 }
 
 pub fn report(args: &ReportArgs) -> Result<u8> {
-    let summary = report::report(&args.run_dir)?;
-    let live = args.run_dir.join(rundir::schema::SUMMARY_JSON);
+    report_dir(&args.run_dir)
+}
+
+/// `swarm report DIR` (also what `swarm launch` does for a run whose world-sim died).
+pub fn report_dir(run_dir: &std::path::Path) -> Result<u8> {
+    let summary = report::report(run_dir)?;
+    let live = run_dir.join(rundir::schema::SUMMARY_JSON);
     let path = if live.is_file() {
-        args.run_dir.join("summary_recomputed.json")
+        run_dir.join("summary_recomputed.json")
     } else {
         live
     };

@@ -43,6 +43,8 @@ fn sample_state() -> AgentState {
         lambda8_hat: 0.0,
         collision_factor: 1.0,
         anchors: [None; 2],
+        heard: messages::boot_heard(messages::MAX_TEAM),
+        joined: true,
     }
 }
 

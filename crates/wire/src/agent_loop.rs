@@ -175,14 +175,27 @@ pub fn serve(
     // measurements arrive, and "ready" (a command for BOOT_TICK with this agent's mode
     // and config hash) is sent only once this agent holds every neighbour's boot state.
     // World-sim checks both and starts when all are ready.
-    let boot_state = *agent.state();
+    // A neighbour already past its boot means the run is under way: this process is a
+    // restart and joins in flight (boots its estimates from its neighbours), saying
+    // "ready" at once; world-sim admits it at its next tick (or a scripted restart's).
+    let mut in_flight = false;
     let first = loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(AgentExit::Stopped);
         }
-        ports.send_state(StateMsg::from_state(&boot_state, BOOT_TICK))?;
+        ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK))?;
         session.drain_states()?;
-        if session.histories.iter().all(|h| h.at(BOOT_TICK).is_some()) {
+        if !in_flight
+            && session
+                .histories
+                .iter()
+                .any(|h| h.latest().is_some_and(|s| s.tick >= 0))
+        {
+            in_flight = true;
+            agent.join_in_flight();
+            tracing::info!(id = ports.id, "the run is under way: joining in flight");
+        }
+        if in_flight || session.histories.iter().all(|h| h.at(BOOT_TICK).is_some()) {
             ports.send_command(CmdMsg::ready(ports.id, run.mode, run.config_hash))?;
         }
         wait(&ports.wake, Duration::from_millis(50))?;
@@ -319,6 +332,8 @@ mod tests {
             lambda8_hat: 2.0,
             collision_factor: 1.0,
             anchors: [None; MAX_ANCHORS],
+            heard: messages::boot_heard(messages::MAX_TEAM),
+            joined: true,
         }
     }
 

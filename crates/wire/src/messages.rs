@@ -3,7 +3,7 @@ use messages::Vec3;
 use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
 
 /// Largest team a run supports (fixed capacities of the messages).
-pub const MAX_AGENTS: usize = 16;
+pub const MAX_AGENTS: usize = messages::MAX_TEAM;
 /// Largest number of sensed partners one agent's message carries.
 pub const MAX_NEIGHBOURS: usize = MAX_AGENTS - 1;
 /// The tick of the state every agent broadcasts before the first step.
@@ -184,6 +184,9 @@ impl SenseMsg {
 pub struct StateMsg {
     pub id: u32,
     pub anchor_count: u32,
+    /// 1 once the agent has booted its estimates ([`AgentState::joined`]).
+    pub joined: u32,
+    pub _pad: u32,
     /// The tick the state was computed at; [`BOOT_TICK`] before the first step.
     pub tick: i64,
     pub position: [f64; 3],
@@ -195,6 +198,7 @@ pub struct StateMsg {
     pub lambda8_hat: f64,
     pub collision_factor: f64,
     pub anchors: [WireOffset; MAX_ANCHORS],
+    pub heard: [f64; MAX_AGENTS],
 }
 
 impl StateMsg {
@@ -212,6 +216,8 @@ impl StateMsg {
         Self {
             id: s.id as u32,
             anchor_count,
+            joined: u32::from(s.joined),
+            _pad: 0,
             tick,
             position: arr(&s.position),
             eigenvector: arr(&s.eigenvector),
@@ -222,6 +228,7 @@ impl StateMsg {
             lambda8_hat: s.lambda8_hat,
             collision_factor: s.collision_factor,
             anchors,
+            heard: s.heard,
         }
     }
 
@@ -245,6 +252,8 @@ impl StateMsg {
             lambda8_hat: self.lambda8_hat,
             collision_factor: self.collision_factor,
             anchors,
+            heard: self.heard,
+            joined: self.joined == 1,
         }
     }
 }

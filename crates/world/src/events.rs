@@ -47,6 +47,15 @@ pub enum EventKind {
     AgentDied {
         agent: usize,
     },
+    /// A new process of a dead agent joined the run; its robot follows it again.
+    AgentRejoined {
+        agent: usize,
+    },
+    /// The number of robots an agent counts alive (its membership) changed; the detail
+    /// says how many and which.
+    TeamCount {
+        agent: usize,
+    },
     OperatorOn {
         agent: usize,
     },
@@ -79,6 +88,8 @@ impl EventKind {
             Self::EdgeGained { .. } => "edge gained",
             Self::Collision => "collision",
             Self::AgentDied { .. } => "agent died",
+            Self::AgentRejoined { .. } => "agent rejoined",
+            Self::TeamCount { .. } => "team count",
             Self::OperatorOn { .. } => "operator input on",
             Self::OperatorOff { .. } => "operator input off",
             Self::CommandsStalled { .. } => "commands stalled",
@@ -94,6 +105,8 @@ impl EventKind {
         match *self {
             Self::EdgeLost { u, v, .. } | Self::EdgeGained { u, v } => format!("{u}-{v}"),
             Self::AgentDied { agent }
+            | Self::AgentRejoined { agent }
+            | Self::TeamCount { agent }
             | Self::OperatorOn { agent }
             | Self::OperatorOff { agent }
             | Self::CommandsStalled { agent }
@@ -125,6 +138,8 @@ impl EventKind {
             }
             "collision" => Self::Collision,
             "agent died" => Self::AgentDied { agent: agent()? },
+            "agent rejoined" => Self::AgentRejoined { agent: agent()? },
+            "team count" => Self::TeamCount { agent: agent()? },
             "operator input on" => Self::OperatorOn { agent: agent()? },
             "operator input off" => Self::OperatorOff { agent: agent()? },
             "commands stalled" => Self::CommandsStalled { agent: agent()? },

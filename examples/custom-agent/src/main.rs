@@ -46,6 +46,8 @@ impl SpringAgent {
                 lambda8_hat: 0.0,
                 collision_factor: 1.0,
                 anchors: [None; MAX_ANCHORS],
+                heard: messages::boot_heard(messages::MAX_TEAM),
+                joined: true,
             },
             rest_length: scenario.weights.formation_distance,
             stiffness: 0.3,
