@@ -400,39 +400,103 @@ fn realtime_a_stalled_agents_robot_is_held_at_hover_until_it_resumes() {
     assert!(launch.leftovers().is_empty());
 }
 
-/// A scripted kill (`[[faults]]`, here through `--set`) replays in the multi-process
-/// lockstep run exactly as in `swarm sim`: agent 3's process kills itself (SIGKILL) at
-/// t = 3 s, world-sim records the death at the same tick and goes on with the others, and
-/// the time series and events are identical to the in-process run's. Without membership
-/// the team then loses rigidity, and both runs say so (status 5).
+/// A scripted kill and restart (`[[faults]]`, here through `--set`) replay in the
+/// multi-process lockstep run exactly as in `swarm sim`: agent 3's process kills itself
+/// (SIGKILL) at t = 3 s, world-sim records the death at the same tick and goes on with the
+/// others; the launcher starts a new agent 3 at once, which finds the run under way and
+/// says "ready"; world-sim admits it at t = 5 s, it boots from its neighbours and the team
+/// counts six again. Time series, estimates and events equal the in-process run's, and
+/// the dip after the death is a bounded recovery (status 0).
 #[test]
-fn a_scripted_kill_replays_bit_for_bit_in_lockstep() {
+fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
     let _guard = serial();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scripted");
-    let fault = r#"faults=[{kind="kill", agent=3, at=3.0}]"#;
+    let fault = r#"faults=[{kind="kill", agent=3, at=3.0}, {kind="restart", agent=3, at=5.0}]"#;
     let mut launch = Launch::start(
         "t-scripted-kill",
         &out,
-        &["--duration", "6", "--set", fault],
+        &["--duration", "8", "--set", fault],
     );
     let (_, agents) = launch.pids();
     let status = launch.wait(Duration::from_secs(120));
-    assert_eq!(status.code(), Some(5), "{}", launch.output());
+    assert_eq!(status.code(), Some(0), "{}", launch.output());
     assert!(!alive(agents[3]));
+    assert!(
+        launch.output().contains("agent 3 restarted (pid"),
+        "{}",
+        launch.output()
+    );
     assert_eq!(launch.summary()["completed"], true);
+    assert_eq!(launch.summary()["failures"], serde_json::json!([]));
 
     let single = dir.path().join("single");
-    let summary = run_in_process(&["duration=6", fault], &single);
-    assert!(summary.failures.contains(&"rigidity_lost".to_owned()));
+    let summary = run_in_process(&["duration=8", fault], &single);
+    assert!(summary.failures.is_empty(), "{:?}", summary.failures);
+    assert_eq!(summary.recoveries.len(), 1, "{:?}", summary.recoveries);
     assert_same_files(
         &out,
         &single,
-        &["rigidity.csv", "truth.csv", "events.csv"],
-        "scripted kill",
+        &["rigidity.csv", "truth.csv", "agents.csv", "events.csv"],
+        "scripted kill and restart",
     );
     let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
     assert!(events.contains("3.000000,agent died,3,"), "{events}");
+    assert!(events.contains("5.000000,agent rejoined,3,"), "{events}");
+    assert!(
+        events.contains(",team count,3,6 alive: 0 1 2 3 4 5"),
+        "{events}"
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+/// A scripted world-sim kill (SIGKILL at t = 3 s): every agent notices the dead node and
+/// leaves, saying so, within a second; the launcher removes the run's shared memory,
+/// rebuilds the summary from the flushed files (it ends just before the kill) and fails
+/// the launch.
+#[test]
+fn a_killed_world_sim_ends_every_agent_within_a_second_and_the_summary_is_rebuilt() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("world-killed");
+    let mut launch = Launch::start(
+        "t-world-killed",
+        &out,
+        &[
+            "--duration",
+            "6",
+            "--set",
+            r#"faults=[{kind="kill_world", at=3.0}]"#,
+        ],
+    );
+    let (world, agents) = launch.pids();
+    let status = launch.wait(Duration::from_secs(120));
+    let output = launch.output();
+    assert_eq!(status.code(), Some(1), "{output}");
+    assert!(!alive(world));
+    assert!(agents.iter().all(|&pid| !alive(pid)));
+    assert!(
+        output.contains("world-sim was killed by signal 9"),
+        "{output}"
+    );
+    assert!(output.contains("world-sim is gone"), "{output}");
+    let gone: f64 = output
+        .lines()
+        .find_map(|l| l.strip_prefix("launch: every process gone "))
+        .and_then(|rest| rest.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no exit timing in {output}"));
+    assert!(gone < 1.0, "the agents took {gone} s to leave");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        summary["exit_reason"]
+            .as_str()
+            .unwrap()
+            .starts_with("ended without a summary"),
+        "{summary}"
+    );
+    let simulated = summary["duration_s"].as_f64().unwrap();
+    assert!(simulated > 1.0 && simulated <= 3.0, "{simulated}");
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 

@@ -47,6 +47,9 @@ struct Link {
     /// The process id of its node, once seen: another process under its name is a
     /// restart (the old one died).
     pid: Option<i32>,
+    /// Admitted into the run under way: its measurements say so until its first command
+    /// (whichever of them it reads first).
+    rejoin_pending: bool,
 }
 
 impl Link {
@@ -62,6 +65,9 @@ impl Link {
             if sample.tick == BOOT_TICK {
                 self.ready = Some(*sample);
                 self.rebooted |= self.command_tick >= 0;
+            }
+            if sample.tick >= 0 {
+                self.rejoin_pending = false;
             }
             if sample.tick > self.command_tick {
                 self.command = sample.velocity();
@@ -143,6 +149,7 @@ impl IpcTeam {
                 died_at: None,
                 rebooted: false,
                 pid: None,
+                rejoin_pending: false,
             })
             .collect::<Vec<_>>();
         Self {
@@ -226,6 +233,7 @@ impl IpcTeam {
                 link.held = false;
                 link.rebooted = false;
                 link.pid = None;
+                link.rejoin_pending = true;
                 self.rejoins.push(i);
             }
         }
@@ -360,12 +368,14 @@ impl IpcTeam {
         Ok(())
     }
 
-    fn publish(&self, measurements: &[Measurements], notify: bool) -> Result<(), WireError> {
-        for (link, m) in self.links.iter().zip(measurements) {
+    fn publish(&mut self, measurements: &[Measurements], notify: bool) -> Result<(), WireError> {
+        for (link, m) in self.links.iter_mut().zip(measurements) {
             if link.alive {
+                let mut msg = SenseMsg::from_measurements(m);
+                msg.rejoin = u32::from(link.rejoin_pending);
                 link.ports
                     .sense
-                    .send_copy(SenseMsg::from_measurements(m))
+                    .send_copy(msg)
                     .map_err(wire_error("send sense"))?;
                 if notify {
                     link.ports

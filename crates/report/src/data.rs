@@ -270,13 +270,10 @@ impl RunData {
             .map(|i| self.rigidity.col(&format!("lambda8_hat_{i}")).ok())
             .collect();
         let at = |c: &[&[f64]; 3], k: usize| Vec3::new(c[0][k], c[1][k], c[2][k]);
-        let deaths = self.deaths();
         let special = self.scenario.agents.special;
         Ok((0..t.len())
             .map(|k| {
-                let live: Vec<bool> = (0..n)
-                    .map(|i| !deaths.iter().any(|&(a, td)| a == i && td <= t[k]))
-                    .collect();
+                let live = rundir::metrics::live_team(&self.events, n, t[k]);
                 let owned = InstantInputOwned {
                     time: t[k],
                     lambda7: lambda7[k],
@@ -285,7 +282,8 @@ impl RunData {
                     references: reference.iter().map(|c| at(c, k)).collect(),
                     estimates: (0..n)
                         .map(|i| {
-                            live[i].then(|| Estimate {
+                            // NaN in the CSV: no joined estimate at that instant.
+                            (live[i] && hats[i][k].is_finite()).then(|| Estimate {
                                 position: at(&estimate[i], k),
                                 lambda7_hat: hats[i][k],
                                 lambda8_hat: hats8[i].map_or(f64::NAN, |h| h[k]),

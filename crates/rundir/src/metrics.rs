@@ -183,6 +183,33 @@ pub fn motion_figures(paths: &[Vec<Vec3>], sample_hz: f64) -> MotionFigures {
 /// unreliable).
 pub const SMALL_GAP_SHARE: f64 = 0.05;
 
+/// The live team at a logged instant `time`, from the run's events strictly before it:
+/// agents whose process is alive (a death ends it, a rejoin starts it again) and whose
+/// robot is not held at hover longer than their team mates take to count them gone
+/// ([`messages::MEMBER_TIMEOUT_S`]). The recorder and `swarm report` both use it.
+pub fn live_team(events: &[world::Event], n: usize, time: f64) -> Vec<bool> {
+    use world::EventKind;
+    let mut alive = vec![true; n];
+    let mut held: Vec<Option<f64>> = vec![None; n];
+    for e in events.iter().filter(|e| e.time < time) {
+        match e.kind {
+            EventKind::AgentDied { agent } if agent < n => {
+                alive[agent] = false;
+                held[agent] = None;
+            }
+            EventKind::AgentRejoined { agent } if agent < n => alive[agent] = true,
+            EventKind::CommandsStalled { agent } if agent < n => held[agent] = Some(e.time),
+            EventKind::CommandsResumed { agent } if agent < n => held[agent] = None,
+            _ => {}
+        }
+    }
+    alive
+        .iter()
+        .zip(&held)
+        .map(|(&a, h)| a && h.is_none_or(|t| time - t <= messages::MEMBER_TIMEOUT_S + 1e-9))
+        .collect()
+}
+
 /// Below this true λ7 the live team is not rigid: there is no rigidity eigenvalue to
 /// estimate, and e_λ / λ7 would only measure the division.
 pub const RIGID_LAMBDA7_FLOOR: f64 = 1e-6;

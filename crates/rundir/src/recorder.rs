@@ -381,7 +381,7 @@ impl Files {
             agents: (0..n)
                 .map(|i| {
                     Some((
-                        state(i).filter(|_| snap.live[i])?,
+                        state(i).filter(|s| snap.live[i] && s.joined)?,
                         snap.commands.get(i).copied().unwrap_or_default(),
                     ))
                 })
@@ -414,10 +414,6 @@ pub struct Recorder {
     collisions_seen: usize,
     /// How many of `events` the writer thread has been handed.
     events_sent: usize,
-    /// Agents whose process is alive (all, in one-process runs).
-    live: Vec<bool>,
-    /// Per agent: since when its robot is held at hover (its agent silent).
-    held_since: Vec<Option<f64>>,
     /// Per agent: how many robots it counted alive at the last logged instant.
     counted: Vec<usize>,
 }
@@ -497,8 +493,6 @@ impl Recorder {
             world_events_seen: 0,
             collisions_seen: 0,
             events_sent: 0,
-            live: vec![true; n],
-            held_since: vec![None; n],
             counted: vec![n; n],
         };
         recorder.write_meta()?;
@@ -526,7 +520,8 @@ impl Recorder {
             by_id[s.id] = Some(*s);
         }
         self.collect_events(world);
-        self.note_team_counts(world.time(), &by_id);
+        let live = crate::metrics::live_team(&self.events, n, world.time());
+        self.note_team_counts(world.time(), &by_id, &live);
         let snapshot = Snapshot {
             time: world.time(),
             positions: world.positions(),
@@ -535,7 +530,7 @@ impl Recorder {
             clearances: world.clearances(),
             states: by_id,
             commands: commands.to_vec(),
-            live: self.live_team(world.time()),
+            live,
         };
         self.pending.push(snapshot);
         if self.pending.len() >= BATCH {
@@ -545,25 +540,13 @@ impl Recorder {
         self.send_events()
     }
 
-    /// The live team at `time`: agents alive whose robot is not held longer than their
-    /// team mates take to count them gone.
-    fn live_team(&self, time: f64) -> Vec<bool> {
-        self.live
-            .iter()
-            .zip(&self.held_since)
-            .map(|(&alive, since)| {
-                alive && since.is_none_or(|t| time - t <= messages::MEMBER_TIMEOUT_S + 1e-9)
-            })
-            .collect()
-    }
-
     /// A "team count" event for each live, joined agent whose membership count changed.
-    fn note_team_counts(&mut self, time: f64, by_id: &[Option<AgentState>]) {
+    fn note_team_counts(&mut self, time: f64, by_id: &[Option<AgentState>], live: &[bool]) {
         let n = by_id.len();
         for (agent, state) in by_id.iter().enumerate() {
             // A silent agent's frozen broadcast says nothing of the team now.
             let Some(state) = state.filter(|s| {
-                s.joined && self.live[agent] && time - s.heard[agent] <= messages::MEMBER_TIMEOUT_S
+                s.joined && live[agent] && time - s.heard[agent] <= messages::MEMBER_TIMEOUT_S
             }) else {
                 continue;
             };
@@ -648,12 +631,6 @@ impl Recorder {
         let time = world.time();
         // The world's events up to now come first: the file stays in time order.
         self.collect_events(world);
-        if let Some(alive) = self.live.get_mut(agent) {
-            *alive = false;
-        }
-        if let Some(since) = self.held_since.get_mut(agent) {
-            *since = None;
-        }
         // A new process of it starts knowing nothing: its first count is news.
         if let Some(counted) = self.counted.get_mut(agent) {
             *counted = 0;
@@ -670,9 +647,6 @@ impl Recorder {
     /// robot again.
     pub fn agent_rejoined(&mut self, world: &World, agent: usize) -> Result<(), RunDirError> {
         self.collect_events(world);
-        if let Some(alive) = self.live.get_mut(agent) {
-            *alive = true;
-        }
         self.events.push(Event {
             time: world.time(),
             kind: EventKind::AgentRejoined { agent },
@@ -690,11 +664,7 @@ impl Recorder {
         missed_ticks: u64,
     ) -> Result<(), RunDirError> {
         self.collect_events(world);
-        // A robot held at hover for a silent agent leaves the live team once its team
-        // mates count it gone (after `MEMBER_TIMEOUT_S`), until its commands are back.
-        if let Some(since) = self.held_since.get_mut(agent) {
-            *since = held.then(|| world.time());
-        }
+        // The live team follows from the events ([`crate::metrics::live_team`]).
         self.events.push(if held {
             Event {
                 time: world.time(),

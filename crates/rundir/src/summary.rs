@@ -125,8 +125,11 @@ pub const RECOVERY_LIMIT_S: f64 = 10.0;
 fn recoveries(below_min: &[[f64; 2]], team_changes: &[f64]) -> Vec<Recovery> {
     below_min
         .iter()
-        .map(|&[start_s, end_s]| {
-            let length_s = end_s - start_s;
+        .map(|&[start, end]| {
+            // To the µs of the CSVs, so that `swarm report` reads back the same figures.
+            let micro = |t: f64| (t * 1e6).round() / 1e6;
+            let (start_s, end_s) = (micro(start), micro(end));
+            let length_s = micro(end_s - start_s);
             let caused = team_changes
                 .iter()
                 .any(|&t| t <= start_s + 1e-9 && start_s - t <= RECOVERY_ONSET_S);

@@ -120,3 +120,43 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
     // λ7 itself still says rigidity was lost.
     assert_eq!(f.lambda7_below_min_fraction, 0.5);
 }
+
+/// The live team follows the events strictly before an instant: a death ends an agent's
+/// membership and a rejoin restores it; a robot held at hover stays in for the
+/// membership timeout (a CPU blip) and leaves after it until its commands are back.
+#[test]
+fn the_live_team_follows_deaths_rejoins_and_long_holds() {
+    use rundir::metrics::live_team;
+    use world::{Event, EventKind};
+    let event = |time: f64, kind: EventKind| Event {
+        time,
+        kind,
+        detail: String::new(),
+    };
+    let events = [
+        event(1.0, EventKind::AgentDied { agent: 1 }),
+        event(2.0, EventKind::AgentRejoined { agent: 1 }),
+        event(3.0, EventKind::CommandsStalled { agent: 2 }),
+        event(4.0, EventKind::CommandsResumed { agent: 2 }),
+    ];
+    let timeout = messages::MEMBER_TIMEOUT_S;
+    assert_eq!(
+        live_team(&events, 3, 1.0),
+        [true, true, true],
+        "not before it"
+    );
+    assert_eq!(live_team(&events, 3, 1.5), [true, false, true]);
+    assert_eq!(live_team(&events, 3, 2.5), [true, true, true]);
+    assert_eq!(
+        live_team(&events, 3, 3.0 + timeout / 2.0),
+        [true, true, true]
+    );
+    assert_eq!(
+        live_team(&events, 3, 3.0 + 2.0 * timeout),
+        [true, true, false]
+    );
+    assert_eq!(live_team(&events, 3, 4.5), [true, true, true]);
+    // Events of agents beyond the team are ignored, not a panic.
+    let foreign = [event(0.5, EventKind::AgentDied { agent: 7 })];
+    assert_eq!(live_team(&foreign, 3, 1.0), [true, true, true]);
+}

@@ -175,27 +175,21 @@ pub fn serve(
     // measurements arrive, and "ready" (a command for BOOT_TICK with this agent's mode
     // and config hash) is sent only once this agent holds every neighbour's boot state.
     // World-sim checks both and starts when all are ready.
-    // A neighbour already past its boot means the run is under way: this process is a
-    // restart and joins in flight (boots its estimates from its neighbours), saying
-    // "ready" at once; world-sim admits it at its next tick (or a scripted restart's).
-    let mut in_flight = false;
+    // A neighbour already past its boot means the run is under way (this process is a
+    // restart): its boot states will not come, so "ready" goes out at once and world-sim
+    // admits it at its next tick (or a scripted restart's), saying so in the first
+    // measurements.
     let first = loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(AgentExit::Stopped);
         }
         ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK))?;
         session.drain_states()?;
-        if !in_flight
-            && session
-                .histories
-                .iter()
-                .any(|h| h.latest().is_some_and(|s| s.tick >= 0))
-        {
-            in_flight = true;
-            agent.join_in_flight();
-            tracing::info!(id = ports.id, "the run is under way: joining in flight");
-        }
-        if in_flight || session.histories.iter().all(|h| h.at(BOOT_TICK).is_some()) {
+        let under_way = session
+            .histories
+            .iter()
+            .any(|h| h.latest().is_some_and(|s| s.tick >= 0));
+        if under_way || session.histories.iter().all(|h| h.at(BOOT_TICK).is_some()) {
             ports.send_command(CmdMsg::ready(ports.id, run.mode, run.config_hash))?;
         }
         wait(&ports.wake, Duration::from_millis(50))?;
@@ -206,6 +200,13 @@ pub fn serve(
     };
     if let Some(exit) = ended(&first)? {
         return Ok(exit);
+    }
+    if first.rejoin == 1 {
+        tracing::info!(
+            id = ports.id,
+            "admitted into the run under way: joining in flight"
+        );
+        agent.join_in_flight();
     }
     tracing::info!(id = ports.id, "agent booted");
     match run.mode {

@@ -99,6 +99,10 @@ pub struct SenseMsg {
     pub has_obstacle: u32,
     /// Non-zero when world-sim ends the run for this agent: an [`End`] code.
     pub shutdown: u32,
+    /// 1 on the first measurements world-sim sends a new process of a dead agent it
+    /// admitted into the run under way: the agent joins in flight.
+    pub rejoin: u32,
+    pub _pad: u32,
     pub links: [WireLink; MAX_NEIGHBOURS],
     pub obstacle_clearance: f64,
     pub obstacle_gradient: [f64; 3],
@@ -115,6 +119,8 @@ impl SenseMsg {
             relative_count: m.relative_positions.len().min(MAX_NEIGHBOURS) as u32,
             has_obstacle: u32::from(m.obstacle_clearance.is_some()),
             shutdown: 0,
+            rejoin: 0,
+            _pad: 0,
             links: [WireLink::default(); MAX_NEIGHBOURS],
             obstacle_clearance: m.obstacle_clearance.map_or(0.0, |c| c.0),
             obstacle_gradient: m.obstacle_clearance.map_or([0.0; 3], |c| arr(&c.1)),
