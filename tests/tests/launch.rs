@@ -620,7 +620,7 @@ fn a_hand_run_world_sim_and_agents_leave_nothing_behind() {
     assert!(left.is_empty(), "{left:?}");
 }
 
-/// Sends `sig` to agent 3 a little into a 60 s run.
+/// Sends `sig` to agent 3 a little into a run (60 s unless `flags` set `--duration`).
 fn signal_agent_mid_run(
     sig: &str,
     flags: &[&str],
@@ -628,7 +628,12 @@ fn signal_agent_mid_run(
 ) -> (Launch, Instant, i32, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("signalled");
-    let mut args = vec!["--duration", "60"];
+    // A 60 s run unless the flags say otherwise.
+    let mut args = if flags.contains(&"--duration") {
+        Vec::new()
+    } else {
+        vec!["--duration", "60"]
+    };
     args.extend_from_slice(flags);
     let launch = Launch::start(run_id, &out, &args);
     let (_, agents) = launch.pids();
@@ -683,42 +688,69 @@ fn a_killed_agent_is_detected_within_a_second_and_ends_the_run() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// `kill -9` of agent 3 with `--on-agent-death continue`: the run goes on, the dead
+/// robot hovers; agent 3 started again by hand (the launcher's own command line) finds
+/// the run under way, world-sim admits it at its next tick, it boots from its
+/// neighbours and the team counts six again. The dips after the death and the rejoin
+/// are bounded recoveries: the run ends sound (status 0), the hand-run agent with it.
 #[test]
-fn with_continue_the_run_completes_unsound_and_the_dead_agents_robot_hovers() {
+fn with_continue_a_killed_agent_restarted_by_hand_rejoins_the_run() {
     let _guard = serial();
+    let run_id = "t-kill-continue";
     let (mut launch, _, _, _dir) = kill_agent_mid_run(
-        &["--on-agent-death", "continue", "--set", "duration=20"],
-        "t-kill-continue",
+        &["--on-agent-death", "continue", "--duration", "20"],
+        run_id,
     );
-    let status = launch.wait(Duration::from_secs(120));
-    // The five left cannot hold a six-robot framework's lambda7 (the team does not yet
-    // learn it shrank): the run goes to its end, and says it was unsound (status 5).
-    assert_eq!(status.code(), Some(5), "{}", launch.output());
-    assert_eq!(launch.summary()["completed"], true);
-    assert!(
-        launch.summary()["failures"]
-            .as_array()
-            .unwrap()
-            .contains(&serde_json::json!("rigidity_lost")),
-        "{}",
-        launch.output()
-    );
-    assert!(launch.output().contains("FAILED"));
-    let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
-    let death: f64 = events
-        .lines()
-        .find(|l| l.contains("agent died"))
-        .expect("crash recorded")
-        .split(',')
-        .next()
-        .unwrap()
-        .parse()
+    launch
+        .wait_line("agent 3 died", Duration::from_secs(10))
+        .expect("death detected");
+    // Dead for a while: its robot hovers meanwhile.
+    thread::sleep(Duration::from_secs(1));
+    let bin = root().join("target/release");
+    let mut again = Command::new(bin.join("agent"))
+        .arg("--config")
+        .arg(launch.out.join("config.toml"))
+        .args(["--id", "3", "--run-id", run_id])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
         .unwrap();
-    // Its reference point holds still from the death on (the quadrotor hovers at it).
-    let after = reference_x(&launch.out, 3, death + 0.1, f64::INFINITY);
-    assert!(after.len() > 10);
+    let rejoined = launch.wait_line("agent 3 rejoined", Duration::from_secs(30));
+    let status = launch.wait(Duration::from_secs(120));
+    let ended = wait_child(&mut again, Duration::from_secs(10));
+    if ended.is_none() {
+        let _ = again.kill();
+        let _ = again.wait();
+    }
+    assert!(rejoined.is_some(), "{}", launch.output());
     assert!(
-        after.iter().all(|x| *x == after[0]),
+        ended.is_some_and(|s| s.success()),
+        "the hand-run agent ended with the run: {ended:?}"
+    );
+    assert_eq!(status.code(), Some(0), "{}", launch.output());
+    let events = std::fs::read_to_string(launch.out.join("events.csv")).unwrap();
+    let time_of = |what: &str| -> f64 {
+        events
+            .lines()
+            .find(|l| l.contains(what))
+            .unwrap_or_else(|| panic!("no {what} in {events}"))
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (death, rejoin) = (time_of(",agent died,3,"), time_of(",agent rejoined,3,"));
+    assert!(rejoin > death);
+    assert!(
+        events.contains(",team count,3,6 alive: 0 1 2 3 4 5"),
+        "{events}"
+    );
+    // Its reference point holds still while it is dead (the quadrotor hovers at it).
+    let dead = reference_x(&launch.out, 3, death + 0.1, rejoin);
+    assert!(!dead.is_empty());
+    assert!(
+        dead.iter().all(|x| *x == dead[0]),
         "the dead agent's reference moved"
     );
     assert!(launch.leftovers().is_empty());
