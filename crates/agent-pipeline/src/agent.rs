@@ -172,12 +172,16 @@ impl Agent {
         let measurements = &filtered;
         // A neighbour's broadcast that is not finite, not of this team or not yet joined
         // is not used.
-        let broadcasts: Vec<AgentState> = broadcasts
-            .iter()
-            .filter(|s| s.id < self.config.n && s.joined && usable(s))
-            .copied()
-            .collect();
-        let broadcasts = broadcasts.as_slice();
+        // (Copied only when one is left out: a state is ~1 KB and this runs every tick.)
+        let n = self.config.n;
+        let keep = |s: &AgentState| s.id < n && s.joined && usable(s);
+        let kept: Vec<AgentState>;
+        let broadcasts = if broadcasts.iter().all(keep) {
+            broadcasts
+        } else {
+            kept = broadcasts.iter().filter(|s| keep(s)).copied().collect();
+            kept.as_slice()
+        };
         if let Some(joiner) = &mut self.joining {
             // The filtered links need two agreeing ranges: a joining agent boots on the
             // clean ones of this tick.

@@ -17,7 +17,7 @@ pub const STATE_MAX_AGE_S: f64 = 0.1;
 
 /// Largest team a run supports: the fixed capacity of every per-robot array that crosses
 /// between processes.
-pub const MAX_TEAM: usize = 16;
+pub const MAX_TEAM: usize = 64;
 
 /// Seconds without news of a robot (its own heartbeat, relayed hop by hop) after which its
 /// team mates count it gone: a dead or stalled agent leaves the team's normalisations.

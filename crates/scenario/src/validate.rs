@@ -125,6 +125,15 @@ impl Scenario {
             "need at least 3 agents for lambda7",
         )?;
         require(
+            n <= messages::MAX_TEAM,
+            "agents.positions",
+            format!("{n} positions"),
+            &format!(
+                "at most {} agents: the capacity of every per-robot array a broadcast and the wire carry",
+                messages::MAX_TEAM
+            ),
+        )?;
+        require(
             self.agents.special < n,
             "agents.special",
             self.agents.special,

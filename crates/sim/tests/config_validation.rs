@@ -341,3 +341,24 @@ fn critical_loop_rate_matches_a_direct_frequency_sweep() {
         "{computed} vs {expected}"
     );
 }
+
+/// The per-robot capacity of the broadcasts and the wire is checked with the config, not
+/// found by the processes at run time: 65 robots are refused naming the key and the cap.
+#[test]
+fn a_team_beyond_the_wire_capacity_is_refused_with_the_config() {
+    let positions: Vec<String> = (0..=messages::MAX_TEAM)
+        .map(|k| {
+            format!(
+                "[{}.0, {}.0, {}.0]",
+                4 * (k % 5),
+                4 * ((k / 5) % 5),
+                2 + 4 * (k / 25)
+            )
+        })
+        .collect();
+    let set = format!("agents.positions=[{}]", positions.join(","));
+    refused(
+        &[&set],
+        &["agents.positions", "65 positions", "at most 64 agents"],
+    );
+}
