@@ -290,19 +290,8 @@ mod tests {
         assert_eq!(merged[2], -1.0, "a heartbeat from the future is not taken");
         assert_eq!(merged[3], 0.5);
         let state = |heard| AgentState {
-            id: 0,
-            tick: 0,
-            position: Vec3::zeros(),
-            eigenvector: Vec3::zeros(),
-            eigenvector8: Vec3::zeros(),
-            consensus_z: [0.0; CHANNELS],
-            consensus_w: [0.0; CHANNELS],
-            lambda7_hat: 0.0,
-            lambda8_hat: 0.0,
-            collision_factor: 1.0,
-            anchors: [None; messages::MAX_ANCHORS],
             heard,
-            joined: true,
+            ..AgentState::blank(0, 4)
         };
         // At t = 3: robots 0 and 1 within the timeout (0.15 s), 3 (2.5 s ago) gone.
         let s = state(merged);

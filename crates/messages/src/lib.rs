@@ -84,6 +84,26 @@ pub struct AgentState {
 }
 
 impl AgentState {
+    /// Agent `id` of a team of `n` at the origin with every estimate zero, joined, every
+    /// team mate heard of at t = 0: the base of a boot state (struct update syntax).
+    pub fn blank(id: usize, n: usize) -> Self {
+        Self {
+            id,
+            tick: 0,
+            position: Vec3::zeros(),
+            eigenvector: Vec3::zeros(),
+            eigenvector8: Vec3::zeros(),
+            consensus_z: [0.0; CHANNELS],
+            consensus_w: [0.0; CHANNELS],
+            lambda7_hat: 0.0,
+            lambda8_hat: 0.0,
+            collision_factor: 1.0,
+            anchors: [None; MAX_ANCHORS],
+            heard: boot_heard(n),
+            joined: true,
+        }
+    }
+
     /// Whether every number a neighbour or the recorder reads is finite.
     pub fn is_finite(&self) -> bool {
         let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());

@@ -32,19 +32,13 @@ struct Ends {
 
 fn sample_state() -> AgentState {
     AgentState {
-        id: 1,
         tick: 7,
         position: Vec3::new(1.0, 2.0, 3.0),
         eigenvector: Vec3::new(0.1, 0.2, 0.3),
-        eigenvector8: Vec3::zeros(),
         consensus_z: [0.5; CHANNELS],
         consensus_w: [0.25; CHANNELS],
         lambda7_hat: 12.0,
-        lambda8_hat: 0.0,
-        collision_factor: 1.0,
-        anchors: [None; 2],
-        heard: messages::boot_heard(messages::MAX_TEAM),
-        joined: true,
+        ..AgentState::blank(1, messages::MAX_TEAM)
     }
 }
 

@@ -318,23 +318,14 @@ fn realtime(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use messages::{CHANNELS, MAX_ANCHORS, Vec3};
+    use messages::Vec3;
 
     fn state(id: usize) -> AgentState {
         AgentState {
-            id,
-            tick: 0,
             position: Vec3::new(id as f64, 0.0, 0.0),
-            eigenvector: Vec3::zeros(),
-            eigenvector8: Vec3::zeros(),
-            consensus_z: [0.0; CHANNELS],
-            consensus_w: [0.0; CHANNELS],
             lambda7_hat: 1.0,
             lambda8_hat: 2.0,
-            collision_factor: 1.0,
-            anchors: [None; MAX_ANCHORS],
-            heard: messages::boot_heard(messages::MAX_TEAM),
-            joined: true,
+            ..AgentState::blank(id, messages::MAX_TEAM)
         }
     }
 

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::Parser;
 use cli_args::AgentArgs;
-use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
+use messages::{AgentOutput, AgentState, AgentStep, Measurements};
 use scenario::Scenario;
 use wire::{AgentPorts, AgentRun, Run};
 
@@ -35,19 +35,8 @@ impl SpringAgent {
         let position = start[id] - start[scenario.agents.special];
         Self {
             state: AgentState {
-                id,
-                tick: 0,
                 position,
-                eigenvector: Vec3::zeros(),
-                eigenvector8: Vec3::zeros(),
-                consensus_z: [0.0; CHANNELS],
-                consensus_w: [0.0; CHANNELS],
-                lambda7_hat: 0.0,
-                lambda8_hat: 0.0,
-                collision_factor: 1.0,
-                anchors: [None; MAX_ANCHORS],
-                heard: messages::boot_heard(messages::MAX_TEAM),
-                joined: true,
+                ..AgentState::blank(id, scenario.n())
             },
             rest_length: scenario.weights.formation_distance,
             stiffness: 0.3,
