@@ -221,13 +221,12 @@ impl Agent {
             &own.heard,
             cfg.id,
             measurements.time,
-            neighbours.iter().map(|nb| nb.state.heard),
+            neighbours.iter().map(|nb| &nb.state.heard),
         );
         // The team size of every normalisation: the robots this agent knows alive.
-        let n_live = {
-            let probe = AgentState { heard, ..own };
-            probe.live_count(measurements.time, cfg.n)
-        };
+        let n_live = messages::alive_in(&heard, measurements.time, cfg.n)
+            .count()
+            .max(1);
         if n_live != self.counted {
             self.counted = n_live;
             self.hold_until = measurements.time + cfg.controller.settle_time;

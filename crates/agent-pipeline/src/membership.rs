@@ -30,15 +30,15 @@ pub const MIN_BOOT_NEIGHBOURS: usize = 4;
 const MIN_BOOT_SPREAD: f64 = 0.2;
 
 /// The newest heartbeat of each robot among this agent's and its neighbours'.
-pub(crate) fn merge_heard(
+pub(crate) fn merge_heard<'a>(
     own: &[f64; MAX_TEAM],
     id: usize,
     time: f64,
-    neighbours: impl Iterator<Item = [f64; MAX_TEAM]>,
+    neighbours: impl Iterator<Item = &'a [f64; MAX_TEAM]>,
 ) -> [f64; MAX_TEAM] {
     let mut heard = *own;
     for theirs in neighbours {
-        for (mine, &t) in heard.iter_mut().zip(&theirs) {
+        for (mine, &t) in heard.iter_mut().zip(theirs) {
             // Never from the future: a neighbour ahead of this agent's clock by a tick
             // (realtime) must not keep a dead robot alive longer.
             if t > *mine && t <= time {
@@ -284,7 +284,7 @@ mod tests {
         b[1] = 2.9;
         b[2] = 5.0; // ahead of this agent's clock
         b[3] = 0.5;
-        let merged = merge_heard(&a, 0, 3.0, [b].into_iter());
+        let merged = merge_heard(&a, 0, 3.0, [&b].into_iter());
         assert_eq!(merged[0], 3.0, "own heartbeat is now");
         assert_eq!(merged[1], 2.9);
         assert_eq!(merged[2], -1.0, "a heartbeat from the future is not taken");

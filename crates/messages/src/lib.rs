@@ -114,17 +114,22 @@ impl AgentState {
             && self.lambda8_hat.is_finite()
     }
 
-    /// The robots this agent counts alive at simulated time `time` among ids `0..n`:
-    /// those heard of within [`MEMBER_TIMEOUT_S`].
+    /// The robots this agent counts alive at simulated time `time` among ids `0..n`
+    /// ([`alive_in`] of its heartbeats).
     pub fn alive(&self, time: f64, n: usize) -> impl Iterator<Item = usize> + '_ {
-        (0..n.min(MAX_TEAM))
-            .filter(move |&k| self.heard[k] >= 0.0 && time - self.heard[k] <= MEMBER_TIMEOUT_S)
+        alive_in(&self.heard, time, n)
     }
 
     /// How many robots this agent counts alive at `time` (at least itself).
     pub fn live_count(&self, time: f64, n: usize) -> usize {
         self.alive(time, n).count().max(1)
     }
+}
+
+/// The robots among ids `0..n` that heartbeats `heard` count alive at `time`: those
+/// heard of within [`MEMBER_TIMEOUT_S`].
+pub fn alive_in(heard: &[f64; MAX_TEAM], time: f64, n: usize) -> impl Iterator<Item = usize> + '_ {
+    (0..n.min(MAX_TEAM)).filter(move |&k| heard[k] >= 0.0 && time - heard[k] <= MEMBER_TIMEOUT_S)
 }
 
 /// The heartbeats of a team booted together at t = 0: every configured robot counts as

@@ -220,17 +220,6 @@ impl RunData {
         self.scenario.n()
     }
 
-    /// Agents that died during the run and when.
-    pub fn deaths(&self) -> Vec<(usize, f64)> {
-        self.events
-            .iter()
-            .filter_map(|e| match e.kind {
-                EventKind::AgentDied { agent } => Some((agent, e.time)),
-                _ => None,
-            })
-            .collect()
-    }
-
     /// The figures of every logged instant, with the recorder's formulas
     /// ([`instant_figures`]); also the λ7 and λ8 of each row.
     pub fn instants(&self) -> Result<Vec<(InstantInputOwned, InstantFigures)>, ReportError> {
