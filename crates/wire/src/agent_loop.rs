@@ -1,6 +1,7 @@
 //! An agent's side of a run, for any [`AgentStep`]: the boot handshake, then one step per
-//! measurement message (lockstep) or, in realtime, on each new measurement as it arrives
-//! (at most at twice its rate) and on its own clock with the latest data otherwise.
+//! measurement message (lockstep) or, in realtime, on each measurement one of its own
+//! steps newer than the last as soon as it arrives, and on its own clock with the latest
+//! data otherwise.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -267,7 +268,10 @@ fn realtime(
         return Err(WireError::Rate(rate));
     }
     let period = Duration::from_secs_f64(1.0 / rate);
-    let max_age_ticks = (STATE_MAX_AGE.as_secs_f64() * rate).ceil() as i64;
+    // Ticks are world-sim's (1 / dt); this agent may step at a rate of its own.
+    let world_hz = 1.0 / session.run.dt;
+    let ticks_per_step = ((world_hz / rate).round() as i64).max(1);
+    let max_age_ticks = (STATE_MAX_AGE.as_secs_f64() * world_hz).ceil() as i64;
     let mut latest = first;
     // The first measurement is fresh: step on it at once.
     let mut stepped_tick = i64::MIN;
@@ -284,12 +288,14 @@ fn realtime(
         }
         let now = Instant::now();
         let since = now - last_step;
-        // A new measurement is stepped on as soon as it is here (world-sim wakes the
-        // agents every tick), at most twice the agent's own rate; without one, the agent
-        // steps on its own clock with the latest it has. Its command then reaches
-        // world-sim within the tick instead of at a phase of its own.
-        let fresh = latest.tick > stepped_tick;
-        if (fresh && since >= period / 2) || since >= period {
+        // A measurement one step of this agent newer than the last it stepped on is
+        // stepped on as soon as it is here (world-sim wakes the agents every tick), so
+        // that its command reaches world-sim within the tick; without one, the agent
+        // steps on its own clock with the latest it has. No wall-clock throttle on fresh
+        // measurements: a timed wait of a fraction of a tick wakes up to a tick late on a
+        // loaded machine, and the command then misses its tick (README, `agent`).
+        let fresh = latest.tick >= stepped_tick.saturating_add(ticks_per_step);
+        if fresh || since >= period {
             if since > RESYNC_AFTER + period {
                 tracing::warn!(
                     id = session.ports.id,
@@ -306,11 +312,7 @@ fn realtime(
             last_step = now;
             continue;
         }
-        let until_due = if fresh {
-            period / 2 - since
-        } else {
-            period - since
-        };
+        let until_due = period - since;
         wait(&session.ports.wake, until_due)?;
     }
 }
