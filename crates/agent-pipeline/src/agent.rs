@@ -231,7 +231,8 @@ impl Agent {
             self.counted = n_live;
             self.hold_until = measurements.time + cfg.controller.settle_time;
         }
-        let holding = measurements.time < self.hold_until;
+        // Too few to be rigid: no motion can restore rigidity, so none is commanded.
+        let holding = measurements.time < self.hold_until || n_live < messages::MIN_RIGID_TEAM;
         let (c_i, grad_c_i) = collision_factor(&cfg.weights, &neighbours, measurements);
         let weights: Vec<(f64, Vec3)> = neighbours
             .iter()

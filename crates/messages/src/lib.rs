@@ -25,6 +25,11 @@ pub const MAX_TEAM: usize = 64;
 /// (after which its broadcast is out of every step already).
 pub const MEMBER_TIMEOUT_S: f64 = 0.15;
 
+/// Fewest robots that can be rigid in 3-D with a λ7 to hold: two robots have a 6×6
+/// rigidity matrix of rank 1 (3n − 6 = 0 non-trivial modes). An agent that counts fewer
+/// alive holds position (ignoring its operator) until its team is back.
+pub const MIN_RIGID_TEAM: usize = 3;
+
 /// Consensus channels, each tracking the team average of one local quantity:
 /// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
 /// [`GRADIENT_SQ`] `‖ĝ_i‖²` and [`OPERATOR_RATE`] `ĝ_i·ξ*_i` (the barrier controller's

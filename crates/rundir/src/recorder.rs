@@ -558,7 +558,14 @@ impl Recorder {
                 self.events.push(Event {
                     time,
                     kind: EventKind::TeamCount { agent },
-                    detail: format!("{count} alive: {}", ids.join(" ")),
+                    detail: if count < messages::MIN_RIGID_TEAM {
+                        format!(
+                            "{count} alive: {} (too few to be rigid; holding position)",
+                            ids.join(" ")
+                        )
+                    } else {
+                        format!("{count} alive: {}", ids.join(" "))
+                    },
                 });
             }
         }

@@ -546,3 +546,57 @@ fn scripted_stall_kill_and_restart_recover_within_bounded_time() {
         "the restarted agent estimates lambda7 {hat3}, truth {truth}"
     );
 }
+
+/// Four of six agents killed at once leave two, which cannot be rigid (a pair has no λ7):
+/// each survivor counts fewer than three alive within 0.2 s (it may not even sense the
+/// other: measured, each counts itself alone) and says so in its team-count event, then
+/// holds position although its operator still steers — zero commands, the robots stop.
+#[test]
+fn a_team_too_small_to_be_rigid_holds_position_and_says_so() {
+    let kills: String = [2, 3, 4, 5]
+        .iter()
+        .map(|a| format!("\n[[faults]]\nkind = \"kill\"\nagent = {a}\nat = 5.0\n"))
+        .collect();
+    let scenario = with_faults(&kills, 9.0);
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_scenario(&scenario, dir.path(), false);
+    assert!(s.completed, "{}", s.exit_reason);
+    assert_eq!(s.collisions, 0);
+    let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    for agent in [0, 1] {
+        let line = events
+            .lines()
+            .find(|l| l.contains(&format!(",team count,{agent},")))
+            .unwrap_or_else(|| panic!("agent {agent} never counts its team"));
+        let fields: Vec<&str> = line.split(',').collect();
+        let t: f64 = fields[0].parse().unwrap();
+        let count: usize = fields[3].split(' ').next().unwrap().parse().unwrap();
+        assert!(t > 5.0 && t < 5.2, "{line}");
+        assert!(count < messages::MIN_RIGID_TEAM, "{line}");
+        assert!(
+            line.ends_with("(too few to be rigid; holding position)"),
+            "{line}"
+        );
+    }
+    let (header, rows) = read_csv(&dir.path().join("agents.csv"));
+    let col = |name: String| header.iter().position(|h| *h == name).unwrap();
+    for agent in [0, 1] {
+        let cmd: Vec<usize> = ["x", "y", "z"]
+            .iter()
+            .map(|c| col(format!("agent{agent}_cmd_{c}_mps")))
+            .collect();
+        let moving_before = rows
+            .iter()
+            .filter(|r| r[0] > 3.0 && r[0] < 5.0)
+            .any(|r| cmd.iter().any(|&k| r[k].abs() > 1e-3));
+        assert!(moving_before, "agent {agent} was steered before the kills");
+        for row in rows.iter().filter(|r| r[0] >= 5.3) {
+            assert!(
+                cmd.iter().all(|&k| row[k] == 0.0),
+                "t = {}: agent {agent} commands {:?}",
+                row[0],
+                cmd.iter().map(|&k| row[k]).collect::<Vec<_>>()
+            );
+        }
+    }
+}
