@@ -3,7 +3,9 @@
 #  1. real-time factor of the default 120 s scenario: in-process (`swarm sim`) and
 #     lockstep with 7 processes (world-sim + 6 agents) on this machine;
 #  2. realtime-mode world-sim loop jitter p50/p99 at 500 Hz (10 s);
-#  3. one-way latency of an agent's state message against a bare iceoryx2 pair.
+#  3. realtime missed agent ticks, 60 s: the default scenario at 1 kHz and the 200 Hz
+#     profile;
+#  4. one-way latency of an agent's state message against a bare iceoryx2 pair.
 # Usage: scripts/bench-multiprocess.sh [CONFIG]
 set -eu
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -30,17 +32,28 @@ printf '%-44s p50 %.0f us, p99 %.0f us; %s dropped, %s late commands\n' "realtim
   "$(field "$tmp/rt/summary.json" loop_jitter_p50_us)" "$(field "$tmp/rt/summary.json" loop_jitter_p99_us)" \
   "$(field "$tmp/rt/summary.json" messages_dropped)" "$(field "$tmp/rt/summary.json" messages_late)"
 
-# The default scenario in realtime at its 1 kHz, 60 s: the share of agent ticks whose
-# command did not reach world-sim in time (issue 11 aims at < 1 %).
-RIGIDSWARM_NO_BUILD=1 scripts/launch.sh "$config" --mode realtime --duration 60 --out "$tmp/rt1k" > /dev/null 2>&1
-python3 - "$tmp/rt1k/summary.json" "$tmp/rt1k/config.toml" <<'PY'
+# Realtime, 60 s each, side by side: the default scenario at its 1 kHz and the 200 Hz
+# profile (README, `agent`): the share of agent ticks whose command did not reach
+# world-sim in time (issue 11 aims at < 1 %).
+profile_200hz=(--set rates.agent_hz=200 --set consensus.gamma=60 --set consensus.k_p=40
+  --set consensus.k_i=16 --set estimator.position_gain=0.8 --set estimator.projected.k1=60
+  --set estimator.projected.k2=3.5 --set estimator.projected.k3=100
+  --set controller.barrier_margin=2.5)
+missed() {
+  python3 - "$1/summary.json" "$1/config.toml" "$2" <<'PY'
 import json, sys, tomllib
 s = json.load(open(sys.argv[1]))
 c = tomllib.load(open(sys.argv[2], "rb"))
 ticks = s["duration_s"] * c["rates"]["agent_hz"] * len(c["agents"]["positions"])
-print(f"{'realtime mode at 1 kHz, 60 s, missed commands':<44} {s['messages_dropped']} of {ticks:.0f} agent ticks "
+print(f"{sys.argv[3]:<44} {s['messages_dropped']} of {ticks:.0f} agent ticks "
       f"({100 * s['messages_dropped'] / ticks:.2f} %), {s['messages_late']} late; "
       f"jitter p50 {s['loop_jitter_p50_us']:.0f} us, p99 {s['loop_jitter_p99_us']:.0f} us")
 PY
+}
+RIGIDSWARM_NO_BUILD=1 scripts/launch.sh "$config" --mode realtime --duration 60 --out "$tmp/rt1k" > /dev/null 2>&1
+missed "$tmp/rt1k" "realtime at 1 kHz, 60 s, missed commands"
+RIGIDSWARM_NO_BUILD=1 scripts/launch.sh "$config" --mode realtime --duration 60 --out "$tmp/rt200" \
+  "${profile_200hz[@]}" > /dev/null 2>&1
+missed "$tmp/rt200" "realtime, 200 Hz profile, 60 s, missed"
 
 cargo bench --quiet -p wire --bench latency 2> /dev/null | grep -v "^$"
