@@ -699,14 +699,16 @@ fn with_continue_a_killed_agent_restarted_by_hand_rejoins_the_run() {
     let _guard = serial();
     let run_id = "t-kill-continue";
     let (mut launch, _, _, _dir) = kill_agent_mid_run(
-        &["--on-agent-death", "continue", "--duration", "20"],
+        &["--on-agent-death", "continue", "--duration", "40"],
         run_id,
     );
     launch
         .wait_line("agent 3 died", Duration::from_secs(10))
         .expect("death detected");
-    // Dead for a while: its robot hovers meanwhile.
-    thread::sleep(Duration::from_secs(1));
+    // Dead for a while: its robot hovers meanwhile. Lockstep runs ~8x real time here: a
+    // 1 s wait and 20 s simulated once left the hand-run agent no run to join (the death
+    // at t = 11.3 s, the end at 20 s after 2.6 s of wall time).
+    thread::sleep(Duration::from_millis(300));
     let bin = root().join("target/release");
     let mut again = Command::new(bin.join("agent"))
         .arg("--config")
