@@ -132,6 +132,8 @@ positions = [[2.84, -1.36, 5.26], [-2.4, 0.46, 1.8], [-1.2, 2.16, 4.87], [1.59, 
 special = 0
 [estimator]
 mode = "{mode}"
+# math.md's fixed gains, which these closed-form checks were written against.
+gains = "explicit"
 [controller]
 warmup = 19.0
 {extra}

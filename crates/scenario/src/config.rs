@@ -188,8 +188,13 @@ fn default_duration() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Agents {
-    /// Initial positions, metres, one per robot.
+    /// Initial positions, metres, one per robot (or generated from `layout`).
+    #[serde(default)]
     pub positions: Vec<Point>,
+    /// A team described instead of listed ([`crate::layout`]); the loader writes the
+    /// positions it gives into `positions`, and the resolved config keeps only those.
+    #[serde(default, skip_serializing)]
+    pub layout: Option<Layout>,
     /// The special agent `i_c`: measures range and bearing, origin of the common frame.
     #[serde(default)]
     pub special: usize,
@@ -201,6 +206,56 @@ pub struct Agents {
 
 fn default_initial_guess_noise() -> f64 {
     0.2
+}
+
+/// The shape of a generated team.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LayoutKind {
+    /// The most nearly cubic `a × b × c` grid (at least two layers) that holds `n`,
+    /// filled layer by layer.
+    Lattice,
+    /// Uniform in a cube of side `spacing·n^(1/3)`, no two closer than `0.8·spacing`.
+    Random,
+    /// The regular octahedron of edge `spacing`, a face down (n = 6).
+    Octahedron,
+}
+
+impl LayoutKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Lattice => "lattice",
+            Self::Random => "random",
+            Self::Octahedron => "octahedron",
+        }
+    }
+}
+
+/// `[agents] layout = { kind, n, spacing, jitter, seed, center }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Layout {
+    pub kind: LayoutKind,
+    pub n: usize,
+    /// Grid step, edge or typical neighbour distance, metres.
+    pub spacing: f64,
+    /// Standard deviation of the Gaussian jitter added to every coordinate, metres.
+    #[serde(default)]
+    pub jitter: f64,
+    /// Seed of the jitter and of `random` placement.
+    #[serde(default = "default_layout_seed")]
+    pub seed: u64,
+    /// Centre of the team, metres.
+    #[serde(default = "default_layout_center")]
+    pub center: Point,
+}
+
+fn default_layout_seed() -> u64 {
+    1
+}
+
+fn default_layout_center() -> Point {
+    [0.0, 0.0, 3.5]
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -334,10 +389,22 @@ pub struct EigenGains {
     pub k3: f64,
 }
 
+/// Where the consensus, projected-estimator and position-estimator gains come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GainsMode {
+    /// Each of those gains the config does not give is derived from the team size, the
+    /// agent rate and the start framework ([`crate::gains`]).
+    Auto,
+    /// Those not given take the fixed defaults (math.md's validated set).
+    Explicit,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Estimator {
     pub mode: EstimatorMode,
+    pub gains: GainsMode,
     /// `k_pos`: gain of the range term of the position estimator (1/(m²·s)).
     pub position_gain: f64,
     /// `k_anc`: gain of the anchor terms of the position estimator (1/s).
@@ -360,6 +427,7 @@ impl Default for Estimator {
     fn default() -> Self {
         Self {
             mode: EstimatorMode::Projected,
+            gains: GainsMode::Auto,
             position_gain: 0.2,
             anchor_gain: 10.0,
             projected: EigenGains {

@@ -600,3 +600,63 @@ fn a_team_too_small_to_be_rigid_holds_position_and_says_so() {
         }
     }
 }
+
+/// Open field, no operator input, 60 s: every scaling of the derived consensus and
+/// eigenvector-estimator gains (× 0.5, 1, 1.4 each) that the checks accept holds rigidity.
+/// The checks refuse a slow consensus under the faster estimators (k2·λ7 ≥ γ: the
+/// consensus slower than the power iteration it feeds), the two combinations that lost
+/// rigidity before that check existed (measured: λ7 7.18 and 7.19 against λmin 7.5).
+#[test]
+fn every_gain_scaling_the_checks_accept_holds_rigidity_in_open_space() {
+    let path = default_config().with_file_name("open-field.toml");
+    let gain_keys = ["gamma", "k_p", "k_i", "projected"];
+    let text: String = std::fs::read_to_string(&path)
+        .unwrap()
+        .lines()
+        .filter(|l| !gain_keys.iter().any(|k| l.starts_with(&format!("{k} ="))))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let common = ["operators=[]".to_owned(), "duration=60".to_owned()];
+    let derived = scenario::Scenario::from_toml_str(&text, "open-field", &common).unwrap();
+    let (c, g) = (derived.consensus, derived.estimator.projected);
+    let mut refused = Vec::new();
+    let mut held = 0;
+    for consensus_scale in [0.5, 1.0, 1.4] {
+        for estimator_scale in [0.5, 1.0, 1.4] {
+            let (sc, se) = (consensus_scale, estimator_scale);
+            let mut sets = common.to_vec();
+            sets.push(format!("consensus.gamma={:?}", c.gamma * sc));
+            sets.push(format!("consensus.k_p={:?}", c.k_p * sc));
+            sets.push(format!("consensus.k_i={:?}", c.k_i * sc));
+            sets.push(format!(
+                "estimator.projected={{k1={:?}, k2={:?}, k3={:?}}}",
+                g.k1 * se,
+                g.k2 * se,
+                g.k3 * se
+            ));
+            let checked = scenario::Scenario::from_toml_str(&text, "open-field", &sets)
+                .and_then(|s| sim::check_start(&s).map(|_| s));
+            match checked {
+                Err(e) => refused.push((sc, se, e.to_string())),
+                Ok(s) => {
+                    let dir = tempfile::tempdir().unwrap();
+                    let summary = run_scenario(&s, dir.path(), false);
+                    assert!(
+                        summary.failures.is_empty(),
+                        "x{sc} x{se}: {:?}",
+                        summary.failures
+                    );
+                    assert_rigidity_held(&summary);
+                    held += 1;
+                }
+            }
+        }
+    }
+    let refused_scales: Vec<(f64, f64)> = refused.iter().map(|r| (r.0, r.1)).collect();
+    assert_eq!(refused_scales, [(0.5, 1.0), (0.5, 1.4)], "{refused:?}");
+    assert!(
+        refused.iter().all(|r| r.2.starts_with("consensus.gamma")),
+        "{refused:?}"
+    );
+    assert_eq!(held, 7);
+}

@@ -65,6 +65,9 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             .collect::<Vec<_>>()
     )?;
     outln!("estimator      {}", scenario.estimator.mode.as_str())?;
+    for line in gains_lines(&scenario, &report) {
+        outln!("{line}")?;
+    }
     let potential = &scenario.potential;
     let c = &scenario.controller;
     match c.law {
@@ -115,6 +118,74 @@ pub fn check(args: &CheckArgs) -> Result<()> {
         report.gram_max
     )?;
     Ok(())
+}
+
+/// The gains in use, which of them `"auto"` derived, and the time-scale separation they
+/// keep (with the start figures of `report`, obstacles included).
+fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) -> Vec<String> {
+    let (c, e) = (&scenario.consensus, &scenario.estimator);
+    let g = e.gains();
+    let paper = e.mode == scenario::EstimatorMode::Paper;
+    let derived = match e.gains {
+        scenario::GainsMode::Auto if !paper => scenario::gains::derive(scenario),
+        _ => None,
+    };
+    let round = |x: f64| (x * 1e4).round() / 1e4;
+    let show = |key: &str, value: f64| {
+        let mark = match derived.and_then(|d| d.value(key)) {
+            Some(d) if (d - value).abs() > 1e-9 * d.abs() => format!(" (given; auto {})", round(d)),
+            _ => String::new(),
+        };
+        format!(
+            "{} {}{mark}",
+            key.rsplit('.').next().unwrap_or(key),
+            round(value)
+        )
+    };
+    let n = scenario.n() as f64;
+    let dt = 1.0 / scenario.rates.agent_hz;
+    let mut lines = vec![format!(
+        "gains          {}: consensus {}, {}, {}; {} {}, {}, {}; {}, {}",
+        match e.gains {
+            _ if paper => "explicit (the paper's form: auto derives nothing)",
+            scenario::GainsMode::Auto => "auto (a given value that differs says so)",
+            scenario::GainsMode::Explicit => "explicit",
+        },
+        show("consensus.gamma", c.gamma),
+        show("consensus.k_p", c.k_p),
+        show("consensus.k_i", c.k_i),
+        e.mode.as_str(),
+        show("estimator.projected.k1", g.k1),
+        show("estimator.projected.k2", g.k2),
+        show("estimator.projected.k3", g.k3),
+        show("estimator.position_gain", e.position_gain),
+        show("estimator.anchor_gain", e.anchor_gain),
+    )];
+    if let Some(d) = derived {
+        lines.push(format!(
+            "gains from     n = {}, dt = {} s, start without obstacles: lambda7 {:.3}, lambda_max {:.3}; k2 set by its {}",
+            d.n,
+            d.dt,
+            d.lambda7,
+            d.lambda_max,
+            if d.k2_step_bound() {
+                "step bound"
+            } else {
+                "convergence margin over k1"
+            }
+        ));
+    }
+    let range = scenario.weights.sensing_range;
+    lines.push(format!(
+        "time scales    consensus step (gamma + k_p n) dt = {:.2} (< 2); k1 / gamma = {:.2} (projection against the consensus it reads); power step k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
+        (c.gamma + c.k_p * n) * dt,
+        g.k1 / c.gamma,
+        g.k2 * report.lambda_max * dt,
+        g.k1 / (g.k2 * report.lambda7),
+        g.k3 / (g.k2 * report.lambda7),
+        (2.0 * e.position_gain * range * range * (n - 1.0) + e.anchor_gain) * dt,
+    ));
+    lines
 }
 
 pub fn run(args: &SimArgs) -> Result<u8> {

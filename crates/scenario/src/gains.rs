@@ -1,0 +1,167 @@
+//! Gains that follow the team: with `estimator.gains = "auto"` (the default) every gain of
+//! the consensus, the projected eigenvector estimator and the position estimator that the
+//! config does not give is derived from the team size `n`, the agent step `dt` and the
+//! start framework, so that each explicit Euler step keeps the same share of its stability
+//! bound and the time scales stay in the order the loop needs (README, "Derived gains"):
+//!
+//! 1. consensus (fastest): `γ = k_P = 1.4 / ((1 + n)·dt)`, so that its stiffest mode,
+//!    `(γ + k_P·λmax(L))·dt ≤ (γ + k_P·n)·dt`, is 1.4 of the bound 2; `k_I = 0.4·k_P`;
+//! 2. the estimator's projection and normalisation read consensus averages, so they run
+//!    slower than the consensus forgets: `k1 = 0.75·γ`, `k3 = 2·k1`;
+//! 3. the power iteration (slowest): `k2 = min(0.75 / (λmax·dt), k1 / (1.25·λ7))` — its
+//!    step at 0.75 of the 1.5 margin, and `k1`, `k3` at least 1.25× `k2·λ7` (math.md's
+//!    convergence condition with margin);
+//! 4. position estimator: `k_pos = 0.57 / ((2·D²·(n − 1) + 20)·dt)`, `k_anc = 20·k_pos`:
+//!    its linearised stiffness `(2·k_pos·D²·(n − 1) + k_anc)·dt` at 0.57 of the bound 2.
+//!
+//! `λ7` and `λmax` are those of the start framework weighted without obstacles: obstacles
+//! only lower weights, so both are upper bounds of the real ones and the derived `k2` is
+//! on the safe side; [`crate::start_report`] then checks the conditions with obstacles.
+//! At n = 6 and 1 kHz the rules give the default scenario's hand-tuned gains within 3 %.
+//! The paper's estimator form (`estimator.mode = "paper"`) is stiffer and slower to
+//! converge (math.md); it keeps its own explicit gains, consensus and position estimator
+//! included: "auto" derives nothing there.
+
+use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
+
+use crate::Scenario;
+
+/// Share of the consensus step's stability bound (2) that the derived gains use.
+pub const CONSENSUS_STEP: f64 = 1.4;
+/// `k1 / γ`: the projection slower than the consensus it reads.
+pub const PROJECTION_OVER_CONSENSUS: f64 = 0.75;
+/// `k3 / k1`.
+pub const NORMALISATION_OVER_PROJECTION: f64 = 2.0;
+/// `k2·λmax·dt` of the derived power iteration (the check refuses 1.5).
+pub const POWER_STEP: f64 = 0.75;
+/// Least `k1 / (k2·λ7)` (math.md needs > 1).
+pub const CONVERGENCE_MARGIN: f64 = 1.25;
+/// Share of the position estimator's step bound (2) that the derived gains use.
+pub const POSITION_STEP: f64 = 0.57;
+/// `k_anc / k_pos`.
+pub const ANCHOR_OVER_RANGE: f64 = 20.0;
+
+/// The gain keys that `"auto"` derives, as config paths.
+pub const DERIVED_KEYS: [&str; 8] = [
+    "consensus.gamma",
+    "consensus.k_p",
+    "consensus.k_i",
+    "estimator.position_gain",
+    "estimator.anchor_gain",
+    "estimator.projected.k1",
+    "estimator.projected.k2",
+    "estimator.projected.k3",
+];
+
+/// What the rules give for one scenario, and what they assumed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Derivation {
+    pub n: usize,
+    pub dt: f64,
+    /// Of the start framework weighted without obstacles.
+    pub lambda7: f64,
+    pub lambda_max: f64,
+    pub gamma: f64,
+    pub k_p: f64,
+    pub k_i: f64,
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    pub position_gain: f64,
+    pub anchor_gain: f64,
+}
+
+impl Derivation {
+    /// The derived value of one of [`DERIVED_KEYS`].
+    pub fn value(&self, key: &str) -> Option<f64> {
+        Some(match key {
+            "consensus.gamma" => self.gamma,
+            "consensus.k_p" => self.k_p,
+            "consensus.k_i" => self.k_i,
+            "estimator.position_gain" => self.position_gain,
+            "estimator.anchor_gain" => self.anchor_gain,
+            "estimator.projected.k1" => self.k1,
+            "estimator.projected.k2" => self.k2,
+            "estimator.projected.k3" => self.k3,
+            _ => return None,
+        })
+    }
+
+    /// `k2` is set by the step bound, not by the convergence margin.
+    pub fn k2_step_bound(&self) -> bool {
+        POWER_STEP / (self.lambda_max * self.dt) <= self.k1 / (CONVERGENCE_MARGIN * self.lambda7)
+    }
+}
+
+/// The derived gains of `scenario`, or `None` when its start has no rigidity spectrum to
+/// derive them from (fewer than three robots, coincident ones, a start that is not
+/// infinitesimally rigid, a non-positive rate: the validation then says why).
+pub fn derive(scenario: &Scenario) -> Option<Derivation> {
+    let n = scenario.n();
+    let dt = 1.0 / scenario.rates.agent_hz;
+    if n < 3 || !(dt.is_finite() && dt > 0.0) {
+        return None;
+    }
+    let positions = scenario.start_positions();
+    let pairs = pair_weights(&scenario.weights, &positions, &NoObstacles);
+    let spectrum = weighted_framework(positions, &pairs).ok()?.spectrum();
+    if !spectrum.is_infinitesimally_rigid() {
+        return None;
+    }
+    let (lambda7, lambda_max) = (spectrum.lambda7(), spectrum.lambda_max());
+    let gamma = CONSENSUS_STEP / ((1.0 + n as f64) * dt);
+    let k1 = PROJECTION_OVER_CONSENSUS * gamma;
+    let k2 = (POWER_STEP / (lambda_max * dt)).min(k1 / (CONVERGENCE_MARGIN * lambda7));
+    let range = scenario.weights.sensing_range;
+    let position_gain =
+        POSITION_STEP / ((2.0 * range * range * (n - 1) as f64 + ANCHOR_OVER_RANGE) * dt);
+    Some(Derivation {
+        n,
+        dt,
+        lambda7,
+        lambda_max,
+        gamma,
+        k_p: gamma,
+        k_i: 0.4 * gamma,
+        k1,
+        k2,
+        k3: NORMALISATION_OVER_PROJECTION * k1,
+        position_gain,
+        anchor_gain: ANCHOR_OVER_RANGE * position_gain,
+    })
+}
+
+/// Sets every derived key that `given` says the config does not give.
+pub(crate) fn apply(scenario: &mut Scenario, given: impl Fn(&str) -> bool) {
+    let Some(d) = derive(scenario) else {
+        return;
+    };
+    let set = |key: &str, slot: &mut f64| {
+        if !given(key) {
+            *slot = d.value(key).expect("a derived key");
+        }
+    };
+    let c = &mut scenario.consensus;
+    set("consensus.gamma", &mut c.gamma);
+    set("consensus.k_p", &mut c.k_p);
+    set("consensus.k_i", &mut c.k_i);
+    let e = &mut scenario.estimator;
+    set("estimator.position_gain", &mut e.position_gain);
+    set("estimator.anchor_gain", &mut e.anchor_gain);
+    set("estimator.projected.k1", &mut e.projected.k1);
+    set("estimator.projected.k2", &mut e.projected.k2);
+    set("estimator.projected.k3", &mut e.projected.k3);
+}
+
+/// Whether the dotted `key` is present in the config tree.
+pub(crate) fn given(tree: &toml::Table, key: &str) -> bool {
+    let mut parts = key.split('.');
+    let Some(first) = parts.next() else {
+        return false;
+    };
+    let mut node = tree.get(first);
+    for part in parts {
+        node = node.and_then(|v| v.as_table()).and_then(|t| t.get(part));
+    }
+    node.is_some()
+}
