@@ -558,14 +558,15 @@ impl Recorder {
                 self.events.push(Event {
                     time,
                     kind: EventKind::TeamCount { agent },
-                    detail: if count < messages::MIN_RIGID_TEAM {
-                        format!(
-                            "{count} alive: {} (too few to be rigid; holding position)",
-                            ids.join(" ")
-                        )
-                    } else {
-                        format!("{count} alive: {}", ids.join(" "))
-                    },
+                    detail: format!(
+                        "{count} alive: {}{}",
+                        ids.join(" "),
+                        if count < messages::MIN_RIGID_TEAM {
+                            " (too few to be rigid; holding position)"
+                        } else {
+                            ""
+                        }
+                    ),
                 });
             }
         }

@@ -24,7 +24,7 @@
 
 use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
 
-use crate::Scenario;
+use crate::{EstimatorMode, GainsMode, Scenario};
 
 /// Share of the consensus step's stability bound (2) that the derived gains use.
 pub const CONSENSUS_STEP: f64 = 1.4;
@@ -93,10 +93,15 @@ impl Derivation {
     }
 }
 
-/// The derived gains of `scenario`, or `None` when its start has no rigidity spectrum to
-/// derive them from (fewer than three robots, coincident ones, a start that is not
-/// infinitesimally rigid, a non-positive rate: the validation then says why).
+/// The derived gains of `scenario`, or `None` when it derives none (`estimator.gains =
+/// "explicit"`, or the paper's form) or its start has no rigidity spectrum to derive them
+/// from (fewer than three robots, coincident ones, a start that is not infinitesimally
+/// rigid, a non-positive rate: the validation then says why).
 pub fn derive(scenario: &Scenario) -> Option<Derivation> {
+    let e = &scenario.estimator;
+    if e.gains != GainsMode::Auto || e.mode == EstimatorMode::Paper {
+        return None;
+    }
     let n = scenario.n();
     let dt = 1.0 / scenario.rates.agent_hz;
     if n < 3 || !(dt.is_finite() && dt > 0.0) {

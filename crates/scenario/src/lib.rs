@@ -79,23 +79,24 @@ impl Scenario {
             apply_override(&mut tree, assignment)?;
         }
         validate::refuse_non_finite(&toml::Value::Table(tree.clone()), "")?;
-        let given = |key: &str| gains::given(&tree, key);
-        let mut scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(
-            tree.clone(),
-        ))
-        .map_err(|e: serde_path_to_error::Error<toml::de::Error>| {
-            let at = e.path().to_string();
-            let message = e.inner().message().to_owned();
-            ConfigError::Parse {
-                path: origin.to_owned(),
-                // `.` is the root: the message alone says it (a missing top-level key).
-                message: if at == "." {
-                    message
-                } else {
-                    format!("{at}: {message}")
-                },
-            }
-        })?;
+        let given: Vec<&str> = gains::DERIVED_KEYS
+            .into_iter()
+            .filter(|key| gains::given(&tree, key))
+            .collect();
+        let mut scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(tree))
+            .map_err(|e: serde_path_to_error::Error<toml::de::Error>| {
+                let at = e.path().to_string();
+                let message = e.inner().message().to_owned();
+                ConfigError::Parse {
+                    path: origin.to_owned(),
+                    // `.` is the root: the message alone says it (a missing top-level key).
+                    message: if at == "." {
+                        message
+                    } else {
+                        format!("{at}: {message}")
+                    },
+                }
+            })?;
         if let Some(layout) = &scenario.agents.layout {
             if !scenario.agents.positions.is_empty() {
                 return Err(ConfigError::invalid(
@@ -106,11 +107,7 @@ impl Scenario {
             }
             scenario.agents.positions = layout::generate(layout)?;
         }
-        if scenario.estimator.gains == GainsMode::Auto
-            && scenario.estimator.mode != EstimatorMode::Paper
-        {
-            gains::apply(&mut scenario, given);
-        }
+        gains::apply(&mut scenario, |key| given.contains(&key));
         scenario.validate()?;
         Ok(scenario)
     }

@@ -340,36 +340,25 @@ impl Scenario {
             "too slow for quadrotor.attitude_time_constant (need >= 2 steps per time constant)",
         )?;
 
-        // Explicit Euler on the consensus filters: their stiffest mode is γ + K_P·λmax(L)
-        // with λmax(L) ≤ n for any graph on n agents.
-        let dt = 1.0 / r.agent_hz;
         let c = &self.consensus;
-        let stiffness = c.gamma + c.k_p * n as f64;
+        let consensus_step = self.consensus_step();
         require(
-            stiffness * dt < 2.0,
+            consensus_step < 2.0,
             "consensus.k_p",
             c.k_p,
             &format!(
                 "with consensus.gamma = {} and rates.agent_hz = {}: (gamma + k_p*n)*dt = {:.2} must be < 2 for a stable explicit step",
-                c.gamma,
-                r.agent_hz,
-                stiffness * dt
+                c.gamma, r.agent_hz, consensus_step
             ),
         )?;
-        // The position estimator's range term, linearised, has gain 2·k_pos·ℓ² per link
-        // (ℓ < D, at most n − 1 links), plus the anchor gain.
-        let position_stiffness =
-            2.0 * e.position_gain * self.weights.sensing_range.powi(2) * (n - 1) as f64
-                + e.anchor_gain;
+        let position_step = self.position_step();
         require(
-            position_stiffness * dt < 2.0,
+            position_step < 2.0,
             "estimator.position_gain",
             e.position_gain,
             &format!(
                 "with estimator.anchor_gain = {} and rates.agent_hz = {}: (2*k_pos*D^2*(n-1) + k_anc)*dt = {:.2} must be < 2 for a stable explicit step",
-                e.anchor_gain,
-                r.agent_hz,
-                position_stiffness * dt
+                e.anchor_gain, r.agent_hz, position_step
             ),
         )?;
 
@@ -484,6 +473,23 @@ impl Scenario {
 
     pub fn n(&self) -> usize {
         self.agents.positions.len()
+    }
+
+    /// `(γ + K_P·n)·dt`: explicit Euler on the consensus filters is stable below 2 (their
+    /// stiffest mode is γ + K_P·λmax(L), with λmax(L) ≤ n for any graph on n agents).
+    pub fn consensus_step(&self) -> f64 {
+        let c = &self.consensus;
+        (c.gamma + c.k_p * self.n() as f64) / self.rates.agent_hz
+    }
+
+    /// `(2·k_pos·D²·(n − 1) + k_anc)·dt`: the position estimator's range term, linearised,
+    /// has gain 2·k_pos·ℓ² per link (ℓ < D, at most n − 1 links), plus the anchor gain;
+    /// its explicit step is stable below 2.
+    pub fn position_step(&self) -> f64 {
+        let e = &self.estimator;
+        let links = self.n().saturating_sub(1) as f64;
+        (2.0 * e.position_gain * self.weights.sensing_range.powi(2) * links + e.anchor_gain)
+            / self.rates.agent_hz
     }
 
     pub fn start_positions(&self) -> Vec<Vec3> {

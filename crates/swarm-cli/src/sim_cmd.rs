@@ -126,10 +126,7 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
     let (c, e) = (&scenario.consensus, &scenario.estimator);
     let g = e.gains();
     let paper = e.mode == scenario::EstimatorMode::Paper;
-    let derived = match e.gains {
-        scenario::GainsMode::Auto if !paper => scenario::gains::derive(scenario),
-        _ => None,
-    };
+    let derived = scenario::gains::derive(scenario);
     let round = |x: f64| (x * 1e4).round() / 1e4;
     let show = |key: &str, value: f64| {
         let mark = match derived.and_then(|d| d.value(key)) {
@@ -142,7 +139,6 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
             round(value)
         )
     };
-    let n = scenario.n() as f64;
     let dt = 1.0 / scenario.rates.agent_hz;
     let mut lines = vec![format!(
         "gains          {}: consensus {}, {}, {}; {} {}, {}, {}; {}, {}",
@@ -175,15 +171,14 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
             }
         ));
     }
-    let range = scenario.weights.sensing_range;
     lines.push(format!(
         "time scales    consensus step (gamma + k_p n) dt = {:.2} (< 2); k1 / gamma = {:.2} (projection against the consensus it reads); power step k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
-        (c.gamma + c.k_p * n) * dt,
+        scenario.consensus_step(),
         g.k1 / c.gamma,
         g.k2 * report.lambda_max * dt,
         g.k1 / (g.k2 * report.lambda7),
         g.k3 / (g.k2 * report.lambda7),
-        (2.0 * e.position_gain * range * range * (n - 1.0) + e.anchor_gain) * dt,
+        scenario.position_step(),
     ));
     lines
 }

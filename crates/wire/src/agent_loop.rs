@@ -312,8 +312,7 @@ fn realtime(
             last_step = now;
             continue;
         }
-        let until_due = period - since;
-        wait(&session.ports.wake, until_due)?;
+        wait(&session.ports.wake, period - since)?;
     }
 }
 
