@@ -35,6 +35,18 @@ impl Table {
     /// `unfinished`: the run ended without a summary (killed), so its last line may be
     /// cut short; it is dropped instead of refused.
     pub fn load(path: &Path, required: &[&str], unfinished: bool) -> Result<Self, ReportError> {
+        Self::load_ordered(path, required, unfinished, true)
+    }
+
+    /// `strictly_increasing`: one row per instant (a wide table, which must have rows);
+    /// otherwise rows of the same instant follow each other (a long table, which may
+    /// have none: no pair was ever sensed).
+    fn load_ordered(
+        path: &Path,
+        required: &[&str],
+        unfinished: bool,
+        strictly_increasing: bool,
+    ) -> Result<Self, ReportError> {
         let malformed = |reason: String| ReportError::Malformed {
             path: path.to_owned(),
             reason,
@@ -86,14 +98,24 @@ impl Table {
                 column.push(value);
             }
         }
-        if columns[0].is_empty() {
+        if columns[0].is_empty() && strictly_increasing {
             return Err(malformed("no data rows".to_owned()));
         }
         let mut previous = f64::NEG_INFINITY;
         for (row, &t) in columns[0].iter().enumerate() {
-            if !(t >= 0.0 && t > previous) {
+            let in_order = if strictly_increasing {
+                t > previous
+            } else {
+                t >= previous
+            };
+            if !(t >= 0.0 && in_order) {
+                let after = if strictly_increasing {
+                    "after"
+                } else {
+                    "not before"
+                };
                 return Err(malformed(format!(
-                    "row {}: {} = {t} must be a time >= 0 after the previous row's {previous}",
+                    "row {}: {} = {t} must be a time >= 0 {after} the previous row's {previous}",
                     row + 2,
                     header[0]
                 )));
@@ -134,6 +156,86 @@ impl Table {
     }
 }
 
+/// `weights.csv` (long form): per logged instant, the sensed pairs and their weights.
+#[derive(Debug, Clone)]
+pub struct Weights {
+    pub path: PathBuf,
+    /// Per row: the instant, the pair `u < v` and its weight W_uv.
+    pub time: Vec<f64>,
+    pub pair: Vec<(usize, usize)>,
+    pub weight: Vec<f64>,
+}
+
+impl Weights {
+    /// Reads `weights.csv`; every pair must be `u < v < n` and every instant one of
+    /// `times` (rigidity.csv's).
+    fn load(path: &Path, n: usize, unfinished: bool) -> Result<Self, ReportError> {
+        let table = Table::load_ordered(path, &schema::WEIGHT_COLUMNS, unfinished, false)?;
+        let malformed = |reason: String| ReportError::Malformed {
+            path: path.to_owned(),
+            reason,
+        };
+        let (u, v) = (table.col("u")?, table.col("v")?);
+        let pair = u
+            .iter()
+            .zip(v)
+            .enumerate()
+            .map(|(row, (&u, &v))| {
+                let id =
+                    |x: f64| (x.fract() == 0.0 && x >= 0.0 && x < n as f64).then_some(x as usize);
+                match (id(u), id(v)) {
+                    (Some(a), Some(b)) if a < b => Ok((a, b)),
+                    _ => Err(malformed(format!(
+                        "row {}: pair ({u}, {v}) is not two robot ids u < v < {n}",
+                        row + 2
+                    ))),
+                }
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            path: path.to_owned(),
+            weight: table.col("w")?.to_vec(),
+            time: table.time().to_vec(),
+            pair,
+        })
+    }
+
+    fn last_time(&self) -> Option<f64> {
+        self.time.last().copied()
+    }
+
+    /// Keeps the rows of instants before `end` (`inclusive`: and at it).
+    fn truncate_at(&mut self, end: f64, inclusive: bool) {
+        let keep = self
+            .time
+            .partition_point(|&t| if inclusive { t <= end } else { t < end });
+        self.time.truncate(keep);
+        self.pair.truncate(keep);
+        self.weight.truncate(keep);
+    }
+
+    /// Every sensed pair's W_uv(t) on the instants `times` (0 where it was out of range),
+    /// pairs in the order `u < v`.
+    pub fn series(&self, times: &[f64]) -> Vec<((usize, usize), Vec<f64>)> {
+        let mut pairs: Vec<(usize, usize)> = self.pair.clone();
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut series: Vec<Vec<f64>> = vec![vec![0.0; times.len()]; pairs.len()];
+        let mut k = 0;
+        for ((&t, pair), &w) in self.time.iter().zip(&self.pair).zip(&self.weight) {
+            // Both files are written at the same instants, in order: advance, never search.
+            while k < times.len() && times[k] < t {
+                k += 1;
+            }
+            if k < times.len() && times[k] == t {
+                let p = pairs.binary_search(pair).expect("every pair is listed");
+                series[p][k] = w;
+            }
+        }
+        pairs.into_iter().zip(series).collect()
+    }
+}
+
 /// Everything a run directory holds.
 #[derive(Debug, Clone)]
 pub struct RunData {
@@ -141,7 +243,7 @@ pub struct RunData {
     pub rigidity: Table,
     pub truth: Table,
     pub agents: Table,
-    pub weights: Table,
+    pub weights: Weights,
     /// `events.csv`, typed.
     pub events: Vec<Event>,
     /// `summary.json` as written live, when present.
@@ -181,18 +283,52 @@ impl RunData {
         let mut rigidity = load(schema::RIGIDITY_CSV, schema::rigidity_header(n))?;
         let mut truth = load(schema::TRUTH_CSV, schema::truth_header(n))?;
         let mut agents = load(schema::AGENTS_CSV, schema::agents_header(n))?;
-        let mut weights = load(schema::WEIGHTS_CSV, schema::weights_header(n))?;
+        let mut weights = Weights::load(&dir.join(schema::WEIGHTS_CSV), n, unfinished)?;
         if unfinished {
-            let rows = [&rigidity, &truth, &agents, &weights]
+            let mut rows = [&rigidity, &truth, &agents]
                 .iter()
                 .map(|t| t.rows())
                 .min()
                 .unwrap_or(0);
-            for table in [&mut rigidity, &mut truth, &mut agents, &mut weights] {
+            let end = rows.checked_sub(1).map(|k| rigidity.time()[k]);
+            match (end, weights.last_time()) {
+                // The writer may have been killed amid the last instant's pairs: that
+                // instant is dropped from every file.
+                (Some(end), Some(last)) if last <= end => {
+                    rows = rigidity.time().partition_point(|&t| t < last);
+                    weights.truncate_at(last, false);
+                }
+                (Some(end), _) => weights.truncate_at(end, true),
+                (None, _) => weights.truncate_at(f64::NEG_INFINITY, false),
+            }
+            if rows == 0 {
+                return Err(ReportError::Malformed {
+                    path: dir.to_owned(),
+                    reason: "the run was killed before its first logged instant was complete"
+                        .to_owned(),
+                });
+            }
+            for table in [&mut rigidity, &mut truth, &mut agents] {
                 table.truncate(rows);
             }
         }
-        for table in [&truth, &agents, &weights] {
+        let times = rigidity.time();
+        let mut k = 0;
+        for (row, &t) in weights.time.iter().enumerate() {
+            while k < times.len() && times[k] < t {
+                k += 1;
+            }
+            if times.get(k) != Some(&t) {
+                return Err(ReportError::Malformed {
+                    path: weights.path.clone(),
+                    reason: format!(
+                        "row {}: t_s = {t} is not an instant of rigidity.csv (truncated?)",
+                        row + 2
+                    ),
+                });
+            }
+        }
+        for table in [&truth, &agents] {
             if table.rows() != rigidity.rows() {
                 return Err(ReportError::Malformed {
                     path: table.path.clone(),

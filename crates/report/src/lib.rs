@@ -6,7 +6,7 @@ mod data;
 mod plots;
 mod recompute;
 
-pub use data::{InstantInputOwned, ReportError, RunData, Table};
+pub use data::{InstantInputOwned, ReportError, RunData, Table, Weights};
 pub use plots::{FIGURES, draw_all};
 pub use recompute::recompute_summary;
 

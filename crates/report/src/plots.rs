@@ -210,7 +210,31 @@ struct Figure {
     size: (u32, u32),
 }
 
-impl Figure {
+/// A picture saved as `<name>.png` and `<name>.svg`.
+trait Drawing {
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String>;
+
+    fn save(&self, dir: &Path, name: &str) -> Result<(), ReportError> {
+        register_font();
+        let png = dir.join(format!("{name}.png"));
+        let err = |path: &Path| {
+            let path = path.to_owned();
+            move |reason: String| ReportError::Plot { path, reason }
+        };
+        self.draw(BitMapBackend::new(&png, self.size()).into_drawing_area())
+            .map_err(err(&png))?;
+        let svg = dir.join(format!("{name}.svg"));
+        self.draw(SVGBackend::new(&svg, self.size()).into_drawing_area())
+            .map_err(err(&svg))
+    }
+}
+
+impl Drawing for Figure {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let root = root
@@ -225,19 +249,122 @@ impl Figure {
         }
         root.present().map_err(|e| e.to_string())
     }
+}
 
-    fn save(&self, dir: &Path, name: &str) -> Result<(), ReportError> {
-        register_font();
-        let png = dir.join(format!("{name}.png"));
-        let err = |path: &Path| {
-            let path = path.to_owned();
-            move |reason: String| ReportError::Plot { path, reason }
+/// Up to this many pairs, fig. 9 has a panel per pair; beyond, one heat map.
+const MAX_WEIGHT_PANELS: usize = 15;
+
+/// Time bins of the heat map: its cost does not grow with the length of the run.
+const HEAT_MAP_BINS: usize = 300;
+
+/// Rows (pairs) against time, each cell coloured by a value in [0, 1].
+struct HeatMap {
+    title: String,
+    /// Bin edges in time, `HEAT_MAP_BINS + 1` at most.
+    edges: Vec<f64>,
+    /// Per row: its label and its value per bin.
+    rows: Vec<(String, Vec<f64>)>,
+    size: (u32, u32),
+}
+
+impl HeatMap {
+    /// `series` sampled at `times`, averaged into bins of equal length.
+    fn binned(title: String, times: &[f64], series: Vec<(String, Vec<f64>)>) -> Self {
+        let bins = HEAT_MAP_BINS.min(times.len()).max(1);
+        let (t0, t1) = match (times.first(), times.last()) {
+            (Some(&a), Some(&b)) if b > a => (a, b),
+            (Some(&a), _) => (a, a + 1.0),
+            _ => (0.0, 1.0),
         };
-        self.draw(BitMapBackend::new(&png, self.size).into_drawing_area())
-            .map_err(err(&png))?;
-        let svg = dir.join(format!("{name}.svg"));
-        self.draw(SVGBackend::new(&svg, self.size).into_drawing_area())
-            .map_err(err(&svg))
+        let width = (t1 - t0) / bins as f64;
+        let bin_of = |t: f64| (((t - t0) / width) as usize).min(bins - 1);
+        let mut counts = vec![0usize; bins];
+        for &t in times {
+            counts[bin_of(t)] += 1;
+        }
+        let rows = series
+            .into_iter()
+            .map(|(label, values)| {
+                let mut sums = vec![0.0; bins];
+                for (&t, &w) in times.iter().zip(&values) {
+                    sums[bin_of(t)] += w;
+                }
+                let means = sums
+                    .iter()
+                    .zip(&counts)
+                    .map(|(s, &c)| if c > 0 { s / c as f64 } else { 0.0 })
+                    .collect();
+                (label, means)
+            })
+            .collect::<Vec<_>>();
+        let height = (14 * rows.len() as u32).clamp(400, 2400) + 140;
+        Self {
+            title,
+            edges: (0..=bins).map(|k| t0 + width * k as f64).collect(),
+            rows,
+            size: (1800, height),
+        }
+    }
+}
+
+/// White (0, a lost link) to dark blue (1).
+fn weight_color(w: f64) -> RGBColor {
+    let w = w.clamp(0.0, 1.0);
+    let mix = |white: f64, full: f64| (white + (full - white) * w).round() as u8;
+    RGBColor(mix(255.0, 8.0), mix(255.0, 48.0), mix(255.0, 140.0))
+}
+
+impl Drawing for HeatMap {
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let root = root
+            .titled(&self.title, (FONT, 20))
+            .map_err(|e| e.to_string())?;
+        let (t0, t1) = (self.edges[0], *self.edges.last().expect("one bin at least"));
+        let count = self.rows.len().max(1);
+        let mut chart = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .build_cartesian_2d(t0..t1, 0.0..count as f64)
+            .map_err(|e| e.to_string())?;
+        let label = |y: &f64| {
+            let k = y.floor() as usize;
+            match self.rows.get(k) {
+                Some((name, _)) if y.fract() == 0.0 => name.clone(),
+                _ => String::new(),
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .x_desc("time [s]")
+            .y_desc("pair u-v")
+            .y_labels(count.min(60))
+            .y_label_formatter(&label)
+            .label_style((FONT, 11))
+            .axis_desc_style((FONT, 13))
+            .light_line_style(WHITE)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let cells = self.rows.iter().enumerate().flat_map(|(k, (_, values))| {
+            values
+                .iter()
+                .zip(self.edges.windows(2))
+                .filter(|(w, _)| **w > 0.005)
+                .map(move |(&w, edge)| {
+                    Rectangle::new(
+                        [(edge[0], k as f64), (edge[1], k as f64 + 1.0)],
+                        weight_color(w).filled(),
+                    )
+                })
+        });
+        chart.draw_series(cells).map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())
     }
 }
 
@@ -358,31 +485,54 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     }
     .save(dir, "fig8_lambda7")?;
 
-    // Fig. 9: every pair's W_uv(t), small multiples.
-    let mut panels = Vec::new();
-    for u in 0..n {
-        for v in u + 1..n {
-            let w = col(&data.weights, &format!("w_{u}_{v}"))?;
-            let mut panel = Panel::new(
-                format!("W {u}-{v}"),
-                "time [s]",
-                "weight",
-                vec![series("", &t, &w, pick(u * n + v))],
-            );
-            panel.y_range = Some((-0.02, 1.05));
-            panels.push(panel);
+    // Fig. 9: every pair's W_uv(t): small multiples, or a heat map for a larger team.
+    let sensed = data.weights.series(&t);
+    let all_pairs = rigidity::complete_graph(n);
+    if all_pairs.len() <= MAX_WEIGHT_PANELS {
+        let panels = all_pairs
+            .iter()
+            .map(|&[u, v]| {
+                let w = sensed
+                    .iter()
+                    .find(|(pair, _)| *pair == (u, v))
+                    .map_or_else(|| vec![0.0; t.len()], |(_, w)| w.clone());
+                let mut panel = Panel::new(
+                    format!("W {u}-{v}"),
+                    "time [s]",
+                    "weight",
+                    vec![series("", &t, &w, pick(u * n + v))],
+                );
+                panel.y_range = Some((-0.02, 1.05));
+                panel
+            })
+            .collect::<Vec<_>>();
+        let (rows, cols) = grid(panels.len(), 5);
+        Figure {
+            title: "Fig. 9 — edge weights W_uv(t) (0: link lost)".to_owned(),
+            rows,
+            cols,
+            panels,
+            legend: false,
+            size: (1800, 300 * rows as u32 + 60),
         }
+        .save(dir, "fig9_weights")?;
+    } else {
+        let rows: Vec<(String, Vec<f64>)> = sensed
+            .into_iter()
+            .map(|((u, v), w)| (format!("{u}-{v}"), w))
+            .collect();
+        let count = rows.len();
+        HeatMap::binned(
+            format!(
+                "Fig. 9 — edge weights W_uv(t) of the {} pairs ever in sensing range \
+                 (white: 0, link lost; dark blue: 1)",
+                count
+            ),
+            &t,
+            rows,
+        )
+        .save(dir, "fig9_weights")?;
     }
-    let (rows, cols) = grid(panels.len(), 5);
-    Figure {
-        title: "Fig. 9 — edge weights W_uv(t) (0: link lost)".to_owned(),
-        rows,
-        cols,
-        panels,
-        legend: false,
-        size: (1800, 300 * rows as u32 + 60),
-    }
-    .save(dir, "fig9_weights")?;
 
     // Fig. 10: edge count.
     let edges = col(&data.rigidity, "edges")?;

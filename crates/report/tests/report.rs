@@ -358,3 +358,122 @@ fn report_refuses_non_finite_values_and_bad_times() {
         );
     }
 }
+
+/// `weights.csv` in long form: at every logged instant one row per pair within sensing
+/// range of the true positions (truth.csv), so the file grows with the links, not n²;
+/// fig. 9 of a 12-robot team (66 pairs) is one heat map; a bad pair or an instant that
+/// rigidity.csv lacks is refused.
+#[test]
+fn weights_csv_lists_the_sensed_pairs_and_fig9_of_twelve_robots_is_a_heat_map() {
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/lattice-12.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let overrides = ["duration=4".to_owned()];
+    let (scenario, _) = sim::load_checked(Path::new(config), &overrides).unwrap();
+    let stop = AtomicBool::new(false);
+    let options = sim::RunOptions {
+        out_dir: dir.path(),
+        progress: false,
+        stop: &stop,
+    };
+    sim::run(&scenario, &options).unwrap();
+    let n = scenario.n();
+    let range = scenario.weights.sensing_range;
+
+    let read = |name: &str| {
+        let mut reader = csv::Reader::from_path(dir.path().join(name)).unwrap();
+        let header: Vec<String> = reader
+            .headers()
+            .unwrap()
+            .iter()
+            .map(str::to_owned)
+            .collect();
+        let rows: Vec<Vec<String>> = reader
+            .records()
+            .map(|r| r.unwrap().iter().map(str::to_owned).collect())
+            .collect();
+        (header, rows)
+    };
+    let (truth_header, truth) = read("truth.csv");
+    let (_, weights) = read("weights.csv");
+    let column = |name: String| truth_header.iter().position(|h| *h == name).unwrap();
+    let mut in_range_total = 0;
+    for row in &truth {
+        let p: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                ["x_m", "y_m", "z_m"].map(|q| row[column(format!("robot{i}_{q}"))].parse().unwrap())
+            })
+            .collect();
+        let distance = |u: usize, v: usize| {
+            (0..3)
+                .map(|k| (p[u][k] - p[v][k]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let mut expected: Vec<(usize, usize)> = rigidity::complete_graph(n)
+            .into_iter()
+            .map(|[u, v]| (u, v))
+            .filter(|&(u, v)| distance(u, v) < range)
+            .collect();
+        let mut listed: Vec<(usize, usize)> = weights
+            .iter()
+            .filter(|w| w[0] == row[0])
+            .map(|w| (w[1].parse().unwrap(), w[2].parse().unwrap()))
+            .collect();
+        expected.sort_unstable();
+        listed.sort_unstable();
+        assert_eq!(listed, expected, "t = {}", row[0]);
+        in_range_total += expected.len();
+    }
+    assert_eq!(weights.len(), in_range_total);
+    assert!(
+        weights.len() < truth.len() * n * (n - 1) / 2,
+        "fewer rows than every pair at every instant"
+    );
+
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/check_run_dir.py");
+    let out = std::process::Command::new("python3")
+        .arg(script)
+        .arg(dir.path())
+        .arg(n.to_string())
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    report::report(dir.path()).unwrap();
+    let svg = std::fs::read_to_string(dir.path().join("fig9_weights.svg")).unwrap();
+    assert!(svg.contains("pair u-v") && svg.contains("pairs ever in sensing range"));
+
+    let path = dir.path().join("weights.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let original = lines[3].clone();
+    let fields: Vec<&str> = original.split(',').collect();
+    let swapped = [fields[0], fields[2], fields[1]]
+        .into_iter()
+        .chain(fields[3..].iter().copied())
+        .collect::<Vec<_>>()
+        .join(",");
+    lines[3] = swapped;
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let error = report::report(dir.path()).unwrap_err().to_string();
+    assert!(
+        error.contains("weights.csv") && error.contains("row 4") && error.contains("u < v"),
+        "{error}"
+    );
+    lines[3] = std::iter::once("0.0005")
+        .chain(fields[1..].iter().copied())
+        .collect::<Vec<_>>()
+        .join(",");
+    lines.truncate(4);
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let error = report::report(dir.path()).unwrap_err().to_string();
+    assert!(
+        error.contains("weights.csv") && error.contains("not an instant of rigidity.csv"),
+        "{error}"
+    );
+}

@@ -18,7 +18,7 @@ use crate::mcap_log::{
 use crate::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
 use crate::schema::{
     AGENTS_CSV, CONFIG_TOML, EVENT_COLUMNS, EVENTS_CSV, META_JSON, RIGIDITY_CSV, SUMMARY_JSON,
-    TRUTH_CSV, WEIGHTS_CSV, agents_header, rigidity_header, truth_header, weights_header,
+    TRUTH_CSV, WEIGHT_COLUMNS, WEIGHTS_CSV, agents_header, rigidity_header, truth_header,
 };
 use crate::summary::{MessageStats, RunCounts};
 use crate::table::Table;
@@ -30,7 +30,7 @@ struct Sample {
     positions: Vec<Vec3>,
     references: Vec<Vec3>,
     velocities: Vec<Vec3>,
-    /// Pair u < v: W and its factors (α, β, γa, γb).
+    /// Sensed pair u < v (within sensing range): W and its factors (α, β, γa, γb).
     pairs: Vec<(usize, usize, f64, [f64; 4])>,
     /// Per agent id: its state (live agents only) and command.
     agents: Vec<Option<(AgentState, Vec3)>>,
@@ -141,12 +141,12 @@ impl Files {
         }
         self.agents.numbers(&t, &self.row)?;
 
-        self.row.clear();
-        for &(_, _, w, f) in &s.pairs {
-            self.row.push(w);
+        for &(u, v, w, f) in &s.pairs {
+            self.row.clear();
+            self.row.extend([u as f64, v as f64, w]);
             self.row.extend(f);
+            self.weights.numbers(&t, &self.row)?;
         }
-        self.weights.numbers(&t, &self.row)?;
 
         let time = s.time;
         self.mcap.write(
@@ -368,6 +368,7 @@ impl Files {
             velocities: snap.velocities.clone(),
             pairs: pairs
                 .iter()
+                .filter(|p| p.factors.gamma_range > 0.0)
                 .map(|p| {
                     let f = p.factors;
                     (
@@ -436,7 +437,7 @@ impl Recorder {
         let rigidity = Table::create(dir, RIGIDITY_CSV, &rigidity_header(n))?;
         let truth = Table::create(dir, TRUTH_CSV, &truth_header(n))?;
         let agents = Table::create(dir, AGENTS_CSV, &agents_header(n))?;
-        let weights = Table::create(dir, WEIGHTS_CSV, &weights_header(n))?;
+        let weights = Table::create(dir, WEIGHTS_CSV, &WEIGHT_COLUMNS.map(str::to_owned))?;
         let events = Table::create(dir, EVENTS_CSV, &EVENT_COLUMNS.map(str::to_owned))?;
         let meta = Meta {
             version: env!("CARGO_PKG_VERSION"),

@@ -42,8 +42,19 @@ pub const AGENT_QUANTITIES: [&str; 10] = [
     "cmd_z_mps",
 ];
 
-/// Per-pair columns of `weights.csv`, as `<quantity>_<u>_<v>`.
-pub const WEIGHT_QUANTITIES: [&str; 5] = ["w", "alpha", "beta", "gamma_range", "gamma_los"];
+/// The columns of `weights.csv`, in long form: one row per logged instant and sensed pair
+/// `u < v` (within sensing range; an occluded pair has a row with `gamma_los` and `w` 0),
+/// so that the file grows with the links, not with n².
+pub const WEIGHT_COLUMNS: [&str; 8] = [
+    "t_s",
+    "u",
+    "v",
+    "w",
+    "alpha",
+    "beta",
+    "gamma_range",
+    "gamma_los",
+];
 
 /// The columns of `events.csv`.
 pub const EVENT_COLUMNS: [&str; 4] = ["t_s", "event", "subject", "detail"];
@@ -73,16 +84,5 @@ pub fn truth_header(n: usize) -> Vec<String> {
 pub fn agents_header(n: usize) -> Vec<String> {
     std::iter::once("t_s".to_owned())
         .chain(per("agent", n, &AGENT_QUANTITIES))
-        .collect()
-}
-
-/// `weights.csv`'s header: every pair `u < v` in lexicographic order.
-pub fn weights_header(n: usize) -> Vec<String> {
-    std::iter::once("t_s".to_owned())
-        .chain(
-            rigidity::complete_graph(n)
-                .into_iter()
-                .flat_map(|[u, v]| WEIGHT_QUANTITIES.map(|q| format!("{q}_{u}_{v}"))),
-        )
         .collect()
 }
