@@ -170,18 +170,19 @@ impl Agent {
         let clean = sanitize(measurements, self.config.id, self.config.n);
         let filtered = self.links.apply(&clean, dt, &self.config.weights);
         let measurements = &filtered;
-        // A neighbour's broadcast that is not finite, not of this team or not yet joined
-        // is not used.
-        // (Copied only when one is left out: a state is ~1 KB and this runs every tick.)
+        // Only sensed partners' broadcasts are read, so that the step costs the degree, not
+        // the team size (a runtime may hand every agent's state); one that is not finite,
+        // not of this team or not yet joined is not used.
         let n = self.config.n;
-        let keep = |s: &AgentState| s.id < n && s.joined && usable(s);
-        let kept: Vec<AgentState>;
-        let broadcasts = if broadcasts.iter().all(keep) {
-            broadcasts
-        } else {
-            kept = broadcasts.iter().filter(|s| keep(s)).copied().collect();
-            kept.as_slice()
-        };
+        let mut sensed = vec![false; n];
+        for link in clean.links.iter().chain(&measurements.links) {
+            sensed[link.partner] = link.partner != self.config.id;
+        }
+        let broadcasts: Vec<&AgentState> = broadcasts
+            .iter()
+            .filter(|s| s.id < n && sensed[s.id] && s.joined && usable(s))
+            .collect();
+        let broadcasts = broadcasts.as_slice();
         if let Some(joiner) = &mut self.joining {
             // The filtered links need two agreeing ranges: a joining agent boots on the
             // clean ones of this tick.

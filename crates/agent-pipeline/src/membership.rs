@@ -99,13 +99,13 @@ impl Joiner {
         &mut self,
         id: usize,
         measurements: &Measurements,
-        broadcasts: &[AgentState],
+        broadcasts: &[&AgentState],
     ) -> JoinStep {
         let pairs: Vec<(&AgentState, f64)> = measurements
             .links
             .iter()
             .filter_map(|link| {
-                let state = broadcasts
+                let state = *broadcasts
                     .iter()
                     .find(|s| s.id == link.partner && s.id != id && s.joined)?;
                 Some((state, link.range))

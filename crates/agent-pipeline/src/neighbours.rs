@@ -22,13 +22,13 @@ pub(crate) fn sensed_neighbours<'a>(
     own: &AgentState,
     weights: &WeightParams,
     measurements: &'a Measurements,
-    broadcasts: &'a [AgentState],
+    broadcasts: &[&'a AgentState],
 ) -> Vec<Neighbour<'a>> {
     measurements
         .links
         .iter()
         .filter_map(|link| {
-            let state = broadcasts
+            let state = *broadcasts
                 .iter()
                 .find(|s| s.id == link.partner && s.id != id)?;
             let offset = own.position - state.position;

@@ -77,19 +77,21 @@ pub fn oracle_outputs(
     };
     // The collision factors first: c_j is what neighbour j would broadcast.
     let bare: Vec<AgentState> = (0..n).map(|i| state(i, 1.0)).collect();
+    let bare_refs: Vec<&AgentState> = bare.iter().collect();
     let factors: Vec<f64> = (0..n)
         .map(|i| {
-            let nbs = sensed_neighbours(i, &bare[i], &params, &truthful[i], &bare);
+            let nbs = sensed_neighbours(i, &bare[i], &params, &truthful[i], &bare_refs);
             collision_factor(&params, &nbs, &truthful[i]).0
         })
         .collect();
     let states: Vec<AgentState> = (0..n).map(|i| state(i, factors[i])).collect();
+    let state_refs: Vec<&AgentState> = states.iter().collect();
     let levels: Vec<(f64, Vec3)> = configs
         .iter()
         .enumerate()
         .map(|(i, cfg)| {
             let m = &truthful[i];
-            let nbs = sensed_neighbours(i, &states[i], &cfg.weights, m, &states);
+            let nbs = sensed_neighbours(i, &states[i], &cfg.weights, m, &state_refs);
             let (c_i, grad_c_i) = collision_factor(&cfg.weights, &nbs, m);
             let weights: Vec<(f64, Vec3)> = nbs
                 .iter()
