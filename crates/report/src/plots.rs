@@ -372,6 +372,38 @@ fn grid(count: usize, cols: usize) -> (usize, usize) {
     (count.div_ceil(cols).max(1), cols.min(count.max(1)))
 }
 
+/// Up to this many robots, a per-robot figure has a panel for each.
+const MAX_ROBOT_PANELS: usize = 9;
+
+/// Up to this many agents, fig. 8's legend names each estimate.
+const MAX_LEGEND_AGENTS: usize = 12;
+
+/// The robots of `candidates` that get their own panel: all of a small team; of a larger
+/// one the operated robots, the special agent, then the lowest ids.
+fn shown_robots(candidates: &[usize], data: &RunData) -> Vec<usize> {
+    if candidates.len() <= MAX_ROBOT_PANELS {
+        return candidates.to_vec();
+    }
+    let s = &data.scenario;
+    let mut shown: Vec<usize> = Vec::with_capacity(MAX_ROBOT_PANELS);
+    let first = s
+        .operators
+        .iter()
+        .map(|o| o.agent)
+        .chain(std::iter::once(s.agents.special))
+        .chain(candidates.iter().copied());
+    for i in first {
+        if shown.len() == MAX_ROBOT_PANELS {
+            break;
+        }
+        if candidates.contains(&i) && !shown.contains(&i) {
+            shown.push(i);
+        }
+    }
+    shown.sort_unstable();
+    shown
+}
+
 /// Draws every figure of [`FIGURES`] into `dir`.
 pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     let n = data.n();
@@ -383,9 +415,38 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     // Every row's figures once, with the recorder's formulas (linear in rows).
     let instants = data.instants()?;
 
-    // Fig. 7: ‖(p̂_i − p̂_c) − (p_i − p_c)‖ per agent with its mean (dashed).
+    // Fig. 7: ‖(p̂_i − p̂_c) − (p_i − p_c)‖ per agent with its mean (dashed); a larger
+    // team gets the team's mean and max first, then a few agents.
     let mut panels = Vec::new();
-    for i in (0..n).filter(|&i| i != special) {
+    let others: Vec<usize> = (0..n).filter(|&i| i != special).collect();
+    let shown = shown_robots(&others, data);
+    if shown.len() < others.len() {
+        let per_instant = |pick: fn(&[f64]) -> f64| -> Vec<f64> {
+            instants
+                .iter()
+                .map(|(_, f)| {
+                    let errors: Vec<f64> = f.position_errors.iter().flatten().copied().collect();
+                    if errors.is_empty() {
+                        f64::NAN
+                    } else {
+                        pick(&errors)
+                    }
+                })
+                .collect()
+        };
+        let mean = per_instant(|e| e.iter().sum::<f64>() / e.len() as f64);
+        let max = per_instant(|e| e.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        panels.push(Panel::new(
+            format!("all {} agents", others.len()),
+            "time [s]",
+            "position error [m]",
+            vec![
+                series("mean", &t, &mean, BLACK),
+                series("max", &t, &max, RED),
+            ],
+        ));
+    }
+    for &i in &shown {
         let err: Vec<f64> = instants
             .iter()
             .map(|(_, f)| f.position_errors[i].unwrap_or(f64::NAN))
@@ -413,15 +474,24 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         ));
     }
     let (rows, cols) = grid(panels.len(), 3);
+    let some = if shown.len() < others.len() {
+        format!(
+            " (the team, then {} of {} agents)",
+            shown.len(),
+            others.len()
+        )
+    } else {
+        String::new()
+    };
     Figure {
         title: format!(
-            "Fig. 7 — relative position estimation error w.r.t. special agent {special}"
+            "Fig. 7 — relative position estimation error w.r.t. special agent {special}{some}"
         ),
         rows,
         cols,
         panels,
         legend: true,
-        size: (1500, 800),
+        size: (1500, 80 + 240 * rows.max(3) as u32),
     }
     .save(dir, "fig7_position_error")?;
 
@@ -429,8 +499,13 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     let lambda7 = col(&data.rigidity, "lambda7")?;
     let mut lines: Vec<Series> = (0..n)
         .map(|i| {
-            col(&data.rigidity, &format!("lambda7_hat_{i}"))
-                .map(|h| series(format!("estimate, agent {i}"), &t, &h, pick(i)))
+            // A legend of dozens of agents hides the plot: one entry for them all.
+            let label = match (n <= MAX_LEGEND_AGENTS, i) {
+                (true, _) => format!("estimate, agent {i}"),
+                (false, 0) => format!("estimates of all {n} agents"),
+                (false, _) => String::new(),
+            };
+            col(&data.rigidity, &format!("lambda7_hat_{i}")).map(|h| series(label, &t, &h, pick(i)))
         })
         .collect::<Result<_, _>>()?;
     let mut truth_line = series("λ7 (true)", &t, &lambda7, BLUE);
@@ -553,7 +628,9 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
 
     // Fig. 11: reference point (solid) vs real quadrotor (dashed), x/y/z per robot.
     let mut panels = Vec::new();
-    for i in 0..n {
+    let everyone: Vec<usize> = (0..n).collect();
+    let shown = shown_robots(&everyone, data);
+    for &i in &shown {
         let mut lines = Vec::new();
         for (a, color) in [("x", RED), ("y", RGBColor(20, 140, 40)), ("z", BLUE)] {
             lines.push(series(
@@ -579,14 +656,23 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         ));
     }
     let (rows, cols) = grid(panels.len(), 3);
+    let some = if shown.len() < n {
+        format!(
+            " ({} of {n} robots: the operated, the special, then by id)",
+            shown.len()
+        )
+    } else {
+        String::new()
+    };
     Figure {
-        title: "Fig. 11 — reference point p_i (solid) and real quadrotor p_i,real (dashed)"
-            .to_owned(),
+        title: format!(
+            "Fig. 11 — reference point p_i (solid) and real quadrotor p_i,real (dashed){some}"
+        ),
         rows,
         cols,
         panels,
         legend: true,
-        size: (1600, 900),
+        size: (1600, 90 + 270 * rows.max(3) as u32),
     }
     .save(dir, "fig11_positions")?;
 
