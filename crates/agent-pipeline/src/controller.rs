@@ -364,7 +364,8 @@ mod tests {
         (0..n)
             .map(|j| {
                 let m = measurements(positions, j, 0.0);
-                let nbs = sensed_neighbours(j, &bare[j], &params, &m, &bare);
+                let refs: Vec<&AgentState> = bare.iter().collect();
+                let nbs = sensed_neighbours(j, &bare[j], &params, &m, &refs);
                 let (c, _) = collision_factor(&params, &nbs, &m);
                 state(j, positions[j], eigenvector[j], c)
             })
@@ -378,10 +379,11 @@ mod tests {
         let params = WeightParams::default();
         let pairs = pair_weights(&params, &positions, &sphere());
         let broadcasts = truth_broadcasts(&positions, &vec![Vec3::zeros(); n]);
+        let refs: Vec<&AgentState> = broadcasts.iter().collect();
         let (mut checked_alpha, mut checked_two_hop) = (false, false);
         for i in 0..n {
             let m = measurements(&positions, i, 3.0);
-            let nbs = sensed_neighbours(i, &broadcasts[i], &params, &m, &broadcasts);
+            let nbs = sensed_neighbours(i, &broadcasts[i], &params, &m, &refs);
             let (c_i, grad_c_i) = collision_factor(&params, &nbs, &m);
             assert!((c_i - broadcasts[i].collision_factor).abs() < 1e-15);
             for nb in &nbs {
@@ -483,7 +485,8 @@ mod tests {
         m: &'a Measurements,
     ) -> (Vec<Neighbour<'a>>, Vec<(f64, Vec3)>) {
         let params = WeightParams::default();
-        let nbs = sensed_neighbours(i, &broadcasts[i], &params, m, broadcasts);
+        let refs: Vec<&'a AgentState> = broadcasts.iter().collect();
+        let nbs = sensed_neighbours(i, &broadcasts[i], &params, m, &refs);
         let (c_i, grad_c_i) = collision_factor(&params, &nbs, m);
         let weights = nbs
             .iter()
