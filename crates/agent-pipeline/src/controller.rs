@@ -381,11 +381,11 @@ mod tests {
         let broadcasts = truth_broadcasts(&positions, &vec![Vec3::zeros(); n]);
         let refs: Vec<&AgentState> = broadcasts.iter().collect();
         let (mut checked_alpha, mut checked_two_hop) = (false, false);
-        for i in 0..n {
+        for (i, own) in broadcasts.iter().enumerate() {
             let m = measurements(&positions, i, 3.0);
-            let nbs = sensed_neighbours(i, &broadcasts[i], &params, &m, &refs);
+            let nbs = sensed_neighbours(i, own, &params, &m, &refs);
             let (c_i, grad_c_i) = collision_factor(&params, &nbs, &m);
-            assert!((c_i - broadcasts[i].collision_factor).abs() < 1e-15);
+            assert!((c_i - own.collision_factor).abs() < 1e-15);
             for nb in &nbs {
                 let j = nb.state.id;
                 let (w, dw) = edge_weight(&params, nb, c_i, &grad_c_i);
