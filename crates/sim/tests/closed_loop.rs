@@ -97,9 +97,12 @@ fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     }
 }
 
-/// Every scenario of `configs/`: λ7 stays above λmin and comes within 25 % of it (the
-/// barrier is used and holds), and the robots fly smooth paths (oscillation index, as in
-/// `summary.json`, at most 0.10 median and 0.25 for the worst robot).
+/// Teams beyond this size have their own aims ([`larger_teams_meet_the_scale_aims`]).
+const LARGEST_USUAL_TEAM: usize = 12;
+
+/// Every scenario of `configs/` up to 12 robots: λ7 stays above λmin and comes within 25 %
+/// of it (the barrier is used and holds), and the robots fly smooth paths (oscillation
+/// index, as in `summary.json`, at most 0.10 median and 0.25 for the worst robot).
 #[test]
 fn every_scenario_moves_smoothly_and_holds_its_barrier() {
     let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
@@ -110,8 +113,11 @@ fn every_scenario_moves_smoothly_and_holds_its_barrier() {
         if path.extension().is_none_or(|e| e != "toml") || name == "iceoryx2.toml" {
             continue;
         }
-        seen += 1;
         let (scenario, _) = sim::load_checked(&path, &[]).unwrap();
+        if scenario.n() > LARGEST_USUAL_TEAM {
+            continue;
+        }
+        seen += 1;
         let dir = tempfile::tempdir().unwrap();
         let s = run_scenario(&scenario, dir.path(), false);
         assert_rigidity_held(&s);
@@ -132,6 +138,44 @@ fn every_scenario_moves_smoothly_and_holds_its_barrier() {
         seen >= 3,
         "configs/ holds the default, open-field and pillar-on-path"
     );
+}
+
+/// The scale issue's aims for `configs/lattice-24.toml` and `lattice-48.toml` (derived
+/// gains, two operators, three pillars, 120 s): λ7 above λmin throughout, no collision,
+/// e_λ rel mean ≤ 8 % / 10 %, position error mean ≤ 8 cm / 10 cm, and smooth paths
+/// (oscillation index ≤ 0.10 median, 0.25 worst robot). Measured: 5.3 % / 4.5 %,
+/// 4.0 cm / 1.3 cm, λ7 min 1.21 / 1.73 against λmin 1.
+#[test]
+fn larger_teams_meet_the_scale_aims() {
+    let configs = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
+    for (name, n, e_lambda_rel, position_error) in [
+        ("lattice-24.toml", 24, 0.08, 0.08),
+        ("lattice-48.toml", 48, 0.10, 0.10),
+    ] {
+        let (scenario, _) = sim::load_checked(&configs.join(name), &[]).unwrap();
+        assert_eq!(scenario.n(), n);
+        let dir = tempfile::tempdir().unwrap();
+        let s = run_scenario(&scenario, dir.path(), false);
+        assert_rigidity_held(&s);
+        assert!((s.duration_s - 120.0).abs() < 1e-9, "{name}: the whole run");
+        assert!(
+            s.e_lambda_rel_mean <= e_lambda_rel,
+            "{name}: e_lambda_rel_mean {}",
+            s.e_lambda_rel_mean
+        );
+        assert!(
+            s.position_error_mean <= position_error,
+            "{name}: position_error_mean {}",
+            s.position_error_mean
+        );
+        assert!(
+            s.oscillation_median <= 0.10 && s.oscillation_max <= 0.25,
+            "{name}: oscillation {} / {}",
+            s.oscillation_median,
+            s.oscillation_max
+        );
+        assert!(s.edge_losses > 0 && s.edge_gains > 0, "{name}: links change");
+    }
 }
 
 #[test]
