@@ -53,7 +53,7 @@ struct Link {
 }
 
 impl Link {
-    /// Reads every new command and state; returns whether a newer command came.
+    /// Reads every new command; returns whether a newer command came.
     fn drain(&mut self) -> Result<bool, WireError> {
         let mut newer = false;
         while let Some(sample) = self
@@ -74,14 +74,6 @@ impl Link {
                 self.command_tick = sample.tick;
                 newer = true;
             }
-        }
-        while let Some(sample) = self
-            .ports
-            .state
-            .receive()
-            .map_err(wire_error("receive state"))?
-        {
-            self.latest = Some(*sample);
         }
         Ok(newer)
     }
@@ -175,6 +167,26 @@ impl IpcTeam {
         }
     }
 
+    /// Every new broadcast on `agents/state` as its sender's latest; a dead agent's (its
+    /// old process's leftovers, or a new process not yet admitted) is left out.
+    fn drain_states(&mut self) -> Result<(), WireError> {
+        while let Some(sample) = self
+            .ports
+            .states
+            .receive()
+            .map_err(wire_error("receive state"))?
+        {
+            if let Some(link) = self
+                .links
+                .get_mut(sample.id as usize)
+                .filter(|l| l.died_at.is_none())
+            {
+                link.latest = Some(*sample);
+            }
+        }
+        Ok(())
+    }
+
     /// Admits new processes of dead agents that said "ready" with this run's config and
     /// mode: at once, or at their scripted restart. In lockstep a due scripted restart
     /// is waited for (bounded), so that the run replays as `swarm sim` does.
@@ -249,6 +261,7 @@ impl IpcTeam {
             for link in &mut self.links {
                 link.drain()?;
             }
+            self.drain_states()?;
             for (i, link) in self.links.iter().enumerate() {
                 let Some(ready) = link.ready else { continue };
                 let refusal = if ready.config_hash != config_hash {
@@ -417,6 +430,9 @@ impl IpcTeam {
                     self.late += 1;
                 }
             }
+            // An agent publishes its state before its command: every state of this tick
+            // is in by the time its command is.
+            self.drain_states()?;
             if !waiting {
                 break;
             }
@@ -490,6 +506,7 @@ impl IpcTeam {
                 }
             }
         }
+        self.drain_states()?;
         if self.last_liveness.elapsed() >= LIVENESS_PERIOD
             || self.links.iter().any(|l| l.alive && l.rebooted)
         {

@@ -174,7 +174,10 @@ fn larger_teams_meet_the_scale_aims() {
             s.oscillation_median,
             s.oscillation_max
         );
-        assert!(s.edge_losses > 0 && s.edge_gains > 0, "{name}: links change");
+        assert!(
+            s.edge_losses > 0 && s.edge_gains > 0,
+            "{name}: links change"
+        );
     }
 }
 

@@ -96,13 +96,29 @@ impl Session<'_> {
         }
     }
 
+    /// Every new broadcast of the team into its sender's history (this agent's own and
+    /// any id outside the team left out).
     fn drain_states(&mut self) -> Result<(), WireError> {
-        for ((_, sub), history) in self.ports.neighbours.iter().zip(&mut self.histories) {
-            while let Some(sample) = sub.receive().map_err(ipc("receive state"))? {
+        let own = self.ports.id;
+        while let Some(sample) = self.ports.states.receive().map_err(ipc("receive state"))? {
+            let sender = sample.id as usize;
+            if sender != own
+                && let Some(history) = self.histories.get_mut(sender)
+            {
                 history.push(*sample);
             }
         }
         Ok(())
+    }
+
+    /// The histories of the other agents of the team.
+    fn others(&self) -> impl Iterator<Item = &History> {
+        let own = self.ports.id;
+        self.histories
+            .iter()
+            .enumerate()
+            .filter(move |(j, _)| *j != own)
+            .map(|(_, h)| h)
     }
 
     fn publish(
@@ -163,11 +179,8 @@ pub fn serve(
         ports,
         config: world.config(),
         run,
-        histories: ports
-            .neighbours
-            .iter()
-            .map(|_| History::default())
-            .collect(),
+        // Per agent id; this agent's own stays empty.
+        histories: (0..ports.n).map(|_| History::default()).collect(),
         world_seen: false,
         last_world_check: Instant::now() - WORLD_CHECK_PERIOD,
     };
@@ -187,10 +200,9 @@ pub fn serve(
         ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK))?;
         session.drain_states()?;
         let under_way = session
-            .histories
-            .iter()
+            .others()
             .any(|h| h.latest().is_some_and(|s| s.tick >= 0));
-        if under_way || session.histories.iter().all(|h| h.at(BOOT_TICK).is_some()) {
+        if under_way || session.others().all(|h| h.at(BOOT_TICK).is_some()) {
             ports.send_command(CmdMsg::ready(ports.id, run.mode, run.config_hash))?;
         }
         wait(&ports.wake, Duration::from_millis(50))?;

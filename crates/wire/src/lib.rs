@@ -4,7 +4,8 @@
 //! service (one place, so every process opens them alike), and run cleanup.
 //!
 //! Topics of a run `R` (service names): `rigidswarm/R/agent/<i>/sense`,
-//! `…/agent/<i>/state`, `…/agent/<i>/cmd`, `…/agent/<i>/wake` (event: world-sim → agent),
+//! `…/agents/state` (one service that every agent publishes to and reads from, by
+//! sender id), `…/agent/<i>/cmd`, `…/agent/<i>/wake` (event: world-sim → agent),
 //! `rigidswarm/R/world/wake` (event: agents → world-sim) and `rigidswarm/R/world/truth`
 //! (recorders only; agents never open it).
 

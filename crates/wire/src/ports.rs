@@ -14,14 +14,15 @@ use crate::{CmdMsg, SenseMsg, StateMsg, TruthMsg};
 pub struct AgentLinkPorts {
     pub sense: Publisher<Ipc, SenseMsg, ()>,
     pub cmd: Subscriber<Ipc, CmdMsg, ()>,
-    pub state: Subscriber<Ipc, StateMsg, ()>,
     pub wake: Notifier<Ipc>,
 }
 
-/// World-sim's ports: per agent its sense, cmd, state and wake; the world's wake-up
-/// listener and the truth publisher.
+/// World-sim's ports: per agent its sense, cmd and wake; every agent's state; the world's
+/// wake-up listener and the truth publisher.
 pub struct WorldPorts {
     pub agents: Vec<AgentLinkPorts>,
+    /// `agents/state`: every agent's broadcasts (for the recorder).
+    pub states: Subscriber<Ipc, StateMsg, ()>,
     pub listener: Listener<Ipc>,
     /// The truth publisher (the recorder side takes it out: `Option::take`).
     pub truth: Option<Publisher<Ipc, TruthMsg, ()>>,
@@ -45,11 +46,6 @@ impl WorldPorts {
                     .subscriber_builder()
                     .create()
                     .map_err(ipc(format!("cmd subscriber {i}")))?,
-                state: run
-                    .state(&node, i)?
-                    .subscriber_builder()
-                    .create()
-                    .map_err(ipc(format!("state subscriber {i}")))?,
                 wake: run
                     .agent_wake(&node, i)?
                     .notifier_builder()
@@ -57,6 +53,11 @@ impl WorldPorts {
                     .map_err(ipc(format!("wake notifier {i}")))?,
             });
         }
+        let states = run
+            .states(&node)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("state subscriber"))?;
         let listener = run
             .world_wake(&node)?
             .listener_builder()
@@ -69,6 +70,7 @@ impl WorldPorts {
             .map_err(ipc("truth publisher"))?;
         Ok(Self {
             agents,
+            states,
             listener,
             truth: Some(truth),
             node,
@@ -76,15 +78,17 @@ impl WorldPorts {
     }
 }
 
-/// One agent's ports: its measurements, its command and state, every other agent's
-/// state, its wake-up listener and the world's wake-up notifier. Never the truth topic.
+/// One agent's ports: its measurements, its command, its state out and the team's states
+/// in, its wake-up listener and the world's wake-up notifier. Never the truth topic.
 pub struct AgentPorts {
     pub id: usize,
+    /// The team size n (agent ids are `0..n`).
+    pub n: usize,
     pub sense: Subscriber<Ipc, SenseMsg, ()>,
     pub cmd: Publisher<Ipc, CmdMsg, ()>,
     pub state: Publisher<Ipc, StateMsg, ()>,
-    /// `(j, subscriber of j's state)` for every other agent j.
-    pub neighbours: Vec<(usize, Subscriber<Ipc, StateMsg, ()>)>,
+    /// `agents/state`: every agent's broadcasts, this one's own included (left out by id).
+    pub states: Subscriber<Ipc, StateMsg, ()>,
     pub wake: Listener<Ipc>,
     pub world: Notifier<Ipc>,
     pub node: Node<Ipc>,
@@ -103,20 +107,15 @@ impl AgentPorts {
             .publisher_builder()
             .create()
             .map_err(ipc("cmd publisher"))?;
-        let state = run
-            .state(&node, id)?
+        let service = run.states(&node)?;
+        let state = service
             .publisher_builder()
             .create()
             .map_err(ipc("state publisher"))?;
-        let mut neighbours = Vec::new();
-        for j in (0..n).filter(|&j| j != id) {
-            let sub = run
-                .state(&node, j)?
-                .subscriber_builder()
-                .create()
-                .map_err(ipc(format!("state subscriber {j}")))?;
-            neighbours.push((j, sub));
-        }
+        let states = service
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("state subscriber"))?;
         let wake = run
             .agent_wake(&node, id)?
             .listener_builder()
@@ -129,10 +128,11 @@ impl AgentPorts {
             .map_err(ipc("world notifier"))?;
         Ok(Self {
             id,
+            n,
             sense,
             cmd,
             state,
-            neighbours,
+            states,
             wake,
             world,
             node,

@@ -66,6 +66,7 @@ pub type Event = event::PortFactory<Ipc>;
 /// or an inspecting tool), and each subscriber's buffer in samples.
 #[derive(Debug, Clone, Copy)]
 struct PubSubQos {
+    publishers: usize,
     subscribers: usize,
     nodes: usize,
     buffer: usize,
@@ -148,7 +149,7 @@ impl Run {
     // mismatch would make iceoryx2 refuse to open the service. "+ 2" leaves room for a
     // recorder or an inspecting tool.
 
-    /// A publish-subscribe service of this run with one publisher.
+    /// A publish-subscribe service of this run.
     fn pubsub<T: core::fmt::Debug + ZeroCopySend>(
         &self,
         node: &Node<Ipc>,
@@ -157,7 +158,7 @@ impl Run {
     ) -> Result<PubSub<T>, WireError> {
         node.service_builder(&self.name(topic)?)
             .publish_subscribe::<T>()
-            .max_publishers(1)
+            .max_publishers(qos.publishers)
             .max_subscribers(qos.subscribers)
             .max_nodes(qos.nodes)
             .subscriber_max_buffer_size(qos.buffer)
@@ -172,6 +173,7 @@ impl Run {
             node,
             &format!("agent/{agent}/sense"),
             PubSubQos {
+                publishers: 1,
                 subscribers: 2,
                 nodes: 4,
                 buffer: 4,
@@ -179,15 +181,21 @@ impl Run {
         )
     }
 
-    /// `agent/<i>/state`: agent i → every other agent and world-sim. A buffer of several
-    /// ticks: a fast neighbour may publish tick k before a slow one reads tick k − 1.
-    pub fn state(&self, node: &Node<Ipc>, agent: usize) -> Result<PubSub<StateMsg>, WireError> {
+    /// `agents/state`: every agent publishes its state here and reads its sensed
+    /// neighbours' from it (a message names its sender); world-sim reads all. One
+    /// service with n publishers and n + 1 subscribers instead of a service per agent
+    /// that every other agent subscribes to (n services, n² subscriber ports). Room for
+    /// two more of each: a restarted agent's new process, a recorder or an inspecting
+    /// tool. A buffer of several ticks per publisher: a fast neighbour may publish tick
+    /// k before a slow one reads tick k − 1.
+    pub fn states(&self, node: &Node<Ipc>) -> Result<PubSub<StateMsg>, WireError> {
         let qos = PubSubQos {
-            subscribers: self.agents + 2,
+            publishers: self.agents + 2,
+            subscribers: self.agents + 3,
             nodes: self.agents + 3,
             buffer: 8,
         };
-        self.pubsub(node, &format!("agent/{agent}/state"), qos)
+        self.pubsub(node, "agents/state", qos)
     }
 
     /// `agent/<i>/cmd`: agent i → world-sim.
@@ -196,6 +204,7 @@ impl Run {
             node,
             &format!("agent/{agent}/cmd"),
             PubSubQos {
+                publishers: 1,
                 subscribers: 2,
                 nodes: 4,
                 buffer: 8,
@@ -209,6 +218,7 @@ impl Run {
             node,
             "world/truth",
             PubSubQos {
+                publishers: 1,
                 subscribers: 2,
                 nodes: 4,
                 buffer: 4,
