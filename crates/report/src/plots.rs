@@ -213,7 +213,18 @@ struct Figure {
 /// A picture saved as `<name>.png` and `<name>.svg`.
 trait Drawing {
     fn size(&self) -> (u32, u32);
-    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String>;
+    fn title(&self) -> &str;
+    /// Everything below the title.
+    fn draw_body<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String>;
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let area = root
+            .titled(self.title(), (FONT, 20))
+            .map_err(|e| e.to_string())?;
+        self.draw_body(&area)?;
+        area.present().map_err(|e| e.to_string())
+    }
 
     fn save(&self, dir: &Path, name: &str) -> Result<(), ReportError> {
         register_font();
@@ -235,11 +246,11 @@ impl Drawing for Figure {
         self.size
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let root = root
-            .titled(&self.title, (FONT, 20))
-            .map_err(|e| e.to_string())?;
+    fn title(&self) -> &str {
+        &self.title
+    }
+
+    fn draw_body<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         for (area, panel) in root
             .split_evenly((self.rows, self.cols))
             .iter()
@@ -247,7 +258,7 @@ impl Drawing for Figure {
         {
             panel.draw(area, self.legend)?;
         }
-        root.present().map_err(|e| e.to_string())
+        Ok(())
     }
 }
 
@@ -319,14 +330,14 @@ impl Drawing for HeatMap {
         self.size
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<(), String> {
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let root = root
-            .titled(&self.title, (FONT, 20))
-            .map_err(|e| e.to_string())?;
+    fn title(&self) -> &str {
+        &self.title
+    }
+
+    fn draw_body<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let (t0, t1) = (self.edges[0], *self.edges.last().expect("one bin at least"));
         let count = self.rows.len().max(1);
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(64)
@@ -364,7 +375,7 @@ impl Drawing for HeatMap {
                 })
         });
         chart.draw_series(cells).map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())
+        Ok(())
     }
 }
 

@@ -38,11 +38,16 @@ fn run(dir: &Path) -> rundir::Summary {
 fn csvs_load_with_pythons_csv_module_with_the_documented_headers() {
     let dir = tempfile::tempdir().unwrap();
     run(dir.path());
+    check_with_python(dir.path(), 6);
+}
+
+/// `tests/check_run_dir.py` on a run directory of `n` robots passes.
+fn check_with_python(dir: &Path, n: usize) {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/check_run_dir.py");
     let out = std::process::Command::new("python3")
         .arg(script)
-        .arg(dir.path())
-        .arg("6")
+        .arg(dir)
+        .arg(n.to_string())
         .output()
         .expect("python3 runs");
     assert!(
@@ -430,19 +435,7 @@ fn weights_csv_lists_the_sensed_pairs_and_fig9_of_twelve_robots_is_a_heat_map() 
         "fewer rows than every pair at every instant"
     );
 
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/check_run_dir.py");
-    let out = std::process::Command::new("python3")
-        .arg(script)
-        .arg(dir.path())
-        .arg(n.to_string())
-        .output()
-        .expect("python3 runs");
-    assert!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    check_with_python(dir.path(), n);
 
     report::report(dir.path()).unwrap();
     let svg = std::fs::read_to_string(dir.path().join("fig9_weights.svg")).unwrap();

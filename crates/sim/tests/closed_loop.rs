@@ -52,6 +52,18 @@ fn assert_rigidity_held(s: &Summary) {
     );
 }
 
+/// Smooth paths: the oscillation index (as in `summary.json`) at most 0.10 median and
+/// 0.25 for the worst robot.
+#[track_caller]
+fn assert_smooth(s: &Summary, name: &str) {
+    assert!(
+        s.oscillation_median <= 0.10 && s.oscillation_max <= 0.25,
+        "{name}: oscillation {} / {}",
+        s.oscillation_median,
+        s.oscillation_max
+    );
+}
+
 #[test]
 fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     let dir = tempfile::tempdir().unwrap();
@@ -127,12 +139,7 @@ fn every_scenario_moves_smoothly_and_holds_its_barrier() {
             s.lambda7_min,
             s.lambda_min
         );
-        assert!(
-            s.oscillation_median <= 0.10 && s.oscillation_max <= 0.25,
-            "{name}: oscillation {} / {}",
-            s.oscillation_median,
-            s.oscillation_max
-        );
+        assert_smooth(&s, &name);
     }
     assert!(
         seen >= 3,
@@ -168,12 +175,7 @@ fn larger_teams_meet_the_scale_aims() {
             "{name}: position_error_mean {}",
             s.position_error_mean
         );
-        assert!(
-            s.oscillation_median <= 0.10 && s.oscillation_max <= 0.25,
-            "{name}: oscillation {} / {}",
-            s.oscillation_median,
-            s.oscillation_max
-        );
+        assert_smooth(&s, name);
         assert!(
             s.edge_losses > 0 && s.edge_gains > 0,
             "{name}: links change"
