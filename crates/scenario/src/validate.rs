@@ -475,6 +475,22 @@ impl Scenario {
         self.agents.positions.len()
     }
 
+    /// What the config allows but a careful user would change, one sentence each, naming
+    /// the key (`swarm check` and every run print them).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut warnings = Vec::new();
+        let special = self.agents.special;
+        if self.n() > TUNED_TEAM && self.operators.iter().any(|o| o.agent == special) {
+            warnings.push(format!(
+                "agents.special = {special}: an operator steers the special agent; in teams \
+                 larger than {TUNED_TEAM} the estimated frame then rotated against the true one \
+                 (position error 9 cm at 12 robots, 1.1 m at 24, 6.5 m at 48, against 2.0, 3.9 \
+                 and 1.1 cm with an inner robot no operator steers: README, \"Teams beyond six\")"
+            ));
+        }
+        warnings
+    }
+
     /// `(γ + K_P·n)·dt`: explicit Euler on the consensus filters is stable below 2 (their
     /// stiffest mode is γ + K_P·λmax(L), with λmax(L) ≤ n for any graph on n agents).
     pub fn consensus_step(&self) -> f64 {
@@ -516,6 +532,9 @@ pub struct StartReport {
     pub gram_min: f64,
     pub gram_max: f64,
 }
+
+/// The paper's team size, for which the defaults were tuned.
+pub const TUNED_TEAM: usize = 6;
 
 /// Checks what needs the world: the start is infinitesimally rigid with λ7 > λmin
 /// (Assumption III.4), the special agent senses two non-collinear neighbours, and the

@@ -107,3 +107,31 @@ layout = { kind = "lattice", n = 12, spacing = 3.2 }"#,
         assert!(err.contains(key) && err.contains(reason), "{agents}: {err}");
     }
 }
+
+/// A team beyond six whose special agent an operator steers gets a warning naming the
+/// key; the shipped lattices (an inner, unsteered special agent) and the six-robot
+/// default (the paper's choice) get none.
+#[test]
+fn an_operated_special_agent_in_a_large_team_is_warned_about() {
+    let layout = r#"layout = { kind = "lattice", n = 12, spacing = 3.2 }"#;
+    let operated = open_field_with(layout, &["agents.special=0"]).unwrap();
+    let warnings = operated.warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].starts_with("agents.special = 0"),
+        "{}",
+        warnings[0]
+    );
+    let inner = open_field_with(layout, &["agents.special=7"]).unwrap();
+    assert!(inner.warnings().is_empty(), "{:?}", inner.warnings());
+    let configs = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs"));
+    for name in [
+        "paper-six-quadrotors.toml",
+        "lattice-12.toml",
+        "lattice-24.toml",
+        "lattice-48.toml",
+    ] {
+        let s = Scenario::load(&configs.join(name), &[]).unwrap();
+        assert!(s.warnings().is_empty(), "{name}: {:?}", s.warnings());
+    }
+}

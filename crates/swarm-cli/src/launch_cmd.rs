@@ -111,6 +111,9 @@ const REALTIME_AGENT_NICE: libc::c_int = 5;
 pub fn run(args: &LaunchArgs) -> Result<u8> {
     let (scenario, _) = sim::load_checked(&args.config, &args.scenario.assignments())?;
     scenario.refuse_oracle("swarm launch")?;
+    for warning in scenario.warnings() {
+        eprintln!("launch: warning: {warning}");
+    }
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     let run = wire::Run::new(&run_id, scenario.n())?;
     // Before anything starts: a second launch under a live run's id would join it.

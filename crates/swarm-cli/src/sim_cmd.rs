@@ -109,6 +109,9 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             .collect();
         outln!("faults         {}", script.join("; "))?;
     }
+    for warning in scenario.warnings() {
+        outln!("warning        {warning}")?;
+    }
     outln!("start lambda7  {:.6}", report.lambda7)?;
     outln!("start lambda8  {:.6}", report.lambda8)?;
     outln!("start edges    {}", report.edges)?;
@@ -201,6 +204,9 @@ pub fn run(args: &SimArgs) -> Result<u8> {
         report.lambda7,
         out.display()
     );
+    for warning in scenario.warnings() {
+        eprintln!("swarm sim: warning: {warning}");
+    }
     let summary = sim::run(
         &scenario,
         &sim::RunOptions {
