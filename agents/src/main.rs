@@ -18,8 +18,9 @@ use wire::{AgentExit, AgentPorts, AgentRun, Run};
     version,
     about = "One rigidswarm robot: position estimator, PI consensus, eigenvector estimator and controller, over iceoryx2",
     long_about = "One rigidswarm robot as its own process. It subscribes to its measurements \
-(rigidswarm/<run>/agent/<id>/sense) and to the other agents' states, publishes its state and its \
-velocity command, and uses a neighbour's state only while the link to it is sensed. It never opens \
+(rigidswarm/<run>/agent/<id>/sense) and to the team's states (rigidswarm/<run>/agents/state, one \
+service for all agents), publishes its state there and its velocity command, and uses a \
+neighbour's state only while the link to it is sensed. It never opens \
 the truth topic. Normally started by `swarm launch` (scripts/launch.sh) with the run directory's \
 resolved config.toml; world-sim refuses an agent whose config or mode differs from its own.\n\n\
 Exit status: 0 when world-sim ends the run (or on SIGINT/SIGTERM), 2 on bad flags or config or a \

@@ -183,7 +183,7 @@ impl SenseMsg {
     }
 }
 
-/// `agent/<i>/state`: what agent i broadcasts after a step.
+/// On `agents/state`: what agent `id` broadcasts after a step.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("rigidswarm::StateMsg")]
