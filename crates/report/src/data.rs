@@ -164,6 +164,8 @@ pub struct Weights {
     pub time: Vec<f64>,
     pub pair: Vec<(usize, usize)>,
     pub weight: Vec<f64>,
+    /// Per row: the row of `rigidity.csv` at the same instant.
+    pub instant: Vec<usize>,
 }
 
 impl Weights {
@@ -197,7 +199,32 @@ impl Weights {
             weight: table.col("w")?.to_vec(),
             time: table.time().to_vec(),
             pair,
+            instant: Vec::new(),
         })
+    }
+
+    /// Finds each row's instant among `times` (rigidity.csv's); a time that is not one of
+    /// them is refused.
+    fn align(&mut self, times: &[f64]) -> Result<(), ReportError> {
+        let mut k = 0;
+        self.instant = Vec::with_capacity(self.time.len());
+        for (row, &t) in self.time.iter().enumerate() {
+            // Both files are written at the same instants, in order: advance, never search.
+            while k < times.len() && times[k] < t {
+                k += 1;
+            }
+            if times.get(k) != Some(&t) {
+                return Err(ReportError::Malformed {
+                    path: self.path.clone(),
+                    reason: format!(
+                        "row {}: t_s = {t} is not an instant of rigidity.csv (truncated?)",
+                        row + 2
+                    ),
+                });
+            }
+            self.instant.push(k);
+        }
+        Ok(())
     }
 
     fn last_time(&self) -> Option<f64> {
@@ -214,23 +241,16 @@ impl Weights {
         self.weight.truncate(keep);
     }
 
-    /// Every sensed pair's W_uv(t) on the instants `times` (0 where it was out of range),
-    /// pairs in the order `u < v`.
-    pub fn series(&self, times: &[f64]) -> Vec<((usize, usize), Vec<f64>)> {
+    /// Every sensed pair's W_uv(t) on the `instants` rows of rigidity.csv (0 where it was
+    /// out of range), pairs in the order `u < v`.
+    pub fn series(&self, instants: usize) -> Vec<((usize, usize), Vec<f64>)> {
         let mut pairs: Vec<(usize, usize)> = self.pair.clone();
         pairs.sort_unstable();
         pairs.dedup();
-        let mut series: Vec<Vec<f64>> = vec![vec![0.0; times.len()]; pairs.len()];
-        let mut k = 0;
-        for ((&t, pair), &w) in self.time.iter().zip(&self.pair).zip(&self.weight) {
-            // Both files are written at the same instants, in order: advance, never search.
-            while k < times.len() && times[k] < t {
-                k += 1;
-            }
-            if k < times.len() && times[k] == t {
-                let p = pairs.binary_search(pair).expect("every pair is listed");
-                series[p][k] = w;
-            }
+        let mut series: Vec<Vec<f64>> = vec![vec![0.0; instants]; pairs.len()];
+        for ((&k, pair), &w) in self.instant.iter().zip(&self.pair).zip(&self.weight) {
+            let p = pairs.binary_search(pair).expect("every pair is listed");
+            series[p][k] = w;
         }
         pairs.into_iter().zip(series).collect()
     }
@@ -312,22 +332,7 @@ impl RunData {
                 table.truncate(rows);
             }
         }
-        let times = rigidity.time();
-        let mut k = 0;
-        for (row, &t) in weights.time.iter().enumerate() {
-            while k < times.len() && times[k] < t {
-                k += 1;
-            }
-            if times.get(k) != Some(&t) {
-                return Err(ReportError::Malformed {
-                    path: weights.path.clone(),
-                    reason: format!(
-                        "row {}: t_s = {t} is not an instant of rigidity.csv (truncated?)",
-                        row + 2
-                    ),
-                });
-            }
-        }
+        weights.align(rigidity.time())?;
         for table in [&truth, &agents] {
             if table.rows() != rigidity.rows() {
                 return Err(ReportError::Malformed {

@@ -572,7 +572,7 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
     .save(dir, "fig8_lambda7")?;
 
     // Fig. 9: every pair's W_uv(t): small multiples, or a heat map for a larger team.
-    let sensed = data.weights.series(&t);
+    let sensed = data.weights.series(t.len());
     let all_pairs = rigidity::complete_graph(n);
     if all_pairs.len() <= MAX_WEIGHT_PANELS {
         let panels = all_pairs
