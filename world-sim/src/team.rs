@@ -22,6 +22,10 @@ const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
 /// How long a lockstep world-sim waits for a scripted restart's new process.
 const REJOIN_WAIT: Duration = Duration::from_secs(30);
 
+/// How long past a realtime tick's due time world-sim waits for a command still missing,
+/// as a share of the agent period (README, `agent`).
+const COMMAND_GRACE: f64 = 0.5;
+
 /// Realtime: [`messages::HOLD_AFTER_S`].
 const HOLD_AFTER: Duration = Duration::from_millis((messages::HOLD_AFTER_S * 1000.0) as u64);
 
@@ -473,8 +477,31 @@ impl IpcTeam {
             }
         }
         let tick = tick as i64;
-        for (agent, link) in self.links.iter_mut().enumerate().filter(|(_, l)| l.alive) {
-            let newer = link.drain()?;
+        // A command answering the previous tick's measurements that is not in at the due
+        // time is waited for up to COMMAND_GRACE of a period: an agent woken a little late
+        // (the scheduler of two shared cores) still makes its tick. The ticks stay on the
+        // wall-clock grid (`due` above), so the grace never accumulates.
+        let deadline = Instant::now().max(due) + self.period.mul_f64(COMMAND_GRACE);
+        let mut newer = vec![false; self.links.len()];
+        loop {
+            let mut waiting = false;
+            for (fresh, link) in newer.iter_mut().zip(&mut self.links) {
+                if link.alive {
+                    *fresh |= link.drain()?;
+                    // A held (stalled) agent is not waited for: its robot hovers meanwhile.
+                    waiting |= tick > 0 && !link.held && link.command_tick < tick - 1;
+                }
+            }
+            let now = Instant::now();
+            if !waiting || now >= deadline {
+                break;
+            }
+            wire::wait(&self.ports.listener, deadline - now)?;
+        }
+        for ((agent, link), newer) in self.links.iter_mut().enumerate().zip(newer) {
+            if !link.alive {
+                continue;
+            }
             // A command is due for the previous tick's measurements: none new at all is a
             // dropped message, one answering an older tick a late one.
             if tick > 0 {
