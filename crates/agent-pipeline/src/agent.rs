@@ -86,6 +86,9 @@ pub struct Agent {
     /// that count last changed (`controller.settle_time`).
     counted: usize,
     hold_until: f64,
+    /// Since when λ̂7 has stayed at or below λmin (after the warm-up, since the team last
+    /// changed): past `controller.recovery_timeout` the agent holds position.
+    low_since: Option<f64>,
 }
 
 impl Agent {
@@ -118,6 +121,7 @@ impl Agent {
             anchors: [None; MAX_ANCHORS],
             heard: messages::boot_heard(config.n),
             joined: true,
+            holding: false,
         };
         state.lambda7_hat = lambda7_hat(&config.gains, &state.consensus_z);
         state.lambda8_hat = lambda8_hat(&config.gains, &state.consensus_z);
@@ -130,6 +134,7 @@ impl Agent {
             joining: None,
             counted,
             hold_until: f64::NEG_INFINITY,
+            low_since: None,
         }
     }
 
@@ -201,6 +206,7 @@ impl Agent {
                     self.joining = None;
                     self.counted = state.live_count(measurements.time, self.config.n);
                     self.hold_until = measurements.time + self.config.controller.settle_time;
+                    self.low_since = None;
                 }
                 step @ (JoinStep::Wait | JoinStep::Probe(_)) => {
                     let command = match step {
@@ -231,9 +237,24 @@ impl Agent {
         if n_live != self.counted {
             self.counted = n_live;
             self.hold_until = measurements.time + cfg.controller.settle_time;
+            // A new team: a new attempt at restoring rigidity.
+            self.low_since = None;
         }
+        // A team that did not restore rigidity within the timeout is taken to be unable to:
+        // it holds position rather than chase a gradient that leads nowhere, until λ̂7 is
+        // above λmin again or the team changes.
+        let time = measurements.time;
+        if own.lambda7_hat > cfg.potential.lambda_min || time < cfg.controller.warmup {
+            self.low_since = None;
+        } else {
+            self.low_since.get_or_insert(time);
+        }
+        let gave_up = cfg.controller.recovery_timeout > 0.0
+            && self
+                .low_since
+                .is_some_and(|since| time - since >= cfg.controller.recovery_timeout);
         // Too few to be rigid: no motion can restore rigidity, so none is commanded.
-        let holding = measurements.time < self.hold_until || n_live < messages::MIN_RIGID_TEAM;
+        let holding = time < self.hold_until || n_live < messages::MIN_RIGID_TEAM || gave_up;
         let (c_i, grad_c_i) = collision_factor(&cfg.weights, &neighbours, measurements);
         let weights: Vec<(f64, Vec3)> = neighbours
             .iter()
@@ -300,6 +321,7 @@ impl Agent {
         next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
         next.collision_factor = c_i;
         next.heard = heard;
+        next.holding = gave_up;
         next.anchors = if cfg.is_special() {
             self.anchors.choose(measurements)
         } else {

@@ -350,6 +350,7 @@ mod tests {
             anchors: [None; MAX_ANCHORS],
             heard: messages::boot_heard(messages::MAX_TEAM),
             joined: true,
+            holding: false,
         }
     }
 

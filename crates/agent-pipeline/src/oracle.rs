@@ -74,6 +74,7 @@ pub fn oracle_outputs(
         anchors: [None; MAX_ANCHORS],
         heard: messages::boot_heard(messages::MAX_TEAM),
         joined: true,
+        holding: false,
     };
     // The collision factors first: c_j is what neighbour j would broadcast.
     let bare: Vec<AgentState> = (0..n).map(|i| state(i, 1.0)).collect();

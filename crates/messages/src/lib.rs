@@ -86,6 +86,10 @@ pub struct AgentState {
     /// `false` while a (re)started agent has not yet booted its estimates from its
     /// neighbours: its broadcast is not to be used.
     pub joined: bool,
+    /// `true` while this agent holds position because its λ̂7 stayed at or below λmin
+    /// longer than `controller.recovery_timeout`: it concluded that the team cannot
+    /// restore rigidity.
+    pub holding: bool,
 }
 
 impl AgentState {
@@ -106,6 +110,7 @@ impl AgentState {
             anchors: [None; MAX_ANCHORS],
             heard: boot_heard(n),
             joined: true,
+            holding: false,
         }
     }
 

@@ -417,6 +417,9 @@ pub struct Recorder {
     events_sent: usize,
     /// Per agent: how many robots it counted alive at the last logged instant.
     counted: Vec<usize>,
+    /// Per agent: whether its last broadcast said it holds position, unable to restore
+    /// rigidity.
+    holding: Vec<bool>,
 }
 
 impl Recorder {
@@ -495,6 +498,7 @@ impl Recorder {
             collisions_seen: 0,
             events_sent: 0,
             counted: vec![n; n],
+            holding: vec![false; n],
         };
         recorder.write_meta()?;
         Ok(recorder)
@@ -523,6 +527,7 @@ impl Recorder {
         self.collect_events(world);
         let live = crate::metrics::live_team(&self.events, n, world.time());
         self.note_team_counts(world.time(), &by_id, &live);
+        self.note_holds(world.time(), &by_id, &live);
         let snapshot = Snapshot {
             time: world.time(),
             positions: world.positions(),
@@ -539,6 +544,35 @@ impl Recorder {
             self.send(Job::Samples(batch))?;
         }
         self.send_events()
+    }
+
+    /// A "holding position" or "hold released" event for each live agent whose broadcast
+    /// changed its word on whether it gave up restoring rigidity.
+    fn note_holds(&mut self, time: f64, by_id: &[Option<AgentState>], live: &[bool]) {
+        for (agent, state) in by_id.iter().enumerate() {
+            let Some(state) = state.filter(|s| s.joined && live[agent]) else {
+                continue;
+            };
+            if state.holding == self.holding[agent] {
+                continue;
+            }
+            self.holding[agent] = state.holding;
+            let (kind, detail) = if state.holding {
+                (
+                    EventKind::HoldingPosition { agent },
+                    format!(
+                        "lambda7_hat {:.4}: rigidity not restored within controller.recovery_timeout; the team is taken to be unable to, holding position",
+                        state.lambda7_hat
+                    ),
+                )
+            } else {
+                (
+                    EventKind::HoldReleased { agent },
+                    format!("lambda7_hat {:.4}: moving again", state.lambda7_hat),
+                )
+            };
+            self.events.push(Event { time, kind, detail });
+        }
     }
 
     /// A "team count" event for each live, joined agent whose membership count changed.

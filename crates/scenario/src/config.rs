@@ -540,6 +540,11 @@ pub struct Controller {
     /// counts alive changes (a team mate died, stalled, came back or joined), so that its
     /// estimates settle on the new team before it moves on them; 0 = never hold.
     pub settle_time: f64,
+    /// Seconds an agent's λ̂7 may stay at or below `potential.lambda_min` (after the
+    /// warm-up, or after the team last changed) before it concludes that the team cannot
+    /// restore rigidity and holds position (operator input included), saying so, until its
+    /// λ̂7 is above λmin again or the team changes; 0 = never give up.
+    pub recovery_timeout: f64,
 }
 
 impl Default for Controller {
@@ -554,6 +559,7 @@ impl Default for Controller {
             cluster_width: 0.5,
             operator_share: 1.0,
             settle_time: 0.5,
+            recovery_timeout: 10.0,
         }
     }
 }

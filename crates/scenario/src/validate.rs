@@ -261,6 +261,10 @@ impl Scenario {
         positive("controller.max_speed", self.controller.max_speed)?;
         non_negative("controller.warmup", self.controller.warmup)?;
         non_negative("controller.settle_time", self.controller.settle_time)?;
+        non_negative(
+            "controller.recovery_timeout",
+            self.controller.recovery_timeout,
+        )?;
         require(
             self.controller.warmup < self.duration,
             "controller.warmup",

@@ -263,9 +263,24 @@ fn lockstep(
                 .iter()
                 .filter_map(|h| h.at(previous).map(StateMsg::to_state))
                 .collect();
+            let was_holding = agent.state().holding;
             let out = agent.step(session.run.dt, &msg.to_measurements(), &states);
+            say_hold(session.ports.id, was_holding, &out.state);
             session.publish(&out.state, msg.tick, &out.command)?;
         }
+    }
+}
+
+/// An agent that gives up restoring rigidity, or moves again, says so in its log.
+fn say_hold(id: usize, was_holding: bool, state: &AgentState) {
+    if state.holding && !was_holding {
+        tracing::warn!(
+            id,
+            lambda7_hat = state.lambda7_hat,
+            "rigidity not restored within controller.recovery_timeout: holding position"
+        );
+    } else if was_holding && !state.holding {
+        tracing::warn!(id, lambda7_hat = state.lambda7_hat, "moving again");
     }
 }
 
@@ -318,7 +333,9 @@ fn realtime(
             session.check_world()?;
             session.drain_states()?;
             let states = fresh_states(&session.histories, latest.tick, max_age_ticks);
+            let was_holding = agent.state().holding;
             let out = agent.step(1.0 / rate, &latest.to_measurements(), &states);
+            say_hold(session.ports.id, was_holding, &out.state);
             session.publish(&out.state, latest.tick, &out.command)?;
             stepped_tick = latest.tick;
             last_step = now;

@@ -192,7 +192,9 @@ pub struct StateMsg {
     pub anchor_count: u32,
     /// 1 once the agent has booted its estimates ([`AgentState::joined`]).
     pub joined: u32,
-    pub _pad: u32,
+    /// 1 while the agent holds position, unable to restore rigidity
+    /// ([`AgentState::holding`]).
+    pub holding: u32,
     /// The tick the state was computed at; [`BOOT_TICK`] before the first step.
     pub tick: i64,
     pub position: [f64; 3],
@@ -223,7 +225,7 @@ impl StateMsg {
             id: s.id as u32,
             anchor_count,
             joined: u32::from(s.joined),
-            _pad: 0,
+            holding: u32::from(s.holding),
             tick,
             position: arr(&s.position),
             eigenvector: arr(&s.eigenvector),
@@ -260,6 +262,7 @@ impl StateMsg {
             anchors,
             heard: self.heard,
             joined: self.joined == 1,
+            holding: self.holding == 1,
         }
     }
 }

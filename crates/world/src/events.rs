@@ -56,6 +56,15 @@ pub enum EventKind {
     TeamCount {
         agent: usize,
     },
+    /// An agent concluded that the team cannot restore rigidity (its λ̂7 stayed at or
+    /// below λmin for `controller.recovery_timeout`) and holds position.
+    HoldingPosition {
+        agent: usize,
+    },
+    /// The holding agent moves again: its λ̂7 is above λmin, or the team changed.
+    HoldReleased {
+        agent: usize,
+    },
     OperatorOn {
         agent: usize,
     },
@@ -90,6 +99,8 @@ impl EventKind {
             Self::AgentDied { .. } => "agent died",
             Self::AgentRejoined { .. } => "agent rejoined",
             Self::TeamCount { .. } => "team count",
+            Self::HoldingPosition { .. } => "holding position",
+            Self::HoldReleased { .. } => "hold released",
             Self::OperatorOn { .. } => "operator input on",
             Self::OperatorOff { .. } => "operator input off",
             Self::CommandsStalled { .. } => "commands stalled",
@@ -107,6 +118,8 @@ impl EventKind {
             Self::AgentDied { agent }
             | Self::AgentRejoined { agent }
             | Self::TeamCount { agent }
+            | Self::HoldingPosition { agent }
+            | Self::HoldReleased { agent }
             | Self::OperatorOn { agent }
             | Self::OperatorOff { agent }
             | Self::CommandsStalled { agent }
@@ -140,6 +153,8 @@ impl EventKind {
             "agent died" => Self::AgentDied { agent: agent()? },
             "agent rejoined" => Self::AgentRejoined { agent: agent()? },
             "team count" => Self::TeamCount { agent: agent()? },
+            "holding position" => Self::HoldingPosition { agent: agent()? },
+            "hold released" => Self::HoldReleased { agent: agent()? },
             "operator input on" => Self::OperatorOn { agent: agent()? },
             "operator input off" => Self::OperatorOff { agent: agent()? },
             "commands stalled" => Self::CommandsStalled { agent: agent()? },
