@@ -183,17 +183,20 @@ fn larger_teams_meet_the_scale_aims() {
     }
 }
 
+/// On `configs/pillar-field.toml` (the first default, where the team stalls in front of
+/// the pillars) links are lost through range only once λmin is lowered.
 #[test]
 fn range_losses_are_harmless_with_a_lower_lambda_min() {
     let dir = tempfile::tempdir().unwrap();
-    let s = run(
-        &[
-            "potential.lambda_min=5",
-            "potential.lambda_safe=10",
-            "controller.barrier_margin=1.5",
-        ],
-        dir.path(),
-    );
+    let sets = [
+        "potential.lambda_min=5",
+        "potential.lambda_safe=10",
+        "controller.barrier_margin=1.5",
+    ]
+    .map(str::to_owned);
+    let (scenario, _) =
+        sim::load_checked(&default_config().with_file_name("pillar-field.toml"), &sets).unwrap();
+    let s = run_scenario(&scenario, dir.path(), false);
     assert_rigidity_held(&s);
     assert!(
         s.edge_losses_range >= 2 && s.edge_gains >= 2,
@@ -201,6 +204,66 @@ fn range_losses_are_harmless_with_a_lower_lambda_min() {
         s.edge_losses_range,
         s.edge_gains
     );
+}
+
+/// Every `edge lost` of `events.csv` with its cause and how long the link stayed lost
+/// (until its next `edge gained`, or the end of the run).
+fn link_losses(dir: &Path, duration: f64) -> Vec<(String, String, f64)> {
+    let text = std::fs::read_to_string(dir.join("events.csv")).unwrap();
+    let rows: Vec<Vec<String>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    let mut losses = Vec::new();
+    for (k, row) in rows.iter().enumerate() {
+        if row[1] != "edge lost" {
+            continue;
+        }
+        let lost_at: f64 = row[0].parse().unwrap();
+        let back_at = rows[k + 1..]
+            .iter()
+            .find(|r| r[1] == "edge gained" && r[2] == row[2])
+            .map_or(duration, |r| r[0].parse().unwrap());
+        losses.push((row[2].clone(), row[3].clone(), back_at - lost_at));
+    }
+    losses
+}
+
+/// The smooth-motion issue's points on the default scenario: the operators take the team
+/// through the clutter (centroid at least 80 % of what the same operators give in the open
+/// field), it loses a link through occlusion and one through range, each for at least
+/// 1 s, and keeps rigid throughout, the barrier used (λ7 within 25 % of λmin).
+#[test]
+fn the_default_team_passes_the_clutter_losing_links_harmlessly() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(&[], dir.path());
+    assert_rigidity_held(&s);
+    assert!(
+        s.lambda7_min <= 1.25 * s.lambda_min,
+        "barrier used: {}",
+        s.lambda7_min
+    );
+    let open = tempfile::tempdir().unwrap();
+    let (scenario, _) =
+        sim::load_checked(&default_config().with_file_name("open-field.toml"), &[]).unwrap();
+    let reference = run_scenario(&scenario, open.path(), false);
+    assert!(
+        s.centroid_displacement >= 0.8 * reference.centroid_displacement,
+        "centroid {} m against {} m in the open field",
+        s.centroid_displacement,
+        reference.centroid_displacement
+    );
+    let losses = link_losses(dir.path(), s.duration_s);
+    for cause in ["occlusion", "range"] {
+        assert!(
+            losses
+                .iter()
+                .any(|(_, c, lost_s)| c == cause && *lost_s >= 1.0),
+            "a link lost through {cause} for at least 1 s: {losses:?}"
+        );
+    }
+    assert_smooth(&s, "paper-six-quadrotors.toml");
 }
 
 #[test]
@@ -363,14 +426,19 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-/// The default scenario brings λ7 and λ8 within 5 % of each other from t ≈ 26 s on; the
-/// barrier law acts on their soft minimum, so the commands stay continuous there (the
-/// operators' inputs change only at their waypoints, 35 s and later), and λ7 stays above
-/// λmin.
+/// `configs/pillar-field.toml` (the first default) brings λ7 and λ8 within 5 % of each
+/// other from t ≈ 26 s on, with no link gained or lost before 34 s; the barrier law acts
+/// on their soft minimum, so the commands stay continuous there (the operators' inputs
+/// change only at their waypoints, 35 s and later), and λ7 stays above λmin.
 #[test]
 fn commands_stay_continuous_where_lambda7_meets_lambda8() {
     let dir = tempfile::tempdir().unwrap();
-    let s = run(&["duration=34"], dir.path());
+    let (scenario, _) = sim::load_checked(
+        &default_config().with_file_name("pillar-field.toml"),
+        &["duration=34".to_owned()],
+    )
+    .unwrap();
+    let s = run_scenario(&scenario, dir.path(), false);
     assert_rigidity_held(&s);
     let (rh, rigidity) = read_csv(&dir.path().join("rigidity.csv"));
     let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap();
