@@ -1,9 +1,8 @@
 //! Each filter of the pipeline against a centralized computation.
 
-use agent_pipeline::{
-    Agent, AgentConfig, AgentState, CHANNELS, LinkMeasurement, Measurements,
-    pi_consensus_derivative,
-};
+mod common;
+
+use agent_pipeline::{Agent, AgentConfig, AgentState, CHANNELS, pi_consensus_derivative};
 use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
 use rigidity::{Vec3, null_space_basis};
 use scenario::{EstimatorMode, Scenario};
@@ -128,7 +127,7 @@ fn static_scenario(mode: &str, extra: &str) -> Scenario {
 name = "static"
 duration = 20.0
 [agents]
-positions = [[2.84, -1.36, 5.26], [-2.4, 0.46, 1.8], [-1.2, 2.16, 4.87], [1.59, -2.16, 1.76], [-1.72, -1.83, 4.82], [1.52, 1.78, 1.8]]
+{positions}
 special = 0
 [estimator]
 mode = "{mode}"
@@ -137,32 +136,10 @@ gains = "explicit"
 [controller]
 warmup = 19.0
 {extra}
-"#
+"#,
+        positions = common::OCTAHEDRON
     );
     Scenario::from_toml_str(&text, "static", &[]).expect("valid")
-}
-
-fn measurements(positions: &[Vec3], i: usize, tick: u64, dt: f64, special: usize) -> Measurements {
-    let mut m = Measurements {
-        tick,
-        time: tick as f64 * dt,
-        ..Measurements::default()
-    };
-    for (j, pj) in positions.iter().enumerate() {
-        let range = (positions[i] - pj).norm();
-        if j != i && range < 6.0 {
-            m.links.push(LinkMeasurement {
-                partner: j,
-                range,
-                los_clearance: None,
-                los_gradient: Vec3::zeros(),
-            });
-            if i == special {
-                m.relative_positions.push((j, pj - positions[i]));
-            }
-        }
-    }
-    m
 }
 
 /// Steps every agent in lockstep on the static framework.
@@ -195,7 +172,9 @@ fn run_agents(
         for (i, agent) in agents.iter_mut().enumerate() {
             let out = agent.step(
                 dt,
-                &measurements(&positions, i, tick, dt, scenario.agents.special),
+                &common::measurements(&positions, i, tick, dt, scenario.agents.special, |_, _| {
+                    true
+                }),
                 &previous,
             );
             assert_eq!(

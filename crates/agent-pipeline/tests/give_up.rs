@@ -1,7 +1,9 @@
 //! A team that cannot restore rigidity holds position and says so
 //! (`controller.recovery_timeout`).
 
-use agent_pipeline::{Agent, AgentConfig, AgentState, LinkMeasurement, Measurements};
+mod common;
+
+use agent_pipeline::{Agent, AgentConfig, AgentState, Measurements};
 use rigidity::Vec3;
 use scenario::Scenario;
 
@@ -14,12 +16,13 @@ fn scenario(recovery_timeout: f64) -> Scenario {
 name = "flexible"
 duration = 20.0
 [agents]
-positions = [[2.84, -1.36, 5.26], [-2.4, 0.46, 1.8], [-1.2, 2.16, 4.87], [1.59, -2.16, 1.76], [-1.72, -1.83, 4.82], [1.52, 1.78, 1.8]]
+{positions}
 special = 0
 [controller]
 warmup = {WARMUP_S}
 recovery_timeout = {recovery_timeout}
-"#
+"#,
+        positions = common::OCTAHEDRON
     );
     Scenario::from_toml_str(&text, "flexible", &[]).expect("valid")
 }
@@ -27,27 +30,9 @@ recovery_timeout = {recovery_timeout}
 /// Every pair within range is measured except robot 5's links to all but robot 3: robot 5
 /// hangs on one range, so no motion of the others makes the sensed graph rigid.
 fn measurements(positions: &[Vec3], i: usize, tick: u64, dt: f64) -> Measurements {
-    let mut m = Measurements {
-        tick,
-        time: tick as f64 * dt,
-        ..Measurements::default()
-    };
-    for (j, pj) in positions.iter().enumerate() {
-        let range = (positions[i] - pj).norm();
-        let cut = (i == 5 || j == 5) && i != 3 && j != 3;
-        if j != i && range < 6.0 && !cut {
-            m.links.push(LinkMeasurement {
-                partner: j,
-                range,
-                los_clearance: None,
-                los_gradient: Vec3::zeros(),
-            });
-            if i == 0 {
-                m.relative_positions.push((j, pj - positions[i]));
-            }
-        }
-    }
-    m
+    common::measurements(positions, i, tick, dt, 0, |i, j| {
+        !((i == 5 || j == 5) && i != 3 && j != 3)
+    })
 }
 
 struct Trace {
