@@ -24,7 +24,7 @@ const REJOIN_WAIT: Duration = Duration::from_secs(30);
 
 /// How long past a realtime tick's due time world-sim waits for a command still missing,
 /// as a share of the agent period (README, `agent`).
-const COMMAND_GRACE: f64 = 0.5;
+const COMMAND_GRACE: f64 = 0.9;
 
 /// Realtime: [`messages::HOLD_AFTER_S`].
 const HOLD_AFTER: Duration = Duration::from_millis((messages::HOLD_AFTER_S * 1000.0) as u64);
@@ -54,6 +54,8 @@ struct Link {
     /// Admitted into the run under way: its measurements say so until its first command
     /// (whichever of them it reads first).
     rejoin_pending: bool,
+    /// Realtime: a newer command came during the tick being exchanged.
+    fresh: bool,
 }
 
 impl Link {
@@ -146,6 +148,7 @@ impl IpcTeam {
                 rebooted: false,
                 pid: None,
                 rejoin_pending: false,
+                fresh: false,
             })
             .collect::<Vec<_>>();
         Self {
@@ -481,16 +484,16 @@ impl IpcTeam {
         // time is waited for up to COMMAND_GRACE of a period: an agent woken a little late
         // (the scheduler of two shared cores) still makes its tick. The ticks stay on the
         // wall-clock grid (`due` above), so the grace never accumulates.
-        let deadline = Instant::now().max(due) + self.period.mul_f64(COMMAND_GRACE);
-        let mut newer = vec![false; self.links.len()];
+        let deadline = Instant::now() + self.period.mul_f64(COMMAND_GRACE);
+        for link in &mut self.links {
+            link.fresh = false;
+        }
         loop {
             let mut waiting = false;
-            for (fresh, link) in newer.iter_mut().zip(&mut self.links) {
-                if link.alive {
-                    *fresh |= link.drain()?;
-                    // A held (stalled) agent is not waited for: its robot hovers meanwhile.
-                    waiting |= tick > 0 && !link.held && link.command_tick < tick - 1;
-                }
+            for link in self.links.iter_mut().filter(|l| l.alive) {
+                link.fresh |= link.drain()?;
+                // A held (stalled) agent is not waited for: its robot hovers meanwhile.
+                waiting |= tick > 0 && !link.held && link.command_tick < tick - 1;
             }
             let now = Instant::now();
             if !waiting || now >= deadline {
@@ -498,10 +501,8 @@ impl IpcTeam {
             }
             wire::wait(&self.ports.listener, deadline - now)?;
         }
-        for ((agent, link), newer) in self.links.iter_mut().enumerate().zip(newer) {
-            if !link.alive {
-                continue;
-            }
+        for (agent, link) in self.links.iter_mut().enumerate().filter(|(_, l)| l.alive) {
+            let newer = link.fresh;
             // A command is due for the previous tick's measurements: none new at all is a
             // dropped message, one answering an older tick a late one.
             if tick > 0 {
