@@ -15,8 +15,14 @@ fn default_config() -> PathBuf {
 }
 
 fn run(overrides: &[&str], dir: &Path) -> Summary {
+    run_config("paper-six-quadrotors.toml", overrides, dir)
+}
+
+/// `configs/<file>` with `overrides`, in `dir`.
+fn run_config(file: &str, overrides: &[&str], dir: &Path) -> Summary {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let (scenario, _) = sim::load_checked(&default_config(), &overrides).unwrap();
+    let (scenario, _) =
+        sim::load_checked(&default_config().with_file_name(file), &overrides).unwrap();
     run_scenario(&scenario, dir, false)
 }
 
@@ -64,13 +70,18 @@ fn assert_smooth(s: &Summary, name: &str) {
     );
 }
 
+/// The default scenario's bounds, and the smooth-motion issue's points on it: the
+/// operators take the team through the clutter (centroid at least 80 % of what the same
+/// operators give in the open field), it loses a link through occlusion and one through
+/// range, each for at least 1 s, and keeps rigid throughout, the barrier used (λ7 within
+/// 25 % of λmin).
 #[test]
 fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     let dir = tempfile::tempdir().unwrap();
     let s = run(&[], dir.path());
     assert_rigidity_held(&s);
-    // The barrier law holds the estimate at λmin + 2 instead of maximizing λ7: the team
-    // keeps its links here (it gains two); the range losses show with λmin = 5 below.
+    // The barrier law holds the estimate at λmin + 2 instead of maximizing λ7; links come
+    // and go meanwhile (two gained, one lost to the lamp and regained).
     assert!(
         s.edge_gains >= 2 && s.edges_max - s.edges_min >= 2,
         "links gained {}, edges {}..{}",
@@ -107,6 +118,29 @@ fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     for file in ["config.toml", "rigidity.csv", "events.csv", "summary.json"] {
         assert!(dir.path().join(file).is_file(), "{file} written");
     }
+    assert!(
+        s.lambda7_min <= 1.25 * s.lambda_min,
+        "barrier used: {}",
+        s.lambda7_min
+    );
+    let open = tempfile::tempdir().unwrap();
+    let reference = run_config("open-field.toml", &[], open.path());
+    assert!(
+        s.centroid_displacement >= 0.8 * reference.centroid_displacement,
+        "centroid {} m against {} m in the open field",
+        s.centroid_displacement,
+        reference.centroid_displacement
+    );
+    let losses = link_losses(dir.path(), s.duration_s);
+    for cause in ["occlusion", "range"] {
+        assert!(
+            losses
+                .iter()
+                .any(|(_, c, lost_s)| c == cause && *lost_s >= 1.0),
+            "a link lost through {cause} for at least 1 s: {losses:?}"
+        );
+    }
+    assert_smooth(&s, "paper-six-quadrotors.toml");
 }
 
 /// Teams beyond this size have their own aims ([`larger_teams_meet_the_scale_aims`]).
@@ -188,15 +222,15 @@ fn larger_teams_meet_the_scale_aims() {
 #[test]
 fn range_losses_are_harmless_with_a_lower_lambda_min() {
     let dir = tempfile::tempdir().unwrap();
-    let sets = [
-        "potential.lambda_min=5",
-        "potential.lambda_safe=10",
-        "controller.barrier_margin=1.5",
-    ]
-    .map(str::to_owned);
-    let (scenario, _) =
-        sim::load_checked(&default_config().with_file_name("pillar-field.toml"), &sets).unwrap();
-    let s = run_scenario(&scenario, dir.path(), false);
+    let s = run_config(
+        "pillar-field.toml",
+        &[
+            "potential.lambda_min=5",
+            "potential.lambda_safe=10",
+            "controller.barrier_margin=1.5",
+        ],
+        dir.path(),
+    );
     assert_rigidity_held(&s);
     assert!(
         s.edge_losses_range >= 2 && s.edge_gains >= 2,
@@ -228,42 +262,6 @@ fn link_losses(dir: &Path, duration: f64) -> Vec<(String, String, f64)> {
         losses.push((row[2].clone(), row[3].clone(), back_at - lost_at));
     }
     losses
-}
-
-/// The smooth-motion issue's points on the default scenario: the operators take the team
-/// through the clutter (centroid at least 80 % of what the same operators give in the open
-/// field), it loses a link through occlusion and one through range, each for at least
-/// 1 s, and keeps rigid throughout, the barrier used (λ7 within 25 % of λmin).
-#[test]
-fn the_default_team_passes_the_clutter_losing_links_harmlessly() {
-    let dir = tempfile::tempdir().unwrap();
-    let s = run(&[], dir.path());
-    assert_rigidity_held(&s);
-    assert!(
-        s.lambda7_min <= 1.25 * s.lambda_min,
-        "barrier used: {}",
-        s.lambda7_min
-    );
-    let open = tempfile::tempdir().unwrap();
-    let (scenario, _) =
-        sim::load_checked(&default_config().with_file_name("open-field.toml"), &[]).unwrap();
-    let reference = run_scenario(&scenario, open.path(), false);
-    assert!(
-        s.centroid_displacement >= 0.8 * reference.centroid_displacement,
-        "centroid {} m against {} m in the open field",
-        s.centroid_displacement,
-        reference.centroid_displacement
-    );
-    let losses = link_losses(dir.path(), s.duration_s);
-    for cause in ["occlusion", "range"] {
-        assert!(
-            losses
-                .iter()
-                .any(|(_, c, lost_s)| c == cause && *lost_s >= 1.0),
-            "a link lost through {cause} for at least 1 s: {losses:?}"
-        );
-    }
-    assert_smooth(&s, "paper-six-quadrotors.toml");
 }
 
 #[test]
@@ -433,12 +431,7 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn commands_stay_continuous_where_lambda7_meets_lambda8() {
     let dir = tempfile::tempdir().unwrap();
-    let (scenario, _) = sim::load_checked(
-        &default_config().with_file_name("pillar-field.toml"),
-        &["duration=34".to_owned()],
-    )
-    .unwrap();
-    let s = run_scenario(&scenario, dir.path(), false);
+    let s = run_config("pillar-field.toml", &["duration=34"], dir.path());
     assert_rigidity_held(&s);
     let (rh, rigidity) = read_csv(&dir.path().join("rigidity.csv"));
     let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap();
