@@ -315,6 +315,7 @@ fn realtime_run_completes_with_a_complete_run_directory() {
         "truth.csv",
         "events.csv",
         "summary.json",
+        "report.html",
     ] {
         assert!(out.join(file).is_file(), "{file} missing");
     }

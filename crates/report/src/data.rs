@@ -18,6 +18,8 @@ pub enum ReportError {
     Malformed { path: PathBuf, reason: String },
     #[error("{path}: cannot draw: {reason}")]
     Plot { path: PathBuf, reason: String },
+    #[error("{path}: cannot write: {reason}")]
+    Write { path: PathBuf, reason: String },
 }
 
 /// The largest magnitude a run directory's number may have.

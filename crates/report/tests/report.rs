@@ -270,6 +270,81 @@ fn report_redraws_every_figure_from_a_good_directory() {
     }
 }
 
+/// `report.html`: every figure embedded byte for byte, nothing fetched from elsewhere, the
+/// summary's verdict and figures, the events and the scenario on the page.
+#[test]
+fn report_html_is_one_self_contained_page_with_every_figure() {
+    use base64::Engine as _;
+    let dir = tempfile::tempdir().unwrap();
+    let live = run(dir.path());
+    report::report(dir.path()).unwrap();
+    let page = std::fs::read_to_string(dir.path().join(report::REPORT_HTML)).unwrap();
+    for name in report::FIGURES {
+        let png = std::fs::read(dir.path().join(format!("{name}.png"))).unwrap();
+        let marker =
+            format!("<figure id=\"{name}\"><img alt=\"{name}\" src=\"data:image/png;base64,");
+        let start = page
+            .find(&marker)
+            .unwrap_or_else(|| panic!("{name} not on the page"))
+            + marker.len();
+        let encoded = &page[start..start + page[start..].find('"').unwrap()];
+        let embedded = base64::engine::general_purpose::STANDARD
+            .decode(encoded)
+            .unwrap();
+        assert!(
+            embedded == png,
+            "{name}: the page's picture is not {name}.png"
+        );
+    }
+    assert_eq!(page.matches("<figure ").count(), report::FIGURES.len());
+    // Self-contained: no stylesheet, script or picture from anywhere else.
+    for outside in ["src=\"http", "href=\"http", "<link", "src=\"//", "@import"] {
+        assert!(!page.contains(outside), "the page loads {outside}…");
+    }
+    assert!(page.contains("class=\"verdict sound\""));
+    assert!(page.contains(&format!(
+        "<tr><th>lambda7_min</th><td>{:.3}</td></tr>",
+        live.lambda7_min
+    )));
+    assert!(page.contains("<tr><th>scenario</th><td>paper-six-quadrotors</td></tr>"));
+    // The scenario as written, escaped where TOML has HTML's characters.
+    let config = std::fs::read_to_string(dir.path().join("config.toml")).unwrap();
+    assert!(
+        page.contains(
+            &config
+                .replace('&', "&amp;")
+                .replace('"', "&quot;")
+                .replace('<', "&lt;")
+                .replace('>', "&gt;")
+                .replace('\'', "&#39;")
+        )
+    );
+    let events = std::fs::read_to_string(dir.path().join("events.csv")).unwrap();
+    let rows = events.lines().count() - 1;
+    assert!(
+        rows > 0 && page.contains(&format!("<p>{rows} events")),
+        "{rows} events"
+    );
+    assert!(
+        page.contains("<tr><th>mode</th><td>in-process</td></tr>"),
+        "meta.json's table"
+    );
+
+    // An unsound run says so first.
+    let data = report::RunData::load(dir.path()).unwrap();
+    let crashed = rundir::Summary {
+        collisions: 2,
+        failures: vec!["collision".to_owned()],
+        ..live
+    };
+    report::write_html(dir.path(), &data, &crashed).unwrap();
+    let page = std::fs::read_to_string(dir.path().join(report::REPORT_HTML)).unwrap();
+    assert!(
+        page.contains("<p class=\"verdict unsound\">FAILED: paper-six-quadrotors: COLLISION: 2"),
+        "the verdict"
+    );
+}
+
 #[test]
 fn report_refuses_truncated_and_empty_directories_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();

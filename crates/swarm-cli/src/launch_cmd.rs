@@ -254,6 +254,10 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             .map_or_else(|| "did not end".to_owned(), describe),
         out.display()
     );
+    let page = out.join(report::REPORT_HTML);
+    if page.is_file() {
+        eprintln!("launch: report page {}", page.display());
+    }
     // World-sim died (a crash, a kill): nobody wrote the summary. Rebuild it from the
     // flushed files, as `swarm report` does.
     let world_killed = processes[0].status.is_some_and(|s| s.code().is_none());

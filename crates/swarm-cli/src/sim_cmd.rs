@@ -32,7 +32,8 @@ pub struct CheckArgs {
     long_about = "Runs the closed loop of the paper in one process: the world (quadrotor dynamics, sensing) \
 and every agent's pipeline (position estimator, PI consensus, eigenvector estimator, controller) in \
 lockstep. Writes the run directory: config.toml (resolved), rigidity.csv (t_s, true lambda7, lambda8, \
-gap, edge count, e_lambda, e_lambda_rel, every agent's lambda7_hat) and summary.json. Shows a progress \
+gap, edge count, e_lambda, e_lambda_rel, every agent's lambda7_hat), summary.json, the figures and \
+report.html (everything on one page). Shows a progress \
 bar on a terminal. Ctrl-C ends the run early with every file written (summary.json has \
 \"completed\": false)."
 )]
@@ -221,6 +222,10 @@ pub fn run(args: &SimArgs) -> Result<u8> {
     }
     print_summary(&summary)?;
     outln!("run directory: {}", out.display())?;
+    let page = out.join(report::REPORT_HTML);
+    if page.is_file() {
+        outln!("report page: {}", page.display())?;
+    }
     Ok(unsound_status("swarm sim", &summary))
 }
 
@@ -295,7 +300,8 @@ pub fn print_summary(summary: &rundir::Summary) -> Result<()> {
     about = "Rebuild a run directory's plots and summary from its CSVs",
     long_about = "Reads a run directory (config.toml, rigidity.csv, truth.csv, agents.csv, weights.csv, \
 events.csv), redraws the figures (fig7_position_error, fig8_lambda7, fig9_weights, fig10_edges, \
-fig11_positions, fig12_tracking_error, trajectories_top, lambda_gap; PNG and SVG), recomputes the \
+fig11_positions, fig12_tracking_error, trajectories_top, lambda_gap; PNG and SVG) and report.html \
+(one self-contained page: verdict, summary, figures, events, scenario, meta), recomputes the \
 summary from the CSVs and prints it. The recomputed summary is written to summary.json when the run \
 left none (a crash), else to summary_recomputed.json next to the live one. A missing, empty or \
 truncated file is refused with its name (exit status 2)."
@@ -322,8 +328,9 @@ pub fn report_dir(run_dir: &std::path::Path) -> Result<u8> {
         .with_context(|| format!("write {}", path.display()))?;
     print_summary(&summary)?;
     outln!(
-        "plots: {} (.png, .svg); summary: {}",
+        "plots: {} (.png, .svg); page: {}; summary: {}",
         report::FIGURES.join(", "),
+        run_dir.join(report::REPORT_HTML).display(),
         path.display()
     )?;
     Ok(unsound_status("swarm report", &summary))
