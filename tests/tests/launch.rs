@@ -201,6 +201,8 @@ fn run_config_in_process(config: &Path, overrides: &[&str], out: &Path) -> rundi
             out_dir: out,
             progress: false,
             stop: &stop,
+            live: None,
+            pace: None,
         },
     )
     .unwrap()

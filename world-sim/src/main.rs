@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use clap::Parser;
-use cli_args::{LogArgs, RunArgs, ScenarioOverrides};
+use cli_args::{LiveArgs, LogArgs, RunArgs, ScenarioOverrides};
 use rundir::{ExitReason, Recorder};
 use sim::DriveOptions;
 use wire::{Run, TruthMsg, WorldPorts};
@@ -47,6 +47,8 @@ struct Args {
     /// iceoryx2, report what is left, and exit.
     #[arg(long)]
     cleanup: bool,
+    #[command(flatten)]
+    live: LiveArgs,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -130,6 +132,7 @@ fn serve(
         mode.as_str(),
         out.display()
     );
+    let live = live::serve(args.live.live.as_deref(), &scenario.name, "world-sim")?;
     let mut team = IpcTeam::new(
         run.clone(),
         ports,
@@ -150,7 +153,7 @@ fn serve(
     }
     let world_kill_at = scenario::FaultScript::world_kill_at(scenario.faults.as_slice());
     let started = Instant::now();
-    let mut recorder = Recorder::create(&scenario, &out, mode.as_str(), Some(run_id))?;
+    let mut recorder = Recorder::create(&scenario, &out, mode.as_str(), Some(run_id), live)?;
     let mut world = World::new(&scenario);
     let outcome = sim::drive(
         &mut world,

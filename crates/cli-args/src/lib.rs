@@ -40,6 +40,34 @@ impl ScenarioOverrides {
     }
 }
 
+/// `--live [ADDR]`: the live view (crate `live`).
+#[derive(Args, Debug, Clone, Default)]
+pub struct LiveArgs {
+    /// Serve the run as it goes on the Foxglove WebSocket protocol at ADDR (HOST:PORT;
+    /// without a value 127.0.0.1:8765; port 0 picks a free one, printed at the start): in
+    /// Foxglove, "Open connection" → "Foxglove WebSocket" → ws://ADDR. The channels and
+    /// schemas of run.mcap: the 3D scene (/scene), /rigidity (λ7, every λ̂7, e_λ, edges),
+    /// /truth, /agents, /weights, /events.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = "127.0.0.1:8765",
+        value_parser = host_port
+    )]
+    pub live: Option<String>,
+}
+
+/// `HOST:PORT`, refused by clap (status 2) before anything starts.
+fn host_port(text: &str) -> Result<String, String> {
+    match text.rsplit_once(':') {
+        Some((host, port)) if !host.is_empty() && port.parse::<u16>().is_ok() => {
+            Ok(text.to_owned())
+        }
+        _ => Err("not HOST:PORT (e.g. 127.0.0.1:8765; port 0 picks a free one)".to_owned()),
+    }
+}
+
 /// `--log-level`.
 #[derive(Args, Debug, Clone)]
 pub struct LogArgs {

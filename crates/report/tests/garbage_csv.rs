@@ -29,6 +29,8 @@ fn good_run() -> &'static Path {
                 out_dir: &run,
                 progress: false,
                 stop: &stop,
+                live: None,
+                pace: None,
             },
         )
         .unwrap();

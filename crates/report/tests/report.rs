@@ -29,6 +29,8 @@ fn run(dir: &Path) -> rundir::Summary {
             out_dir: dir,
             progress: false,
             stop: &stop,
+            live: None,
+            pace: None,
         },
     )
     .unwrap()
@@ -167,19 +169,31 @@ fn mcap_reads_back_with_the_expected_channels_schemas_and_counts() {
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
     let mut last_time = std::collections::BTreeMap::<String, u64>::new();
     let mut scenes = 0;
+    let mut steered = 0;
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
         let channel = &message.channel;
         let schema = channel.schema.as_ref().expect("every channel has a schema");
-        assert_eq!(channel.message_encoding, "json");
-        assert_eq!(schema.encoding, "jsonschema");
         let expected = rundir::MCAP_CHANNELS
             .iter()
             .find(|(t, _)| *t == channel.topic)
             .expect("known topic");
         assert_eq!(schema.name, expected.1);
-        serde_json::from_slice::<Value>(&schema.data).expect("schema is JSON");
-        let body: Value = serde_json::from_slice(&message.data).unwrap();
+        if channel.topic == "/scene" {
+            // Foxglove's own schema, from the foxglove crate: a protobuf file descriptor set.
+            assert_eq!(channel.message_encoding, "protobuf");
+            assert_eq!(schema.encoding, "protobuf");
+            let own = <foxglove::messages::SceneUpdate as foxglove::Encode>::get_schema().unwrap();
+            assert!(
+                schema.data[..] == own.data[..],
+                "the foxglove crate's schema"
+            );
+        } else {
+            assert_eq!(channel.message_encoding, "json");
+            assert_eq!(schema.encoding, "jsonschema");
+            serde_json::from_slice::<Value>(&schema.data).expect("schema is JSON");
+            serde_json::from_slice::<Value>(&message.data).expect("message is JSON");
+        }
         // Timestamps are simulated time, non-decreasing per channel.
         let previous = last_time
             .insert(channel.topic.clone(), message.log_time)
@@ -188,7 +202,11 @@ fn mcap_reads_back_with_the_expected_channels_schemas_and_counts() {
         assert!(message.log_time as f64 <= live.duration_s * 1e9 + 1.0);
         if channel.topic == "/scene" {
             scenes += 1;
-            check_scene_update(&body);
+            let update: foxglove::messages::SceneUpdate =
+                prost::Message::decode(&message.data[..]).unwrap();
+            check_scene_update(&update, 6);
+            // Both operators steer from the start: an arrow each, along their input.
+            steered += usize::from(update.entities[3].arrows.len() == 2);
         }
         *counts.entry(channel.topic.clone()).or_default() += 1;
     }
@@ -198,56 +216,35 @@ fn mcap_reads_back_with_the_expected_channels_schemas_and_counts() {
     assert_eq!(counts.get("/events").copied().unwrap_or(0), events);
     // The scene at 10 Hz of the 50 Hz log.
     assert_eq!(scenes, rows.div_ceil(5));
+    assert!(
+        steered > scenes / 2,
+        "{steered} of {scenes} scenes show both operators' inputs"
+    );
 }
 
-/// The fields of foxglove.SceneUpdate that Foxglove's 3D panel reads.
-fn check_scene_update(update: &Value) {
-    assert!(update["deletions"].is_array());
-    let entities = update["entities"].as_array().unwrap();
-    let ids: Vec<&str> = entities.iter().map(|e| e["id"].as_str().unwrap()).collect();
-    assert_eq!(ids, ["robots", "obstacles", "links"]);
-    for e in entities {
-        assert_eq!(e["frame_id"], "world");
-        for key in ["sec", "nsec"] {
-            assert!(e["timestamp"][key].is_u64() && e["lifetime"][key].is_u64());
-        }
-        for key in [
-            "metadata",
-            "arrows",
-            "cubes",
-            "spheres",
-            "cylinders",
-            "lines",
-            "triangles",
-            "texts",
-            "models",
-        ] {
-            assert!(e[key].is_array(), "entity lacks {key}");
-        }
-        assert!(e["frame_locked"].is_boolean());
+/// What Foxglove's 3D panel draws of a `foxglove.SceneUpdate`: robots, obstacles and
+/// links coloured by weight.
+fn check_scene_update(update: &foxglove::messages::SceneUpdate, n: usize) {
+    let ids: Vec<&str> = update.entities.iter().map(|e| e.id.as_str()).collect();
+    assert_eq!(ids, ["robots", "obstacles", "links", "operators"]);
+    for e in &update.entities {
+        assert_eq!(e.frame_id, "world");
+        assert!(e.timestamp.is_some() && e.lifetime.is_some());
     }
-    let robots = entities[0]["spheres"].as_array().unwrap();
-    assert_eq!(robots.len(), 6);
+    let robots = &update.entities[0].spheres;
+    assert_eq!(robots.len(), n);
     for s in robots {
-        for key in ["x", "y", "z"] {
-            assert!(s["pose"]["position"][key].is_f64() && s["size"][key].is_f64());
-        }
-        assert!(s["pose"]["orientation"]["w"].is_f64() && s["color"]["a"].is_f64());
+        let p = s.pose.unwrap().position.unwrap();
+        assert!(p.x.is_finite() && p.y.is_finite() && p.z > 0.0, "{p:?}");
+        assert!(s.size.unwrap().x > 0.0 && s.color.unwrap().a == 1.0);
     }
-    assert!(
-        !entities[1]["cylinders"].as_array().unwrap().is_empty(),
-        "pillars drawn"
-    );
-    let line = &entities[2]["lines"][0];
-    assert_eq!(line["type"], 2, "LINE_LIST");
-    let (points, colors) = (
-        line["points"].as_array().unwrap(),
-        line["colors"].as_array().unwrap(),
-    );
-    assert!(!points.is_empty() && points.len() % 2 == 0 && points.len() == colors.len());
-    for c in colors {
-        let (r, g) = (c["r"].as_f64().unwrap(), c["g"].as_f64().unwrap());
-        assert!((r + g - 1.0).abs() < 1e-9, "red → green by weight");
+    assert!(!update.entities[1].cylinders.is_empty(), "pillars drawn");
+    let line = &update.entities[2].lines[0];
+    assert_eq!(line.r#type, 2, "LINE_LIST");
+    assert!(!line.points.is_empty() && line.points.len().is_multiple_of(2));
+    assert_eq!(line.points.len(), line.colors.len());
+    for c in &line.colors {
+        assert!((c.r + c.g - 1.0).abs() < 1e-9, "red → green by weight");
     }
 }
 
@@ -454,6 +451,8 @@ fn weights_csv_lists_the_sensed_pairs_and_fig9_of_twelve_robots_is_a_heat_map() 
         out_dir: dir.path(),
         progress: false,
         stop: &stop,
+        live: None,
+        pace: None,
     };
     sim::run(&scenario, &options).unwrap();
     let n = scenario.n();

@@ -1,5 +1,5 @@
 //! `run.mcap`: the run's data as MCAP with JSON-schema channels (what the CSVs hold) and a
-//! `foxglove.SceneUpdate` channel that Foxglove's 3D panel draws: robots as spheres,
+//! `foxglove.SceneUpdate` channel (Foxglove's protobuf schema) that Foxglove's 3D panel draws: robots as spheres,
 //! obstacles, and links as lines coloured by weight from red (almost disconnected) to
 //! green (fully connected), as the paper's Fig. 6. Timestamps are simulated time.
 
@@ -7,11 +7,19 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use foxglove::messages::{
+    ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, LinePrimitive, Point3, Pose,
+    Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Vector3,
+};
 use serde::Serialize;
 use serde_json::{Value, json};
 
 use crate::RunDirError;
+
+/// The 3D scene's topic.
+pub const SCENE_TOPIC: &str = "/scene";
 
 /// Topics of `run.mcap`, with the schema name of each.
 pub const MCAP_CHANNELS: [(&str, &str); 6] = [
@@ -68,75 +76,57 @@ fn own_schema(name: &str) -> Value {
     }
 }
 
-/// The JSON Schema of `foxglove.SceneUpdate` with the primitives used here (spheres,
-/// cubes, cylinders, lines), after Foxglove's published schema.
-fn scene_update_schema() -> Value {
-    let time = object(
-        json!({"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}}),
-        &["sec", "nsec"],
-    );
-    let quaternion = object(
-        json!({"x": number(), "y": number(), "z": number(), "w": number()}),
-        &["x", "y", "z", "w"],
-    );
-    let pose = object(
-        json!({"position": vector3(), "orientation": quaternion}),
-        &["position", "orientation"],
-    );
-    let color = object(
-        json!({"r": number(), "g": number(), "b": number(), "a": number()}),
-        &["r", "g", "b", "a"],
-    );
-    let shape = object(
-        json!({"pose": pose, "size": vector3(), "color": color}),
-        &["pose", "size", "color"],
-    );
-    let cylinder = object(
-        json!({"pose": pose, "size": vector3(), "bottom_scale": number(), "top_scale": number(), "color": color}),
-        &["pose", "size", "bottom_scale", "top_scale", "color"],
-    );
-    let line = object(
-        json!({"type": {"type": "integer", "description": "0 LINE_STRIP, 1 LINE_LOOP, 2 LINE_LIST"}, "pose": pose, "thickness": number(),
-               "scale_invariant": {"type": "boolean"}, "points": array_of(vector3()), "color": color, "colors": array_of(color),
-               "indices": array_of(json!({"type": "integer"}))}),
-        &[
-            "type",
-            "pose",
-            "thickness",
-            "scale_invariant",
-            "points",
-            "color",
-            "colors",
-            "indices",
-        ],
-    );
-    let entity = object(
-        json!({"timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"}, "lifetime": time, "frame_locked": {"type": "boolean"},
-               "metadata": array_of(object(json!({"key": {"type": "string"}, "value": {"type": "string"}}), &["key", "value"])),
-               "arrows": array_of(json!({})), "cubes": array_of(shape.clone()), "spheres": array_of(shape), "cylinders": array_of(cylinder),
-               "lines": array_of(line), "triangles": array_of(json!({})), "texts": array_of(json!({})), "models": array_of(json!({}))}),
-        &[
-            "timestamp",
-            "frame_id",
-            "id",
-            "lifetime",
-            "frame_locked",
-            "metadata",
-            "arrows",
-            "cubes",
-            "spheres",
-            "cylinders",
-            "lines",
-            "triangles",
-            "texts",
-            "models",
-        ],
-    );
-    let deletion = object(
-        json!({"timestamp": time, "type": {"type": "integer"}, "id": {"type": "string"}}),
-        &["timestamp", "type", "id"],
-    );
-    json!({"title": "foxglove.SceneUpdate", "type": "object", "properties": {"deletions": array_of(deletion), "entities": array_of(entity)}, "required": ["deletions", "entities"]})
+/// Every channel of `run.mcap` and of the live view, with its schema: the project's own as
+/// JSON Schema (JSON messages), the 3D scene as Foxglove's own `foxglove.SceneUpdate`
+/// protobuf schema from the `foxglove` crate (protobuf messages), so that Foxglove draws a
+/// recorded run and a live one alike.
+#[derive(Debug, Clone)]
+pub struct ChannelSchema {
+    pub topic: &'static str,
+    pub schema_name: String,
+    /// `jsonschema` or `protobuf`.
+    pub schema_encoding: String,
+    pub schema_data: Vec<u8>,
+    /// `json` or `protobuf`.
+    pub message_encoding: String,
+}
+
+/// The channels of [`MCAP_CHANNELS`] with their schemas.
+pub fn channel_schemas() -> Vec<ChannelSchema> {
+    MCAP_CHANNELS
+        .iter()
+        .map(|&(topic, name)| {
+            if name == SCENE_SCHEMA {
+                let schema = <SceneUpdate as foxglove::Encode>::get_schema()
+                    .expect("foxglove's messages carry their schema");
+                ChannelSchema {
+                    topic,
+                    schema_name: schema.name,
+                    schema_encoding: schema.encoding,
+                    schema_data: schema.data.into_owned(),
+                    message_encoding: <SceneUpdate as foxglove::Encode>::get_message_encoding(),
+                }
+            } else {
+                ChannelSchema {
+                    topic,
+                    schema_name: name.to_owned(),
+                    schema_encoding: "jsonschema".to_owned(),
+                    schema_data: own_schema(name).to_string().into_bytes(),
+                    message_encoding: "json".to_owned(),
+                }
+            }
+        })
+        .collect()
+}
+
+const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
+
+/// Where the recorder mirrors every message it writes to `run.mcap`, as it writes it: the
+/// live view (`--live`). Called from the recorder's writer thread, never from the loop.
+pub trait LiveSink: Send + Sync {
+    /// One message of `topic` ([`MCAP_CHANNELS`]), encoded as its channel says, at
+    /// simulated time `log_time_ns`.
+    fn publish(&self, topic: &str, log_time_ns: u64, payload: &[u8]);
 }
 
 pub struct McapLog {
@@ -145,10 +135,11 @@ pub struct McapLog {
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
     buffer: Vec<u8>,
+    live: Option<Arc<dyn LiveSink>>,
 }
 
 impl McapLog {
-    pub fn create(dir: &Path) -> Result<Self, RunDirError> {
+    pub fn create(dir: &Path, live: Option<Arc<dyn LiveSink>>) -> Result<Self, RunDirError> {
         let path = dir.join("run.mcap");
         let fail = |e: mcap::McapError| RunDirError::Mcap {
             path: dir.join("run.mcap"),
@@ -165,19 +156,14 @@ impl McapLog {
             .create(BufWriter::with_capacity(1 << 22, file))
             .map_err(fail)?;
         let mut channels = BTreeMap::new();
-        for (topic, schema) in MCAP_CHANNELS {
-            let body = if schema == "foxglove.SceneUpdate" {
-                scene_update_schema()
-            } else {
-                own_schema(schema)
-            };
+        for c in channel_schemas() {
             let schema_id = writer
-                .add_schema(schema, "jsonschema", body.to_string().as_bytes())
+                .add_schema(&c.schema_name, &c.schema_encoding, &c.schema_data)
                 .map_err(fail)?;
             let channel = writer
-                .add_channel(schema_id, topic, "json", &BTreeMap::new())
+                .add_channel(schema_id, c.topic, &c.message_encoding, &BTreeMap::new())
                 .map_err(fail)?;
-            channels.insert(topic, channel);
+            channels.insert(c.topic, channel);
         }
         Ok(Self {
             path,
@@ -185,6 +171,7 @@ impl McapLog {
             channels,
             sequence: 0,
             buffer: Vec::with_capacity(16 * 1024),
+            live,
         })
     }
 
@@ -195,11 +182,22 @@ impl McapLog {
         time: f64,
         message: &T,
     ) -> Result<(), RunDirError> {
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, message).expect("messages serialize");
+        self.write_buffer(topic, time)
+    }
+
+    /// The 3D scene at simulated time `time` (s), as protobuf.
+    pub fn write_scene(&mut self, time: f64, scene: &SceneUpdate) -> Result<(), RunDirError> {
+        self.buffer.clear();
+        foxglove::Encode::encode(scene, &mut self.buffer).expect("a Vec grows as needed");
+        self.write_buffer(SCENE_TOPIC, time)
+    }
+
+    fn write_buffer(&mut self, topic: &str, time: f64) -> Result<(), RunDirError> {
         let channel_id = self.channels[topic];
         let nanos = nanos(time);
         self.sequence += 1;
-        self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, message).expect("messages serialize");
         let header = mcap::records::MessageHeader {
             channel_id,
             sequence: self.sequence,
@@ -211,7 +209,11 @@ impl McapLog {
             .map_err(|e| RunDirError::Mcap {
                 path: self.path.clone(),
                 reason: e.to_string(),
-            })
+            })?;
+        if let Some(live) = &self.live {
+            live.publish(topic, nanos, &self.buffer);
+        }
+        Ok(())
     }
 
     /// Writes the summary section; the file is complete after this.
@@ -316,122 +318,32 @@ pub struct EventMsg<'a> {
 
 // foxglove.SceneUpdate, with the primitives used here.
 
-#[derive(Serialize, Clone, Copy)]
-struct Time {
-    sec: u64,
-    nsec: u64,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Quaternion {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Pose {
-    position: V3,
-    orientation: Quaternion,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Color {
-    r: f64,
-    g: f64,
-    b: f64,
-    a: f64,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Shape {
-    pose: Pose,
-    size: V3,
-    color: Color,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Cylinder {
-    pose: Pose,
-    size: V3,
-    bottom_scale: f64,
-    top_scale: f64,
-    color: Color,
-}
-
-#[derive(Serialize)]
-struct Line {
-    #[serde(rename = "type")]
-    kind: u8,
-    pose: Pose,
-    thickness: f64,
-    scale_invariant: bool,
-    points: Vec<V3>,
-    color: Color,
-    colors: Vec<Color>,
-    indices: [u32; 0],
-}
-
-#[derive(Serialize)]
-struct Entity {
-    timestamp: Time,
-    frame_id: &'static str,
-    id: &'static str,
-    lifetime: Time,
-    frame_locked: bool,
-    metadata: [u8; 0],
-    arrows: [u8; 0],
-    cubes: Vec<Shape>,
-    spheres: Vec<Shape>,
-    cylinders: Vec<Cylinder>,
-    lines: Vec<Line>,
-    triangles: [u8; 0],
-    texts: [u8; 0],
-    models: [u8; 0],
-}
-
-impl Entity {
-    fn new(time: f64, id: &'static str) -> Self {
-        let n = nanos(time);
-        Self {
-            timestamp: Time {
-                sec: n / 1_000_000_000,
-                nsec: n % 1_000_000_000,
-            },
-            frame_id: "world",
-            id,
-            lifetime: Time { sec: 0, nsec: 0 },
-            frame_locked: false,
-            metadata: [],
-            arrows: [],
-            cubes: Vec::new(),
-            spheres: Vec::new(),
-            cylinders: Vec::new(),
-            lines: Vec::new(),
-            triangles: [],
-            texts: [],
-            models: [],
-        }
+fn v3(p: &rigidity::Vec3) -> Vector3 {
+    Vector3 {
+        x: p.x,
+        y: p.y,
+        z: p.z,
     }
 }
 
-#[derive(Serialize)]
-pub struct SceneUpdate {
-    deletions: [u8; 0],
-    entities: Vec<Entity>,
+fn point(p: &rigidity::Vec3) -> Point3 {
+    Point3 {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
 }
 
-fn pose(p: V3) -> Pose {
-    Pose {
-        position: p,
-        orientation: Quaternion {
+fn pose(p: Vector3) -> Option<Pose> {
+    Some(Pose {
+        position: Some(p),
+        orientation: Some(Quaternion {
             x: 0.0,
             y: 0.0,
             z: 0.0,
             w: 1.0,
-        },
-    }
+        }),
+    })
 }
 
 const GREY: Color = Color {
@@ -441,88 +353,172 @@ const GREY: Color = Color {
     a: 0.6,
 };
 
-/// The 3D scene at one instant: robots, obstacles, and links coloured by weight.
+fn entity(time: f64, id: &str) -> SceneEntity {
+    let n = nanos(time);
+    SceneEntity {
+        timestamp: Some(foxglove::messages::Timestamp::new(
+            (n / 1_000_000_000) as u32,
+            (n % 1_000_000_000) as u32,
+        )),
+        frame_id: "world".to_owned(),
+        id: id.to_owned(),
+        // Zero: the entity stays until the next update replaces it.
+        lifetime: Some(foxglove::messages::Duration::new(0, 0)),
+        ..Default::default()
+    }
+}
+
+/// The rotation that turns +x (the direction of Foxglove's arrows) into `direction`.
+fn x_to(direction: &rigidity::Vec3) -> Quaternion {
+    let d = direction.normalize();
+    // Half-way quaternion: (1 + x·d, x × d), normalised; opposite to x it is a half turn.
+    let (w, x, y, z) = (1.0 + d.x, 0.0, -d.z, d.y);
+    let norm = (w * w + y * y + z * z).sqrt();
+    if norm < 1e-9 {
+        return Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 1.0,
+            w: 0.0,
+        };
+    }
+    Quaternion {
+        x: x / norm,
+        y: y / norm,
+        z: z / norm,
+        w: w / norm,
+    }
+}
+
+const ORANGE: Color = Color {
+    r: 1.0,
+    g: 0.55,
+    b: 0.0,
+    a: 1.0,
+};
+
+/// The operators' inputs: an arrow from each steered robot along its operator's velocity
+/// input (2 s of it), and a cube at the waypoint the operator steers towards.
+fn operator_entity(
+    time: f64,
+    scenario: &scenario::Scenario,
+    positions: &[rigidity::Vec3],
+) -> SceneEntity {
+    let mut operators = entity(time, "operators");
+    for op in scenario
+        .operators
+        .iter()
+        .filter(|o| o.agent < positions.len())
+    {
+        let at = &positions[op.agent];
+        let input = world::operator_input(op, time, at);
+        if input.norm() > 1e-6 {
+            operators.arrows.push(ArrowPrimitive {
+                pose: Some(Pose {
+                    position: Some(v3(at)),
+                    orientation: Some(x_to(&input)),
+                }),
+                shaft_length: 2.0 * input.norm(),
+                shaft_diameter: 0.04,
+                head_length: 0.15,
+                head_diameter: 0.12,
+                color: Some(ORANGE),
+            });
+        }
+        if let Some(target) = world::operator_target(op, time) {
+            operators.cubes.push(CubePrimitive {
+                pose: pose(v3(&target)),
+                size: Some(Vector3 {
+                    x: 0.2,
+                    y: 0.2,
+                    z: 0.2,
+                }),
+                color: Some(ORANGE),
+            });
+        }
+    }
+    operators
+}
+
+/// The 3D scene at one instant: robots, obstacles, links coloured by weight, and the
+/// operators' inputs.
 pub fn scene(
     time: f64,
-    world: &scenario::WorldConfig,
+    scenario: &scenario::Scenario,
     positions: &[rigidity::Vec3],
     links: &[(usize, usize, f64)],
 ) -> SceneUpdate {
+    let world = &scenario.world;
     let d = 2.0 * world.robot_radius;
-    let mut robots = Entity::new(time, "robots");
+    let mut robots = entity(time, "robots");
     robots.spheres = positions
         .iter()
-        .map(|p| Shape {
-            pose: pose(p.into()),
-            size: V3 { x: d, y: d, z: d },
-            color: Color {
+        .map(|p| SpherePrimitive {
+            pose: pose(v3(p)),
+            size: Some(Vector3 { x: d, y: d, z: d }),
+            color: Some(Color {
                 r: 0.15,
                 g: 0.35,
                 b: 0.9,
                 a: 1.0,
-            },
+            }),
         })
         .collect();
-    let mut obstacles = Entity::new(time, "obstacles");
+    let mut obstacles = entity(time, "obstacles");
     obstacles.cubes = world
         .boxes
         .iter()
-        .map(|b| Shape {
-            pose: pose((&rigidity::Vec3::from(b.center)).into()),
-            size: (&(2.0 * rigidity::Vec3::from(b.half_extents))).into(),
-            color: GREY,
+        .map(|b| CubePrimitive {
+            pose: pose(v3(&rigidity::Vec3::from(b.center))),
+            size: Some(v3(&(2.0 * rigidity::Vec3::from(b.half_extents)))),
+            color: Some(GREY),
         })
         .collect();
     obstacles.cylinders = world
         .cylinders
         .iter()
-        .map(|c| Cylinder {
-            pose: pose(V3 {
+        .map(|c| CylinderPrimitive {
+            pose: pose(Vector3 {
                 x: c.center[0],
                 y: c.center[1],
                 z: 0.5 * (c.z_min + c.z_max),
             }),
-            size: V3 {
+            size: Some(Vector3 {
                 x: 2.0 * c.radius,
                 y: 2.0 * c.radius,
                 z: c.z_max - c.z_min,
-            },
+            }),
             bottom_scale: 1.0,
             top_scale: 1.0,
-            color: GREY,
+            color: Some(GREY),
         })
         .collect();
     obstacles.spheres = world
         .spheres
         .iter()
-        .map(|s| Shape {
-            pose: pose((&rigidity::Vec3::from(s.center)).into()),
-            size: V3 {
+        .map(|s| SpherePrimitive {
+            pose: pose(v3(&rigidity::Vec3::from(s.center))),
+            size: Some(Vector3 {
                 x: 2.0 * s.radius,
                 y: 2.0 * s.radius,
                 z: 2.0 * s.radius,
-            },
-            color: GREY,
+            }),
+            color: Some(GREY),
         })
         .collect();
-    let mut line = Line {
-        kind: 2, // LINE_LIST: one segment per pair of points
-        pose: pose(V3 {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-        }),
+    let mut line = LinePrimitive {
+        // LINE_LIST: one segment per pair of points.
+        r#type: foxglove::messages::line_primitive::Type::LineList as i32,
+        pose: pose(Vector3::default()),
         thickness: 0.05,
         scale_invariant: false,
-        points: Vec::new(),
-        color: Color {
+        color: Some(Color {
             r: 0.0,
             g: 1.0,
             b: 0.0,
             a: 1.0,
-        },
-        colors: Vec::new(),
-        indices: [],
+        }),
+        ..Default::default()
     };
     for &(u, v, w) in links.iter().filter(|l| l.2 > 0.0) {
         let w = w.clamp(0.0, 1.0);
@@ -533,13 +529,61 @@ pub fn scene(
             a: 1.0,
         };
         line.points
-            .extend([V3::from(&positions[u]), V3::from(&positions[v])]);
+            .extend([point(&positions[u]), point(&positions[v])]);
         line.colors.extend([c, c]);
     }
-    let mut links_entity = Entity::new(time, "links");
+    let mut links_entity = entity(time, "links");
     links_entity.lines = vec![line];
     SceneUpdate {
-        deletions: [],
-        entities: vec![robots, obstacles, links_entity],
+        deletions: Vec::new(),
+        entities: vec![
+            robots,
+            obstacles,
+            links_entity,
+            operator_entity(time, scenario, positions),
+        ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rotates `v` by `q` (q v q*).
+    fn rotate(q: &Quaternion, v: [f64; 3]) -> [f64; 3] {
+        let (w, x, y, z) = (q.w, q.x, q.y, q.z);
+        // v + 2 w (u × v) + 2 u × (u × v), u = (x, y, z)
+        let u = [x, y, z];
+        let cross = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        let uv = cross(u, v);
+        let uuv = cross(u, uv);
+        [0, 1, 2].map(|i| v[i] + 2.0 * w * uv[i] + 2.0 * uuv[i])
+    }
+
+    #[test]
+    fn arrows_point_along_the_operator_input() {
+        for d in [
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.3, -0.4, 0.2],
+            [-0.9, 0.1, -0.05],
+            [0.0, 0.0, -2.0],
+        ] {
+            let q = x_to(&rigidity::Vec3::new(d[0], d[1], d[2]));
+            let norm = (q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z).sqrt();
+            assert!((norm - 1.0).abs() < 1e-12);
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let r = rotate(&q, [1.0, 0.0, 0.0]);
+            for i in 0..3 {
+                assert!((r[i] - d[i] / len).abs() < 1e-12, "{d:?} -> {r:?}");
+            }
+        }
     }
 }

@@ -3,6 +3,7 @@
 //! world-sim alike, through the one drive loop.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 
@@ -12,8 +13,8 @@ use scenario::Scenario;
 use world::{Event, EventKind, World};
 
 use crate::mcap_log::{
-    AgentMsg, AgentsMsg, EventMsg, McapLog, PairMsg, RigidityMsg, RobotMsg, TruthMsg, WeightsMsg,
-    scene,
+    AgentMsg, AgentsMsg, EventMsg, LiveSink, McapLog, PairMsg, RigidityMsg, RobotMsg, TruthMsg,
+    WeightsMsg, scene,
 };
 use crate::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
 use crate::schema::{
@@ -232,11 +233,8 @@ impl Files {
         if self.samples.is_multiple_of(every) {
             let links: Vec<(usize, usize, f64)> =
                 s.pairs.iter().map(|&(u, v, w, _)| (u, v, w)).collect();
-            self.mcap.write(
-                "/scene",
-                time,
-                &scene(time, &self.scenario.world, &s.positions, &links),
-            )?;
+            self.mcap
+                .write_scene(time, &scene(time, &self.scenario, &s.positions, &links))?;
         }
         self.samples += 1;
 
@@ -424,11 +422,13 @@ pub struct Recorder {
 
 impl Recorder {
     /// Creates the run directory's files. `mode`: `in-process`, `lockstep` or `realtime`.
+    /// `live`: where every message of `run.mcap` is mirrored as it is written (`--live`).
     pub fn create(
         scenario: &Scenario,
         dir: &Path,
         mode: &str,
         run_id: Option<&str>,
+        live: Option<Arc<dyn LiveSink>>,
     ) -> Result<Self, RunDirError> {
         std::fs::create_dir_all(dir).map_err(RunDirError::io(dir))?;
         let config_path = dir.join(CONFIG_TOML);
@@ -461,7 +461,7 @@ impl Recorder {
             agents,
             weights,
             events,
-            mcap: McapLog::create(dir)?,
+            mcap: McapLog::create(dir, live)?,
             dir: dir.to_owned(),
             rows_since_flush: 0,
             samples: 0,

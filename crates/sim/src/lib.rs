@@ -6,8 +6,9 @@ mod drive;
 mod team;
 
 use std::path::Path;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rundir::{ExitReason, Recorder, RunDirError, Summary};
 use scenario::{ConfigError, Scenario, StartReport, start_report};
@@ -90,6 +91,11 @@ pub struct RunOptions<'a> {
     pub progress: bool,
     /// Set (e.g. by a Ctrl-C handler) to end the run early; the files are still written.
     pub stop: &'a AtomicBool,
+    /// Where every message of `run.mcap` is mirrored as it is written (the live view).
+    pub live: Option<Arc<dyn rundir::LiveSink>>,
+    /// Simulated seconds per wall-clock second, at most (`Some(1.0)`: real time, for a live
+    /// view); `None` runs as fast as the machine allows. The numbers do not depend on it.
+    pub pace: Option<f64>,
 }
 
 /// Runs a checked scenario in this process to its end (or until `stop`), writing the
@@ -97,7 +103,13 @@ pub struct RunOptions<'a> {
 pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimError> {
     scenario.refuse_world_kill("swarm sim")?;
     let started = Instant::now();
-    let mut recorder = Recorder::create(scenario, options.out_dir, "in-process", None)?;
+    let mut recorder = Recorder::create(
+        scenario,
+        options.out_dir,
+        "in-process",
+        None,
+        options.live.clone(),
+    )?;
     let mut world = World::new(scenario);
     let mut team: Box<dyn Team> = if scenario.estimator.mode == scenario::EstimatorMode::Oracle {
         Box::new(OracleTeam::new(scenario))
@@ -121,7 +133,14 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
             agent_hz: scenario.rates.agent_hz,
             log_hz: scenario.rates.log_hz,
         },
-        &mut |_| {},
+        &mut |world| {
+            if let Some(speed) = options.pace {
+                let due = started + Duration::from_secs_f64(world.time() / speed);
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+            }
+        },
     )?;
     let summary = recorder.finish(&world, started.elapsed().as_secs_f64(), &exit, None)?;
     match exit {

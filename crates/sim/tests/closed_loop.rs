@@ -35,6 +35,8 @@ fn run_scenario(scenario: &scenario::Scenario, dir: &Path, stopped: bool) -> Sum
             out_dir: dir,
             progress: false,
             stop: &stop,
+            live: None,
+            pace: None,
         },
     )
     .unwrap()

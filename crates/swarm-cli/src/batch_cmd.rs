@@ -281,6 +281,8 @@ fn run_one(
             out_dir: &dir,
             progress: false,
             stop,
+            live: None,
+            pace: None,
         },
     );
     // A diverged run has written its summary too.

@@ -52,6 +52,9 @@ pub struct LaunchArgs {
     /// refused for a directory that is not a run directory).
     #[arg(long)]
     force: bool,
+    /// `--live [ADDR]` is handed to world-sim, which serves the live view.
+    #[command(flatten)]
+    live: cli_args::LiveArgs,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -171,6 +174,9 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             "--startup-timeout",
             &args.run.startup_timeout.to_string(),
         ]);
+    if let Some(addr) = &args.live.live {
+        world_sim.args(["--live", addr]);
+    }
     let agent_command = |i: usize| {
         let mut agent = Command::new(&agent_bin);
         agent

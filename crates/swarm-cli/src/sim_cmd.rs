@@ -49,6 +49,13 @@ pub struct SimArgs {
     /// refused for a directory that is not a run directory).
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    live: cli_args::LiveArgs,
+    /// With --live: simulated seconds per wall-clock second (1 = real time, so that the
+    /// view can be followed; 0 = as fast as the machine allows). The numbers do not depend
+    /// on it.
+    #[arg(long, value_name = "X", default_value_t = 1.0, requires = "live")]
+    live_speed: f64,
 }
 
 pub fn check(args: &CheckArgs) -> Result<()> {
@@ -208,12 +215,22 @@ pub fn run(args: &SimArgs) -> Result<u8> {
     for warning in scenario.warnings() {
         eprintln!("swarm sim: warning: {warning}");
     }
+    if !(args.live_speed.is_finite() && args.live_speed >= 0.0) {
+        return Err(cli_args::BadInput(format!(
+            "--live-speed {}: must be a finite number >= 0 (1 = real time, 0 = as fast as possible)",
+            args.live_speed
+        ))
+        .into());
+    }
+    let live = live::serve(args.live.live.as_deref(), &scenario.name, "swarm sim")?;
     let summary = sim::run(
         &scenario,
         &sim::RunOptions {
             out_dir: &out,
             progress: std::io::stderr().is_terminal(),
             stop: &stop,
+            pace: (live.is_some() && args.live_speed > 0.0).then_some(args.live_speed),
+            live,
         },
     )?;
     // A diverged run already returned its error above, with its files written.

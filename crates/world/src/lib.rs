@@ -10,4 +10,4 @@ mod world;
 pub use events::{Event, EventKind, LinkLoss};
 pub use obstacles::ObstacleMap;
 pub use quadrotor::{QuadrotorState, hover_state, rk4_step};
-pub use world::{Collision, World, pair_index};
+pub use world::{Collision, World, operator_input, operator_target, pair_index};

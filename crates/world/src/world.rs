@@ -441,17 +441,27 @@ impl World {
     }
 }
 
+/// The waypoint a scripted operator steers towards at `time`: the latest whose start time
+/// has come.
+pub fn operator_target(op: &Operator, time: f64) -> Option<Vec3> {
+    op.waypoints
+        .iter()
+        .rev()
+        .find(|w| w[0] <= time)
+        .map(|w| Vec3::new(w[1], w[2], w[3]))
+}
+
 /// A scripted operator: the velocity segments active at `time` plus a proportional pull
 /// (1/s) towards the latest waypoint whose start time has come, clipped to `max_speed`.
-fn operator_input(op: &Operator, time: f64, position: &Vec3) -> Vec3 {
+pub fn operator_input(op: &Operator, time: f64, position: &Vec3) -> Vec3 {
     let mut velocity = Vec3::zeros();
     for s in &op.segments {
         if time >= s[0] && time < s[1] {
             velocity += Vec3::new(s[2], s[3], s[4]);
         }
     }
-    if let Some(w) = op.waypoints.iter().rev().find(|w| w[0] <= time) {
-        velocity += Vec3::new(w[1], w[2], w[3]) - position;
+    if let Some(target) = operator_target(op, time) {
+        velocity += target - position;
     }
     let speed = velocity.norm();
     if speed > op.max_speed {
