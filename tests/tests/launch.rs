@@ -76,11 +76,24 @@ impl Launch {
     }
 
     fn start_config(config: &Path, run_id: &str, out: &Path, flags: &[&str]) -> Self {
+        let mut args = vec!["--run-id", run_id, "--out", out.to_str().unwrap()];
+        args.extend(flags);
+        Self::spawn(config, run_id, out, &args)
+    }
+
+    /// A launch of agents only (`--no-world`), joining the run `run_id`; `out` is the
+    /// other launcher's run directory.
+    fn start_agents_only(run_id: &str, out: &Path, flags: &[&str]) -> Self {
+        let mut args = vec!["--run-id", run_id, "--no-world"];
+        args.extend(flags);
+        Self::spawn(&config(), run_id, out, &args)
+    }
+
+    fn spawn(config: &Path, run_id: &str, out: &Path, args: &[&str]) -> Self {
         let mut child = Command::new("bash")
             .arg(root().join("scripts/launch.sh"))
             .arg(config)
-            .args(["--run-id", run_id, "--out", out.to_str().unwrap()])
-            .args(flags)
+            .args(args)
             .env("RIGIDSWARM_NO_BUILD", "1")
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -985,6 +998,72 @@ fn every_launch_flag_reaches_every_process_bit_for_bit() {
         std::fs::read(dir.path().join("multi-seed/agents.csv")).unwrap()[..2000],
         std::fs::read(dir.path().join("multi-set/agents.csv")).unwrap()[..2000]
     );
+}
+
+/// Two launchers split one run under one run id: world-sim and agents 0–2 from one, agents
+/// 3–5 from the other (`--no-world`), as two hosts would behind a bridge. World-sim waits
+/// for all six; the numbers are `swarm sim`'s bit for bit; an agent id the run already
+/// has is refused by name; both launchers end well and leave nothing behind.
+#[test]
+fn two_launchers_split_one_run_and_equal_swarm_sim_bit_for_bit() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("multi");
+    let flags = ["--duration", "4"];
+    let mut first = Launch::start(
+        "t-split",
+        &out,
+        &[&flags[..], &["--agents", "0,1,2"]].concat(),
+    );
+    let (_, agents) = first.pids();
+    assert_eq!(agents.len(), 3, "{}", first.output());
+    let mut second = Launch::start_agents_only(
+        "t-split",
+        &out,
+        &[&flags[..], &["--agents", "3,4,5"]].concat(),
+    );
+    second
+        .wait_line(
+            "no world-sim here; 3 agents (ids 3,4,5",
+            Duration::from_secs(60),
+        )
+        .unwrap_or_else(|| panic!("{}", second.output()));
+    // An agent id the run has is refused before anything starts.
+    let taken = Command::new(root().join("target/release/swarm"))
+        .arg("launch")
+        .arg(config())
+        .args([
+            "--run-id",
+            "t-split",
+            "--no-world",
+            "--agents",
+            "1",
+            "--duration",
+            "4",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&taken.stderr);
+    assert_eq!(taken.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("agent-1 is running"), "{stderr}");
+
+    let status = first.wait(Duration::from_secs(300));
+    assert!(status.success(), "{}", first.output());
+    let status = second.wait(Duration::from_secs(60));
+    assert!(status.success(), "{}", second.output());
+    assert!(
+        second
+            .output()
+            .contains("the agents of this launch ended (status 0)"),
+        "{}",
+        second.output()
+    );
+    assert_eq!(first.summary()["completed"], true);
+    let single = dir.path().join("single");
+    run_in_process(&["duration=4"], &single);
+    let files = ["rigidity.csv", "truth.csv", "agents.csv", "weights.csv"];
+    assert_same_files(&out, &single, &files, "split");
+    assert!(first.leftovers().is_empty(), "{:?}", first.leftovers());
 }
 
 /// World-sim and agents started by hand: an agent whose resolved config or mode differs

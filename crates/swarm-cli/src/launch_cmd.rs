@@ -55,6 +55,17 @@ pub struct LaunchArgs {
     /// `--live [ADDR]` is handed to world-sim, which serves the live view.
     #[command(flatten)]
     live: cli_args::LiveArgs,
+    /// Start only these robots' agents (comma-separated ids, e.g. 0,1,2; default every
+    /// robot). Another `swarm launch --no-world --agents …` under the same --run-id starts
+    /// the others: two launchers split one run (world-sim waits for every agent).
+    #[arg(long, value_name = "IDS", value_delimiter = ',')]
+    agents: Option<Vec<usize>>,
+    /// Start no world-sim: the agents of --agents join the run of --run-id (required),
+    /// which another launcher's world-sim serves and records; this launch ends when that
+    /// world-sim ends the run. Give it the same CONFIG, --set, --seed and --duration (the
+    /// handshake refuses a different resolved config). Writes no run directory.
+    #[arg(long, requires = "run_id", conflicts_with_all = ["out", "live", "force"])]
+    no_world: bool,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -119,19 +130,77 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
     }
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     let run = wire::Run::new(&run_id, scenario.n())?;
-    // Before anything starts: a second launch under a live run's id would join it.
-    wire::ensure_unused(run.config(), &run_id, None)?;
-    let out = args
-        .run
-        .out
-        .clone()
-        .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
-    rundir::claim_run_dir(&out, args.force)?;
-    std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display()))?;
-    // The one resolved scenario of the run: every process loads this file.
-    let resolved = out.join(rundir::schema::CONFIG_TOML);
+    let n = scenario.n();
+    let ids = match &args.agents {
+        None => (0..n).collect::<Vec<usize>>(),
+        Some(list) => {
+            let mut ids = list.clone();
+            ids.sort_unstable();
+            ids.dedup();
+            if let Some(bad) = ids.iter().find(|&&i| i >= n) {
+                return Err(cli_args::BadInput(format!(
+                    "--agents {bad}: the scenario has {n} robots (ids 0..{})",
+                    n - 1
+                ))
+                .into());
+            }
+            ids
+        }
+    };
+    if args.no_world && ids.is_empty() {
+        return Err(cli_args::BadInput("--no-world with no --agents starts nothing".into()).into());
+    }
+    let whole = !args.no_world && ids.len() == n;
+    // Before anything starts: a second launch under a live run's id would join it. A
+    // launch of part of a run joins on purpose; then only its own processes must be free.
+    if whole {
+        wire::ensure_unused(run.config(), &run_id, None)?;
+    } else {
+        if !args.no_world {
+            wire::ensure_unused(run.config(), &run_id, Some("world-sim"))?;
+        }
+        for i in &ids {
+            wire::ensure_unused(run.config(), &run_id, Some(&format!("agent-{i}")))?;
+        }
+    }
+    // The one resolved scenario of the run: every process loads this file. A launch with
+    // no world-sim has no run directory; its agents load a private copy, removed at its end.
+    let (out, resolved) = if args.no_world {
+        let resolved = std::env::temp_dir().join(format!(
+            "rigidswarm-{run_id}-agents-{}.toml",
+            std::process::id()
+        ));
+        (None, resolved)
+    } else {
+        let out = args
+            .run
+            .out
+            .clone()
+            .unwrap_or_else(|| rundir::default_run_dir(&scenario.name, Some(&run_id)));
+        rundir::claim_run_dir(&out, args.force)?;
+        std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display()))?;
+        let resolved = out.join(rundir::schema::CONFIG_TOML);
+        (Some(out), resolved)
+    };
     std::fs::write(&resolved, scenario.to_toml())
         .with_context(|| format!("write {}", resolved.display()))?;
+    let result = launch(args, &scenario, &run_id, &ids, out.as_deref(), &resolved);
+    if args.no_world {
+        let _ = std::fs::remove_file(&resolved);
+    }
+    result
+}
+
+/// Starts and supervises the processes of a launch (world-sim unless `out` is `None`).
+fn launch(
+    args: &LaunchArgs,
+    scenario: &scenario::Scenario,
+    run_id: &str,
+    ids: &[usize],
+    out: Option<&Path>,
+    resolved: &Path,
+) -> Result<u8> {
+    let run_id = run_id.to_owned();
     let bin_dir = match &args.bin_dir {
         Some(dir) => dir.clone(),
         None => std::env::current_exe()
@@ -144,7 +213,12 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         .agent_bin
         .clone()
         .unwrap_or_else(|| bin_dir.join("agent"));
-    for path in [bin_dir.join("world-sim"), agent_bin.clone()] {
+    let needed = if out.is_some() {
+        vec![bin_dir.join("world-sim"), agent_bin.clone()]
+    } else {
+        vec![agent_bin.clone()]
+    };
+    for path in needed {
         if !path.is_file() {
             return Err(cli_args::BadInput(format!(
                 "{} not found (build it with `cargo build --release -p world-sim -p agents`, or pass --bin-dir / --agent-bin)",
@@ -161,27 +235,30 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
     let stop = cli_args::stop_flag()?;
     let level = args.log.log_level.as_str();
     let mode = wire::Mode::from(args.run.mode).as_str();
-    let mut world_sim = Command::new(bin_dir.join("world-sim"));
-    world_sim
-        .arg("--config")
-        .arg(&resolved)
-        .args(["--run-id", &run_id, "--mode", mode, "--log-level", level])
-        .arg("--out")
-        .arg(&out)
-        .args([
-            "--on-agent-death",
-            args.run.on_agent_death.as_str(),
-            "--startup-timeout",
-            &args.run.startup_timeout.to_string(),
-        ]);
-    if let Some(addr) = &args.live.live {
-        world_sim.args(["--live", addr]);
-    }
+    let world_sim = out.map(|out| {
+        let mut world_sim = Command::new(bin_dir.join("world-sim"));
+        world_sim
+            .arg("--config")
+            .arg(resolved)
+            .args(["--run-id", &run_id, "--mode", mode, "--log-level", level])
+            .arg("--out")
+            .arg(out)
+            .args([
+                "--on-agent-death",
+                args.run.on_agent_death.as_str(),
+                "--startup-timeout",
+                &args.run.startup_timeout.to_string(),
+            ]);
+        if let Some(addr) = &args.live.live {
+            world_sim.args(["--live", addr]);
+        }
+        world_sim
+    });
     let agent_command = |i: usize| {
         let mut agent = Command::new(&agent_bin);
         agent
             .arg("--config")
-            .arg(&resolved)
+            .arg(resolved)
             .args(["--id", &i.to_string(), "--run-id", &run_id, "--mode", mode])
             .args(["--log-level", level]);
         if mode == "realtime" {
@@ -199,8 +276,12 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         }
         agent
     };
-    let mut commands = vec![("world-sim".to_owned(), world_sim)];
-    for i in 0..scenario.n() {
+    let has_world = world_sim.is_some();
+    let mut commands: Vec<(String, Command)> = world_sim
+        .into_iter()
+        .map(|c| ("world-sim".to_owned(), c))
+        .collect();
+    for &i in ids {
         commands.push((format!("agent {i}"), agent_command(i)));
     }
     let mut processes = Vec::with_capacity(commands.len());
@@ -221,18 +302,36 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
             }
         }
     }
-    let agent_pids: Vec<String> = processes[1..].iter().map(|p| p.pid.to_string()).collect();
-    eprintln!(
-        "launch: run {run_id}: world-sim (pid {}) and {} agents (pids {}); run directory {}",
-        processes[0].pid,
-        scenario.n(),
-        agent_pids.join(" "),
-        out.display()
-    );
+    let first_agent = usize::from(has_world);
+    let agent_pids: Vec<String> = processes[first_agent..]
+        .iter()
+        .map(|p| p.pid.to_string())
+        .collect();
+    match out {
+        Some(out) => eprintln!(
+            "launch: run {run_id}: world-sim (pid {}) and {} agents (pids {}); run directory {}",
+            processes[0].pid,
+            ids.len(),
+            agent_pids.join(" "),
+            out.display()
+        ),
+        None => eprintln!(
+            "launch: run {run_id}: no world-sim here; {} agents (ids {}, pids {}) join the run",
+            ids.len(),
+            ids.iter()
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join(","),
+            agent_pids.join(" "),
+        ),
+    }
     // A scripted restart: the killed agent's new process is started as soon as the old
     // one is gone; world-sim admits it at the scripted time.
     let mut restarts: Vec<usize> = (0..scenario.n())
         .map(|i| {
+            if !ids.contains(&i) {
+                return 0;
+            }
             scenario
                 .faults
                 .iter()
@@ -248,10 +347,14 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         *left -= 1;
         Some(agent_command(i))
     };
-    let status = supervise(&mut processes, &stop, &mut respawn);
+    let status = supervise(&mut processes, has_world, &stop, &mut respawn);
     if let Err(e) = wire::cleanup(Some(&run_id)) {
         eprintln!("launch: cleanup of run {run_id} failed: {e}");
     }
+    let Some(out) = out else {
+        eprintln!("launch: the agents of this launch ended (status {status})");
+        return Ok(status);
+    };
     eprintln!(
         "launch: world-sim {}; run directory {}",
         processes[0]
@@ -269,7 +372,7 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
     let world_killed = processes[0].status.is_some_and(|s| s.code().is_none());
     if world_killed && !out.join(rundir::schema::SUMMARY_JSON).is_file() {
         eprintln!("launch: rebuilding the summary from the run directory (swarm report)");
-        if let Err(e) = crate::sim_cmd::report_dir(&out) {
+        if let Err(e) = crate::sim_cmd::report_dir(out) {
             eprintln!("launch: swarm report {}: {e:#}", out.display());
         }
     }
@@ -277,10 +380,13 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
 }
 
 /// Waits for every process (a thread per child blocks in wait(2)), forwards a stop
-/// request, reports agents that end abnormally, and ends the agents once world-sim is
-/// done. Returns the launch's exit status.
+/// request, reports agents that end abnormally, and ends the agents once world-sim (when
+/// `has_world`, `processes[0]`) is done. Returns the launch's exit status: world-sim's, or
+/// without it 0 when every agent ended well, else the first failure's (3 for a death by a
+/// signal, as world-sim says when an agent died).
 fn supervise(
     processes: &mut Vec<Process>,
+    has_world: bool,
     stop: &AtomicBool,
     respawn: &mut dyn FnMut(usize) -> Option<Command>,
 ) -> u8 {
@@ -331,7 +437,7 @@ fn supervise(
                     ExitStatus::from_raw(1 << 8)
                 });
                 processes[k].status = Some(status);
-                if k == 0 {
+                if has_world && k == 0 {
                     world_done_at = Some(Instant::now());
                     // A failed world-sim sent no shutdown the agents can rely on.
                     if !status.success() && !terminated {
@@ -394,6 +500,18 @@ fn supervise(
             "launch: every process gone {:.2} s after world-sim ended",
             at.elapsed().as_secs_f64()
         );
+    }
+    if !has_world {
+        let died = processes
+            .iter()
+            .any(|p| p.status.is_some_and(|s| s.code().is_none()));
+        return agent_failure.unwrap_or(if stop.load(Ordering::Relaxed) {
+            4
+        } else if died {
+            3
+        } else {
+            0
+        });
     }
     let world = processes[0].status;
     match (agent_failure, world.and_then(|s| s.code())) {

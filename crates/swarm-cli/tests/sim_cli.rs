@@ -475,3 +475,20 @@ fn batch_writes_a_row_per_seed_an_aggregate_and_keeps_unsound_runs() {
         );
     }
 }
+
+#[test]
+fn launch_refuses_agent_ids_the_scenario_does_not_have_and_a_world_less_launch_without_run_id() {
+    let out = swarm(&["launch", CONFIG, "--agents", "0,9"]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--agents 9") && stderr.contains("6 robots"),
+        "{stderr}"
+    );
+    let out = swarm(&["launch", CONFIG, "--no-world", "--agents", "3"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--run-id"),
+        "--no-world needs the run to join"
+    );
+}
