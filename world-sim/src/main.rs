@@ -132,7 +132,7 @@ fn serve(
         mode.as_str(),
         out.display()
     );
-    let live = live::serve(args.live.live.as_deref(), &scenario.name, "world-sim")?;
+    let live = live::serve(args.live.address(), &scenario.name, "world-sim")?;
     let mut team = IpcTeam::new(
         run.clone(),
         ports,

@@ -55,18 +55,43 @@ pub struct LiveArgs {
         default_missing_value = "127.0.0.1:8765",
         value_parser = host_port
     )]
-    pub live: Option<String>,
+    pub live: Option<LiveAddr>,
 }
 
-/// `HOST:PORT`, refused by clap (status 2) before anything starts.
-fn host_port(text: &str) -> Result<String, String> {
-    match text.rsplit_once(':') {
-        Some((host, port)) if !host.is_empty() && port.parse::<u16>().is_ok() => {
-            Ok(text.to_owned())
-        }
-        _ => Err("not HOST:PORT (e.g. 127.0.0.1:8765; port 0 picks a free one)".to_owned()),
+/// `HOST:PORT` of `--live`, checked by clap (status 2) before anything starts.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveAddr {
+    pub host: String,
+    pub port: u16,
+}
+
+impl std::fmt::Display for LiveAddr {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}", self.host, self.port)
     }
 }
+
+impl LiveArgs {
+    /// `(host, port)` when `--live` was given.
+    pub fn address(&self) -> Option<(&str, u16)> {
+        self.live.as_ref().map(|a| (a.host.as_str(), a.port))
+    }
+}
+
+fn host_port(text: &str) -> Result<LiveAddr, String> {
+    match text.rsplit_once(':') {
+        Some((host, port)) if !host.is_empty() => match port.parse::<u16>() {
+            Ok(port) => Ok(LiveAddr {
+                host: host.to_owned(),
+                port,
+            }),
+            Err(_) => Err(HOST_PORT.to_owned()),
+        },
+        _ => Err(HOST_PORT.to_owned()),
+    }
+}
+
+const HOST_PORT: &str = "not HOST:PORT (e.g. 127.0.0.1:8765; port 0 picks a free one)";
 
 /// `--log-level`.
 #[derive(Args, Debug, Clone)]

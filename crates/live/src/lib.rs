@@ -15,13 +15,8 @@ use foxglove::{
     Context, PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle,
 };
 
-/// Where `--live` without a value serves (Foxglove's default port).
-pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
-
 #[derive(Debug, thiserror::Error)]
 pub enum LiveError {
-    #[error("--live {addr}: not HOST:PORT (e.g. {DEFAULT_ADDR}; port 0 picks a free one)")]
-    BadAddress { addr: String },
     #[error("--live {addr}: cannot serve: {reason}")]
     Serve { addr: String, reason: String },
 }
@@ -37,18 +32,10 @@ pub struct LiveView {
 }
 
 impl LiveView {
-    /// Serves on `addr` (`HOST:PORT`) under the name `rigidswarm <run>`.
-    pub fn start(addr: &str, run: &str) -> Result<Self, LiveError> {
-        let bad = || LiveError::BadAddress {
-            addr: addr.to_owned(),
-        };
-        let (host, port) = addr.rsplit_once(':').ok_or_else(bad)?;
-        let port: u16 = port.parse().map_err(|_| bad())?;
-        if host.is_empty() {
-            return Err(bad());
-        }
+    /// Serves on `host`:`port` (0: a free port) under the name `rigidswarm <run>`.
+    pub fn start(host: &str, port: u16, run: &str) -> Result<Self, LiveError> {
         let serve = |reason: String| LiveError::Serve {
-            addr: addr.to_owned(),
+            addr: format!("{host}:{port}"),
             reason,
         };
         let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -101,14 +88,14 @@ impl LiveView {
 /// `--live [ADDR]` of `program`: `None` without the flag, else the started view, its
 /// address printed on stderr (for the user, and for a test that asked for port 0).
 pub fn serve(
-    addr: Option<&str>,
+    addr: Option<(&str, u16)>,
     run: &str,
     program: &str,
 ) -> Result<Option<Arc<dyn rundir::LiveSink>>, LiveError> {
-    let Some(addr) = addr else {
+    let Some((host, port)) = addr else {
         return Ok(None);
     };
-    let view = LiveView::start(addr, run)?;
+    let view = LiveView::start(host, port, run)?;
     eprintln!(
         "{program}: live view on {} (Foxglove: Open connection, Foxglove WebSocket)",
         view.url()

@@ -1,6 +1,6 @@
 //! `run.mcap`: the run's data as MCAP with JSON-schema channels (what the CSVs hold) and a
-//! `foxglove.SceneUpdate` channel (Foxglove's protobuf schema) that Foxglove's 3D panel draws: robots as spheres,
-//! obstacles, and links as lines coloured by weight from red (almost disconnected) to
+//! `foxglove.SceneUpdate` channel (Foxglove's protobuf schema) that Foxglove's 3D panel
+//! draws: robots as spheres, obstacles, and links as lines coloured by weight from red (almost disconnected) to
 //! green (fully connected), as the paper's Fig. 6. Timestamps are simulated time.
 
 use std::collections::BTreeMap;
@@ -18,8 +18,9 @@ use serde_json::{Value, json};
 
 use crate::RunDirError;
 
-/// The 3D scene's topic.
+/// The 3D scene's topic and schema name (Foxglove's).
 pub const SCENE_TOPIC: &str = "/scene";
+const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 
 /// Topics of `run.mcap`, with the schema name of each.
 pub const MCAP_CHANNELS: [(&str, &str); 6] = [
@@ -28,7 +29,7 @@ pub const MCAP_CHANNELS: [(&str, &str); 6] = [
     ("/agents", "rigidswarm.Agents"),
     ("/weights", "rigidswarm.Weights"),
     ("/events", "rigidswarm.Event"),
-    ("/scene", "foxglove.SceneUpdate"),
+    (SCENE_TOPIC, SCENE_SCHEMA),
 ];
 
 fn number() -> Value {
@@ -118,8 +119,6 @@ pub fn channel_schemas() -> Vec<ChannelSchema> {
         })
         .collect()
 }
-
-const SCENE_SCHEMA: &str = "foxglove.SceneUpdate";
 
 /// Where the recorder mirrors every message it writes to `run.mcap`, as it writes it: the
 /// live view (`--live`). Called from the recorder's writer thread, never from the loop.

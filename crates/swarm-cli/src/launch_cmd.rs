@@ -250,7 +250,7 @@ fn launch(
                 &args.run.startup_timeout.to_string(),
             ]);
         if let Some(addr) = &args.live.live {
-            world_sim.args(["--live", addr]);
+            world_sim.arg("--live").arg(addr.to_string());
         }
         world_sim
     });

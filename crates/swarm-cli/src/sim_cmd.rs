@@ -222,7 +222,7 @@ pub fn run(args: &SimArgs) -> Result<u8> {
         ))
         .into());
     }
-    let live = live::serve(args.live.live.as_deref(), &scenario.name, "swarm sim")?;
+    let live = live::serve(args.live.address(), &scenario.name, "swarm sim")?;
     let summary = sim::run(
         &scenario,
         &sim::RunOptions {
