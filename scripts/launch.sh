@@ -10,9 +10,14 @@
 set -euo pipefail
 
 root=$(cd "$(dirname "$0")/.." && pwd)
+packages=(-p swarm-cli -p agents -p world-sim)
+for arg in "$@"; do
+  # A run across hosts needs the bridge (Zenoh: a longer first build).
+  case "$arg" in --bridge-listen* | --bridge-connect*) packages+=(-p bridge) ;; esac
+done
 if [ "${RIGIDSWARM_NO_BUILD:-0}" != 1 ]; then
   echo "launch: building release binaries..." >&2
-  (cd "$root" && cargo build --release --quiet -p swarm-cli -p agents -p world-sim)
+  (cd "$root" && cargo build --release --quiet "${packages[@]}")
 fi
 if [ $# -eq 0 ] || [ "${1#-}" != "$1" ]; then
   set -- "$root/configs/paper-six-quadrotors.toml" "$@"

@@ -44,7 +44,7 @@ fn run(args: &AgentArgs) -> Result<()> {
     args.check_id(n)?;
     let rate_hz = args.rate_hz(scenario.rates.agent_hz)?;
     let stop = cli_args::stop_flag()?;
-    let run = Run::new(&args.run_id, n)?;
+    let run = args.run(n)?;
     wire::ensure_unused(
         run.config(),
         &args.run_id,

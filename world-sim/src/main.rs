@@ -76,13 +76,13 @@ fn cleanup(run_id: Option<&str>) -> Result<u8> {
 
 fn run(args: &Args) -> Result<u8> {
     if args.cleanup {
-        return cleanup(args.run.run_id.as_deref());
+        return cleanup(args.run.run_key().as_deref());
     }
     let config = args.config.as_ref().expect("clap requires --config");
     let (scenario, _) = sim::load_checked(config, &args.scenario.assignments())?;
     scenario.refuse_oracle("world-sim")?;
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
-    let run = Run::new(&run_id, scenario.n())?;
+    let run = Run::in_domain(&run_id, args.run.domain.as_deref(), scenario.n())?;
     wire::ensure_unused(run.config(), &run_id, Some("world-sim"))?;
     let out = args
         .run
@@ -193,6 +193,9 @@ fn serve(
         },
     );
     team.shutdown(world.tick() as i64);
+    if let Err(e) = team.read_bridge_stats() {
+        tracing::warn!("bridge figures not read: {e}");
+    }
     let exit = outcome?;
     let summary = recorder.finish(
         &world,

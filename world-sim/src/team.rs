@@ -122,6 +122,11 @@ pub struct IpcTeam {
     rejoins: Vec<usize>,
     /// Simulated time of the tick being exchanged.
     time: f64,
+    /// A run across hosts: the latest link figures of this host's bridge.
+    bridge_links: Vec<rundir::BridgeLinkStats>,
+    /// The bridges seen on this host (node name, process id): a remote agent's node is
+    /// its bridge's proxy.
+    bridges: Vec<(String, i32)>,
 }
 
 impl IpcTeam {
@@ -171,6 +176,8 @@ impl IpcTeam {
             config_hash,
             rejoins: Vec::new(),
             time: 0.0,
+            bridge_links: Vec::new(),
+            bridges: Vec::new(),
         }
     }
 
@@ -358,6 +365,17 @@ impl IpcTeam {
     fn check_liveness(&mut self) -> Result<(), WireError> {
         self.last_liveness = Instant::now();
         let nodes = wire::list_nodes(self.run.config())?;
+        self.read_bridge_stats()?;
+        for node in nodes
+            .iter()
+            .filter(|n| n.alive && n.name.starts_with("bridge-"))
+        {
+            if let Some(pid) = node.pid
+                && !self.bridges.iter().any(|(_, p)| *p == pid)
+            {
+                self.bridges.push((node.name.clone(), pid));
+            }
+        }
         let mut any = false;
         for (i, link) in self.links.iter_mut().enumerate() {
             let name = format!("agent-{i}");
@@ -369,7 +387,7 @@ impl IpcTeam {
             }
             let gone = node.is_none();
             if link.alive && (gone || link.rebooted) {
-                link.pid = None;
+                let died_pid = link.pid.take();
                 link.alive = false;
                 link.died_at = Some(self.time);
                 // A new process must say "ready" (again, if it already did).
@@ -378,12 +396,51 @@ impl IpcTeam {
                 }
                 link.latest = None;
                 link.command = Vec3::zeros();
+                // A remote agent's node here is its bridge's proxy (same process id).
+                if let Some((bridge, pid)) =
+                    self.bridges.iter().find(|(_, pid)| died_pid == Some(*pid))
+                {
+                    let alive = nodes.iter().any(|n| n.alive && n.pid == Some(*pid));
+                    eprintln!(
+                        "world-sim: agent {i} ran on another host, behind {bridge} (pid {pid}), which {}",
+                        if alive {
+                            "dropped its proxy: the agent ended there, or the link to that host broke"
+                        } else {
+                            "is gone (it ended or was killed)"
+                        }
+                    );
+                }
                 self.deaths.push(i);
                 any = true;
             }
         }
         if any {
             wire::remove_dead_nodes(self.run.config())?;
+        }
+        Ok(())
+    }
+
+    /// Keeps the latest figures of this host's bridge, if any.
+    pub fn read_bridge_stats(&mut self) -> Result<(), WireError> {
+        while let Some(sample) = self
+            .ports
+            .bridge_stats
+            .receive()
+            .map_err(wire_error("receive bridge stats"))?
+        {
+            self.bridge_links = sample
+                .links()
+                .iter()
+                .map(|l| rundir::BridgeLinkStats {
+                    from: l.from_name(),
+                    to: l.to_name(),
+                    messages: l.messages,
+                    lost: l.lost,
+                    latency_p50_us: l.latency_p50_us,
+                    latency_p99_us: l.latency_p99_us,
+                    latency_max_us: l.latency_max_us,
+                })
+                .collect();
         }
         Ok(())
     }
@@ -601,6 +658,7 @@ impl Team for IpcTeam {
             messages_dropped: self.dropped,
             messages_late: self.late,
             loop_jitter_p50_us: quantile(0.5),
+            bridge_links: self.bridge_links.clone(),
             loop_jitter_p99_us: quantile(0.99),
         })
     }

@@ -171,6 +171,10 @@ impl std::fmt::Display for BadInput {
 
 impl std::error::Error for BadInput {}
 
+/// The environment variable that `--domain` falls back on (so that a launcher's children
+/// inherit it).
+pub const DOMAIN_ENV: &str = "RIGIDSWARM_DOMAIN";
+
 /// The flags of a multi-process run that `swarm launch` and world-sim share.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
@@ -178,6 +182,13 @@ pub struct RunArgs {
     /// at most 40 characters). Default: unique per launch.
     #[arg(long)]
     pub run_id: Option<String>,
+    /// The iceoryx2 domain of this host's processes of the run (prefix `rsw_<ID>.<NAME>_`;
+    /// [A-Za-z0-9-], at most 16 characters; default none). Processes in different domains
+    /// never see each other's shared memory, as on two hosts: two domains on one machine
+    /// emulate two hosts, which `swarm bridge` joins. Every process of a host's share of the
+    /// run must name the same domain (children started by `swarm launch` inherit it).
+    #[arg(long, value_name = "NAME", env = DOMAIN_ENV)]
+    pub domain: Option<String>,
     /// How world-sim and the agents keep time (every process of the run must agree).
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: ModeArg,
@@ -190,6 +201,18 @@ pub struct RunArgs {
     /// How long world-sim waits for every agent to boot, seconds.
     #[arg(long, default_value_t = 60.0)]
     pub startup_timeout: f64,
+}
+
+impl RunArgs {
+    /// The run's key for `wire::cleanup` (`<id>` or `<id>.<domain>`), when `--run-id` was
+    /// given.
+    pub fn run_key(&self) -> Option<String> {
+        let id = self.run_id.as_deref()?;
+        Some(match &self.domain {
+            Some(domain) => format!("{id}{}{domain}", wire::DOMAIN_SEPARATOR),
+            None => id.to_owned(),
+        })
+    }
 }
 
 /// `--on-agent-death`.
@@ -256,6 +279,13 @@ pub struct AgentArgs {
     /// Run id shared by every process of the run (names the iceoryx2 prefix and services).
     #[arg(long)]
     pub run_id: String,
+    /// The iceoryx2 domain of this host's processes of the run (prefix `rsw_<ID>.<NAME>_`;
+    /// [A-Za-z0-9-], at most 16 characters; default none). Processes in different domains
+    /// never see each other's shared memory, as on two hosts: two domains on one machine
+    /// emulate two hosts, which `swarm bridge` joins. Every process of a host's share of the
+    /// run must name the same domain (children started by `swarm launch` inherit it).
+    #[arg(long, value_name = "NAME", env = DOMAIN_ENV)]
+    pub domain: Option<String>,
     /// Lockstep or realtime; must match world-sim's --mode (checked at the handshake).
     #[arg(long, value_enum, default_value = "lockstep")]
     pub mode: ModeArg,
@@ -268,6 +298,11 @@ pub struct AgentArgs {
 }
 
 impl AgentArgs {
+    /// This agent's run: `--run-id` in `--domain`, sized for a team of `n`.
+    pub fn run(&self, n: usize) -> Result<wire::Run, wire::WireError> {
+        wire::Run::in_domain(&self.run_id, self.domain.as_deref(), n)
+    }
+
     /// The realtime step rate: `--rate-hz` or the scenario's, refused unless positive.
     pub fn rate_hz(&self, scenario_hz: f64) -> Result<f64, BadInput> {
         let rate = self.rate_hz.unwrap_or(scenario_hz);

@@ -223,6 +223,25 @@ pub struct MessageStats {
     /// 0 in lockstep).
     pub loop_jitter_p99_us: f64,
     pub loop_jitter_p50_us: f64,
+    /// A run across hosts: every direction of its bridges' links, as the receiving bridge
+    /// counted it (`swarm bridge`); absent on one host.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bridge_links: Vec<BridgeLinkStats>,
+}
+
+/// One direction of a bridge link (`bridge_links` in `summary.json`): messages received
+/// from `from` at `to`, sequence numbers that never arrived, and the one-way latency
+/// (receiver's wall clock minus sender's; exact on one machine, as good as the hosts'
+/// clock synchronisation across machines).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BridgeLinkStats {
+    pub from: String,
+    pub to: String,
+    pub messages: u64,
+    pub lost: u64,
+    pub latency_p50_us: f64,
+    pub latency_p99_us: f64,
+    pub latency_max_us: f64,
 }
 
 fn nan() -> f64 {

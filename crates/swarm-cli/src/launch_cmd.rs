@@ -66,6 +66,15 @@ pub struct LaunchArgs {
     /// handshake refuses a different resolved config). Writes no run directory.
     #[arg(long, requires = "run_id", conflicts_with_all = ["out", "live", "force"])]
     no_world: bool,
+    /// Also start `swarm-bridge` for this launch's share of the run, listening for the other
+    /// hosts' bridges on this Zenoh endpoint (e.g. tcp/0.0.0.0:7447): a run across hosts
+    /// (README, "Across hosts"). Needs the bridge built: `cargo build --release -p bridge`.
+    #[arg(long, value_name = "ENDPOINT", conflicts_with = "bridge_connect")]
+    bridge_listen: Option<String>,
+    /// Also start `swarm-bridge`, connecting to the bridge listening at this endpoint (e.g.
+    /// tcp/10.0.0.1:7447).
+    #[arg(long, value_name = "ENDPOINT")]
+    bridge_connect: Option<String>,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -118,6 +127,9 @@ fn send(process: &Process, signal: i32) {
     }
 }
 
+/// The role of the bridge process of a launch.
+const BRIDGE_ROLE: &str = "swarm-bridge";
+
 /// Nice value of the agent processes in realtime mode (world-sim keeps 0).
 const REALTIME_AGENT_NICE: libc::c_int = 5;
 
@@ -129,7 +141,7 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         eprintln!("launch: warning: {warning}");
     }
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
-    let run = wire::Run::new(&run_id, scenario.n())?;
+    let run = wire::Run::in_domain(&run_id, args.run.domain.as_deref(), scenario.n())?;
     let n = scenario.n();
     let ids = match &args.agents {
         None => (0..n).collect::<Vec<usize>>(),
@@ -201,6 +213,7 @@ fn launch(
     resolved: &Path,
 ) -> Result<u8> {
     let run_id = run_id.to_owned();
+    let run_key = wire::Run::in_domain(&run_id, args.run.domain.as_deref(), 0)?.key();
     let bin_dir = match &args.bin_dir {
         Some(dir) => dir.clone(),
         None => std::env::current_exe()
@@ -227,6 +240,19 @@ fn launch(
             .into());
         }
     }
+    let bridge_endpoint = match (&args.bridge_listen, &args.bridge_connect) {
+        (Some(at), _) => Some(("--listen", at.as_str())),
+        (None, Some(to)) => Some(("--connect", to.as_str())),
+        (None, None) => None,
+    };
+    let bridge_bin = bin_dir.join("swarm-bridge");
+    if bridge_endpoint.is_some() && !bridge_bin.is_file() {
+        return Err(cli_args::BadInput(format!(
+            "{} not found (the bridge is a package of its own: `cargo build --release -p bridge`)",
+            bridge_bin.display()
+        ))
+        .into());
+    }
     // Resources of earlier runs whose processes died (e.g. kill -9), through iceoryx2.
     if let Err(e) = wire::cleanup(None) {
         eprintln!("launch: cleanup of earlier runs failed: {e}");
@@ -237,6 +263,9 @@ fn launch(
     let mode = wire::Mode::from(args.run.mode).as_str();
     let world_sim = out.map(|out| {
         let mut world_sim = Command::new(bin_dir.join("world-sim"));
+        if let Some(domain) = &args.run.domain {
+            world_sim.env(cli_args::DOMAIN_ENV, domain);
+        }
         world_sim
             .arg("--config")
             .arg(resolved)
@@ -256,6 +285,9 @@ fn launch(
     });
     let agent_command = |i: usize| {
         let mut agent = Command::new(&agent_bin);
+        if let Some(domain) = &args.run.domain {
+            agent.env(cli_args::DOMAIN_ENV, domain);
+        }
         agent
             .arg("--config")
             .arg(resolved)
@@ -284,6 +316,32 @@ fn launch(
     for &i in ids {
         commands.push((format!("agent {i}"), agent_command(i)));
     }
+    if let Some((flag, endpoint)) = bridge_endpoint {
+        let mut bridge = Command::new(&bridge_bin);
+        if let Some(domain) = &args.run.domain {
+            bridge.env(cli_args::DOMAIN_ENV, domain);
+        }
+        let list = ids
+            .iter()
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        bridge.arg("--config").arg(resolved).args([
+            "--run-id",
+            &run_id,
+            flag,
+            endpoint,
+            "--log-level",
+            level,
+        ]);
+        if !list.is_empty() {
+            bridge.args(["--agents", &list]);
+        }
+        if !has_world {
+            bridge.arg("--no-world");
+        }
+        commands.push((BRIDGE_ROLE.to_owned(), bridge));
+    }
     let mut processes = Vec::with_capacity(commands.len());
     for (role, mut command) in commands {
         match command.spawn() {
@@ -305,8 +363,12 @@ fn launch(
     let first_agent = usize::from(has_world);
     let agent_pids: Vec<String> = processes[first_agent..]
         .iter()
+        .filter(|p| p.role != BRIDGE_ROLE)
         .map(|p| p.pid.to_string())
         .collect();
+    if let Some(bridge) = processes.iter().find(|p| p.role == BRIDGE_ROLE) {
+        eprintln!("launch: run {run_id}: swarm-bridge (pid {})", bridge.pid);
+    }
     match out {
         Some(out) => eprintln!(
             "launch: run {run_id}: world-sim (pid {}) and {} agents (pids {}); run directory {}",
@@ -348,7 +410,7 @@ fn launch(
         Some(agent_command(i))
     };
     let status = supervise(&mut processes, has_world, &stop, &mut respawn);
-    if let Err(e) = wire::cleanup(Some(&run_id)) {
+    if let Err(e) = wire::cleanup(Some(&run_key)) {
         eprintln!("launch: cleanup of run {run_id} failed: {e}");
     }
     let Some(out) = out else {
@@ -471,6 +533,15 @@ fn supervise(
                         }
                         Err(e) => eprintln!("launch: restart {role}: {e}"),
                     }
+                } else if !stopping && !status.success() && processes[k].role == BRIDGE_ROLE {
+                    // World-sim and the agents notice the remote processes gone (the
+                    // bridge's proxies) and end the run themselves, with its reason.
+                    eprintln!(
+                        "launch: {} (pid {}) {}",
+                        processes[k].role,
+                        processes[k].pid,
+                        describe(&status)
+                    );
                 } else if !stopping && !status.success() {
                     eprintln!(
                         "launch: {} (pid {}) {}",

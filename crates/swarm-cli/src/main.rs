@@ -90,6 +90,36 @@ enum Command {
     Batch(batch_cmd::BatchArgs),
     Report(sim_cmd::ReportArgs),
     Launch(launch_cmd::LaunchArgs),
+    /// Join one host's share of a run to the other hosts' over Zenoh: runs `swarm-bridge`
+    /// (built apart: `cargo build --release -p bridge`) with these arguments; `swarm bridge
+    /// --help` prints its flags.
+    #[command(disable_help_flag = true)]
+    Bridge {
+        #[arg(
+            trailing_var_arg = true,
+            allow_hyphen_values = true,
+            value_name = "ARGS"
+        )]
+        args: Vec<std::ffi::OsString>,
+    },
+}
+
+/// `swarm bridge`: replaces this process with `swarm-bridge` from this executable's
+/// directory; returns only on failure.
+fn bridge(args: &[std::ffi::OsString]) -> anyhow::Result<u8> {
+    use anyhow::Context as _;
+    use std::os::unix::process::CommandExt as _;
+    let exe = std::env::current_exe().context("locate the swarm executable")?;
+    let bridge = exe.with_file_name("swarm-bridge");
+    if !bridge.is_file() {
+        return Err(cli_args::BadInput(format!(
+            "{} not found: the bridge is a package of its own (`cargo build --release -p bridge`)",
+            bridge.display()
+        ))
+        .into());
+    }
+    let error = std::process::Command::new(&bridge).args(args).exec();
+    Err(anyhow::anyhow!("start {}: {error}", bridge.display()))
 }
 
 fn main() -> ExitCode {
@@ -101,6 +131,7 @@ fn main() -> ExitCode {
         Command::Batch(args) => batch_cmd::run(&args),
         Command::Report(args) => sim_cmd::report(&args),
         Command::Launch(args) => launch_cmd::run(&args),
+        Command::Bridge { args } => bridge(&args),
     };
     match result {
         Ok(code) => ExitCode::from(code),

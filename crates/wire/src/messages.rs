@@ -335,3 +335,118 @@ impl TruthMsg {
         msg
     }
 }
+
+/// A wire message as the bytes it is made of, for carrying it off the host (the bridge).
+///
+/// # Safety
+/// Implemented only for `#[repr(C)]` types made of `u32`, `i64`, `u64` and `f64` fields
+/// and arrays of them, with every `u32` paired so that no padding byte exists (the
+/// explicit `_pad` fields), for which every bit pattern is a valid value.
+pub unsafe trait Plain: Copy + 'static {
+    /// The message's bytes (native byte order: both ends of a bridge must share it).
+    fn as_bytes(&self) -> &[u8] {
+        // SAFETY: no padding (trait contract), so every byte is initialised.
+        unsafe {
+            core::slice::from_raw_parts((self as *const Self).cast::<u8>(), size_of::<Self>())
+        }
+    }
+
+    /// The message of exactly `size_of::<Self>()` bytes; `None` for any other length.
+    fn from_bytes(bytes: &[u8]) -> Option<Self> {
+        (bytes.len() == size_of::<Self>())
+            // SAFETY: the length is checked, and every bit pattern is a value (trait
+            // contract); the read is unaligned.
+            .then(|| unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast::<Self>()) })
+    }
+}
+
+// SAFETY: each is #[repr(C)] of u32 (in pairs), i64, u64 and f64 fields and arrays of them.
+unsafe impl Plain for SenseMsg {}
+unsafe impl Plain for StateMsg {}
+unsafe impl Plain for CmdMsg {}
+unsafe impl Plain for BridgeStatsMsg {}
+
+/// Longest host name a [`BridgeLinkWire`] carries, bytes.
+pub const BRIDGE_NAME_LEN: usize = 32;
+/// Most link directions one [`BridgeStatsMsg`] carries.
+pub const MAX_BRIDGE_LINKS: usize = 16;
+
+/// One direction of a bridge link: what the receiving bridge counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct BridgeLinkWire {
+    /// Sending and receiving host names, UTF-8, zero-padded.
+    pub from: [u64; BRIDGE_NAME_LEN / 8],
+    pub to: [u64; BRIDGE_NAME_LEN / 8],
+    pub messages: u64,
+    /// Messages whose sequence number never arrived.
+    pub lost: u64,
+    pub latency_p50_us: f64,
+    pub latency_p99_us: f64,
+    pub latency_max_us: f64,
+}
+
+fn name_words(name: &str) -> [u64; BRIDGE_NAME_LEN / 8] {
+    let mut bytes = [0u8; BRIDGE_NAME_LEN];
+    for (slot, b) in bytes.iter_mut().zip(name.as_bytes()) {
+        *slot = *b;
+    }
+    let mut words = [0u64; BRIDGE_NAME_LEN / 8];
+    for (k, word) in words.iter_mut().enumerate() {
+        *word = u64::from_le_bytes(bytes[8 * k..8 * k + 8].try_into().expect("8 bytes"));
+    }
+    words
+}
+
+fn words_name(words: &[u64; BRIDGE_NAME_LEN / 8]) -> String {
+    let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    String::from_utf8_lossy(&bytes[..end]).into_owned()
+}
+
+impl BridgeLinkWire {
+    pub fn new(from: &str, to: &str) -> Self {
+        Self {
+            from: name_words(from),
+            to: name_words(to),
+            ..Self::default()
+        }
+    }
+
+    pub fn from_name(&self) -> String {
+        words_name(&self.from)
+    }
+
+    pub fn to_name(&self) -> String {
+        words_name(&self.to)
+    }
+}
+
+/// `bridge/stats`: the bridge on world-sim's host → world-sim, for `summary.json`: every
+/// link direction of the run's bridges.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rigidswarm::BridgeStatsMsg")]
+pub struct BridgeStatsMsg {
+    pub count: u32,
+    pub _pad: u32,
+    pub links: [BridgeLinkWire; MAX_BRIDGE_LINKS],
+}
+
+impl BridgeStatsMsg {
+    pub fn new(links: &[BridgeLinkWire]) -> Self {
+        let mut msg = Self {
+            count: links.len().min(MAX_BRIDGE_LINKS) as u32,
+            _pad: 0,
+            links: [BridgeLinkWire::default(); MAX_BRIDGE_LINKS],
+        };
+        for (slot, link) in msg.links.iter_mut().zip(links) {
+            *slot = *link;
+        }
+        msg
+    }
+
+    pub fn links(&self) -> &[BridgeLinkWire] {
+        &self.links[..(self.count as usize).min(MAX_BRIDGE_LINKS)]
+    }
+}

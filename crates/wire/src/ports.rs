@@ -8,7 +8,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::run::{Ipc, Run, WireError, ipc};
-use crate::{CmdMsg, SenseMsg, StateMsg, TruthMsg};
+use crate::{BridgeStatsMsg, CmdMsg, SenseMsg, StateMsg, TruthMsg};
 
 /// World-sim's side of one agent.
 pub struct AgentLinkPorts {
@@ -26,6 +26,8 @@ pub struct WorldPorts {
     pub listener: Listener<Ipc>,
     /// The truth publisher (the recorder side takes it out: `Option::take`).
     pub truth: Option<Publisher<Ipc, TruthMsg, ()>>,
+    /// `bridge/stats`: what the bridge on this host counted of a run across hosts.
+    pub bridge_stats: Subscriber<Ipc, BridgeStatsMsg, ()>,
     /// Owns the ports' node; dropped last.
     pub node: Node<Ipc>,
 }
@@ -68,11 +70,17 @@ impl WorldPorts {
             .publisher_builder()
             .create()
             .map_err(ipc("truth publisher"))?;
+        let bridge_stats = run
+            .bridge_stats(&node)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc("bridge stats subscriber"))?;
         Ok(Self {
             agents,
             states,
             listener,
             truth: Some(truth),
+            bridge_stats,
             node,
         })
     }

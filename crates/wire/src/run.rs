@@ -5,7 +5,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
-use crate::{CmdMsg, MAX_AGENTS, SenseMsg, StateMsg, TruthMsg};
+use crate::{BridgeStatsMsg, CmdMsg, MAX_AGENTS, SenseMsg, StateMsg, TruthMsg};
 
 /// The iceoryx2 configuration every process of a run uses, shipped with the project
 /// (so no process looks for one on the machine and warns when there is none). Each run
@@ -18,10 +18,19 @@ pub const PREFIX_BASE: &str = "rsw_";
 /// Longest run id (the prefix must stay a short file name).
 pub const MAX_RUN_ID_LEN: usize = 40;
 
+/// Longest iceoryx2 domain name ([`Run::in_domain`]).
+pub const MAX_DOMAIN_LEN: usize = 16;
+
+/// Separates a run id from its domain in a run's key and prefix (`rsw_<id>.<domain>_`);
+/// never part of a run id, so the two cannot be confused.
+pub const DOMAIN_SEPARATOR: char = '.';
+
 #[derive(Debug, thiserror::Error)]
 pub enum WireError {
     #[error("run id {0:?}: use 1 to {MAX_RUN_ID_LEN} characters from [A-Za-z0-9-]")]
     RunId(String),
+    #[error("domain {0:?}: use 1 to {MAX_DOMAIN_LEN} characters from [A-Za-z0-9-]")]
+    Domain(String),
     #[error("{agents} agents: this runtime supports at most {MAX_AGENTS}")]
     TooManyAgents { agents: usize },
     #[error("iceoryx2: {what}: {detail}")]
@@ -34,7 +43,9 @@ pub enum WireError {
     Refused(crate::End),
     #[error("--rate-hz {0}: must be a positive number")]
     Rate(f64),
-    #[error("world-sim is gone (its process ended without ending the run)")]
+    #[error(
+        "world-sim is gone (its process, or the bridge that carried it from another host, ended without ending the run)"
+    )]
     WorldGone,
     #[error(
         "run id {run:?} is in use: {node} is running (pid {pid}); choose another --run-id, or end that run first"
@@ -77,6 +88,10 @@ struct PubSubQos {
 #[derive(Debug, Clone)]
 pub struct Run {
     id: String,
+    /// The iceoryx2 domain of this host's processes of the run (`None`: the default one).
+    /// Processes in different domains never see each other's shared memory, as on two
+    /// hosts; `swarm bridge` joins them.
+    domain: Option<String>,
     agents: usize,
     config: Config,
 }
@@ -98,31 +113,66 @@ pub fn config_with_prefix(prefix: &str) -> Result<Config, WireError> {
     Ok(config)
 }
 
+fn valid_name(name: &str, max_len: usize) -> bool {
+    !name.is_empty()
+        && name.len() <= max_len
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+}
+
 impl Run {
+    /// Run `id` in the default domain.
     pub fn new(id: &str, agents: usize) -> Result<Self, WireError> {
-        let valid = !id.is_empty()
-            && id.len() <= MAX_RUN_ID_LEN
-            && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
-        if !valid {
+        Self::in_domain(id, None, agents)
+    }
+
+    /// Run `id` in iceoryx2 domain `domain` (`None`: the default one).
+    pub fn in_domain(id: &str, domain: Option<&str>, agents: usize) -> Result<Self, WireError> {
+        if !valid_name(id, MAX_RUN_ID_LEN) {
             return Err(WireError::RunId(id.to_owned()));
+        }
+        if let Some(domain) = domain.filter(|d| !valid_name(d, MAX_DOMAIN_LEN)) {
+            return Err(WireError::Domain(domain.to_owned()));
         }
         if agents > MAX_AGENTS {
             return Err(WireError::TooManyAgents { agents });
         }
-        let config = config_with_prefix(&format!("{PREFIX_BASE}{id}_"))?;
-        Ok(Self {
+        let mut run = Self {
             id: id.to_owned(),
+            domain: domain.map(str::to_owned),
             agents,
-            config,
-        })
+            config: Config::default(),
+        };
+        run.config = config_with_prefix(&run.prefix())?;
+        Ok(run)
+    }
+
+    /// The run of a [`Run::key`] (`<id>` or `<id>.<domain>`).
+    pub fn from_key(key: &str, agents: usize) -> Result<Self, WireError> {
+        match key.split_once(DOMAIN_SEPARATOR) {
+            Some((id, domain)) => Self::in_domain(id, Some(domain), agents),
+            None => Self::new(key, agents),
+        }
     }
 
     pub fn id(&self) -> &str {
         &self.id
     }
 
+    pub fn domain(&self) -> Option<&str> {
+        self.domain.as_deref()
+    }
+
+    /// The run id and, if any, its domain: `<id>` or `<id>.<domain>` (what
+    /// [`cleanup`] takes).
+    pub fn key(&self) -> String {
+        match &self.domain {
+            Some(domain) => format!("{}{DOMAIN_SEPARATOR}{domain}", self.id),
+            None => self.id.clone(),
+        }
+    }
+
     pub fn prefix(&self) -> String {
-        format!("{PREFIX_BASE}{}_", self.id)
+        format!("{PREFIX_BASE}{}_", self.key())
     }
 
     pub fn config(&self) -> &Config {
@@ -222,6 +272,20 @@ impl Run {
                 subscribers: 2,
                 nodes: 4,
                 buffer: 4,
+            },
+        )
+    }
+
+    /// `bridge/stats`: the bridge on world-sim's host → world-sim (`summary.json`).
+    pub fn bridge_stats(&self, node: &Node<Ipc>) -> Result<PubSub<BridgeStatsMsg>, WireError> {
+        self.pubsub(
+            node,
+            "bridge/stats",
+            PubSubQos {
+                publishers: 2,
+                subscribers: 2,
+                nodes: 4,
+                buffer: 2,
             },
         )
     }
@@ -369,8 +433,9 @@ fn walk(dir: &std::path::Path, prefix: &str, found: &mut Vec<PathBuf>, depth: us
     }
 }
 
-/// Run ids that left resources behind (found by their file prefix), for cleanup after a
-/// crash. Only the discovery reads file names; the removal goes through iceoryx2.
+/// Runs (keys: `<id>` or `<id>.<domain>`) that left resources behind (found by their file
+/// prefix), for cleanup after a crash. Only the discovery reads file names; the removal
+/// goes through iceoryx2.
 pub fn runs_with_leftovers() -> Result<Vec<String>, WireError> {
     let config = config_with_prefix(PREFIX_BASE)?;
     let mut ids: Vec<String> = leftover_files(&config, PREFIX_BASE)
@@ -412,16 +477,17 @@ pub struct RunLeftovers {
     pub files_left: Vec<PathBuf>,
 }
 
-/// Removes, through iceoryx2, the resources of the dead nodes of one run (`run_id`) or of
-/// every run that left files behind, and closes the runs none of whose nodes is alive.
-pub fn cleanup(run_id: Option<&str>) -> Result<Vec<RunLeftovers>, WireError> {
-    let ids = match run_id {
+/// Removes, through iceoryx2, the resources of the dead nodes of one run (`run_key`,
+/// [`Run::key`]) or of every run that left files behind, and closes the runs none of whose
+/// nodes is alive.
+pub fn cleanup(run_key: Option<&str>) -> Result<Vec<RunLeftovers>, WireError> {
+    let ids = match run_key {
         Some(id) => vec![id.to_owned()],
         None => runs_with_leftovers()?,
     };
     let mut found = Vec::new();
     for id in ids {
-        let run = Run::new(&id, 0)?;
+        let run = Run::from_key(&id, 0)?;
         let alive_nodes = list_nodes(run.config())?.iter().filter(|n| n.alive).count();
         let files_left = close_run(run.config(), &run.prefix())?;
         found.push(RunLeftovers {

@@ -100,7 +100,7 @@ fn run(args: &AgentArgs) -> Result<()> {
     let scenario = Scenario::load(&args.config, &[])?;
     args.check_id(scenario.n())?;
     let stop = cli_args::stop_flag()?;
-    let run = Run::new(&args.run_id, scenario.n())?;
+    let run = args.run(scenario.n())?;
     let ports = AgentPorts::open(&run, args.id, scenario.n())?;
     let mut agent = SpringAgent::new(&scenario, args.id);
     wire::serve(
