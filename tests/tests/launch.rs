@@ -41,6 +41,8 @@ fn serial() -> MutexGuard<'static, ()> {
                 "agents",
                 "-p",
                 "world-sim",
+                "-p",
+                "bridge",
             ])
             .current_dir(root())
             .spawn()
@@ -1268,4 +1270,235 @@ fn the_oracle_baseline_is_refused_by_every_multi_process_entry() {
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("agent refuses it"), "{stderr}");
+}
+
+/// A free TCP port on the loopback interface, for a bridge to listen on.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Two hosts on one machine: iceoryx2 domain `a` holds world-sim, agents 0–2 and the
+/// listening bridge; domain `b` agents 3–5 and the bridge that connects to it, over TCP
+/// on the loopback interface. Neither domain sees the other's shared memory.
+fn start_two_hosts(run_id: &str, out: &Path, flags: &[&str]) -> (Launch, Launch) {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let a = Launch::start(
+        run_id,
+        out,
+        &[
+            flags,
+            &[
+                "--agents",
+                "0,1,2",
+                "--domain",
+                "a",
+                "--bridge-listen",
+                &endpoint,
+            ],
+        ]
+        .concat(),
+    );
+    let b = Launch::start_agents_only(
+        run_id,
+        out,
+        &[
+            flags,
+            &[
+                "--agents",
+                "3,4,5",
+                "--domain",
+                "b",
+                "--bridge-connect",
+                &endpoint,
+            ],
+        ]
+        .concat(),
+    );
+    (a, b)
+}
+
+impl Launch {
+    /// The bridge's PID, from the launcher's "swarm-bridge (pid …)" line.
+    fn bridge_pid(&self) -> i32 {
+        self.wait_line("swarm-bridge (pid", Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("no bridge started:\n{}", self.output()));
+        let text = self.output();
+        let line = text
+            .lines()
+            .find(|l| l.contains("swarm-bridge (pid"))
+            .unwrap();
+        line.split("(pid ")
+            .nth(1)
+            .unwrap()
+            .split(')')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    }
+}
+
+/// The files a run left in either domain of a two-host run.
+fn leftovers_in_domains(run_id: &str) -> Vec<PathBuf> {
+    ["a", "b"]
+        .iter()
+        .flat_map(|d| {
+            let run = wire::Run::in_domain(run_id, Some(d), 0).unwrap();
+            wire::leftover_files(run.config(), &run.prefix())
+        })
+        .collect()
+}
+
+/// The PID of the live node `name` in domain `domain` of `run_id`, waiting up to 60 s.
+fn node_pid(run_id: &str, domain: &str, name: &str) -> i32 {
+    let run = wire::Run::in_domain(run_id, Some(domain), 0).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let found = wire::list_nodes(run.config())
+            .unwrap()
+            .into_iter()
+            .find(|n| n.alive && n.name == name)
+            .and_then(|n| n.pid);
+        if let Some(pid) = found {
+            return pid;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no node {name} in domain {domain}"
+        );
+        thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn two_hosts_bridged_over_zenoh_equal_swarm_sim_bit_for_bit() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("multi");
+    let (mut a, mut b) = start_two_hosts("t-hosts", &out, &["--duration", "4"]);
+    let (world_pid, agents_a) = a.pids();
+    let (bridge_a, bridge_b) = (a.bridge_pid(), b.bridge_pid());
+    assert_eq!(agents_a.len(), 3, "{}", a.output());
+    // Each domain holds its own processes and, for the other host's, its bridge's proxies:
+    // the shared memory of one is not the other's.
+    assert_eq!(node_pid("t-hosts", "b", "world-sim"), bridge_b);
+    assert_eq!(node_pid("t-hosts", "a", "agent-4"), bridge_a);
+    assert_eq!(node_pid("t-hosts", "a", "world-sim"), world_pid);
+    assert_ne!(node_pid("t-hosts", "a", "agent-1"), bridge_a);
+
+    let status = a.wait(Duration::from_secs(300));
+    assert!(status.success(), "{}", a.output());
+    let status = b.wait(Duration::from_secs(60));
+    assert!(status.success(), "{}", b.output());
+    let s = a.summary();
+    assert_eq!(s["completed"], true);
+    let single = dir.path().join("single");
+    run_in_process(&["duration=4"], &single);
+    let files = [
+        "rigidity.csv",
+        "truth.csv",
+        "agents.csv",
+        "weights.csv",
+        "events.csv",
+    ];
+    assert_same_files(&out, &single, &files, "two hosts");
+    // Both directions of the link measured: every message came, with a one-way latency.
+    let links = s["bridge_links"]
+        .as_array()
+        .expect("bridge_links in summary.json");
+    for (from, to) in [("a", "b"), ("b", "a")] {
+        let link = links
+            .iter()
+            .find(|l| l["from"] == from && l["to"] == to)
+            .unwrap_or_else(|| panic!("no {from} → {to} in {links:?}"));
+        assert!(link["messages"].as_u64().unwrap() > 1000, "{link}");
+        assert_eq!(link["lost"], 0, "{link}");
+        let p50 = link["latency_p50_us"].as_f64().unwrap();
+        let p99 = link["latency_p99_us"].as_f64().unwrap();
+        assert!(p50 > 0.0 && p50 <= p99, "{link}");
+    }
+    assert!(
+        leftovers_in_domains("t-hosts").is_empty(),
+        "{:?}",
+        leftovers_in_domains("t-hosts")
+    );
+}
+
+#[test]
+fn two_hosts_in_realtime_hold_rigidity() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rt");
+    let (mut a, mut b) = start_two_hosts(
+        "t-hosts-rt",
+        &out,
+        &["--mode", "realtime", "--duration", "8"],
+    );
+    let status = a.wait(Duration::from_secs(120));
+    assert!(status.success(), "{}", a.output());
+    let status = b.wait(Duration::from_secs(60));
+    assert!(status.success(), "{}", b.output());
+    let s = a.summary();
+    assert_eq!(s["completed"], true);
+    assert!(
+        s["lambda7_min"].as_f64().unwrap() > s["lambda_min"].as_f64().unwrap(),
+        "{s}"
+    );
+    assert_eq!(s["collisions"], 0);
+    assert_eq!(s["failures"].as_array().map_or(0, Vec::len), 0, "{s}");
+    let links = s["bridge_links"].as_array().expect("bridge_links");
+    assert_eq!(links.len(), 2, "{links:?}");
+    assert!(links.iter().all(|l| l["lost"] == 0), "{links:?}");
+    assert!(leftovers_in_domains("t-hosts-rt").is_empty());
+}
+
+#[test]
+fn a_killed_bridge_ends_the_run_on_both_hosts_with_its_reason() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("kill");
+    let (mut a, mut b) = start_two_hosts("t-hosts-kill", &out, &["--duration", "300"]);
+    let bridge_a = a.bridge_pid();
+    // The run is under way once the remote agents' proxies are here.
+    assert_eq!(node_pid("t-hosts-kill", "a", "agent-5"), bridge_a);
+    thread::sleep(Duration::from_secs(1));
+    signal(bridge_a, "-KILL");
+    let killed = Instant::now();
+    // World-sim sees the remote agents' proxies die, ends the run and writes its files.
+    let status = a.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(3), "{}", a.output());
+    assert!(
+        a.output().contains("behind bridge-a") && a.output().contains("is gone"),
+        "{}",
+        a.output()
+    );
+    let s = a.summary();
+    assert!(
+        s["exit_reason"].as_str().unwrap().contains("died"),
+        "{}",
+        s["exit_reason"]
+    );
+    // The other host: its bridge misses the heartbeats, its agents their world-sim.
+    let status = b.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(1), "{}", b.output());
+    assert!(
+        b.output().contains("lost the bridge of host \"a\""),
+        "{}",
+        b.output()
+    );
+    assert!(b.output().contains("world-sim is gone"), "{}", b.output());
+    assert!(
+        killed.elapsed() < Duration::from_secs(30),
+        "{:?}",
+        killed.elapsed()
+    );
+    assert!(
+        leftovers_in_domains("t-hosts-kill").is_empty(),
+        "{:?}",
+        leftovers_in_domains("t-hosts-kill")
+    );
 }

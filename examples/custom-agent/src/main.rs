@@ -15,7 +15,7 @@ use clap::Parser;
 use cli_args::AgentArgs;
 use messages::{AgentOutput, AgentState, AgentStep, Measurements};
 use scenario::Scenario;
-use wire::{AgentPorts, AgentRun, Run};
+use wire::{AgentPorts, AgentRun};
 
 /// Keeps every sensed range near `rest_length`: each neighbour pulls or pushes along the
 /// direction between the two position estimates, with gain `stiffness`. The position
