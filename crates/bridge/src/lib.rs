@@ -50,7 +50,7 @@ use wire::{
     BridgeLinkWire, BridgeStatsMsg, CmdMsg, Ipc, Plain, Run, SenseMsg, StateMsg, WireError,
 };
 use zenoh::Wait;
-use zenoh::qos::{CongestionControl, Priority};
+use zenoh::qos::CongestionControl;
 use zenoh::sample::Locality;
 
 /// How often a bridge announces its host's live nodes.
@@ -285,7 +285,6 @@ impl Net {
                 .session
                 .declare_publisher(key.clone())
                 .congestion_control(CongestionControl::Block)
-                .priority(Priority::Data)
                 .allowed_destination(Locality::Remote)
                 .wait()
                 .map_err(zenoh_error(format!("declare publisher {key}")))?;
@@ -307,7 +306,7 @@ impl Net {
 }
 
 /// Opens the Zenoh session: peer mode, TCP only, no multicast scouting (the endpoints
-/// are given).
+/// are given), the low-latency transport.
 fn open_session(endpoint: &Endpoint) -> Result<zenoh::Session, BridgeError> {
     let mut config = zenoh::Config::default();
     let mut set = |key: &str, value: String| {
@@ -317,6 +316,12 @@ fn open_session(endpoint: &Endpoint) -> Result<zenoh::Session, BridgeError> {
     };
     set("mode", "\"peer\"".to_owned())?;
     set("scouting/multicast/enabled", "false".to_owned())?;
+    // Zenoh's low-latency transport (no batching, one priority: all this bridge uses).
+    // Measured on two domains of one 2-core machine, lockstep default scenario, 10 s:
+    // one-way p99 0.39–0.51 ms against 0.73–1.30 ms with the default transport, p50
+    // 114–123 µs against 131–159 µs.
+    set("transport/unicast/lowlatency", "true".to_owned())?;
+    set("transport/unicast/qos/enabled", "false".to_owned())?;
     match endpoint {
         Endpoint::Listen(at) => set("listen/endpoints", format!("[{at:?}]"))?,
         Endpoint::Connect(to) => {
