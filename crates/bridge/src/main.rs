@@ -47,10 +47,10 @@ struct Args {
     #[arg(long)]
     no_world: bool,
     /// Wait for the other bridges on this Zenoh endpoint, e.g. tcp/0.0.0.0:7447.
-    #[arg(long, value_name = "ENDPOINT")]
+    #[arg(long, value_name = "ENDPOINT", value_parser = cli_args::zenoh_endpoint)]
     listen: Option<String>,
     /// Connect to the bridge listening at this Zenoh endpoint, e.g. tcp/10.0.0.1:7447.
-    #[arg(long, value_name = "ENDPOINT")]
+    #[arg(long, value_name = "ENDPOINT", value_parser = cli_args::zenoh_endpoint)]
     connect: Option<String>,
     #[command(flatten)]
     log: LogArgs,
@@ -101,6 +101,13 @@ fn run(args: &Args) -> Result<u8> {
     let mut agents = args.agents.clone();
     agents.sort_unstable();
     agents.dedup();
+    if let Some(bad) = agents.iter().find(|&&i| i >= n) {
+        return Err(cli_args::BadInput(format!(
+            "--agents {bad}: the scenario has {n} robots (ids 0..{})",
+            n - 1
+        ))
+        .into());
+    }
     wire::ensure_unused(run.config(), &args.run_id, Some(&format!("bridge-{host}")))?;
     let endpoint = match (&args.listen, &args.connect) {
         (Some(at), _) => bridge::Endpoint::Listen(at.clone()),

@@ -91,6 +91,19 @@ fn host_port(text: &str) -> Result<LiveAddr, String> {
     }
 }
 
+/// A bridge's Zenoh endpoint, `tcp/HOST:PORT` (the bridge carries Zenoh's TCP transport
+/// only), checked by clap (status 2) before anything starts.
+pub fn zenoh_endpoint(text: &str) -> Result<String, String> {
+    let Some(address) = text.strip_prefix("tcp/") else {
+        return Err(format!(
+            "{text:?}: not tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447; the bridge speaks Zenoh over TCP only)"
+        ));
+    };
+    host_port(address)
+        .map(|_| text.to_owned())
+        .map_err(|e| format!("{text:?}: {e}"))
+}
+
 const HOST_PORT: &str = "not HOST:PORT (e.g. 127.0.0.1:8765; port 0 picks a free one)";
 
 /// `--log-level`.

@@ -69,11 +69,16 @@ pub struct LaunchArgs {
     /// Also start `swarm-bridge` for this launch's share of the run, listening for the other
     /// hosts' bridges on this Zenoh endpoint (e.g. tcp/0.0.0.0:7447): a run across hosts
     /// (README, "Across hosts"). Needs the bridge built: `cargo build --release -p bridge`.
-    #[arg(long, value_name = "ENDPOINT", conflicts_with = "bridge_connect")]
+    #[arg(
+        long,
+        value_name = "ENDPOINT",
+        conflicts_with = "bridge_connect",
+        value_parser = cli_args::zenoh_endpoint
+    )]
     bridge_listen: Option<String>,
     /// Also start `swarm-bridge`, connecting to the bridge listening at this endpoint (e.g.
     /// tcp/10.0.0.1:7447).
-    #[arg(long, value_name = "ENDPOINT")]
+    #[arg(long, value_name = "ENDPOINT", value_parser = cli_args::zenoh_endpoint)]
     bridge_connect: Option<String>,
     #[command(flatten)]
     log: LogArgs,

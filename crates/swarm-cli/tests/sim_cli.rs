@@ -492,3 +492,33 @@ fn launch_refuses_agent_ids_the_scenario_does_not_have_and_a_world_less_launch_w
         "--no-world needs the run to join"
     );
 }
+
+#[test]
+fn launch_refuses_a_bridge_endpoint_that_is_not_tcp_host_port_and_a_bad_domain() {
+    for (flags, named) in [
+        (&["--bridge-listen", "nonsense"][..], "not tcp/HOST:PORT"),
+        (
+            &["--bridge-connect", "udp/1.2.3.4:7447"][..],
+            "not tcp/HOST:PORT",
+        ),
+        (&["--bridge-connect", "tcp/1.2.3.4"][..], "not HOST:PORT"),
+        (
+            &[
+                "--bridge-listen",
+                "tcp/0.0.0.0:1",
+                "--bridge-connect",
+                "tcp/1.2.3.4:1",
+            ][..],
+            "cannot be used with",
+        ),
+        (
+            &["--domain", "no_underscores"][..],
+            "domain \"no_underscores\"",
+        ),
+    ] {
+        let out = swarm(&[&["launch", CONFIG, "--duration", "5"][..], flags].concat());
+        assert_eq!(out.status.code(), Some(2), "{flags:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(named), "{flags:?}: {stderr}");
+    }
+}
