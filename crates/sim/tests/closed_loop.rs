@@ -83,9 +83,11 @@ fn default_scenario_meets_the_acceptance_bounds_noise_free() {
     let s = run(&[], dir.path());
     assert_rigidity_held(&s);
     // The barrier law holds the estimate at λmin + 2 instead of maximizing λ7; links come
-    // and go meanwhile (two gained, one lost to the lamp and regained).
+    // and go meanwhile: from the minimally rigid 12 of the start the three diagonals are
+    // gained, one is lost to the lamp and regained, two go out of range. The edge count
+    // varies by at least 3, as the smooth-motion issue asks.
     assert!(
-        s.edge_gains >= 2 && s.edges_max - s.edges_min >= 2,
+        s.edge_gains >= 2 && s.edges_max - s.edges_min >= 3,
         "links gained {}, edges {}..{}",
         s.edge_gains,
         s.edges_min,
@@ -321,6 +323,9 @@ fn paper_estimator_holds_rigidity_with_its_own_gains_and_step() {
             "rates.physics_hz=5000",
             "controller.warmup=10",
             "potential.gain=20",
+            // Its estimate errs more: a wider margin above λmin (with 2, λ7 dipped to
+            // 6.90 for 0.7 s at t ≈ 46 s, where the team gains its last diagonal).
+            "controller.barrier_margin=2.5",
         ],
         dir.path(),
     );
