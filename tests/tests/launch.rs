@@ -386,13 +386,15 @@ fn realtime_a_stalled_agents_robot_is_held_at_hover_until_it_resumes() {
     let mut launch = Launch::start(
         "t-rt-stall",
         &out,
-        &["--mode", "realtime", "--duration", "8"],
+        &["--mode", "realtime", "--duration", "10"],
     );
     let (_, agents) = launch.pids();
     launch
         .wait_line("launch: run", Duration::from_secs(30))
         .unwrap();
-    thread::sleep(Duration::from_millis(2500));
+    // Past t ≈ 4.3 s, when the team holds 14 links: before, on the start's minimally
+    // rigid 12 or 13, the five others without robot 3's broadcasts are not rigid.
+    thread::sleep(Duration::from_millis(5500));
     let victim = agents[3];
     signal(victim, "-STOP");
     thread::sleep(Duration::from_millis(1000));
@@ -462,11 +464,13 @@ fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
     let _guard = serial();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("scripted");
-    let fault = r#"faults=[{kind="kill", agent=3, at=3.0}, {kind="restart", agent=3, at=5.0}]"#;
+    // After t ≈ 4.3 s, when the team holds 14 links: a kill before, on the start's
+    // minimally rigid 12, leaves five robots that are not rigid.
+    let fault = r#"faults=[{kind="kill", agent=3, at=5.0}, {kind="restart", agent=3, at=7.0}]"#;
     let mut launch = Launch::start(
         "t-scripted-kill",
         &out,
-        &["--duration", "8", "--set", fault],
+        &["--duration", "10", "--set", fault],
     );
     let (_, agents) = launch.pids();
     let status = launch.wait(Duration::from_secs(120));
@@ -481,7 +485,7 @@ fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
     assert_eq!(launch.summary()["failures"], serde_json::json!([]));
 
     let single = dir.path().join("single");
-    let summary = run_in_process(&["duration=8", fault], &single);
+    let summary = run_in_process(&["duration=10", fault], &single);
     assert!(summary.failures.is_empty(), "{:?}", summary.failures);
     assert_eq!(summary.recoveries.len(), 1, "{:?}", summary.recoveries);
     assert_same_files(
@@ -491,12 +495,38 @@ fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
         "scripted kill and restart",
     );
     let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
-    assert!(events.contains("3.000000,agent died,3,"), "{events}");
-    assert!(events.contains("5.000000,agent rejoined,3,"), "{events}");
+    assert!(events.contains("5.000000,agent died,3,"), "{events}");
+    assert!(events.contains("7.000000,agent rejoined,3,"), "{events}");
     assert!(
         events.contains(",team count,3,6 alive: 0 1 2 3 4 5"),
         "{events}"
     );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+/// The same script in realtime: world-sim goes on ticking (and serving the dead agent's
+/// id) until it notices the death, while the launcher has started the new process; that
+/// process leaves those measurements to the dead one, says "ready" and is admitted at the
+/// scripted time, so it rejoins and gets the run's end like every other agent.
+#[test]
+fn a_scripted_restart_in_realtime_rejoins_and_ends_with_the_run() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("scripted-rt");
+    let fault = r#"faults=[{kind="kill", agent=3, at=5.0}, {kind="restart", agent=3, at=7.0}]"#;
+    let mut launch = Launch::start(
+        "t-scripted-rt",
+        &out,
+        &["--mode", "realtime", "--duration", "9", "--set", fault],
+    );
+    let status = launch.wait(Duration::from_secs(120));
+    assert_eq!(status.code(), Some(0), "{}", launch.output());
+    let output = launch.output();
+    assert!(output.contains("agent 3 restarted (pid"), "{output}");
+    assert!(!output.contains("world-sim is gone"), "{output}");
+    let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
+    assert!(events.contains(",agent died,3,"), "{events}");
+    assert!(events.contains("7.000000,agent rejoined,3,"), "{events}");
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 

@@ -41,7 +41,7 @@ fn close(actual: f64, expected: f64) {
 
 /// n = 6, dt = 1 ms, D = 6 m: γ = k_P = 1.4/(7·1 ms) = 200, k_I = 80, k1 = 150, k3 = 300,
 /// k_pos = 0.57/((2·36·5 + 20)·1 ms) = 1.5, k_anc = 30 — the default's hand-tuned set —
-/// and k2 = 0.75/(λmax·dt) with the start's λmax = 72.891 (`swarm check`; weights
+/// and k2 = 0.75/(λmax·dt) with the start's λmax = 72.697 (`swarm check`; weights
 /// without obstacles).
 #[test]
 fn derived_gains_follow_the_rules_and_meet_the_default_set() {
@@ -55,7 +55,7 @@ fn derived_gains_follow_the_rules_and_meet_the_default_set() {
     close(s.estimator.position_gain, 1.5);
     close(s.estimator.anchor_gain, 30.0);
     let k2 = s.estimator.projected.k2;
-    assert!((k2 - 0.75 / (72.891 * 1e-3)).abs() < 1e-3, "k2 = {k2}");
+    assert!((k2 - 0.75 / (72.697 * 1e-3)).abs() < 1e-3, "k2 = {k2}");
     // The paper's table is not derived: the config's stays.
     assert_eq!(
         (
@@ -74,7 +74,7 @@ fn derived_gains_follow_the_agent_rate() {
     close(s.consensus.gamma, 40.0);
     close(s.estimator.projected.k1, 30.0);
     close(s.estimator.position_gain, 0.3);
-    assert!((s.estimator.projected.k2 - 0.75 / (72.891 * 5e-3)).abs() < 1e-3);
+    assert!((s.estimator.projected.k2 - 0.75 / (72.697 * 5e-3)).abs() < 1e-3);
 }
 
 #[test]

@@ -193,20 +193,41 @@ pub fn serve(
     // restart): its boot states will not come, so "ready" goes out at once and world-sim
     // admits it at its next tick (or a scripted restart's), saying so in the first
     // measurements.
+    // A restart joins a run under way: its first measurements are those world-sim flags
+    // as a rejoin. Any other is left out: world-sim may still be serving the id's dead
+    // process for a tick or two (it notices the death within its liveness period), and a
+    // new process that took those as its own would step in the run without ever being
+    // admitted.
+    // Decided before the first "ready": once it is out, the others may start stepping at
+    // the run's start (world-sim starts when every agent is ready), which is no rejoin.
+    let mut joining = false;
+    let mut said_ready = false;
     let first = loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(AgentExit::Stopped);
         }
         ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK))?;
         session.drain_states()?;
-        let under_way = session
-            .others()
-            .any(|h| h.latest().is_some_and(|s| s.tick >= 0));
-        if under_way || session.others().all(|h| h.at(BOOT_TICK).is_some()) {
+        joining |= !said_ready
+            && session
+                .others()
+                .any(|h| h.latest().is_some_and(|s| s.tick >= 0));
+        if joining || said_ready || session.others().all(|h| h.at(BOOT_TICK).is_some()) {
             ports.send_command(CmdMsg::ready(ports.id, run.mode, run.config_hash))?;
+            said_ready = true;
         }
         wait(&ports.wake, Duration::from_millis(50))?;
-        if let Some(msg) = session.next_sense()? {
+        let mut first = None;
+        // World-sim sends the first measurements only after this agent's "ready": any
+        // before it are the dead process's.
+        while let Some(msg) = session.next_sense()? {
+            let own = said_ready && (!joining || msg.rejoin == 1);
+            if own || msg.end_reason().is_some() {
+                first = Some(msg);
+                break;
+            }
+        }
+        if let Some(msg) = first {
             break msg;
         }
         session.check_world()?;
