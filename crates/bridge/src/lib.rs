@@ -158,31 +158,6 @@ struct Presence {
     bye: bool,
 }
 
-/// What a receiving bridge counted of one sender ([`BridgeLinkWire`]).
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-pub struct LinkStats {
-    pub from: String,
-    pub to: String,
-    pub messages: u64,
-    pub lost: u64,
-    pub latency_p50_us: f64,
-    pub latency_p99_us: f64,
-    pub latency_max_us: f64,
-}
-
-impl LinkStats {
-    fn to_wire(&self) -> BridgeLinkWire {
-        BridgeLinkWire {
-            messages: self.messages,
-            lost: self.lost,
-            latency_p50_us: self.latency_p50_us,
-            latency_p99_us: self.latency_p99_us,
-            latency_max_us: self.latency_max_us,
-            ..BridgeLinkWire::new(&self.from, &self.to)
-        }
-    }
-}
-
 /// Latency histogram bins: logarithmic, [`BIN_RATIO`] apart from 1 µs up (≈ 2 % resolution;
 /// the last bin holds everything beyond ~50 s), so that percentiles of a long run cost
 /// nothing to keep.
@@ -247,15 +222,14 @@ impl Inbound {
         self.latency_max_us
     }
 
-    fn stats(&self, from: &str, to: &str) -> LinkStats {
-        LinkStats {
-            from: from.to_owned(),
-            to: to.to_owned(),
+    fn stats(&self, from: &str, to: &str) -> BridgeLinkWire {
+        BridgeLinkWire {
             messages: self.messages,
             lost: self.lost,
             latency_p50_us: self.quantile_us(0.5),
             latency_p99_us: self.quantile_us(0.99),
             latency_max_us: self.latency_max_us,
+            ..BridgeLinkWire::new(from, to)
         }
     }
 }
@@ -356,7 +330,7 @@ struct Shared {
     /// World-sim was seen alive (here or on a remote host).
     world_seen: AtomicBool,
     /// Per link direction: what this host's bridge and the remote ones counted.
-    links: Mutex<BTreeMap<(String, String), LinkStats>>,
+    links: Mutex<BTreeMap<(String, String), BridgeLinkWire>>,
 }
 
 /// Runs the bridge until the run ends, `stop` is raised, or a remote bridge is lost.
@@ -593,8 +567,8 @@ fn send(options: &BridgeOptions, net: &Net, shared: &Shared) -> Result<BridgeEnd
             announce(net, &announced, false)?;
             if let Some(stats) = &ports.stats {
                 let links = shared.links.lock().expect("not poisoned");
-                let wire: Vec<BridgeLinkWire> = links.values().map(LinkStats::to_wire).collect();
-                let _ = stats.send_copy(BridgeStatsMsg::new(&wire));
+                let links: Vec<BridgeLinkWire> = links.values().copied().collect();
+                let _ = stats.send_copy(BridgeStatsMsg::new(&links));
             }
             let world_alive = announced.contains("world-sim")
                 || shared
@@ -788,10 +762,10 @@ fn receive_loop(
                         }
                     }
                     "stats" => {
-                        if let Ok(stats) = serde_json::from_slice::<Vec<LinkStats>>(body) {
+                        if let Some(stats) = BridgeStatsMsg::from_bytes(body) {
                             let mut links = shared.links.lock().expect("not poisoned");
-                            for link in stats.into_iter().filter(|l| l.to == host) {
-                                links.insert((link.from.clone(), link.to.clone()), link);
+                            for link in stats.links().iter().filter(|l| l.to_name() == host) {
+                                links.insert((link.from_name(), link.to_name()), *link);
                             }
                         }
                     }
@@ -849,19 +823,19 @@ fn receive_loop(
         }
         if last_stats.elapsed() >= HEARTBEAT {
             last_stats = Instant::now();
-            let stats: Vec<LinkStats> = inbound
+            let stats: Vec<BridgeLinkWire> = inbound
                 .iter()
                 .filter_map(|(tag, counts)| Some(counts.stats(names.get(tag)?, &options.host)))
                 .collect();
             {
                 let mut links = shared.links.lock().expect("not poisoned");
                 for link in &stats {
-                    links.insert((link.from.clone(), link.to.clone()), link.clone());
+                    links.insert((link.from_name(), link.to_name()), *link);
                 }
             }
             net.put(
                 &format!("bridge/{}/stats", options.host),
-                &serde_json::to_vec(&stats).expect("serializable"),
+                BridgeStatsMsg::new(&stats).as_bytes(),
             )?;
         }
     }
