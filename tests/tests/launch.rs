@@ -1532,3 +1532,27 @@ fn a_killed_bridge_ends_the_run_on_both_hosts_with_its_reason() {
         leftovers_in_domains("t-hosts-kill")
     );
 }
+
+/// Half a team and no other launcher (or a bridge whose other side never comes): world-sim
+/// gives up after --startup-timeout and names the agents that never appeared.
+#[test]
+fn a_run_missing_agents_names_them_when_its_startup_times_out() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("half");
+    let mut launch = Launch::start(
+        "t-half",
+        &out,
+        &["--duration", "5", "--agents", "0,1,2", "--startup-timeout", "2"],
+    );
+    let status = launch.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(1), "{}", launch.output());
+    assert!(
+        launch
+            .output()
+            .contains("[3, 4, 5] never appeared (no boot state)"),
+        "{}",
+        launch.output()
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}

@@ -320,12 +320,33 @@ impl IpcTeam {
                 return Ok(());
             }
             if Instant::now() > deadline {
-                let missing: Vec<usize> = (0..self.links.len())
-                    .filter(|&i| self.links[i].ready.is_none())
+                let unseen: Vec<usize> = (0..self.links.len())
+                    .filter(|&i| self.links[i].latest.is_none())
                     .collect();
+                let waiting: Vec<usize> = (0..self.links.len())
+                    .filter(|&i| self.links[i].latest.is_some() && self.links[i].ready.is_none())
+                    .collect();
+                // A run across hosts: the others' processes come through a bridge.
+                let bridged = wire::list_nodes(self.run.config())?
+                    .iter()
+                    .any(|n| n.alive && n.name.starts_with("bridge-"));
                 self.shutdown(BOOT_TICK);
                 self.wait_for_agents_to_leave(Duration::from_secs(2));
-                bail!("agents {missing:?} did not boot within {timeout:?}");
+                let mut reason = format!("agents did not boot within {timeout:?}:");
+                if !unseen.is_empty() {
+                    reason += &format!(" {unseen:?} never appeared (no boot state");
+                    if bridged {
+                        reason += "; is the bridge on their host up and connected?";
+                    }
+                    reason += ")";
+                }
+                if !waiting.is_empty() {
+                    reason += &format!(
+                        "{} {waiting:?} started but wait for every other agent's boot state",
+                        if unseen.is_empty() { "" } else { ";" }
+                    );
+                }
+                bail!("{reason}");
             }
             wire::wait(&self.ports.listener, Duration::from_millis(100))?;
         }
