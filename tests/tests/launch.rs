@@ -1543,7 +1543,14 @@ fn a_run_missing_agents_names_them_when_its_startup_times_out() {
     let mut launch = Launch::start(
         "t-half",
         &out,
-        &["--duration", "5", "--agents", "0,1,2", "--startup-timeout", "2"],
+        &[
+            "--duration",
+            "5",
+            "--agents",
+            "0,1,2",
+            "--startup-timeout",
+            "2",
+        ],
     );
     let status = launch.wait(Duration::from_secs(60));
     assert_eq!(status.code(), Some(1), "{}", launch.output());
