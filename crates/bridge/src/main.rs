@@ -98,16 +98,7 @@ fn run(args: &Args) -> Result<u8> {
         .clone()
         .or_else(|| args.domain.clone())
         .unwrap_or_else(hostname);
-    let mut agents = args.agents.clone();
-    agents.sort_unstable();
-    agents.dedup();
-    if let Some(bad) = agents.iter().find(|&&i| i >= n) {
-        return Err(cli_args::BadInput(format!(
-            "--agents {bad}: the scenario has {n} robots (ids 0..{})",
-            n - 1
-        ))
-        .into());
-    }
+    let agents = cli_args::agent_ids(&args.agents, n)?;
     wire::ensure_unused(run.config(), &args.run_id, Some(&format!("bridge-{host}")))?;
     let endpoint = match (&args.listen, &args.connect) {
         (Some(at), _) => bridge::Endpoint::Listen(at.clone()),

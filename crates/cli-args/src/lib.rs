@@ -279,6 +279,21 @@ pub fn exit(name: &str, result: anyhow::Result<u8>) -> ExitCode {
     }
 }
 
+/// The robots of an `--agents IDS` list, sorted, each once; an id a team of `n` does not
+/// have is refused by name.
+pub fn agent_ids(list: &[usize], n: usize) -> Result<Vec<usize>, BadInput> {
+    let mut ids = list.to_vec();
+    ids.sort_unstable();
+    ids.dedup();
+    match ids.iter().find(|&&i| i >= n) {
+        Some(bad) => Err(BadInput(format!(
+            "--agents {bad}: the scenario has {n} robots (ids 0..{})",
+            n.saturating_sub(1)
+        ))),
+        None => Ok(ids),
+    }
+}
+
 /// The flags of an agent process (the built-in `agent` and any custom one), so that
 /// `swarm launch` can start either.
 #[derive(Args, Debug, Clone)]

@@ -150,19 +150,7 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
     let n = scenario.n();
     let ids = match &args.agents {
         None => (0..n).collect::<Vec<usize>>(),
-        Some(list) => {
-            let mut ids = list.clone();
-            ids.sort_unstable();
-            ids.dedup();
-            if let Some(bad) = ids.iter().find(|&&i| i >= n) {
-                return Err(cli_args::BadInput(format!(
-                    "--agents {bad}: the scenario has {n} robots (ids 0..{})",
-                    n - 1
-                ))
-                .into());
-            }
-            ids
-        }
+        Some(list) => cli_args::agent_ids(list, n)?,
     };
     if args.no_world && ids.is_empty() {
         return Err(cli_args::BadInput("--no-world with no --agents starts nothing".into()).into());
