@@ -85,6 +85,9 @@ pub enum BridgeError {
     RemoteLost { host: String },
     #[error("{0}")]
     Input(String),
+    /// The bridge's receiving thread could not start, or panicked.
+    #[error("{0}")]
+    Thread(String),
 }
 
 impl BridgeError {
@@ -383,13 +386,13 @@ pub fn serve(options: &BridgeOptions, stop: Arc<AtomicBool>) -> Result<BridgeEnd
         std::thread::Builder::new()
             .name("bridge-in".to_owned())
             .spawn(move || receive(&options, &net, &shared, &subscriber))
-            .map_err(|e| BridgeError::Input(format!("start the receiving thread: {e}")))?
+            .map_err(|e| BridgeError::Thread(format!("start the receiving thread: {e}")))?
     };
     let sent = send(options, &net, &shared);
     // Whatever ended the sending side ends the receiving one.
     shared.stop.store(true, Ordering::Relaxed);
     let received = inbound.join().unwrap_or_else(|_| {
-        Err(BridgeError::Input(
+        Err(BridgeError::Thread(
             "the receiving thread panicked".to_owned(),
         ))
     });
