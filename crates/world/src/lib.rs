@@ -2,6 +2,7 @@
 //! a reference point that integrates the agent's velocity command (eq. 3); sensing is
 //! computed from the real quadrotor positions.
 
+mod closest;
 mod events;
 mod obstacles;
 mod quadrotor;

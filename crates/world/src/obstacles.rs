@@ -6,12 +6,33 @@ use rigidity::Vec3;
 use rigidity::weights::{Obstacles, PointClearance, SegmentClearance};
 use scenario::WorldConfig;
 
+use crate::closest::{self, Closest};
+
 struct Obstacle {
     /// Its config path, e.g. `world.cylinders[2]`.
     name: String,
     pose: Isometry3<f64>,
     shape: Box<dyn Shape>,
     aabb: Aabb,
+    form: Form,
+}
+
+/// The shape's parameters for the closed-form segment queries ([`crate::closest`]).
+#[derive(Clone, Copy)]
+enum Form {
+    Box {
+        center: Vec3,
+        half_extents: Vec3,
+    },
+    UprightCylinder {
+        axis: (f64, f64),
+        radius: f64,
+        heights: (f64, f64),
+    },
+    Ball {
+        center: Vec3,
+        radius: f64,
+    },
 }
 
 /// The static obstacles of a world (boxes, vertical cylinders, spheres), answering the
@@ -62,13 +83,14 @@ impl ObstacleMap {
     /// minimum of `config.clearance_blend` widens it by [`BLEND_REACH`]·δ.
     pub fn new(config: &WorldConfig, reach: f64) -> Self {
         let mut obstacles = Vec::new();
-        let mut push = |name: String, pose: Isometry3<f64>, shape: Box<dyn Shape>| {
+        let mut push = |name: String, pose: Isometry3<f64>, shape: Box<dyn Shape>, form| {
             let aabb = shape.compute_aabb(&pose);
             obstacles.push(Obstacle {
                 name,
                 pose,
                 shape,
                 aabb,
+                form,
             });
         };
         for (k, b) in config.boxes.iter().enumerate() {
@@ -76,6 +98,10 @@ impl ObstacleMap {
                 format!("world.boxes[{k}]"),
                 Isometry3::translation(b.center[0], b.center[1], b.center[2]),
                 Box::new(Cuboid::new(Vector3::from(b.half_extents))),
+                Form::Box {
+                    center: Vec3::from(b.center),
+                    half_extents: Vec3::from(b.half_extents),
+                },
             );
         }
         for (k, c) in config.cylinders.iter().enumerate() {
@@ -87,6 +113,11 @@ impl ObstacleMap {
                 format!("world.cylinders[{k}]"),
                 Isometry3::from_parts(centre, rotation),
                 Box::new(Cylinder::new(0.5 * (c.z_max - c.z_min), c.radius)),
+                Form::UprightCylinder {
+                    axis: (c.center[0], c.center[1]),
+                    radius: c.radius,
+                    heights: (c.z_min, c.z_max),
+                },
             );
         }
         for (k, s) in config.spheres.iter().enumerate() {
@@ -94,6 +125,10 @@ impl ObstacleMap {
                 format!("world.spheres[{k}]"),
                 Isometry3::translation(s.center[0], s.center[1], s.center[2]),
                 Box::new(Ball::new(s.radius)),
+                Form::Ball {
+                    center: Vec3::from(s.center),
+                    radius: s.radius,
+                },
             );
         }
         Self {
@@ -150,6 +185,51 @@ impl ObstacleMap {
     }
 }
 
+impl Obstacle {
+    /// In closed form where [`crate::closest`] has one, else by parry's GJK.
+    /// `None` when GJK finds them disjoint beyond its margin (which is infinite here).
+    fn closest_to_segment(&self, a: &Vec3, b: &Vec3) -> Option<Closest> {
+        let exact = match self.form {
+            Form::Box {
+                center,
+                half_extents,
+            } => Some(closest::segment_box(a, b, &center, &half_extents)),
+            Form::UprightCylinder {
+                axis,
+                radius,
+                heights,
+            } => closest::segment_upright_cylinder(a, b, axis, radius, heights),
+            Form::Ball { center, radius } => Some(closest::segment_ball(a, b, &center, radius)),
+        };
+        exact.or_else(|| self.closest_to_segment_by_gjk(a, b))
+    }
+
+    fn closest_to_segment_by_gjk(&self, a: &Vec3, b: &Vec3) -> Option<Closest> {
+        let segment = Segment::new(Point3::from(*a), Point3::from(*b));
+        let closest = query::closest_points(
+            &Isometry3::identity(),
+            &segment,
+            &self.pose,
+            self.shape.as_ref(),
+            f64::MAX,
+        )
+        .expect("convex shapes are supported");
+        match closest {
+            ClosestPoints::WithinMargin(on_segment, on_solid) => {
+                let ab = b - a;
+                let t = ((on_segment.coords - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                Some(Closest::Apart {
+                    t,
+                    on_segment: on_segment.coords,
+                    on_solid: on_solid.coords,
+                })
+            }
+            ClosestPoints::Intersecting => Some(Closest::Meets),
+            ClosestPoints::Disjoint => None,
+        }
+    }
+}
+
 impl Obstacles for ObstacleMap {
     fn nearest_name(&self, point: &Vec3) -> Option<String> {
         let features = self.point_features(point);
@@ -172,26 +252,23 @@ impl Obstacles for ObstacleMap {
     }
 
     fn segment_clearance(&self, a: &Vec3, b: &Vec3) -> Option<SegmentClearance> {
-        let segment = Segment::new(Point3::from(*a), Point3::from(*b));
-        let identity = Isometry3::identity();
-        let ab = b - a;
         let mut features: Vec<(f64, [Vec3; 2])> = Vec::new();
         for o in self.near(&a.inf(b), &a.sup(b)) {
-            let closest =
-                query::closest_points(&identity, &segment, &o.pose, o.shape.as_ref(), f64::MAX)
-                    .expect("convex shapes are supported");
-            match closest {
-                ClosestPoints::Intersecting => features.push((0.0, [Vec3::zeros(); 2])),
-                ClosestPoints::WithinMargin(on_segment, on_obstacle) => {
-                    let offset = on_segment - on_obstacle;
+            match o.closest_to_segment(a, b) {
+                None => {}
+                Some(Closest::Meets) => features.push((0.0, [Vec3::zeros(); 2])),
+                Some(Closest::Apart {
+                    t,
+                    on_segment,
+                    on_solid,
+                }) => {
+                    let offset = on_segment - on_solid;
                     let distance = offset.norm();
                     let unit = offset / distance;
                     // Envelope theorem: the closest point moves with the end points in
                     // proportion to its barycentric position along the segment.
-                    let t = ((on_segment.coords - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
                     features.push((distance, [(1.0 - t) * unit, t * unit]));
                 }
-                ClosestPoints::Disjoint => {}
             }
         }
         smooth_min(&features, self.blend).map(|(distance, [gradient_a, gradient_b])| {
@@ -201,5 +278,171 @@ impl Obstacles for ObstacleMap {
                 gradient_b,
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The closed forms against parry's GJK, which they replace, on random segments about
+    //! every shape: segments that pass by, graze, enter, lie inside, are axis-parallel or
+    //! have no length.
+
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use scenario::{BoxObstacle, CylinderObstacle, SphereObstacle};
+
+    use super::*;
+
+    fn shapes() -> ObstacleMap {
+        let config = WorldConfig {
+            boxes: vec![BoxObstacle {
+                center: [1.0, -2.0, 3.0],
+                half_extents: [0.3, 1.5, 0.8],
+            }],
+            cylinders: vec![CylinderObstacle {
+                center: [-1.0, 2.0],
+                radius: 0.4,
+                z_min: 0.0,
+                z_max: 6.0,
+            }],
+            spheres: vec![SphereObstacle {
+                center: [0.5, 0.5, 2.5],
+                radius: 0.7,
+            }],
+            ..WorldConfig::default()
+        };
+        ObstacleMap::new(&config, 100.0)
+    }
+
+    fn random_point(rng: &mut StdRng, around: &Vec3, spread: f64) -> Vec3 {
+        around + Vec3::from_fn(|_, _| rng.random_range(-spread..spread))
+    }
+
+    #[test]
+    fn closed_forms_equal_gjk_on_random_segments() {
+        let map = shapes();
+        let mut rng = StdRng::seed_from_u64(7);
+        let mut compared = [0usize; 3];
+        let mut met = [0usize; 3];
+        for (k, obstacle) in map.obstacles.iter().enumerate() {
+            let centre = Vec3::from(obstacle.aabb.center().coords);
+            for case in 0..20_000 {
+                let a = random_point(&mut rng, &centre, 3.0);
+                let mut b = match case % 4 {
+                    // No length, then axis-parallel, then general.
+                    0 if case % 40 == 0 => a,
+                    1 => {
+                        let mut b = a;
+                        b[case % 3] += rng.random_range(-5.0..5.0);
+                        b
+                    }
+                    _ => random_point(&mut rng, &centre, 3.0),
+                };
+                if case % 4 == 2 {
+                    // Through the middle height: the cylinder's closed form applies.
+                    b.z = a.z;
+                }
+                if let Form::UprightCylinder { heights, .. } = obstacle.form
+                    && (a.z.min(b.z) < heights.0 || a.z.max(b.z) > heights.1)
+                {
+                    // GJK's own case (the next test).
+                    continue;
+                }
+                let Some(exact) = obstacle.closest_to_segment(&a, &b) else {
+                    panic!("{}: no answer", obstacle.name);
+                };
+                let gjk = obstacle.closest_to_segment_by_gjk(&a, &b).unwrap();
+                compared[k] += 1;
+                match (exact, gjk) {
+                    (Closest::Meets, Closest::Meets) => met[k] += 1,
+                    (
+                        Closest::Apart {
+                            t,
+                            on_segment,
+                            on_solid,
+                        },
+                        Closest::Apart {
+                            on_segment: on_segment_gjk,
+                            on_solid: on_solid_gjk,
+                            ..
+                        },
+                    ) => {
+                        let distance = (on_segment - on_solid).norm();
+                        let distance_gjk = (on_segment_gjk - on_solid_gjk).norm();
+                        // GJK converges on a curved surface to ~1e-7 m only.
+                        assert!(
+                            (distance - distance_gjk).abs() < 1e-6,
+                            "{} {a:?} {b:?}: {distance} against GJK's {distance_gjk}",
+                            obstacle.name
+                        );
+                        // The closest points are unique unless the segment runs parallel to
+                        // a face, so rather than GJK's points: ours are a closest pair.
+                        let projection = obstacle.shape.project_point(
+                            &obstacle.pose,
+                            &Point3::from(on_segment),
+                            true,
+                        );
+                        assert!(
+                            (projection.point.coords - on_solid).norm() < 1e-9
+                                && (a + t * (b - a) - on_segment).norm() < 1e-9
+                                && (0.0..=1.0).contains(&t),
+                            "{} {a:?} {b:?}: {exact:?}, projection {projection:?}",
+                            obstacle.name
+                        );
+                    }
+                    // GJK stops within its tolerance of contact.
+                    (
+                        Closest::Meets,
+                        Closest::Apart {
+                            on_segment,
+                            on_solid,
+                            ..
+                        },
+                    )
+                    | (
+                        Closest::Apart {
+                            on_segment,
+                            on_solid,
+                            ..
+                        },
+                        Closest::Meets,
+                    ) => {
+                        assert!(
+                            (on_segment - on_solid).norm() < 1e-6,
+                            "{} {a:?} {b:?}: {exact:?} against {gjk:?}",
+                            obstacle.name
+                        );
+                    }
+                }
+            }
+        }
+        // Every shape saw both outcomes often enough to mean something.
+        for k in 0..3 {
+            assert!(
+                met[k] > 500 && compared[k] - met[k] > 5_000,
+                "{compared:?} {met:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_segment_leaving_a_cylinders_height_is_left_to_gjk() {
+        let map = shapes();
+        let cylinder = &map.obstacles[1];
+        let (a, b) = (Vec3::new(-1.0, 3.0, 5.0), Vec3::new(-1.0, 2.0, 7.0));
+        assert_eq!(
+            closest::segment_upright_cylinder(&a, &b, (-1.0, 2.0), 0.4, (0.0, 6.0)),
+            None
+        );
+        // Above the cap: the distance is vertical, 1 m.
+        let Some(Closest::Apart {
+            on_segment,
+            on_solid,
+            ..
+        }) = cylinder.closest_to_segment(&Vec3::new(-1.2, 2.0, 7.0), &Vec3::new(-0.8, 2.0, 7.0))
+        else {
+            panic!("apart");
+        };
+        assert!(((on_segment - on_solid).norm() - 1.0).abs() < 1e-9);
     }
 }
