@@ -9,7 +9,10 @@ use crate::controller::{
     NORM_FLOOR, TeamSums, collision_factor, command, controlled_level, edge_weight,
     eigenvalue_gradient, lambda7_gradient,
 };
-use crate::eigen::{eigenvector_rate, eigenvector8_rate, lambda7_hat, lambda8_hat, u2_bar, v2_bar};
+use crate::eigen::{
+    Averages, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_hat, lambda8_hat, u2_bar,
+    v2_bar,
+};
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard};
 use crate::neighbours::sensed_neighbours;
@@ -179,7 +182,7 @@ impl Agent {
         // the team size (a runtime may hand every agent's state); one that is not finite,
         // not of this team or not yet joined is not used.
         let n = self.config.n;
-        let mut sensed = vec![false; n];
+        let mut sensed = [false; messages::MAX_TEAM];
         for link in clean.links.iter().chain(&measurements.links) {
             sensed[link.partner] = link.partner != self.config.id;
         }
@@ -261,12 +264,16 @@ impl Agent {
             .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
             .collect();
         let z = &own.consensus_z;
+        let averages = Averages {
+            z,
+            gram: gram_factor(cfg.mode, z),
+        };
         let v_rate = eigenvector_rate(
             cfg,
             n_live,
             &own.position,
             &own.eigenvector,
-            z,
+            &averages,
             &neighbours,
             &weights,
         );
@@ -295,7 +302,7 @@ impl Agent {
             n_live,
             &own.position,
             (&own.eigenvector, &own.eigenvector8),
-            z,
+            &averages,
             &neighbours,
             &weights,
         );

@@ -2,7 +2,7 @@
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
 use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};
-use nalgebra::{Matrix3, Matrix6, Vector6};
+use nalgebra::{Cholesky, Const, Matrix3, Matrix6, Vector6};
 use rigidity::null_space_block;
 use scenario::{EigenGains, EstimatorMode};
 
@@ -41,12 +41,13 @@ pub(crate) fn eigenvector_rate(
     n_live: usize,
     position: &Vec3,
     eigenvector: &Vec3,
-    z: &[f64; CHANNELS],
+    averages: &Averages,
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
+    let (z, gram) = (averages.z, averages.gram.as_ref());
     let g = cfg.gains;
-    -g.k1 * null_space_projection(cfg, n_live, position, z, 0)
+    -g.k1 * null_space_projection(cfg, n_live, position, z, gram, 0)
         - g.k2 * rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector)
         - g.k3 * (v2_bar(z) - 1.0) * eigenvector
 }
@@ -60,10 +61,11 @@ pub(crate) fn eigenvector8_rate(
     n_live: usize,
     position: &Vec3,
     own: (&Vec3, &Vec3),
-    z: &[f64; CHANNELS],
+    averages: &Averages,
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
+    let (z, gram) = (averages.z, averages.gram.as_ref());
     let (eigenvector, eigenvector8) = own;
     let g = cfg.gains;
     let v_sq = 3.0 * v2_bar(z);
@@ -72,7 +74,7 @@ pub(crate) fn eigenvector8_rate(
     } else {
         Vec3::zeros()
     };
-    -g.k1 * (null_space_projection(cfg, n_live, position, z, U_NULL_SPACE) + deflation)
+    -g.k1 * (null_space_projection(cfg, n_live, position, z, gram, U_NULL_SPACE) + deflation)
         - g.k2 * rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8)
         - g.k3 * (u2_bar(z) - 1.0) * eigenvector8
 }
@@ -88,15 +90,29 @@ fn null_space_projection(
     n_live: usize,
     position: &Vec3,
     z: &[f64; CHANNELS],
+    gram: Option<&Gram>,
     first: usize,
 ) -> Vec3 {
     let averages = Vector6::from_column_slice(&z[first..first + 6]);
     let block = null_space_block(position);
     match cfg.mode {
         EstimatorMode::Paper => n_live as f64 * (block * averages),
-        EstimatorMode::Projected | EstimatorMode::Oracle => block * gram_solve(z, &averages),
+        EstimatorMode::Projected | EstimatorMode::Oracle => {
+            gram.map_or(Vec3::zeros(), |gram| block * gram.solve(&averages))
+        }
     }
 }
+
+/// What both eigenvector estimators of a step read from the consensus: the channels and
+/// the factor of their Gram estimate ([`gram_factor`]), factored once per step.
+pub(crate) struct Averages<'a> {
+    pub z: &'a [f64; CHANNELS],
+    pub gram: Option<Gram>,
+}
+
+/// The Cholesky factor of the consensus estimate of `TᵀT/n`, shared by both eigenvector
+/// estimators of a step.
+pub(crate) type Gram = Cholesky<f64, Const<6>>;
 
 /// `(𝓡̂ x)_i = Σ_j W_ij d_ij d_ijᵀ (x_i − x_j)` for the eigenvector block `pick` selects.
 fn rigidity_product(
@@ -112,9 +128,13 @@ fn rigidity_product(
         .sum()
 }
 
-/// `(TᵀT/n)⁻¹ a` with the Gram matrix built from the consensus averages of `p̂` and its
-/// second moments: `[[I, A(p̄)], [A(p̄)ᵀ, avg(AᵀA)]]`.
-fn gram_solve(z: &[f64; CHANNELS], a: &Vector6<f64>) -> Vector6<f64> {
+/// The factor of `TᵀT/n` that the projected estimator inverts, the Gram matrix built from
+/// the consensus averages of `p̂` and its second moments: `[[I, A(p̄)], [A(p̄)ᵀ, avg(AᵀA)]]`.
+/// `None` while it is too ill-conditioned to invert: the projection is then left out.
+pub(crate) fn gram_factor(mode: EstimatorMode, z: &[f64; CHANNELS]) -> Option<Gram> {
+    if mode == EstimatorMode::Paper {
+        return None;
+    }
     let p = POSITION;
     let (px, py, pz) = (z[p], z[p + 1], z[p + 2]);
     let (xx, yy, zz, xy, xz, yz) = (z[p + 3], z[p + 4], z[p + 5], z[p + 6], z[p + 7], z[p + 8]);
@@ -140,16 +160,9 @@ fn gram_solve(z: &[f64; CHANNELS], a: &Vector6<f64>) -> Vector6<f64> {
     // unscaled TTᵀ direction instead would have gain k1·μmax/n, far too stiff for the
     // step. The true Gram's conditioning is far above the threshold (μmin/μmax ≈ 0.02
     // for the octahedron), and consensus reaches it within a few time constants 1/γ.
-    match gram.cholesky() {
-        Some(c) => {
-            let pivots = c.l_dirty().diagonal();
-            let (lo, hi) = (pivots.min(), pivots.max());
-            if lo * lo > GRAM_MIN_CONDITION * hi * hi {
-                c.solve(a)
-            } else {
-                Vector6::zeros()
-            }
-        }
-        None => Vector6::zeros(),
-    }
+    gram.cholesky().filter(|c| {
+        let pivots = c.l_dirty().diagonal();
+        let (lo, hi) = (pivots.min(), pivots.max());
+        lo * lo > GRAM_MIN_CONDITION * hi * hi
+    })
 }

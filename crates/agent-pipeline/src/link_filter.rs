@@ -7,7 +7,9 @@
 //! after a gap) is taken only once two consecutive ranges agree within the gate, so an
 //! outlier is never the reference the next ranges are gated against.
 
-use messages::{LinkMeasurement, Measurements, Vec3};
+use std::borrow::Cow;
+
+use messages::{LinkMeasurement, MAX_TEAM, Measurements, Vec3};
 use rigidity::weights::WeightParams;
 
 /// Below this `γa·γb` a link that disappears was being lost, not dropped.
@@ -31,28 +33,39 @@ struct Held {
 /// outside the team, ranges that are not finite and positive, clearances or gradients
 /// that are not finite, a non-finite operator input (taken as none). Left out here, so
 /// garbage on the wire never reaches the filters.
-pub(crate) fn sanitize(measured: &Measurements, id: usize, n: usize) -> Measurements {
+pub(crate) fn sanitize(measured: &Measurements, id: usize, n: usize) -> Cow<'_, Measurements> {
     let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-    let mut m = measured.clone();
-    m.links.retain(|l| {
+    let link_ok = |l: &LinkMeasurement| {
         l.partner < n
             && l.partner != id
             && l.range.is_finite()
             && l.range > 0.0
             && l.los_clearance.is_none_or(f64::is_finite)
             && finite(&l.los_gradient)
-    });
-    m.relative_positions
-        .retain(|(j, r)| *j < n && *j != id && finite(r));
-    if m.obstacle_clearance
-        .is_some_and(|(c, g)| !c.is_finite() || !finite(&g))
+    };
+    let relative_ok = |(j, r): &(usize, Vec3)| *j < n && *j != id && finite(r);
+    let clearance_ok = |m: &Measurements| {
+        m.obstacle_clearance
+            .is_none_or(|(c, g)| c.is_finite() && finite(&g))
+    };
+    // Almost every tick is clean: then the measurements are used as they came.
+    if measured.links.iter().all(link_ok)
+        && measured.relative_positions.iter().all(relative_ok)
+        && clearance_ok(measured)
+        && finite(&measured.operator_input)
     {
+        return Cow::Borrowed(measured);
+    }
+    let mut m = measured.clone();
+    m.links.retain(link_ok);
+    m.relative_positions.retain(relative_ok);
+    if !clearance_ok(&m) {
         m.obstacle_clearance = None;
     }
     if !finite(&m.operator_input) {
         m.operator_input = Vec3::zeros();
     }
-    m
+    Cow::Owned(m)
 }
 
 /// Per-partner memory of the last accepted measurement.
@@ -92,9 +105,12 @@ impl LinkFilter {
             return measured.clone();
         }
         let mut out = Measurements {
+            tick: measured.tick,
+            time: measured.time,
             links: Vec::with_capacity(measured.links.len() + 2),
+            obstacle_clearance: measured.obstacle_clearance,
             relative_positions: Vec::with_capacity(measured.relative_positions.len()),
-            ..measured.clone()
+            operator_input: measured.operator_input,
         };
         let relative_of = |partner: usize| {
             measured
@@ -103,7 +119,7 @@ impl LinkFilter {
                 .find(|(j, _)| *j == partner)
                 .map(|(_, r)| *r)
         };
-        let mut seen = vec![false; self.last.len()];
+        let mut seen = [false; MAX_TEAM];
         for link in &measured.links {
             let Some(slot) = self.last.get_mut(link.partner) else {
                 continue;
