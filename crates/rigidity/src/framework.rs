@@ -170,6 +170,19 @@ impl Framework {
     pub fn spectrum(&self) -> Spectrum {
         Spectrum::of_symmetric(self.symmetric_rigidity_matrix())
     }
+
+    /// The eigenvalues alone, ascending: what a recorder needs, at a fraction of
+    /// [`Framework::spectrum`]'s cost for large teams (no eigenvectors are accumulated).
+    pub fn eigenvalues(&self) -> Vec<f64> {
+        let mut eigenvalues: Vec<f64> = self
+            .symmetric_rigidity_matrix()
+            .symmetric_eigenvalues()
+            .iter()
+            .copied()
+            .collect();
+        eigenvalues.sort_by(f64::total_cmp);
+        eigenvalues
+    }
 }
 
 /// Every pair `i < j` of `0..n`, in lexicographic order.

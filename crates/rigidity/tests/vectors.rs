@@ -56,10 +56,22 @@ fn check_case(label: &str, case: &Value) {
         "{label}: lambda7 {} vs {l7}",
         spectrum.lambda7()
     );
+    // The recorder's eigenvalues-only path gives the same λ7 and λ8.
+    let eigenvalues = framework.eigenvalues();
+    assert!(
+        close(eigenvalues[6], l7),
+        "{label}: eigenvalues()[6] {} vs {l7}",
+        eigenvalues[6]
+    );
     match expected["lambda8"].as_f64() {
         Some(l8) => {
             let got = spectrum.lambda8().unwrap();
             assert!(close(got, l8), "{label}: lambda8 {got} vs {l8}");
+            assert!(
+                close(eigenvalues[7], l8),
+                "{label}: eigenvalues()[7] {} vs {l8}",
+                eigenvalues[7]
+            );
         }
         None => assert!(
             spectrum.lambda8().is_none(),

@@ -332,10 +332,13 @@ impl Files {
         let (lambda7, lambda8) = if live_positions.len() < 3 {
             (0.0, 0.0)
         } else {
-            let spectrum = weighted_framework(live_positions, &live_pairs)
+            let eigenvalues = weighted_framework(live_positions, &live_pairs)
                 .map_err(|_| diverged())?
-                .spectrum();
-            (spectrum.lambda7(), spectrum.lambda8().ok_or_else(diverged)?)
+                .eigenvalues();
+            match eigenvalues.get(6..8) {
+                Some(&[lambda7, lambda8]) => (lambda7, lambda8),
+                _ => return Err(diverged()),
+            }
         };
         let edges = live_pairs.iter().filter(|p| p.weight > 0.0).count();
         // A joining agent's broadcast holds no estimate yet.

@@ -198,6 +198,7 @@ impl World {
             .map(|i| Measurements {
                 tick: self.tick,
                 time: self.time,
+                links: Vec::with_capacity(n - 1),
                 obstacle_clearance: clearances.point[i].map(|c| (c.distance, c.gradient)),
                 ..Measurements::default()
             })
