@@ -225,8 +225,8 @@ impl Agent {
             }
         }
         let cfg = &self.config;
-        let own = self.state;
-        let neighbours = sensed_neighbours(cfg.id, &own, &cfg.weights, measurements, broadcasts);
+        let own = &self.state;
+        let neighbours = sensed_neighbours(cfg.id, own, &cfg.weights, measurements, broadcasts);
         let heard = merge_heard(
             &own.heard,
             cfg.id,
@@ -309,13 +309,13 @@ impl Agent {
         let p_rate = position_rate(cfg, &own.position, &neighbours, &command);
         let (dz, dw) = consensus_rates(
             cfg,
-            &own,
+            own,
             &gradient,
             &measurements.operator_input,
             &neighbours,
         );
 
-        let mut next = own;
+        let mut next = *own;
         next.tick = measurements.tick;
         next.position += dt * p_rate;
         next.eigenvector += dt * v_rate;

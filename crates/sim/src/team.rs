@@ -83,8 +83,6 @@ pub struct InProcessTeam {
     scenario: Scenario,
     agents: Vec<Agent>,
     broadcasts: Vec<AgentState>,
-    /// Scratch for the states an exchange hands the agents.
-    previous: Vec<AgentState>,
     commands: Vec<Vec3>,
     dt: f64,
     faults: Vec<Fault>,
@@ -107,7 +105,6 @@ impl InProcessTeam {
             scenario: scenario.clone(),
             broadcasts: agents.iter().map(|a| *a.state()).collect(),
             latest: agents.iter().map(|a| Some((*a.state(), 0.0))).collect(),
-            previous: Vec::with_capacity(n),
             commands: vec![Vec3::zeros(); n],
             agents,
             dt: 1.0 / scenario.rates.agent_hz,
@@ -155,16 +152,23 @@ impl Team for InProcessTeam {
         let time = measurements.first().map_or(0.0, |m| m.time);
         // What the agents hold of each other: the broadcasts of the previous tick, a
         // stalled agent's frozen one until it is too old.
-        // The states of the previous tick, read by every agent's step (buffer reused).
-        let mut previous = std::mem::take(&mut self.previous);
-        previous.clear();
-        previous.extend(
-            self.latest
-                .iter()
-                .flatten()
-                .filter(|(_, t)| time - t <= messages::STATE_MAX_AGE_S + 1e-9)
-                .map(|(s, _)| *s),
-        );
+        // The states of the previous tick, read by every agent's step: the last broadcasts
+        // as they are unless one of them is too old (then a filtered copy).
+        let fresh = |t: &f64| time - t <= messages::STATE_MAX_AGE_S + 1e-9;
+        let previous = if self.latest.iter().flatten().all(|(_, t)| fresh(t)) {
+            std::mem::take(&mut self.broadcasts)
+        } else {
+            let mut previous = std::mem::take(&mut self.broadcasts);
+            previous.clear();
+            previous.extend(
+                self.latest
+                    .iter()
+                    .flatten()
+                    .filter(|(_, t)| fresh(t))
+                    .map(|(s, _)| *s),
+            );
+            previous
+        };
         for (i, m) in measurements.iter().enumerate().take(self.agents.len()) {
             let down = self.faults.as_slice().agent_down(i, time);
             if !self.dead[i] && down {
@@ -208,7 +212,7 @@ impl Team for InProcessTeam {
             self.commands[i] = out.command;
             self.latest[i] = Some((out.state, time));
         }
-        self.previous = previous;
+        self.broadcasts = previous;
         self.broadcasts.clear();
         self.broadcasts
             .extend(self.latest.iter().flatten().map(|(s, _)| *s));
