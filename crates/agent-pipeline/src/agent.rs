@@ -186,11 +186,14 @@ impl Agent {
         for link in clean.links.iter().chain(&measurements.links) {
             sensed[link.partner] = link.partner != self.config.id;
         }
-        let broadcasts: Vec<&AgentState> = broadcasts
-            .iter()
-            .filter(|s| s.id < n && sensed[s.id] && s.joined && usable(s))
-            .collect();
-        let broadcasts = broadcasts.as_slice();
+        let mut sensed_broadcasts: Vec<&AgentState> =
+            Vec::with_capacity(measurements.links.len() + 1);
+        sensed_broadcasts.extend(
+            broadcasts
+                .iter()
+                .filter(|s| s.id < n && sensed[s.id] && s.joined && usable(s)),
+        );
+        let broadcasts = sensed_broadcasts.as_slice();
         if let Some(joiner) = &mut self.joining {
             // The filtered links need two agreeing ranges: a joining agent boots on the
             // clean ones of this tick.

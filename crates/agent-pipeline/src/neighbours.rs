@@ -24,30 +24,28 @@ pub(crate) fn sensed_neighbours<'a>(
     measurements: &'a Measurements,
     broadcasts: &[&'a AgentState],
 ) -> Vec<Neighbour<'a>> {
-    measurements
-        .links
-        .iter()
-        .filter_map(|link| {
-            let state = *broadcasts
-                .iter()
-                .find(|s| s.id == link.partner && s.id != id)?;
-            let offset = own.position - state.position;
-            let norm = offset.norm();
-            let unit = if norm > 1e-9 {
-                offset / norm
-            } else {
-                Vec3::zeros()
-            };
-            Some(Neighbour {
-                link,
-                state,
-                // Direction from the estimates, length from the measured range: the
-                // same at convergence, and 𝓡̂ (so the explicit step's stiffness) stays
-                // bounded by the sensing range while the estimates are off.
-                offset: unit * link.range,
-                unit,
-                proximity: weights.clearance_factor(link.range),
-            })
+    let mut neighbours = Vec::with_capacity(measurements.links.len());
+    neighbours.extend(measurements.links.iter().filter_map(|link| {
+        let state = *broadcasts
+            .iter()
+            .find(|s| s.id == link.partner && s.id != id)?;
+        let offset = own.position - state.position;
+        let norm = offset.norm();
+        let unit = if norm > 1e-9 {
+            offset / norm
+        } else {
+            Vec3::zeros()
+        };
+        Some(Neighbour {
+            link,
+            state,
+            // Direction from the estimates, length from the measured range: the
+            // same at convergence, and 𝓡̂ (so the explicit step's stiffness) stays
+            // bounded by the sensing range while the estimates are off.
+            offset: unit * link.range,
+            unit,
+            proximity: weights.clearance_factor(link.range),
         })
-        .collect()
+    }));
+    neighbours
 }
