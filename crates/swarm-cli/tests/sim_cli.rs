@@ -332,12 +332,14 @@ fn a_sigkilled_run_is_reported_from_what_it_wrote() {
         .spawn()
         .expect("spawn swarm sim");
     // Operator input starts at t = 2 s and a link appears at t ≈ 2.3 s (the first event
-    // rows); then some more seconds of CSV rows.
+    // rows); then some more seconds of CSV rows. The tables are flushed one after the
+    // other once a second, so when rigidity.csv holds 12 s, every table holds 11 s or more
+    // (the report cuts them to their common rows).
     let events = run.join("events.csv");
     let rigidity = run.join("rigidity.csv");
     let deadline = Instant::now() + Duration::from_secs(120);
     let lines = |p: &std::path::Path| std::fs::read_to_string(p).map_or(0, |t| t.lines().count());
-    while (lines(&events) < 4 || lines(&rigidity) < 500) && Instant::now() < deadline {
+    while (lines(&events) < 4 || lines(&rigidity) < 600) && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(50));
     }
     child.kill().unwrap();
@@ -362,7 +364,7 @@ fn a_sigkilled_run_is_reported_from_what_it_wrote() {
         "{summary}"
     );
     assert!(summary["edge_gains"].as_u64().unwrap() >= 1, "{summary}");
-    assert!(summary["duration_s"].as_f64().unwrap() >= 9.0, "{summary}");
+    assert!(summary["duration_s"].as_f64().unwrap() >= 10.9, "{summary}");
     assert!(summary["lambda7_min"].as_f64().unwrap() > 7.5, "{summary}");
 }
 
