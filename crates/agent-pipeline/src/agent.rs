@@ -318,7 +318,13 @@ impl Agent {
             &neighbours,
         );
 
-        let mut next = *own;
+        let anchors = if cfg.is_special() {
+            self.anchors.choose(measurements)
+        } else {
+            [None; MAX_ANCHORS]
+        };
+        // In place: the state is a kilobyte, and a step is a few of them.
+        let next = &mut self.state;
         next.tick = measurements.tick;
         next.position += dt * p_rate;
         next.eigenvector += dt * v_rate;
@@ -332,15 +338,10 @@ impl Agent {
         next.collision_factor = c_i;
         next.heard = heard;
         next.holding = gave_up;
-        next.anchors = if cfg.is_special() {
-            self.anchors.choose(measurements)
-        } else {
-            [None; MAX_ANCHORS]
-        };
-        self.state = next;
+        next.anchors = anchors;
         AgentOutput {
             command,
-            state: next,
+            state: self.state,
         }
     }
 }

@@ -2,7 +2,7 @@
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
 use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};
-use nalgebra::{Cholesky, Const, Matrix3, Matrix6, Vector6};
+use nalgebra::{Matrix3, Matrix6, Vector6};
 use rigidity::null_space_block;
 use scenario::{EigenGains, EstimatorMode};
 
@@ -110,9 +110,66 @@ pub(crate) struct Averages<'a> {
     pub gram: Option<Gram>,
 }
 
-/// The Cholesky factor of the consensus estimate of `TᵀT/n`, shared by both eigenvector
-/// estimators of a step.
-pub(crate) type Gram = Cholesky<f64, Const<6>>;
+/// The Cholesky factor `L` (`LLᵀ = G`) of the consensus estimate of `TᵀT/n`, shared by
+/// both eigenvector estimators of a step. Written out for the fixed 6 × 6: nalgebra's
+/// generic factor and triangular solves took an eighth of a simulated tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Gram {
+    /// Row-major; only `j ≤ i` is used.
+    l: [[f64; 6]; 6],
+}
+
+impl Gram {
+    /// `None` unless `m` is positive definite (every pivot's square positive), as
+    /// nalgebra's `cholesky`.
+    pub(crate) fn factor(m: &Matrix6<f64>) -> Option<Self> {
+        let mut l = [[0.0; 6]; 6];
+        for i in 0..6 {
+            for j in 0..=i {
+                let mut sum = m[(i, j)];
+                for k in 0..j {
+                    sum -= l[i][k] * l[j][k];
+                }
+                if i == j {
+                    if sum <= 0.0 || !sum.is_finite() {
+                        return None;
+                    }
+                    l[i][i] = sum.sqrt();
+                } else {
+                    l[i][j] = sum / l[j][j];
+                }
+            }
+        }
+        Some(Self { l })
+    }
+
+    /// The diagonal of `L`.
+    pub(crate) fn pivots(&self) -> [f64; 6] {
+        std::array::from_fn(|i| self.l[i][i])
+    }
+
+    /// `G⁻¹ b`: forward substitution with `L`, then back substitution with `Lᵀ`.
+    pub(crate) fn solve(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        let l = &self.l;
+        let mut y = [0.0; 6];
+        for i in 0..6 {
+            let mut sum = b[i];
+            for k in 0..i {
+                sum -= l[i][k] * y[k];
+            }
+            y[i] = sum / l[i][i];
+        }
+        let mut x = [0.0; 6];
+        for i in (0..6).rev() {
+            let mut sum = y[i];
+            for k in i + 1..6 {
+                sum -= l[k][i] * x[k];
+            }
+            x[i] = sum / l[i][i];
+        }
+        Vector6::from(x)
+    }
+}
 
 /// `(𝓡̂ x)_i = Σ_j W_ij d_ij d_ijᵀ (x_i − x_j)` for the eigenvector block `pick` selects.
 fn rigidity_product(
@@ -160,9 +217,56 @@ pub(crate) fn gram_factor(mode: EstimatorMode, z: &[f64; CHANNELS]) -> Option<Gr
     // unscaled TTᵀ direction instead would have gain k1·μmax/n, far too stiff for the
     // step. The true Gram's conditioning is far above the threshold (μmin/μmax ≈ 0.02
     // for the octahedron), and consensus reaches it within a few time constants 1/γ.
-    gram.cholesky().filter(|c| {
-        let pivots = c.l_dirty().diagonal();
-        let (lo, hi) = (pivots.min(), pivots.max());
+    Gram::factor(&gram).filter(|c| {
+        let pivots = c.pivots();
+        let lo = pivots.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = pivots.iter().copied().fold(0.0, f64::max);
         lo * lo > GRAM_MIN_CONDITION * hi * hi
     })
+}
+
+#[cfg(test)]
+mod tests {
+    //! The hand-written factor against nalgebra's Cholesky on random matrices.
+
+    use nalgebra::{Matrix6, Vector6};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    use super::Gram;
+
+    #[test]
+    fn gram_factor_and_solve_equal_nalgebras_cholesky() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let mut definite = 0;
+        for case in 0..2_000 {
+            let a = Matrix6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            // Positive definite with a spread of conditionings, or indefinite.
+            let m = if case % 4 == 3 {
+                a + a.transpose()
+            } else {
+                a * a.transpose() + Matrix6::identity() * 10f64.powi(-(case % 6))
+            };
+            let b = Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            match (Gram::factor(&m), m.cholesky()) {
+                (Some(ours), Some(theirs)) => {
+                    definite += 1;
+                    let diagonal = theirs.l().diagonal();
+                    for (p, q) in ours.pivots().iter().zip(diagonal.iter()) {
+                        assert!((p - q).abs() <= 1e-12 * q.abs(), "pivot {p} against {q}");
+                    }
+                    let (x, expected) = (ours.solve(&b), theirs.solve(&b));
+                    let scale = expected.norm().max(1.0);
+                    assert!(
+                        (x - expected).norm() <= 1e-9 * scale,
+                        "{x} against {expected}"
+                    );
+                    assert!((m * x - b).norm() <= 1e-8 * scale, "residual of {x}");
+                }
+                (None, None) => {}
+                (ours, theirs) => panic!("case {case}: {ours:?} against {theirs:?}"),
+            }
+        }
+        assert!(definite > 1_200, "{definite} positive definite cases");
+    }
 }
