@@ -2,6 +2,7 @@ use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measur
 use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
 use scenario::{Consensus, Controller, EigenGains, EstimatorMode, Scenario};
+use smallvec::SmallVec;
 
 use crate::anchors::AnchorChoice;
 use crate::consensus::{channels, consensus_inputs, consensus_rates};
@@ -186,8 +187,7 @@ impl Agent {
         for link in clean.links.iter().chain(&measurements.links) {
             sensed[link.partner] = link.partner != self.config.id;
         }
-        let mut sensed_broadcasts: Vec<&AgentState> =
-            Vec::with_capacity(measurements.links.len() + 1);
+        let mut sensed_broadcasts: SmallVec<[&AgentState; 16]> = SmallVec::new();
         sensed_broadcasts.extend(
             broadcasts
                 .iter()
@@ -262,7 +262,7 @@ impl Agent {
         // Too few to be rigid: no motion can restore rigidity, so none is commanded.
         let holding = time < self.hold_until || n_live < messages::MIN_RIGID_TEAM || gave_up;
         let (c_i, grad_c_i) = collision_factor(&cfg.weights, &neighbours, measurements);
-        let weights: Vec<(f64, Vec3)> = neighbours
+        let weights: SmallVec<[(f64, Vec3); 16]> = neighbours
             .iter()
             .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
             .collect();

@@ -3,8 +3,9 @@
 //! potential's gain and the speed saturation.
 
 use messages::{CHANNELS, GRADIENT_SQ, Measurements, OPERATOR_RATE, Vec3};
-use rigidity::weights::{WeightParams, product_rule};
+use rigidity::weights::{WeightParams, product_rule_lazy};
 use scenario::ControlLaw;
+use smallvec::SmallVec;
 
 use crate::AgentConfig;
 use crate::neighbours::Neighbour;
@@ -16,7 +17,7 @@ pub(crate) fn collision_factor(
     neighbours: &[Neighbour],
     measurements: &Measurements,
 ) -> (f64, Vec3) {
-    let mut factors: Vec<(f64, f64, Vec3)> = neighbours
+    let mut factors: SmallVec<[(f64, f64, Vec3); 16]> = neighbours
         .iter()
         .map(|nb| (nb.proximity.0, nb.proximity.1, nb.unit))
         .collect();
@@ -24,8 +25,8 @@ pub(crate) fn collision_factor(
         let (value, derivative) = params.clearance_factor(clearance);
         factors.push((value, derivative, gradient));
     }
-    let (value, contributions) = product_rule(&factors);
-    (value, contributions.iter().sum())
+    let (value, contributions) = product_rule_lazy(&factors);
+    (value, contributions.sum())
 }
 
 /// `W_ij = α β γa γb` and `∂W_ij/∂p_i` as agent i estimates them: ranges measured, the
@@ -493,7 +494,7 @@ mod tests {
             .iter()
             .map(|nb| edge_weight(&params, nb, c_i, &grad_c_i))
             .collect();
-        (nbs, weights)
+        (nbs.into_vec(), weights)
     }
 
     /// The soft minimum of the two lowest eigenvalues, centralized, at `positions`.

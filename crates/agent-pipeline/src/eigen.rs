@@ -126,10 +126,8 @@ impl Gram {
         let mut l = [[0.0; 6]; 6];
         for i in 0..6 {
             for j in 0..=i {
-                let mut sum = m[(i, j)];
-                for k in 0..j {
-                    sum -= l[i][k] * l[j][k];
-                }
+                let dot: f64 = l[i][..j].iter().zip(&l[j][..j]).map(|(a, b)| a * b).sum();
+                let sum = m[(i, j)] - dot;
                 if i == j {
                     if sum <= 0.0 || !sum.is_finite() {
                         return None;
@@ -251,17 +249,23 @@ mod tests {
             match (Gram::factor(&m), m.cholesky()) {
                 (Some(ours), Some(theirs)) => {
                     definite += 1;
+                    // Rounding grows with the conditioning, (max pivot / min pivot)².
                     let diagonal = theirs.l().diagonal();
+                    let condition = (diagonal.max() / diagonal.min()).powi(2);
                     for (p, q) in ours.pivots().iter().zip(diagonal.iter()) {
-                        assert!((p - q).abs() <= 1e-12 * q.abs(), "pivot {p} against {q}");
+                        assert!(
+                            (p - q).abs() <= 1e-14 * condition * diagonal.max(),
+                            "pivot {p} against {q}"
+                        );
                     }
                     let (x, expected) = (ours.solve(&b), theirs.solve(&b));
                     let scale = expected.norm().max(1.0);
                     assert!(
-                        (x - expected).norm() <= 1e-9 * scale,
+                        (x - expected).norm() <= 1e-14 * condition * scale,
                         "{x} against {expected}"
                     );
-                    assert!((m * x - b).norm() <= 1e-8 * scale, "residual of {x}");
+                    let residual = (m * x - b).norm();
+                    assert!(residual <= 1e-12 * m.norm() * scale, "residual {residual}");
                 }
                 (None, None) => {}
                 (ours, theirs) => panic!("case {case}: {ours:?} against {theirs:?}"),

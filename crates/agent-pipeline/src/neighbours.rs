@@ -2,6 +2,7 @@
 
 use messages::{AgentState, LinkMeasurement, Measurements, Vec3};
 use rigidity::weights::WeightParams;
+use smallvec::SmallVec;
 
 /// Per-neighbour quantities of one step.
 pub(crate) struct Neighbour<'a> {
@@ -15,6 +16,9 @@ pub(crate) struct Neighbour<'a> {
     pub proximity: (f64, f64),
 }
 
+/// A step's neighbours: a robot senses a handful, kept off the heap.
+pub(crate) type Neighbours<'a> = SmallVec<[Neighbour<'a>; 16]>;
+
 /// Agent `id`'s sensed partners paired with their broadcasts (any list; a partner whose
 /// broadcast is missing is left out, so are broadcasts of partners not sensed).
 pub(crate) fn sensed_neighbours<'a>(
@@ -23,8 +27,8 @@ pub(crate) fn sensed_neighbours<'a>(
     weights: &WeightParams,
     measurements: &'a Measurements,
     broadcasts: &[&'a AgentState],
-) -> Vec<Neighbour<'a>> {
-    let mut neighbours = Vec::with_capacity(measurements.links.len());
+) -> Neighbours<'a> {
+    let mut neighbours = Neighbours::new();
     neighbours.extend(measurements.links.iter().filter_map(|link| {
         let state = *broadcasts
             .iter()

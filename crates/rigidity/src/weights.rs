@@ -232,6 +232,13 @@ fn direction(a: &Vec3, b: &Vec3) -> (f64, Vec3) {
 /// `f_m'` and distance gradient `∇d_m`, returns `c` and each factor's contribution
 /// `(Π_{q≠m} f_q) f_m' ∇d_m` to `∇c` (exact also where some `f_q` is zero).
 pub fn product_rule(terms: &[(f64, f64, Vec3)]) -> (f64, Vec<Vec3>) {
+    let (value, contributions) = product_rule_lazy(terms);
+    (value, contributions.collect())
+}
+
+/// [`product_rule`] with the contributions computed as they are read (no allocation: an
+/// agent sums them at every step).
+pub fn product_rule_lazy(terms: &[(f64, f64, Vec3)]) -> (f64, impl Iterator<Item = Vec3> + '_) {
     let value = terms.iter().map(|t| t.0).product();
     let contributions = terms
         .iter()
@@ -247,8 +254,7 @@ pub fn product_rule(terms: &[(f64, f64, Vec3)]) -> (f64, Vec<Vec3>) {
                 .map(|(_, t)| t.0)
                 .product();
             others * derivative * direction
-        })
-        .collect();
+        });
     (value, contributions)
 }
 

@@ -5,6 +5,7 @@ use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, Shape};
 use rigidity::Vec3;
 use rigidity::weights::{Obstacles, PointClearance, SegmentClearance};
 use scenario::WorldConfig;
+use smallvec::SmallVec;
 
 use crate::closest::{self, Closest};
 
@@ -48,6 +49,10 @@ pub struct ObstacleMap {
     /// δ of the smooth minimum over features; 0 for the nearest one.
     blend: f64,
 }
+
+/// Distances to the features near a query and their gradients; a query rarely has more
+/// than a few, kept off the heap (two per tick and robot or link).
+type Features<const G: usize> = SmallVec<[(f64, [Vec3; G]); 8]>;
 
 /// Features farther than this many δ beyond `reach` weigh less than e⁻⁸ in the smooth
 /// minimum: leaving them out changes the clearance by less than δ·e⁻⁸.
@@ -141,10 +146,10 @@ impl ObstacleMap {
 
     /// The floor (when within reach) and every obstacle near `point`: distance and the
     /// gradient of the distance.
-    fn point_features(&self, point: &Vec3) -> Vec<(f64, [Vec3; 1])> {
+    fn point_features(&self, point: &Vec3) -> Features<1> {
         let pt = Point3::from(*point);
         let height = point.z - self.floor;
-        let mut features: Vec<(f64, [Vec3; 1])> = Vec::new();
+        let mut features = Features::new();
         if height <= self.reach {
             features.push((height.max(0.0), [Vec3::z()]));
         }
@@ -252,7 +257,7 @@ impl Obstacles for ObstacleMap {
     }
 
     fn segment_clearance(&self, a: &Vec3, b: &Vec3) -> Option<SegmentClearance> {
-        let mut features: Vec<(f64, [Vec3; 2])> = Vec::new();
+        let mut features = Features::<2>::new();
         for o in self.near(&a.inf(b), &a.sup(b)) {
             match o.closest_to_segment(a, b) {
                 None => {}

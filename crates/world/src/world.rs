@@ -151,26 +151,23 @@ impl World {
 
     /// Every robot's and every in-range pair's obstacle clearance now (cached per tick).
     pub fn clearances(&self) -> Clearances {
+        self.with_clearances(Clearances::clone)
+    }
+
+    /// `f` of the clearances now, queried once per tick and then borrowed from the cache.
+    fn with_clearances<T>(&self, f: impl FnOnce(&Clearances) -> T) -> T {
         let mut cache = self.clearances.borrow_mut();
-        match &*cache {
-            Some((tick, c)) if *tick == self.tick => c.clone(),
-            _ => {
-                let c =
-                    Clearances::query(&self.scenario.weights, &self.positions(), &self.obstacles);
-                *cache = Some((self.tick, c.clone()));
-                c
-            }
+        if !matches!(&*cache, Some((tick, _)) if *tick == self.tick) {
+            let c = Clearances::query(&self.scenario.weights, &self.positions(), &self.obstacles);
+            *cache = Some((self.tick, c));
         }
+        f(&cache.as_ref().expect("filled above").1)
     }
 
     /// The true weights `W_uv` and their factors now (no gradients): what recorders log.
     pub fn truth_weights(&self) -> Vec<PairWeight> {
-        pair_weights_from(
-            &self.scenario.weights,
-            &self.positions(),
-            &self.clearances(),
-            false,
-        )
+        let positions = self.positions();
+        self.with_clearances(|c| pair_weights_from(&self.scenario.weights, &positions, c, false))
     }
 
     /// Edge and operator events so far (collisions: [`World::collisions`]).
@@ -192,7 +189,9 @@ impl World {
         let params = self.scenario.weights;
         let sensing = self.scenario.sensing;
         let special = self.scenario.agents.special;
-        let clearances = self.clearances();
+        // Out of the cache for this tick's use (and back below): no copy.
+        self.with_clearances(|_| ());
+        let (cached_tick, clearances) = self.clearances.take().expect("filled above");
         self.mark_faults();
         let mut out: Vec<Measurements> = (0..n)
             .map(|i| Measurements {
@@ -286,6 +285,7 @@ impl World {
             }
         }
         self.sensed_initialised = true;
+        *self.clearances.borrow_mut() = Some((cached_tick, clearances));
         for m in &mut out {
             m.links.sort_by_key(|l| l.partner);
         }
