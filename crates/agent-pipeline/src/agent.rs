@@ -232,7 +232,7 @@ impl Agent {
         let neighbours = sensed_neighbours(cfg.id, own, &cfg.weights, measurements, broadcasts);
         let heard = merge_heard(
             &own.heard,
-            cfg.id,
+            (cfg.id, cfg.n),
             measurements.time,
             neighbours.iter().map(|nb| &nb.state.heard),
         );

@@ -32,13 +32,16 @@ const MIN_BOOT_SPREAD: f64 = 0.2;
 /// The newest heartbeat of each robot among this agent's and its neighbours'.
 pub(crate) fn merge_heard<'a>(
     own: &[f64; MAX_TEAM],
-    id: usize,
+    (id, n): (usize, usize),
     time: f64,
     neighbours: impl Iterator<Item = &'a [f64; MAX_TEAM]>,
 ) -> [f64; MAX_TEAM] {
     let mut heard = *own;
+    // Only the team's n entries: no one reads the others (and the merge is per
+    // neighbour and step, 64 entries where a small team has a few).
+    let n = n.min(MAX_TEAM);
     for theirs in neighbours {
-        for (mine, &t) in heard.iter_mut().zip(theirs) {
+        for (mine, &t) in heard[..n].iter_mut().zip(&theirs[..n]) {
             // Never from the future: a neighbour ahead of this agent's clock by a tick
             // (realtime) must not keep a dead robot alive longer.
             if t > *mine && t <= time {
@@ -284,7 +287,7 @@ mod tests {
         b[1] = 2.9;
         b[2] = 5.0; // ahead of this agent's clock
         b[3] = 0.5;
-        let merged = merge_heard(&a, 0, 3.0, [&b].into_iter());
+        let merged = merge_heard(&a, (0, 4), 3.0, [&b].into_iter());
         assert_eq!(merged[0], 3.0, "own heartbeat is now");
         assert_eq!(merged[1], 2.9);
         assert_eq!(merged[2], -1.0, "a heartbeat from the future is not taken");
