@@ -117,6 +117,8 @@ pub(crate) struct Averages<'a> {
 pub(crate) struct Gram {
     /// Row-major; only `j ≤ i` is used.
     l: [[f64; 6]; 6],
+    /// `1 / L_ii`: the substitutions multiply (a division is several times slower).
+    inverse_pivots: [f64; 6],
 }
 
 impl Gram {
@@ -124,6 +126,7 @@ impl Gram {
     /// nalgebra's `cholesky`.
     pub(crate) fn factor(m: &Matrix6<f64>) -> Option<Self> {
         let mut l = [[0.0; 6]; 6];
+        let mut inverse_pivots = [0.0; 6];
         for i in 0..6 {
             for j in 0..=i {
                 let dot: f64 = l[i][..j].iter().zip(&l[j][..j]).map(|(a, b)| a * b).sum();
@@ -133,12 +136,13 @@ impl Gram {
                         return None;
                     }
                     l[i][i] = sum.sqrt();
+                    inverse_pivots[i] = 1.0 / l[i][i];
                 } else {
-                    l[i][j] = sum / l[j][j];
+                    l[i][j] = sum * inverse_pivots[j];
                 }
             }
         }
-        Some(Self { l })
+        Some(Self { l, inverse_pivots })
     }
 
     /// The diagonal of `L`.
@@ -155,7 +159,7 @@ impl Gram {
             for k in 0..i {
                 sum -= l[i][k] * y[k];
             }
-            y[i] = sum / l[i][i];
+            y[i] = sum * self.inverse_pivots[i];
         }
         let mut x = [0.0; 6];
         for i in (0..6).rev() {
@@ -163,7 +167,7 @@ impl Gram {
             for k in i + 1..6 {
                 sum -= l[k][i] * x[k];
             }
-            x[i] = sum / l[i][i];
+            x[i] = sum * self.inverse_pivots[i];
         }
         Vector6::from(x)
     }
