@@ -86,8 +86,9 @@ pub struct InProcessTeam {
     commands: Vec<Vec3>,
     dt: f64,
     faults: Vec<Fault>,
-    /// Per agent: its last broadcast and the time of the measurements it answered.
-    latest: Vec<Option<(AgentState, f64)>>,
+    /// Per agent: the time of the measurements its last broadcast (the agent's state)
+    /// answered; `None` while it is dead.
+    latest: Vec<Option<f64>>,
     dead: Vec<bool>,
     /// Per agent: when its current stall began, and whether its robot is held.
     stalled_since: Vec<Option<f64>>,
@@ -104,7 +105,7 @@ impl InProcessTeam {
         Self {
             scenario: scenario.clone(),
             broadcasts: agents.iter().map(|a| *a.state()).collect(),
-            latest: agents.iter().map(|a| Some((*a.state(), 0.0))).collect(),
+            latest: vec![Some(0.0); n],
             commands: vec![Vec3::zeros(); n],
             agents,
             dt: 1.0 / scenario.rates.agent_hz,
@@ -155,20 +156,17 @@ impl Team for InProcessTeam {
         // The states of the previous tick, read by every agent's step: the last broadcasts
         // as they are unless one of them is too old (then a filtered copy).
         let fresh = |t: &f64| time - t <= messages::STATE_MAX_AGE_S + 1e-9;
-        let previous = if self.latest.iter().flatten().all(|(_, t)| fresh(t)) {
-            std::mem::take(&mut self.broadcasts)
-        } else {
-            let mut previous = std::mem::take(&mut self.broadcasts);
+        let mut previous = std::mem::take(&mut self.broadcasts);
+        if !self.latest.iter().flatten().all(fresh) {
             previous.clear();
             previous.extend(
-                self.latest
+                self.agents
                     .iter()
-                    .flatten()
-                    .filter(|(_, t)| fresh(t))
-                    .map(|(s, _)| *s),
+                    .zip(&self.latest)
+                    .filter(|(_, t)| t.as_ref().is_some_and(fresh))
+                    .map(|(agent, _)| *agent.state()),
             );
-            previous
-        };
+        }
         for (i, m) in measurements.iter().enumerate().take(self.agents.len()) {
             let down = self.faults.as_slice().agent_down(i, time);
             if !self.dead[i] && down {
@@ -210,12 +208,14 @@ impl Team for InProcessTeam {
             }
             let out = self.agents[i].step(self.dt, m, &previous);
             self.commands[i] = out.command;
-            self.latest[i] = Some((out.state, time));
+            self.latest[i] = Some(time);
         }
         self.broadcasts = previous;
         self.broadcasts.clear();
         self.broadcasts
-            .extend(self.latest.iter().flatten().map(|(s, _)| *s));
+            .extend(self.agents.iter().zip(&self.latest).filter_map(|(agent, t)| {
+                t.map(|_| *agent.state())
+            }));
         Ok(Exchange::Commands)
     }
 
