@@ -212,10 +212,12 @@ impl Team for InProcessTeam {
         }
         self.broadcasts = previous;
         self.broadcasts.clear();
-        self.broadcasts
-            .extend(self.agents.iter().zip(&self.latest).filter_map(|(agent, t)| {
-                t.map(|_| *agent.state())
-            }));
+        self.broadcasts.extend(
+            self.agents
+                .iter()
+                .zip(&self.latest)
+                .filter_map(|(agent, t)| t.map(|_| *agent.state())),
+        );
         Ok(Exchange::Commands)
     }
 

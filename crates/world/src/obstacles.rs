@@ -65,7 +65,9 @@ fn smooth_min<const G: usize>(
     blend: f64,
 ) -> Option<(f64, [Vec3; G])> {
     let nearest = features.iter().map(|f| f.0).min_by(f64::total_cmp)?;
-    if blend <= 0.0 {
+    // One feature (the common case) is its own smooth minimum: exp(0) = 1 and ln(1) = 0
+    // exactly, so skipping them changes no bit.
+    if blend <= 0.0 || features.len() == 1 {
         return features.iter().find(|f| f.0 == nearest).copied();
     }
     let mut total = 0.0;
@@ -179,13 +181,14 @@ impl ObstacleMap {
 
     fn near<'a>(&'a self, lo: &Vec3, hi: &Vec3) -> impl Iterator<Item = &'a Obstacle> + 'a {
         let (lo, hi) = (*lo, *hi);
+        let reach_sq = self.reach * self.reach;
         self.obstacles.iter().filter(move |o| {
             let gap = Vector3::from_fn(|a, _| {
                 (o.aabb.mins[a] - hi[a])
                     .max(lo[a] - o.aabb.maxs[a])
                     .max(0.0)
             });
-            gap.norm() <= self.reach
+            gap.norm_squared() <= reach_sq
         })
     }
 }
