@@ -152,9 +152,7 @@ impl Team for InProcessTeam {
     ) -> Result<Exchange, TeamError> {
         let time = measurements.first().map_or(0.0, |m| m.time);
         // What the agents hold of each other: the broadcasts of the previous tick, a
-        // stalled agent's frozen one until it is too old.
-        // The states of the previous tick, read by every agent's step: the last broadcasts
-        // as they are unless one of them is too old (then a filtered copy).
+        // stalled agent's frozen one until it is too old (then a filtered copy).
         let fresh = |t: &f64| time - t <= messages::STATE_MAX_AGE_S + 1e-9;
         let mut previous = std::mem::take(&mut self.broadcasts);
         if !self.latest.iter().flatten().all(fresh) {
