@@ -1493,9 +1493,15 @@ fn a_killed_bridge_ends_the_run_on_both_hosts_with_its_reason() {
     let out = dir.path().join("kill");
     let (mut a, mut b) = start_two_hosts("t-hosts-kill", &out, &["--duration", "300"]);
     let bridge_a = a.bridge_pid();
-    // The run is under way once the remote agents' proxies are here.
+    // The remote agents' proxies are here; the run is under way once rows are flushed.
     assert_eq!(node_pid("t-hosts-kill", "a", "agent-5"), bridge_a);
-    thread::sleep(Duration::from_secs(1));
+    let rigidity = out.join("rigidity.csv");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < 2
+        && Instant::now() < deadline
+    {
+        thread::sleep(Duration::from_millis(50));
+    }
     signal(bridge_a, "-KILL");
     let killed = Instant::now();
     // World-sim sees the remote agents' proxies die, ends the run and writes its files.

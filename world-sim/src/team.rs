@@ -313,11 +313,28 @@ impl IpcTeam {
             {
                 // Which process each agent is: another one under its name later is a
                 // restart.
+                let nodes = wire::list_nodes(self.run.config())?;
+                self.note_processes(&nodes, true);
                 self.check_liveness()?;
                 return Ok(());
             }
             if stop.load(Ordering::Relaxed) {
                 return Ok(());
+            }
+            // A bridge killed as the run starts must still be named as the cause.
+            let nodes = wire::list_nodes(self.run.config())?;
+            self.note_processes(&nodes, true);
+            if let Some((bridge, pid)) = self
+                .bridges
+                .iter()
+                .find(|(_, pid)| !nodes.iter().any(|n| n.alive && n.pid == Some(*pid)))
+            {
+                let message = format!(
+                    "{bridge} (pid {pid}), the bridge to the other host, is gone before the run began: the agents behind it cannot join"
+                );
+                self.shutdown(BOOT_TICK);
+                self.wait_for_agents_to_leave(Duration::from_secs(2));
+                bail!("{message}");
             }
             if Instant::now() > deadline {
                 let unseen: Vec<usize> = (0..self.links.len())
@@ -381,12 +398,10 @@ impl IpcTeam {
         }
     }
 
-    /// Marks agents whose process is gone (node dead or absent, or a new process with
-    /// its id said "ready"); their stale resources are removed through iceoryx2.
-    fn check_liveness(&mut self) -> Result<(), WireError> {
-        self.last_liveness = Instant::now();
-        let nodes = wire::list_nodes(self.run.config())?;
-        self.read_bridge_stats()?;
+    /// Remembers this host's bridges and the process of every live agent not yet known
+    /// (`booting`: the current one, as a process restarted before the run began is no
+    /// death): what names a death later, also one right at the start of the run.
+    fn note_processes(&mut self, nodes: &[wire::NodeInfo], booting: bool) {
         for node in nodes
             .iter()
             .filter(|n| n.alive && n.name.starts_with("bridge-"))
@@ -397,15 +412,32 @@ impl IpcTeam {
                 self.bridges.push((node.name.clone(), pid));
             }
         }
+        for (i, link) in self.links.iter_mut().enumerate() {
+            if link.alive && (link.pid.is_none() || booting) {
+                let name = format!("agent-{i}");
+                let current = nodes
+                    .iter()
+                    .find(|node| node.alive && node.name == name)
+                    .and_then(|n| n.pid);
+                // While booting, a process that is gone keeps its pid: it names the death.
+                link.pid = current.or(if booting { link.pid } else { None });
+            }
+        }
+    }
+
+    /// Marks agents whose process is gone (node dead or absent, or a new process with
+    /// its id said "ready"); their stale resources are removed through iceoryx2.
+    fn check_liveness(&mut self) -> Result<(), WireError> {
+        self.last_liveness = Instant::now();
+        let nodes = wire::list_nodes(self.run.config())?;
+        self.read_bridge_stats()?;
+        self.note_processes(&nodes, false);
         let mut any = false;
         for (i, link) in self.links.iter_mut().enumerate() {
             let name = format!("agent-{i}");
             let node = nodes.iter().find(|node| {
                 node.alive && node.name == name && (link.pid.is_none() || node.pid == link.pid)
             });
-            if link.alive && link.pid.is_none() {
-                link.pid = node.and_then(|n| n.pid);
-            }
             let gone = node.is_none();
             if link.alive && (gone || link.rebooted) {
                 let died_pid = link.pid.take();
