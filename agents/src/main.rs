@@ -24,7 +24,8 @@ neighbour's state only while the link to it is sensed. It never opens \
 the truth topic. Normally started by `swarm launch` (scripts/launch.sh) with the run directory's \
 resolved config.toml; world-sim refuses an agent whose config or mode differs from its own.\n\n\
 Exit status: 0 when world-sim ends the run (or on SIGINT/SIGTERM), 2 on bad flags or config or a \
-refused handshake, 1 on an IPC failure."
+refused handshake, 1 on an IPC failure, when world-sim is gone, or when it never starts the run \
+within --startup-timeout."
 )]
 struct Args {
     #[command(flatten)]
@@ -82,6 +83,7 @@ fn serve(
             dt: 1.0 / scenario.rates.agent_hz,
             rate_hz,
             config_hash: scenario.config_hash(),
+            startup_timeout: args.startup_timeout()?,
         },
         stop,
     )?;

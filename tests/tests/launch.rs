@@ -1098,6 +1098,46 @@ fn two_launchers_split_one_run_and_equal_swarm_sim_bit_for_bit() {
     assert!(first.leftovers().is_empty(), "{:?}", first.leftovers());
 }
 
+/// An agent started without a world-sim (a host whose other half never came up) does not
+/// wait for ever: after `--startup-timeout` it exits 1 saying what it waited for, and
+/// leaves nothing in /dev/shm; a bad timeout is refused.
+#[test]
+fn an_agent_without_a_world_sim_gives_up_after_its_startup_timeout() {
+    let _guard = serial();
+    let bin = root().join("target/release");
+    let run_id = "t-no-world";
+    let started = Instant::now();
+    let mut agent = Children(vec![
+        Command::new(bin.join("agent"))
+            .arg("--config")
+            .arg(config())
+            .args(["--id", "2", "--run-id", run_id, "--startup-timeout", "1"])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ]);
+    let status = wait_child(&mut agent.0[0], Duration::from_secs(30)).expect("agent ends");
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut agent.0[0].stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("world-sim did not start the run within 1s"),
+        "{err}"
+    );
+    assert!(started.elapsed() >= Duration::from_secs(1));
+    let run = wire::Run::new(run_id, 0).unwrap();
+    let left = wire::leftover_files(run.config(), &run.prefix());
+    assert!(left.is_empty(), "{left:?}");
+    let out = Command::new(bin.join("agent"))
+        .arg("--config")
+        .arg(config())
+        .args(["--id", "2", "--run-id", run_id, "--startup-timeout=-3"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--startup-timeout -3"));
+}
+
 /// World-sim and agents started by hand: an agent whose resolved config or mode differs
 /// from world-sim's is refused at the handshake, and both say why.
 #[test]

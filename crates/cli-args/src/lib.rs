@@ -321,6 +321,11 @@ pub struct AgentArgs {
     /// the world's tick sets the pace and the step is 1/rates.agent_hz.
     #[arg(long, value_name = "HZ")]
     pub rate_hz: Option<f64>,
+    /// How long to wait for world-sim to start the run, seconds (0: for ever); then exit 1
+    /// saying so. Longer than world-sim's own --startup-timeout (60 s), so that a run whose
+    /// agents do not all boot is reported by world-sim.
+    #[arg(long, value_name = "S", default_value_t = 120.0)]
+    pub startup_timeout: f64,
     #[command(flatten)]
     pub log: LogArgs,
 }
@@ -329,6 +334,17 @@ impl AgentArgs {
     /// This agent's run: `--run-id` in `--domain`, sized for a team of `n`.
     pub fn run(&self, n: usize) -> Result<wire::Run, wire::WireError> {
         wire::Run::in_domain(&self.run_id, self.domain.as_deref(), n)
+    }
+
+    /// `--startup-timeout` (`None`: wait for ever), refused unless finite and ≥ 0.
+    pub fn startup_timeout(&self) -> Result<Option<std::time::Duration>, BadInput> {
+        match self.startup_timeout {
+            0.0 => Ok(None),
+            t if t.is_finite() && t > 0.0 => Ok(Some(std::time::Duration::from_secs_f64(t))),
+            t => Err(BadInput(format!(
+                "--startup-timeout {t}: must be a number of seconds, 0 or more"
+            ))),
+        }
     }
 
     /// The realtime step rate: `--rate-hz` or the scenario's, refused unless positive.

@@ -22,6 +22,9 @@ pub struct AgentRun {
     pub rate_hz: f64,
     /// Hash of the resolved config this agent loaded; world-sim refuses a mismatch.
     pub config_hash: u64,
+    /// How long to wait for world-sim to start the run (its first measurements); `None`:
+    /// for ever.
+    pub startup_timeout: Option<Duration>,
 }
 
 /// The latest few states of one neighbour, so that the one of an exact tick can be found.
@@ -202,9 +205,15 @@ pub fn serve(
     // the run's start (world-sim starts when every agent is ready), which is no rejoin.
     let mut joining = false;
     let mut said_ready = false;
+    let started = Instant::now();
     let first = loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(AgentExit::Stopped);
+        }
+        if let Some(timeout) = run.startup_timeout
+            && started.elapsed() > timeout
+        {
+            return Err(WireError::WorldNeverStarted { timeout });
         }
         ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK))?;
         session.drain_states()?;

@@ -48,6 +48,10 @@ pub enum WireError {
     )]
     WorldGone,
     #[error(
+        "world-sim did not start the run within {timeout:?} (--startup-timeout): is it running, on this host or behind a bridge to the host it runs on?"
+    )]
+    WorldNeverStarted { timeout: std::time::Duration },
+    #[error(
         "run id {run:?} is in use: {node} is running (pid {pid}); choose another --run-id, or end that run first"
     )]
     InUse { run: String, node: String, pid: i32 },
@@ -57,7 +61,10 @@ impl WireError {
     /// Whether the error is the user's input (a bad run id, team size, rate, or a
     /// refused handshake) rather than an IPC failure: exit status 2, not 1.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, Self::Ipc { .. } | Self::WorldGone)
+        !matches!(
+            self,
+            Self::Ipc { .. } | Self::WorldGone | Self::WorldNeverStarted { .. }
+        )
     }
 }
 

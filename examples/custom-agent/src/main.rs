@@ -112,6 +112,7 @@ fn run(args: &AgentArgs) -> Result<()> {
             dt: 1.0 / scenario.rates.agent_hz,
             rate_hz: args.rate_hz(scenario.rates.agent_hz)?,
             config_hash: scenario.config_hash(),
+            startup_timeout: args.startup_timeout()?,
         },
         &stop,
     )?;
