@@ -25,7 +25,7 @@ pub fn hover_state(position: Vec3) -> QuadrotorState {
 /// The velocity-tracking controller: PD on the reference point with velocity
 /// feed-forward and drag compensation, limited in tilt and thrust.
 fn commanded_thrust(
-    model: &Quadrotor,
+    (model, max_tilt_tan): (&Quadrotor, f64),
     state: &QuadrotorState,
     reference: &Vec3,
     reference_velocity: &Vec3,
@@ -36,7 +36,7 @@ fn commanded_thrust(
     let mut thrust = acceleration + Vec3::new(0.0, 0.0, GRAVITY);
     thrust.z = thrust.z.max(0.1 * GRAVITY);
     let horizontal = thrust.xy().norm();
-    let max_horizontal = thrust.z * model.max_tilt_deg.to_radians().tan();
+    let max_horizontal = thrust.z * max_tilt_tan;
     if horizontal > max_horizontal {
         let scale = max_horizontal / horizontal;
         thrust.x *= scale;
@@ -50,12 +50,12 @@ fn commanded_thrust(
 }
 
 fn derivative(
-    model: &Quadrotor,
+    (model, max_tilt_tan): (&Quadrotor, f64),
     s: &QuadrotorState,
     reference: &Vec3,
     reference_velocity: &Vec3,
 ) -> QuadrotorState {
-    let command = commanded_thrust(model, s, reference, reference_velocity);
+    let command = commanded_thrust((model, max_tilt_tan), s, reference, reference_velocity);
     QuadrotorState {
         position: s.velocity,
         velocity: s.thrust + Vec3::new(0.0, 0.0, -GRAVITY) - model.drag * s.velocity,
@@ -81,6 +81,8 @@ pub fn rk4_step(
     dt: f64,
 ) -> QuadrotorState {
     let at = |t: f64| reference + t * reference_velocity;
+    // Once per step, not per stage.
+    let model = (model, model.max_tilt_deg.to_radians().tan());
     let k1 = derivative(model, state, &at(0.0), reference_velocity);
     let k2 = derivative(
         model,
