@@ -2,7 +2,7 @@
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
 use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};
-use nalgebra::{Matrix3, Matrix6, Vector6};
+use nalgebra::{Matrix3, Vector6};
 use rigidity::null_space_block;
 use scenario::{EigenGains, EstimatorMode};
 
@@ -110,27 +110,31 @@ pub(crate) struct Averages<'a> {
     pub gram: Option<Gram>,
 }
 
-/// The Cholesky factor `L` (`LLᵀ = G`) of the consensus estimate of `TᵀT/n`, shared by
-/// both eigenvector estimators of a step. Written out for the fixed 6 × 6: nalgebra's
-/// generic factor and triangular solves took an eighth of a simulated tick.
+/// The Cholesky factor of the consensus estimate of `TᵀT/n`, shared by both eigenvector
+/// estimators of a step. `G = [[I, A], [Aᵀ, S]]` has an identity block, so its factor is
+/// `L = [[I, 0], [Aᵀ, L₂]]` with `L₂L₂ᵀ = S − AᵀA` (the Schur complement): a 3 × 3 factor
+/// instead of a 6 × 6 one (nalgebra's generic factor and solves took an eighth of a
+/// simulated tick).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Gram {
-    /// Row-major; only `j ≤ i` is used.
-    l: [[f64; 6]; 6],
-    /// `1 / L_ii`: the substitutions multiply (a division is several times slower).
-    inverse_pivots: [f64; 6],
+    a: Matrix3<f64>,
+    /// `L₂`, row-major; only `j ≤ i` is used.
+    l: [[f64; 3]; 3],
+    /// `1 / (L₂)_ii`: the substitutions multiply (a division is several times slower).
+    inverse_pivots: [f64; 3],
 }
 
 impl Gram {
-    /// `None` unless `m` is positive definite (every pivot's square positive), as
-    /// nalgebra's `cholesky`.
-    pub(crate) fn factor(m: &Matrix6<f64>) -> Option<Self> {
-        let mut l = [[0.0; 6]; 6];
-        let mut inverse_pivots = [0.0; 6];
-        for i in 0..6 {
+    /// The factor of `[[I, a], [aᵀ, s]]` (`s` symmetric); `None` unless it is positive
+    /// definite (every pivot's square positive), as nalgebra's `cholesky`.
+    pub(crate) fn factor(a: &Matrix3<f64>, s: &Matrix3<f64>) -> Option<Self> {
+        let schur = s - a.transpose() * a;
+        let mut l = [[0.0; 3]; 3];
+        let mut inverse_pivots = [0.0; 3];
+        for i in 0..3 {
             for j in 0..=i {
-                let dot: f64 = l[i][..j].iter().zip(&l[j][..j]).map(|(a, b)| a * b).sum();
-                let sum = m[(i, j)] - dot;
+                let dot: f64 = l[i][..j].iter().zip(&l[j][..j]).map(|(p, q)| p * q).sum();
+                let sum = schur[(i, j)] - dot;
                 if i == j {
                     if sum <= 0.0 || !sum.is_finite() {
                         return None;
@@ -142,34 +146,43 @@ impl Gram {
                 }
             }
         }
-        Some(Self { l, inverse_pivots })
+        Some(Self {
+            a: *a,
+            l,
+            inverse_pivots,
+        })
     }
 
-    /// The diagonal of `L`.
+    /// The diagonal of the whole factor `L`: three ones, then `L₂`'s.
     pub(crate) fn pivots(&self) -> [f64; 6] {
-        std::array::from_fn(|i| self.l[i][i])
+        std::array::from_fn(|i| if i < 3 { 1.0 } else { self.l[i - 3][i - 3] })
     }
 
-    /// `G⁻¹ b`: forward substitution with `L`, then back substitution with `Lᵀ`.
+    /// `G⁻¹ b`: `L₂L₂ᵀ x₂ = b₂ − Aᵀb₁` by forward and back substitution, then
+    /// `x₁ = b₁ − A x₂`.
     pub(crate) fn solve(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        let b1 = b.fixed_rows::<3>(0).into_owned();
+        let rhs = b.fixed_rows::<3>(3) - self.a.transpose() * b1;
         let l = &self.l;
-        let mut y = [0.0; 6];
-        for i in 0..6 {
-            let mut sum = b[i];
+        let mut y = [0.0; 3];
+        for i in 0..3 {
+            let mut sum = rhs[i];
             for k in 0..i {
                 sum -= l[i][k] * y[k];
             }
             y[i] = sum * self.inverse_pivots[i];
         }
-        let mut x = [0.0; 6];
-        for i in (0..6).rev() {
+        let mut x2 = [0.0; 3];
+        for i in (0..3).rev() {
             let mut sum = y[i];
-            for k in i + 1..6 {
-                sum -= l[k][i] * x[k];
+            for k in i + 1..3 {
+                sum -= l[k][i] * x2[k];
             }
-            x[i] = sum * self.inverse_pivots[i];
+            x2[i] = sum * self.inverse_pivots[i];
         }
-        Vector6::from(x)
+        let x2 = Vec3::from(x2);
+        let x1 = b1 - self.a * x2;
+        Vector6::new(x1.x, x1.y, x1.z, x2.x, x2.y, x2.z)
     }
 }
 
@@ -209,17 +222,12 @@ pub(crate) fn gram_factor(mode: EstimatorMode, z: &[f64; CHANNELS]) -> Option<Gr
         yz,      xx + zz, xy,
         -xz,     xy,      yy + zz,
     );
-    let mut gram = Matrix6::identity();
-    gram.fixed_view_mut::<3, 3>(0, 3).copy_from(&rotation);
-    gram.fixed_view_mut::<3, 3>(3, 0)
-        .copy_from(&rotation.transpose());
-    gram.fixed_view_mut::<3, 3>(3, 3).copy_from(&second);
     // Until consensus has converged, the channels hold local (rank-3) moments and the
     // "Gram matrix" is singular or indefinite. Then the deflation term is left out: the
     // unscaled TTᵀ direction instead would have gain k1·μmax/n, far too stiff for the
     // step. The true Gram's conditioning is far above the threshold (μmin/μmax ≈ 0.02
     // for the octahedron), and consensus reaches it within a few time constants 1/γ.
-    Gram::factor(&gram).filter(|c| {
+    Gram::factor(&rotation, &second).filter(|c| {
         let pivots = c.pivots();
         let lo = pivots.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = pivots.iter().copied().fold(0.0, f64::max);
@@ -231,7 +239,7 @@ pub(crate) fn gram_factor(mode: EstimatorMode, z: &[f64; CHANNELS]) -> Option<Gr
 mod tests {
     //! The hand-written factor against nalgebra's Cholesky on random matrices.
 
-    use nalgebra::{Matrix6, Vector6};
+    use nalgebra::{Matrix3, Matrix6, Vector6};
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
 
@@ -242,15 +250,23 @@ mod tests {
         let mut rng = StdRng::seed_from_u64(3);
         let mut definite = 0;
         for case in 0..2_000 {
-            let a = Matrix6::from_fn(|_, _| rng.random_range(-1.0..1.0));
-            // Positive definite with a spread of conditionings, or indefinite.
-            let m = if case % 4 == 3 {
-                a + a.transpose()
+            // G = [[I, A], [Aᵀ, S]], positive definite with a spread of conditionings
+            // (S = AᵀA + a positive definite part) or indefinite (S symmetric, random).
+            let a = Matrix3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let r = Matrix3::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let s = if case % 4 == 3 {
+                r + r.transpose()
             } else {
-                a * a.transpose() + Matrix6::identity() * 10f64.powi(-(case % 6))
+                a.transpose() * a
+                    + r * r.transpose()
+                    + Matrix3::identity() * 10f64.powi(-(case % 6))
             };
+            let mut m = Matrix6::identity();
+            m.fixed_view_mut::<3, 3>(0, 3).copy_from(&a);
+            m.fixed_view_mut::<3, 3>(3, 0).copy_from(&a.transpose());
+            m.fixed_view_mut::<3, 3>(3, 3).copy_from(&s);
             let b = Vector6::from_fn(|_, _| rng.random_range(-1.0..1.0));
-            match (Gram::factor(&m), m.cholesky()) {
+            match (Gram::factor(&a, &s), m.cholesky()) {
                 (Some(ours), Some(theirs)) => {
                     definite += 1;
                     // Rounding grows with the conditioning, (max pivot / min pivot)².
