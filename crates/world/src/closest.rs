@@ -1,4 +1,5 @@
-//! Closest points between a line segment and the obstacle shapes, in closed form.
+//! Closest points between a line segment (or a point) and the obstacle shapes, in closed
+//! form.
 //!
 //! World sensing asks for the line-of-sight clearance of every link at every tick; parry's
 //! GJK answered it in ~45 % of a six-robot run's time. These exact forms give the same
@@ -152,4 +153,37 @@ pub(crate) fn segment_upright_cylinder(
         t,
         Vec3::new(axis.0 + rx * scale, axis.1 + ry * scale, p.z),
     ))
+}
+
+/// The point of an axis-aligned box closest to `p`; `None` when `p` is inside or on it.
+pub(crate) fn point_box(p: &Vec3, center: &Vec3, half_extents: &Vec3) -> Option<Vec3> {
+    let (lo, hi) = (center - half_extents, center + half_extents);
+    let q = Vec3::from_fn(|k, _| p[k].clamp(lo[k], hi[k]));
+    (q != *p).then_some(q)
+}
+
+/// The point of a ball closest to `p`; `None` when `p` is inside or on it.
+pub(crate) fn point_ball(p: &Vec3, center: &Vec3, radius: f64) -> Option<Vec3> {
+    let offset = p - center;
+    let distance = offset.norm();
+    (distance > radius).then(|| center + offset * (radius / distance))
+}
+
+/// The point of an upright (z-axis) cylinder closest to `p`; `None` when `p` is inside
+/// or on it.
+pub(crate) fn point_upright_cylinder(
+    p: &Vec3,
+    axis: (f64, f64),
+    radius: f64,
+    heights: (f64, f64),
+) -> Option<Vec3> {
+    let (rx, ry) = (p.x - axis.0, p.y - axis.1);
+    let rho = rx.hypot(ry);
+    let scale = if rho > radius { radius / rho } else { 1.0 };
+    let q = Vec3::new(
+        axis.0 + rx * scale,
+        axis.1 + ry * scale,
+        p.z.clamp(heights.0, heights.1),
+    );
+    (q != *p).then_some(q)
 }

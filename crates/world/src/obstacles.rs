@@ -149,26 +149,20 @@ impl ObstacleMap {
     /// The floor (when within reach) and every obstacle near `point`: distance and the
     /// gradient of the distance.
     fn point_features(&self, point: &Vec3) -> Features<1> {
-        let pt = Point3::from(*point);
         let height = point.z - self.floor;
         let mut features = Features::new();
         if height <= self.reach {
             features.push((height.max(0.0), [Vec3::z()]));
         }
         for o in self.near(point, point) {
-            let projection = o.shape.project_point(&o.pose, &pt, true);
-            let offset = point - projection.point.coords;
-            let distance = if projection.is_inside {
-                0.0
-            } else {
-                offset.norm()
-            };
-            let gradient = if distance > 0.0 {
-                offset / distance
-            } else {
-                Vec3::zeros()
-            };
-            features.push((distance, [gradient]));
+            features.push(match o.closest_to_point(point) {
+                Some(on_solid) => {
+                    let offset = point - on_solid;
+                    let distance = offset.norm();
+                    (distance, [offset / distance])
+                }
+                None => (0.0, [Vec3::zeros()]),
+            });
         }
         features
     }
@@ -195,6 +189,23 @@ impl ObstacleMap {
 
 impl Obstacle {
     /// In closed form where [`crate::closest`] has one, else by parry's GJK.
+    /// The solid's point closest to `point` in closed form; `None` when `point` is inside
+    /// or on it.
+    fn closest_to_point(&self, point: &Vec3) -> Option<Vec3> {
+        match self.form {
+            Form::Box {
+                center,
+                half_extents,
+            } => closest::point_box(point, &center, &half_extents),
+            Form::UprightCylinder {
+                axis,
+                radius,
+                heights,
+            } => closest::point_upright_cylinder(point, axis, radius, heights),
+            Form::Ball { center, radius } => closest::point_ball(point, &center, radius),
+        }
+    }
+
     /// `None` when GJK finds them disjoint beyond its margin (which is infinite here).
     fn closest_to_segment(&self, a: &Vec3, b: &Vec3) -> Option<Closest> {
         let exact = match self.form {
@@ -429,6 +440,42 @@ mod tests {
             assert!(
                 met[k] > 500 && compared[k] - met[k] > 5_000,
                 "{compared:?} {met:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn closed_form_point_projections_equal_parrys() {
+        let map = shapes();
+        let mut rng = StdRng::seed_from_u64(11);
+        for obstacle in &map.obstacles {
+            let centre = Vec3::from(obstacle.aabb.center().coords);
+            let mut inside = 0;
+            for _ in 0..20_000 {
+                let p = random_point(&mut rng, &centre, 2.5);
+                let projection =
+                    obstacle
+                        .shape
+                        .project_point(&obstacle.pose, &Point3::from(p), true);
+                match obstacle.closest_to_point(&p) {
+                    None => {
+                        inside += 1;
+                        assert!(projection.is_inside, "{} {p:?}", obstacle.name);
+                    }
+                    Some(q) => {
+                        assert!(!projection.is_inside, "{} {p:?}", obstacle.name);
+                        assert!(
+                            (q - projection.point.coords).norm() < 1e-9,
+                            "{} {p:?}: {q:?} against {projection:?}",
+                            obstacle.name
+                        );
+                    }
+                }
+            }
+            assert!(
+                inside > 200 && inside < 19_000,
+                "{}: {inside}",
+                obstacle.name
             );
         }
     }
