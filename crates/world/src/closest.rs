@@ -142,7 +142,7 @@ pub(crate) fn segment_upright_cylinder(
     let t = clamped_projection(ex * d.x + ey * d.y, d.x * d.x + d.y * d.y, 0.0, 1.0);
     let p = a + t * d;
     let (rx, ry) = (p.x - axis.0, p.y - axis.1);
-    let rho = rx.hypot(ry);
+    let rho = (rx * rx + ry * ry).sqrt();
     if rho <= radius + TOUCH {
         return Some(Closest::Meets);
     }
@@ -178,7 +178,7 @@ pub(crate) fn point_upright_cylinder(
     heights: (f64, f64),
 ) -> Option<Vec3> {
     let (rx, ry) = (p.x - axis.0, p.y - axis.1);
-    let rho = rx.hypot(ry);
+    let rho = (rx * rx + ry * ry).sqrt();
     let scale = if rho > radius { radius / rho } else { 1.0 };
     let q = Vec3::new(
         axis.0 + rx * scale,
