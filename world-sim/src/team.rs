@@ -313,9 +313,7 @@ impl IpcTeam {
             {
                 // Which process each agent is: another one under its name later is a
                 // restart.
-                let nodes = wire::list_nodes(self.run.config())?;
-                self.note_processes(&nodes, true);
-                self.check_liveness()?;
+                self.check_liveness(true)?;
                 return Ok(());
             }
             if stop.load(Ordering::Relaxed) {
@@ -427,11 +425,12 @@ impl IpcTeam {
 
     /// Marks agents whose process is gone (node dead or absent, or a new process with
     /// its id said "ready"); their stale resources are removed through iceoryx2.
-    fn check_liveness(&mut self) -> Result<(), WireError> {
+    /// `booting`: the last check of the boot ([`IpcTeam::note_processes`]).
+    fn check_liveness(&mut self, booting: bool) -> Result<(), WireError> {
         self.last_liveness = Instant::now();
         let nodes = wire::list_nodes(self.run.config())?;
         self.read_bridge_stats()?;
-        self.note_processes(&nodes, false);
+        self.note_processes(&nodes, booting);
         let mut any = false;
         for (i, link) in self.links.iter_mut().enumerate() {
             let name = format!("agent-{i}");
@@ -559,7 +558,7 @@ impl IpcTeam {
             if self.last_liveness.elapsed() >= LIVENESS_PERIOD
                 || self.links.iter().any(|l| l.alive && l.rebooted)
             {
-                self.check_liveness()?;
+                self.check_liveness(false)?;
                 continue;
             }
             wire::wait(&self.ports.listener, LIVENESS_PERIOD)?;
@@ -648,7 +647,7 @@ impl IpcTeam {
         if self.last_liveness.elapsed() >= LIVENESS_PERIOD
             || self.links.iter().any(|l| l.alive && l.rebooted)
         {
-            self.check_liveness()?;
+            self.check_liveness(false)?;
         }
         // Every tick wakes the agents: each steps on the measurements as they arrive, so
         // its command is in before the next tick.

@@ -164,6 +164,14 @@ impl World {
         f(&cache.as_ref().expect("filled above").1)
     }
 
+    /// The clearances now, moved out of the cache (queried if it holds another tick's).
+    fn take_clearances(&mut self) -> Clearances {
+        match self.clearances.get_mut().take() {
+            Some((tick, c)) if tick == self.tick => c,
+            _ => Clearances::query(&self.scenario.weights, &self.positions(), &self.obstacles),
+        }
+    }
+
     /// The true weights `W_uv` and their factors now (no gradients): what recorders log.
     pub fn truth_weights(&self) -> Vec<PairWeight> {
         let positions = self.positions();
@@ -190,8 +198,7 @@ impl World {
         let sensing = self.scenario.sensing;
         let special = self.scenario.agents.special;
         // Out of the cache for this tick's use (and back below): no copy.
-        self.with_clearances(|_| ());
-        let (cached_tick, clearances) = self.clearances.take().expect("filled above");
+        let clearances = self.take_clearances();
         self.mark_faults();
         let mut out: Vec<Measurements> = (0..n)
             .map(|i| Measurements {
@@ -285,7 +292,7 @@ impl World {
             }
         }
         self.sensed_initialised = true;
-        *self.clearances.borrow_mut() = Some((cached_tick, clearances));
+        *self.clearances.get_mut() = Some((self.tick, clearances));
         for m in &mut out {
             m.links.sort_by_key(|l| l.partner);
         }
