@@ -176,6 +176,21 @@ impl Agent {
         measurements: &Measurements,
         broadcasts: &[AgentState],
     ) -> AgentOutput {
+        let command = self.step_command(dt, measurements, broadcasts);
+        AgentOutput {
+            command,
+            state: self.state,
+        }
+    }
+
+    /// [`Agent::step`] returning the command alone: the state to broadcast is then
+    /// [`Agent::state`], for a runtime that reads it in place (a state is a kilobyte).
+    pub fn step_command(
+        &mut self,
+        dt: f64,
+        measurements: &Measurements,
+        broadcasts: &[AgentState],
+    ) -> Vec3 {
         let clean = sanitize(measurements, self.config.id, self.config.n);
         let filtered = self.links.apply(&clean, dt, &self.config.weights);
         let measurements = &filtered;
@@ -220,10 +235,7 @@ impl Agent {
                         _ => Vec3::zeros(),
                     };
                     self.state.tick = measurements.tick;
-                    return AgentOutput {
-                        command,
-                        state: self.state,
-                    };
+                    return command;
                 }
             }
         }
@@ -339,10 +351,7 @@ impl Agent {
         next.heard = heard;
         next.holding = gave_up;
         next.anchors = anchors;
-        AgentOutput {
-            command,
-            state: self.state,
-        }
+        command
     }
 }
 
@@ -367,14 +376,14 @@ impl AgentStep for Agent {
 
 /// Whether every number of a neighbour's broadcast that the step reads is finite.
 fn usable(s: &AgentState) -> bool {
+    // Without short-circuits, so that the channels are checked in vector lanes: every
+    // agent checks every neighbour's broadcast at every tick.
+    let finite = |xs: &[f64]| xs.iter().fold(true, |ok, x| ok & x.is_finite());
     s.is_finite()
         && s.collision_factor.is_finite()
-        && s.consensus_z
-            .iter()
-            .chain(&s.consensus_w)
-            .all(|x| x.is_finite())
+        && finite(&s.consensus_z) & finite(&s.consensus_w)
         && s.anchors
             .iter()
             .flatten()
-            .all(|(_, m)| m.iter().all(|x| x.is_finite()))
+            .all(|(_, m)| finite(m.as_slice()))
 }

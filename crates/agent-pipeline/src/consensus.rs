@@ -71,20 +71,24 @@ pub fn pi_consensus_derivative<'a>(
     w: &[f64; CHANNELS],
     neighbours: impl Iterator<Item = (&'a [f64; CHANNELS], &'a [f64; CHANNELS])>,
 ) -> ([f64; CHANNELS], [f64; CHANNELS]) {
+    // Over all CHANNELS, a constant bound the compiler unrolls into vector lanes, then
+    // the unused channels cleared: cheaper than a loop to the run-time `channels`.
     let mut z_diff = [0.0; CHANNELS];
     let mut w_diff = [0.0; CHANNELS];
     for (zj, wj) in neighbours {
-        for c in 0..channels {
+        for c in 0..CHANNELS {
             z_diff[c] += z[c] - zj[c];
             w_diff[c] += w[c] - wj[c];
         }
     }
     let mut dz = [0.0; CHANNELS];
     let mut dw = [0.0; CHANNELS];
-    for c in 0..channels {
+    for c in 0..CHANNELS {
         dz[c] = gamma * (u[c] - z[c]) - k_p * z_diff[c] + k_i * w_diff[c];
         dw[c] = -k_i * z_diff[c];
     }
+    dz[channels.min(CHANNELS)..].fill(0.0);
+    dw[channels.min(CHANNELS)..].fill(0.0);
     (dz, dw)
 }
 

@@ -320,6 +320,21 @@ pub struct Clearances {
 
 impl Clearances {
     pub fn query(params: &WeightParams, positions: &[Vec3], obstacles: &dyn Obstacles) -> Self {
+        Self {
+            point: positions
+                .iter()
+                .map(|p| obstacles.point_clearance(p))
+                .collect(),
+            segment: Self::segments(params, positions, obstacles),
+        }
+    }
+
+    /// The [`Clearances::segment`] part alone (for a caller that has the points).
+    pub fn segments(
+        params: &WeightParams,
+        positions: &[Vec3],
+        obstacles: &dyn Obstacles,
+    ) -> Vec<Option<SegmentClearance>> {
         let n = positions.len();
         let mut segment = Vec::with_capacity(n * n.saturating_sub(1) / 2);
         for u in 0..n {
@@ -332,13 +347,7 @@ impl Clearances {
                 });
             }
         }
-        Self {
-            point: positions
-                .iter()
-                .map(|p| obstacles.point_clearance(p))
-                .collect(),
-            segment,
-        }
+        segment
     }
 }
 

@@ -204,8 +204,7 @@ impl Team for InProcessTeam {
                     missed_ticks: 0,
                 });
             }
-            let out = self.agents[i].step(self.dt, m, &previous);
-            self.commands[i] = out.command;
+            self.commands[i] = self.agents[i].step_command(self.dt, m, &previous);
             self.latest[i] = Some(time);
         }
         self.broadcasts = previous;

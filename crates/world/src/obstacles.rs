@@ -173,6 +173,17 @@ impl ObstacleMap {
         smooth_min(&self.point_features(point), 0.0).map(|(d, _)| d)
     }
 
+    /// [`ObstacleMap::nearest_distance`] and the weights' blended
+    /// [`Obstacles::point_clearance`] from one set of closest-point queries.
+    pub fn nearest_and_clearance(&self, point: &Vec3) -> (Option<f64>, Option<PointClearance>) {
+        let features = self.point_features(point);
+        (
+            smooth_min(&features, 0.0).map(|(d, _)| d),
+            smooth_min(&features, self.blend)
+                .map(|(distance, [gradient])| PointClearance { distance, gradient }),
+        )
+    }
+
     fn near<'a>(&'a self, lo: &Vec3, hi: &Vec3) -> impl Iterator<Item = &'a Obstacle> + 'a {
         let (lo, hi) = (*lo, *hi);
         let reach_sq = self.reach * self.reach;

@@ -5,7 +5,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rigidity::Vec3;
 use std::cell::RefCell;
 
-use rigidity::weights::{Clearances, PairWeight, pair_weights_from};
+use rigidity::weights::{Clearances, PairWeight, PointClearance, pair_weights_from};
 use scenario::{Operator, Scenario};
 
 use crate::events::{Event, EventKind, LinkLoss};
@@ -57,10 +57,12 @@ pub struct World {
     in_contact: Vec<bool>,
     collisions: Vec<Collision>,
     min_pair_distance: f64,
-    /// Each robot's obstacle clearance at its current position.
     /// The obstacle clearances at the current positions, for the tick they belong to:
-    /// sensing, contact checks and recorders share one set of parry queries per tick.
+    /// sensing and recorders share one set of queries per tick.
     clearances: RefCell<Option<(u64, Clearances)>>,
+    /// Each robot's blended obstacle clearance at its current position, from the contact
+    /// check's closest-point queries (the positions only change in [`World::step`]).
+    point_clearances: Vec<Option<PointClearance>>,
     events: Vec<Event>,
     operator_on: Vec<bool>,
     /// Which of the scenario's scripted faults are in effect.
@@ -93,6 +95,7 @@ impl World {
             collisions: Vec::new(),
             min_pair_distance: f64::INFINITY,
             clearances: RefCell::new(None),
+            point_clearances: Vec::new(),
             events: Vec::new(),
             operator_on: vec![false; scenario.operators.len()],
             fault_on: vec![false; scenario.faults.len()],
@@ -158,8 +161,7 @@ impl World {
     fn with_clearances<T>(&self, f: impl FnOnce(&Clearances) -> T) -> T {
         let mut cache = self.clearances.borrow_mut();
         if !matches!(&*cache, Some((tick, _)) if *tick == self.tick) {
-            let c = Clearances::query(&self.scenario.weights, &self.positions(), &self.obstacles);
-            *cache = Some((self.tick, c));
+            *cache = Some((self.tick, self.query_clearances()));
         }
         f(&cache.as_ref().expect("filled above").1)
     }
@@ -168,7 +170,18 @@ impl World {
     fn take_clearances(&mut self) -> Clearances {
         match self.clearances.get_mut().take() {
             Some((tick, c)) if tick == self.tick => c,
-            _ => Clearances::query(&self.scenario.weights, &self.positions(), &self.obstacles),
+            _ => self.query_clearances(),
+        }
+    }
+
+    fn query_clearances(&self) -> Clearances {
+        Clearances {
+            point: self.point_clearances.clone(),
+            segment: Clearances::segments(
+                &self.scenario.weights,
+                &self.positions(),
+                &self.obstacles,
+            ),
         }
     }
 
@@ -423,10 +436,12 @@ impl World {
                 });
             }
         }
+        self.point_clearances.clear();
         for i in 0..n {
             let p = self.robots[i].position;
-            // Exact, not the weights' blended clearance.
-            let clearance = self.obstacles.nearest_distance(&p);
+            // A contact is judged on the exact distance, not the weights' blended clearance.
+            let (clearance, blended) = self.obstacles.nearest_and_clearance(&p);
+            self.point_clearances.push(blended);
             let w = &self.scenario.world;
             let floor = p.z < w.floor + radius;
             let outside = (0..3).any(|a| p[a] < w.bounds_min[a] || p[a] > w.bounds_max[a]);
