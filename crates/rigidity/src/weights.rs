@@ -336,11 +336,29 @@ impl Clearances {
         obstacles: &dyn Obstacles,
     ) -> Vec<Option<SegmentClearance>> {
         let n = positions.len();
-        let mut segment = Vec::with_capacity(n * n.saturating_sub(1) / 2);
+        let mut distances = Vec::with_capacity(n * n.saturating_sub(1) / 2);
         for u in 0..n {
             for v in u + 1..n {
-                let in_range = (positions[u] - positions[v]).norm() < params.sensing_range;
-                segment.push(if in_range {
+                distances.push((positions[u] - positions[v]).norm());
+            }
+        }
+        Self::segments_from(params, positions, &distances, obstacles)
+    }
+
+    /// [`Clearances::segments`] from the pairs' distances already known, in the same
+    /// lexicographic pair order (any distance at or beyond the range stands for "out of
+    /// range", e.g. infinity for a pair a broad phase left out).
+    pub fn segments_from(
+        params: &WeightParams,
+        positions: &[Vec3],
+        distances: &[f64],
+        obstacles: &dyn Obstacles,
+    ) -> Vec<Option<SegmentClearance>> {
+        let n = positions.len();
+        let mut segment = Vec::with_capacity(distances.len());
+        for u in 0..n {
+            for v in u + 1..n {
+                segment.push(if distances[segment.len()] < params.sensing_range {
                     obstacles.segment_clearance(&positions[u], &positions[v])
                 } else {
                     None

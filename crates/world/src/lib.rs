@@ -2,12 +2,14 @@
 //! a reference point that integrates the agent's velocity command (eq. 3); sensing is
 //! computed from the real quadrotor positions.
 
+mod broad_phase;
 mod closest;
 mod events;
 mod obstacles;
 mod quadrotor;
 mod world;
 
+pub use broad_phase::PairDistances;
 pub use events::{Event, EventKind, LinkLoss};
 pub use obstacles::ObstacleMap;
 pub use quadrotor::{QuadrotorState, hover_state, rk4_step};

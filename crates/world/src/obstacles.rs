@@ -1,5 +1,6 @@
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
 use parry3d_f64::query::{self, ClosestPoints};
 use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, Shape};
 use rigidity::Vec3;
@@ -48,7 +49,13 @@ pub struct ObstacleMap {
     reach: f64,
     /// δ of the smooth minimum over features; 0 for the nearest one.
     blend: f64,
+    /// A bounding volume hierarchy over the obstacles' AABBs when there are more than
+    /// [`BVH_MIN_OBSTACLES`]: a query then visits the obstacles near it, not all.
+    bvh: Option<Bvh>,
 }
+
+/// Below this many obstacles a linear scan of their AABBs is as fast as a tree walk.
+const BVH_MIN_OBSTACLES: usize = 12;
 
 /// Distances to the features near a query and their gradients; a query rarely has more
 /// than a few, kept off the heap (two per tick and robot or link).
@@ -138,7 +145,14 @@ impl ObstacleMap {
                 },
             );
         }
+        let bvh = (obstacles.len() >= BVH_MIN_OBSTACLES).then(|| {
+            Bvh::from_iter(
+                BvhBuildStrategy::Binned,
+                obstacles.iter().map(|o| o.aabb).enumerate(),
+            )
+        });
         Self {
+            bvh,
             obstacles,
             floor: config.floor,
             reach: reach + BLEND_REACH * config.clearance_blend,
@@ -184,17 +198,35 @@ impl ObstacleMap {
         )
     }
 
-    fn near<'a>(&'a self, lo: &Vec3, hi: &Vec3) -> impl Iterator<Item = &'a Obstacle> + 'a {
-        let (lo, hi) = (*lo, *hi);
+    /// The obstacles whose AABB is within `reach` of the box `lo`–`hi`, in the order of
+    /// the configuration (the smooth minimum sums in that order, with or without a tree).
+    fn near(&self, lo: &Vec3, hi: &Vec3) -> SmallVec<[&Obstacle; 8]> {
         let reach_sq = self.reach * self.reach;
-        self.obstacles.iter().filter(move |o| {
+        let within = |o: &Obstacle| {
             let gap = Vector3::from_fn(|a, _| {
                 (o.aabb.mins[a] - hi[a])
                     .max(lo[a] - o.aabb.maxs[a])
                     .max(0.0)
             });
             gap.norm_squared() <= reach_sq
-        })
+        };
+        match &self.bvh {
+            None => self.obstacles.iter().filter(|o| within(o)).collect(),
+            Some(bvh) => {
+                // The tree answers boxes: the query box grown by the reach holds every
+                // obstacle within it (and some at the corners, which `within` drops).
+                let grown = Aabb::new(
+                    (lo - Vec3::repeat(self.reach)).into(),
+                    (hi + Vec3::repeat(self.reach)).into(),
+                );
+                let mut ids: SmallVec<[u32; 8]> = bvh.intersect_aabb(&grown).collect();
+                ids.sort_unstable();
+                ids.iter()
+                    .map(|&k| &self.obstacles[k as usize])
+                    .filter(|o| within(o))
+                    .collect()
+            }
+        }
     }
 }
 
@@ -272,7 +304,7 @@ impl Obstacles for ObstacleMap {
             return Some("world.floor".to_owned());
         }
         self.near(point, point)
-            .nth(index - floor)
+            .get(index - floor)
             .map(|o| o.name.clone())
     }
 
@@ -510,5 +542,79 @@ mod tests {
             panic!("apart");
         };
         assert!(((on_segment - on_solid).norm() - 1.0).abs() < 1e-9);
+    }
+
+    /// A forest of pillars, boxes and balls: the tree finds the same obstacles as the
+    /// linear scan, so every clearance is the same to the bit (and the nearest's name).
+    #[test]
+    fn the_obstacle_tree_answers_as_the_linear_scan() {
+        let mut rng = StdRng::seed_from_u64(11);
+        let mut config = WorldConfig {
+            clearance_blend: 0.05,
+            ..WorldConfig::default()
+        };
+        for _ in 0..40 {
+            let (x, y) = (rng.random_range(-30.0..30.0), rng.random_range(-30.0..30.0));
+            config.cylinders.push(CylinderObstacle {
+                center: [x, y],
+                radius: rng.random_range(0.1..0.6),
+                z_min: 0.0,
+                z_max: rng.random_range(2.0..8.0),
+            });
+        }
+        for _ in 0..15 {
+            config.boxes.push(BoxObstacle {
+                center: [
+                    rng.random_range(-30.0..30.0),
+                    rng.random_range(-30.0..30.0),
+                    rng.random_range(0.5..6.0),
+                ],
+                half_extents: [
+                    rng.random_range(0.1..2.0),
+                    rng.random_range(0.1..2.0),
+                    rng.random_range(0.1..2.0),
+                ],
+            });
+            config.spheres.push(SphereObstacle {
+                center: [
+                    rng.random_range(-30.0..30.0),
+                    rng.random_range(-30.0..30.0),
+                    rng.random_range(0.5..6.0),
+                ],
+                radius: rng.random_range(0.1..1.0),
+            });
+        }
+        let tree = ObstacleMap::new(&config, 1.6);
+        assert!(tree.bvh.is_some());
+        let mut scan = ObstacleMap::new(&config, 1.6);
+        scan.bvh = None;
+        let mut near_some = 0;
+        for _ in 0..5000 {
+            let a = random_point(&mut rng, &Vec3::new(0.0, 0.0, 4.0), 30.0);
+            let b = a + random_point(&mut rng, &Vec3::zeros(), 4.0);
+            let lo = a.inf(&b);
+            let hi = a.sup(&b);
+            let names = |m: &ObstacleMap| {
+                m.near(&lo, &hi)
+                    .iter()
+                    .map(|o| o.name.clone())
+                    .collect::<Vec<_>>()
+            };
+            let found = names(&tree);
+            assert_eq!(found, names(&scan), "segment {a} {b}");
+            near_some += usize::from(!found.is_empty());
+            assert_eq!(
+                tree.segment_clearance(&a, &b),
+                scan.segment_clearance(&a, &b)
+            );
+            assert_eq!(tree.point_clearance(&a), scan.point_clearance(&a));
+            assert_eq!(tree.nearest_distance(&a), scan.nearest_distance(&a));
+            assert_eq!(tree.nearest_name(&a), scan.nearest_name(&a));
+        }
+        // The queries met obstacles, and not all of them: both cases were compared.
+        assert!(
+            near_some > 200 && near_some < 4800,
+            "{near_some} of 5000 near an obstacle"
+        );
     }
 }

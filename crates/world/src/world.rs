@@ -8,6 +8,7 @@ use std::cell::RefCell;
 use rigidity::weights::{Clearances, PairWeight, PointClearance, pair_weights_from};
 use scenario::{Operator, Scenario};
 
+use crate::broad_phase::PairDistances;
 use crate::events::{Event, EventKind, LinkLoss};
 use crate::{ObstacleMap, QuadrotorState, hover_state, rk4_step};
 
@@ -63,6 +64,9 @@ pub struct World {
     /// Each robot's blended obstacle clearance at its current position, from the contact
     /// check's closest-point queries (the positions only change in [`World::step`]).
     point_clearances: Vec<Option<PointClearance>>,
+    /// The robot pairs' distances at the current positions, within the sensing range (or
+    /// contact distance) along x: contacts and sensing share them.
+    pairs: PairDistances,
     events: Vec<Event>,
     operator_on: Vec<bool>,
     /// Which of the scenario's scripted faults are in effect.
@@ -96,6 +100,7 @@ impl World {
             min_pair_distance: f64::INFINITY,
             clearances: RefCell::new(None),
             point_clearances: Vec::new(),
+            pairs: PairDistances::default(),
             events: Vec::new(),
             operator_on: vec![false; scenario.operators.len()],
             fault_on: vec![false; scenario.faults.len()],
@@ -177,9 +182,10 @@ impl World {
     fn query_clearances(&self) -> Clearances {
         Clearances {
             point: self.point_clearances.clone(),
-            segment: Clearances::segments(
+            segment: Clearances::segments_from(
                 &self.scenario.weights,
                 &self.positions(),
+                self.pairs.as_slice(),
                 &self.obstacles,
             ),
         }
@@ -224,10 +230,11 @@ impl World {
             .collect();
         for u in 0..n {
             for v in u + 1..n {
-                let distance = (positions[u] - positions[v]).norm();
-                let los = clearances.segment[pair_index(u, v, n)];
-                let sensed = params.link_sensed(distance, los.map(|c| c.distance));
                 let k = pair_index(u, v, n);
+                // Infinite for a pair the sweep left out: beyond the range, not sensed.
+                let distance = self.pairs.get(k);
+                let los = clearances.segment[k];
+                let sensed = params.link_sensed(distance, los.map(|c| c.distance));
                 if self.sensed_initialised && sensed != self.sensed[k] {
                     if sensed {
                         self.edge_gains += 1
@@ -427,13 +434,22 @@ impl World {
         let n = self.n();
         let radius = self.scenario.world.robot_radius;
         let pairs = n * (n - 1) / 2;
+        let positions = self.positions();
+        let cutoff = self.scenario.weights.sensing_range.max(2.0 * radius);
+        self.pairs.update(&positions, cutoff);
+        let nearest = if self.pairs.nearest().is_finite() {
+            self.pairs.nearest()
+        } else {
+            // No pair within the cutoff (a scattered team): the summary's closest approach
+            // is still the true one.
+            PairDistances::nearest_of(&positions)
+        };
+        self.min_pair_distance = self.min_pair_distance.min(nearest);
         for u in 0..n {
             for v in u + 1..n {
-                let distance = (self.robots[u].position - self.robots[v].position).norm();
-                self.min_pair_distance = self.min_pair_distance.min(distance);
-                self.contact(pair_index(u, v, n), distance < 2.0 * radius, || {
-                    format!("robots {u}-{v}")
-                });
+                let k = pair_index(u, v, n);
+                let touching = self.pairs.get(k) < 2.0 * radius;
+                self.contact(k, touching, || format!("robots {u}-{v}"));
             }
         }
         self.point_clearances.clear();
