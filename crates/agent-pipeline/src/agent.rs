@@ -15,8 +15,8 @@ use crate::eigen::{
     v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
-use crate::membership::{JoinStep, Joiner, merge_heard};
-use crate::neighbours::sensed_neighbours;
+use crate::membership::{JoinStep, Joiner, merge_heard_into};
+use crate::neighbours::{Neighbours, fill_sensed_neighbours};
 use crate::position::position_rate;
 
 /// What one agent needs to know of the scenario: its identity, the team size, and the
@@ -192,8 +192,7 @@ impl Agent {
         broadcasts: &[AgentState],
     ) -> Vec3 {
         let clean = sanitize(measurements, self.config.id, self.config.n);
-        let filtered = self.links.apply(&clean, dt, &self.config.weights);
-        let measurements = &filtered;
+        let measurements = self.links.apply(&clean, dt, &self.config.weights);
         // Only sensed partners' broadcasts are read, so that the step costs the degree, not
         // the team size (a runtime may hand every agent's state); one that is not finite,
         // not of this team or not yet joined is not used.
@@ -240,16 +239,26 @@ impl Agent {
             }
         }
         let cfg = &self.config;
-        let own = &self.state;
-        let neighbours = sensed_neighbours(cfg.id, own, &cfg.weights, measurements, broadcasts);
-        let heard = merge_heard(
-            &own.heard,
+        let mut neighbours = Neighbours::new();
+        fill_sensed_neighbours(
+            &mut neighbours,
+            cfg.id,
+            &self.state,
+            &cfg.weights,
+            measurements,
+            broadcasts,
+        );
+        // Merged into the state to broadcast at once: no filter of this step reads the
+        // heartbeats of the previous one.
+        merge_heard_into(
+            &mut self.state.heard,
             (cfg.id, cfg.n),
             measurements.time,
             neighbours.iter().map(|nb| &nb.state.heard),
         );
+        let own = &self.state;
         // The team size of every normalisation: the robots this agent knows alive.
-        let n_live = messages::alive_in(&heard, measurements.time, cfg.n)
+        let n_live = messages::alive_in(&own.heard, measurements.time, cfg.n)
             .count()
             .max(1);
         if n_live != self.counted {
@@ -348,7 +357,6 @@ impl Agent {
         next.lambda7_hat = lambda7_hat(&cfg.gains, &next.consensus_z);
         next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
         next.collision_factor = c_i;
-        next.heard = heard;
         next.holding = gave_up;
         next.anchors = anchors;
         command

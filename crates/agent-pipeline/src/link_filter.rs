@@ -79,6 +79,8 @@ pub(crate) struct LinkFilter {
     /// Ranges gated out and links bridged so far (for tests and logs).
     pub(crate) rejected: u64,
     pub(crate) bridged: u64,
+    /// The last tick's output, refilled at each: its lists keep their allocations.
+    out: Measurements,
 }
 
 impl LinkFilter {
@@ -91,6 +93,7 @@ impl LinkFilter {
             pending: vec![None; n],
             rejected: 0,
             bridged: 0,
+            out: Measurements::default(),
         }
     }
 
@@ -100,18 +103,18 @@ impl LinkFilter {
         measured: &Measurements,
         dt: f64,
         weights: &WeightParams,
-    ) -> Measurements {
+    ) -> &Measurements {
         if self.gate == 0.0 && self.hold == 0.0 {
-            return measured.clone();
+            self.out.clone_from(measured);
+            return &self.out;
         }
-        let mut out = Measurements {
-            tick: measured.tick,
-            time: measured.time,
-            links: Vec::with_capacity(measured.links.len() + 2),
-            obstacle_clearance: measured.obstacle_clearance,
-            relative_positions: Vec::with_capacity(measured.relative_positions.len()),
-            operator_input: measured.operator_input,
-        };
+        let mut out = std::mem::take(&mut self.out);
+        out.tick = measured.tick;
+        out.time = measured.time;
+        out.links.clear();
+        out.obstacle_clearance = measured.obstacle_clearance;
+        out.relative_positions.clear();
+        out.operator_input = measured.operator_input;
         let relative_of = |partner: usize| {
             measured
                 .relative_positions
@@ -173,7 +176,8 @@ impl LinkFilter {
         }
         out.links.sort_by_key(|l| l.partner);
         out.relative_positions.sort_by_key(|r| r.0);
-        out
+        self.out = out;
+        &self.out
     }
 }
 
@@ -296,7 +300,7 @@ mod tests {
         let mut filter = LinkFilter::new(2, 0.0, 0.0);
         let m = tick(vec![link(1, 4.0)]);
         filter.apply(&m, DT, &weights);
-        assert_eq!(filter.apply(&tick(vec![]), DT, &weights), tick(vec![]));
-        assert_eq!(filter.apply(&m, DT, &weights), m);
+        assert_eq!(*filter.apply(&tick(vec![]), DT, &weights), tick(vec![]));
+        assert_eq!(*filter.apply(&m, DT, &weights), m);
     }
 }

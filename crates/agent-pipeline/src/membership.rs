@@ -29,14 +29,15 @@ pub const MIN_BOOT_NEIGHBOURS: usize = 4;
 /// estimates are coplanar for the purpose of booting.
 const MIN_BOOT_SPREAD: f64 = 0.2;
 
-/// The newest heartbeat of each robot among this agent's and its neighbours'.
-pub(crate) fn merge_heard<'a>(
-    own: &[f64; MAX_TEAM],
+/// Takes into `heard`, this agent's heartbeats, the newest of each robot among its
+/// neighbours' too, and its own as `time`: in place, in the state it will broadcast (half
+/// a kilobyte, not copied twice per step).
+pub(crate) fn merge_heard_into<'a>(
+    heard: &mut [f64; MAX_TEAM],
     (id, n): (usize, usize),
     time: f64,
     neighbours: impl Iterator<Item = &'a [f64; MAX_TEAM]>,
-) -> [f64; MAX_TEAM] {
-    let mut heard = *own;
+) {
     // Only the team's n entries: no one reads the others (and the merge is per
     // neighbour and step, 64 entries where a small team has a few).
     let n = n.min(MAX_TEAM);
@@ -52,7 +53,6 @@ pub(crate) fn merge_heard<'a>(
     if let Some(mine) = heard.get_mut(id) {
         *mine = time;
     }
-    heard
 }
 
 /// A joining agent's estimates, booted from the broadcasts of the partners it senses.
@@ -287,7 +287,8 @@ mod tests {
         b[1] = 2.9;
         b[2] = 5.0; // ahead of this agent's clock
         b[3] = 0.5;
-        let merged = merge_heard(&a, (0, 4), 3.0, [&b].into_iter());
+        let mut merged = a;
+        merge_heard_into(&mut merged, (0, 4), 3.0, [&b].into_iter());
         assert_eq!(merged[0], 3.0, "own heartbeat is now");
         assert_eq!(merged[1], 2.9);
         assert_eq!(merged[2], -1.0, "a heartbeat from the future is not taken");

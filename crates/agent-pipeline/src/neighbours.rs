@@ -29,6 +29,21 @@ pub(crate) fn sensed_neighbours<'a>(
     broadcasts: &[&'a AgentState],
 ) -> Neighbours<'a> {
     let mut neighbours = Neighbours::new();
+    fill_sensed_neighbours(&mut neighbours, id, own, weights, measurements, broadcasts);
+    neighbours
+}
+
+/// [`sensed_neighbours`] filled into `neighbours` (emptied first): the agent step's list,
+/// a kilobyte, stays in its frame instead of being returned by copy.
+pub(crate) fn fill_sensed_neighbours<'a>(
+    neighbours: &mut Neighbours<'a>,
+    id: usize,
+    own: &AgentState,
+    weights: &WeightParams,
+    measurements: &'a Measurements,
+    broadcasts: &[&'a AgentState],
+) {
+    neighbours.clear();
     neighbours.extend(measurements.links.iter().filter_map(|link| {
         let state = *broadcasts
             .iter()
@@ -51,5 +66,4 @@ pub(crate) fn sensed_neighbours<'a>(
             proximity: weights.clearance_factor(link.range),
         })
     }));
-    neighbours
 }

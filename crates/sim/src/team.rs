@@ -208,13 +208,20 @@ impl Team for InProcessTeam {
             self.latest[i] = Some(time);
         }
         self.broadcasts = previous;
-        self.broadcasts.clear();
-        self.broadcasts.extend(
-            self.agents
-                .iter()
-                .zip(&self.latest)
-                .filter_map(|(agent, t)| t.map(|_| *agent.state())),
-        );
+        if self.broadcasts.len() == self.agents.len() && self.latest.iter().all(Option::is_some) {
+            // Every agent live, as almost always: each state copied once, in place.
+            for (broadcast, agent) in self.broadcasts.iter_mut().zip(&self.agents) {
+                *broadcast = *agent.state();
+            }
+        } else {
+            self.broadcasts.clear();
+            self.broadcasts.extend(
+                self.agents
+                    .iter()
+                    .zip(&self.latest)
+                    .filter_map(|(agent, t)| t.map(|_| *agent.state())),
+            );
+        }
         Ok(Exchange::Commands)
     }
 

@@ -64,6 +64,8 @@ pub struct World {
     /// Each robot's blended obstacle clearance at its current position, from the contact
     /// check's closest-point queries (the positions only change in [`World::step`]).
     point_clearances: Vec<Option<PointClearance>>,
+    /// The robots' positions, kept with them (sensing and contacts read them every tick).
+    positions: Vec<Vec3>,
     /// The robot pairs' distances at the current positions, within the sensing range (or
     /// contact distance) along x: contacts and sensing share them.
     pairs: PairDistances,
@@ -83,6 +85,7 @@ impl World {
             obstacles: ObstacleMap::new(&scenario.world, scenario.weights.obstacle_reach()),
             references: start.clone(),
             robots: start.iter().map(|&p| hover_state(p)).collect(),
+            positions: start.clone(),
             rng: StdRng::seed_from_u64(scenario.seed ^ WORLD_STREAM),
             fault_rng: StdRng::seed_from_u64(scenario.seed ^ FAULT_STREAM),
             latency_ticks: (scenario.sensing.latency * scenario.rates.agent_hz).round() as usize,
@@ -128,7 +131,7 @@ impl World {
 
     /// Real quadrotor positions.
     pub fn positions(&self) -> Vec<Vec3> {
-        self.robots.iter().map(|r| r.position).collect()
+        self.positions.clone()
     }
 
     pub fn velocities(&self) -> Vec<Vec3> {
@@ -184,7 +187,7 @@ impl World {
             point: self.point_clearances.clone(),
             segment: Clearances::segments_from(
                 &self.scenario.weights,
-                &self.positions(),
+                &self.positions,
                 self.pairs.as_slice(),
                 &self.obstacles,
             ),
@@ -193,8 +196,9 @@ impl World {
 
     /// The true weights `W_uv` and their factors now (no gradients): what recorders log.
     pub fn truth_weights(&self) -> Vec<PairWeight> {
-        let positions = self.positions();
-        self.with_clearances(|c| pair_weights_from(&self.scenario.weights, &positions, c, false))
+        self.with_clearances(|c| {
+            pair_weights_from(&self.scenario.weights, &self.positions, c, false)
+        })
     }
 
     /// Edge and operator events so far (collisions: [`World::collisions`]).
@@ -212,12 +216,12 @@ impl World {
     /// positions (noisy range and bearing), and the operators' inputs.
     pub fn sense(&mut self) -> Vec<Measurements> {
         let n = self.n();
-        let positions = self.positions();
         let params = self.scenario.weights;
         let sensing = self.scenario.sensing;
         let special = self.scenario.agents.special;
         // Out of the cache for this tick's use (and back below): no copy.
         let clearances = self.take_clearances();
+        let positions = std::mem::take(&mut self.positions);
         self.mark_faults();
         let mut out: Vec<Measurements> = (0..n)
             .map(|i| Measurements {
@@ -335,6 +339,7 @@ impl World {
             }
             out[op.agent].operator_input = input;
         }
+        self.positions = positions;
         self.delay(out)
     }
 
@@ -423,6 +428,9 @@ impl World {
                 *reference += h * command;
             }
         }
+        for (position, robot) in self.positions.iter_mut().zip(&self.robots) {
+            *position = robot.position;
+        }
         self.tick += 1;
         self.time = self.tick as f64 * self.dt;
         self.check_contacts();
@@ -434,15 +442,14 @@ impl World {
         let n = self.n();
         let radius = self.scenario.world.robot_radius;
         let pairs = n * (n - 1) / 2;
-        let positions = self.positions();
         let cutoff = self.scenario.weights.sensing_range.max(2.0 * radius);
-        self.pairs.update(&positions, cutoff);
+        self.pairs.update(&self.positions, cutoff);
         let nearest = if self.pairs.nearest().is_finite() {
             self.pairs.nearest()
         } else {
             // No pair within the cutoff (a scattered team): the summary's closest approach
             // is still the true one.
-            PairDistances::nearest_of(&positions)
+            PairDistances::nearest_of(&self.positions)
         };
         self.min_pair_distance = self.min_pair_distance.min(nearest);
         for u in 0..n {
