@@ -384,14 +384,12 @@ impl AgentStep for Agent {
 
 /// Whether every number of a neighbour's broadcast that the step reads is finite.
 fn usable(s: &AgentState) -> bool {
-    // Without short-circuits, so that the channels are checked in vector lanes: every
-    // agent checks every neighbour's broadcast at every tick.
-    let finite = |xs: &[f64]| xs.iter().fold(true, |ok, x| ok & x.is_finite());
     s.is_finite()
-        && s.collision_factor.is_finite()
-        && finite(&s.consensus_z) & finite(&s.consensus_w)
+        & s.collision_factor.is_finite()
+        & messages::all_finite(&s.consensus_z)
+        & messages::all_finite(&s.consensus_w)
         && s.anchors
             .iter()
             .flatten()
-            .all(|(_, m)| finite(m.as_slice()))
+            .all(|(_, m)| messages::all_finite(m.as_slice()))
 }

@@ -116,12 +116,10 @@ impl AgentState {
 
     /// Whether every number a neighbour or the recorder reads is finite.
     pub fn is_finite(&self) -> bool {
-        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-        finite(&self.position)
-            && finite(&self.eigenvector)
-            && finite(&self.eigenvector8)
-            && self.lambda7_hat.is_finite()
-            && self.lambda8_hat.is_finite()
+        all_finite(self.position.as_slice())
+            & all_finite(self.eigenvector.as_slice())
+            & all_finite(self.eigenvector8.as_slice())
+            & all_finite(&[self.lambda7_hat, self.lambda8_hat])
     }
 
     /// The robots this agent counts alive at simulated time `time` among ids `0..n`
@@ -134,6 +132,27 @@ impl AgentState {
     pub fn live_count(&self, time: f64, n: usize) -> usize {
         self.alive(time, n).count().max(1)
     }
+}
+
+/// Whether every one of `xs` is finite. `x · 0` is 0 for a finite x and NaN for an
+/// infinite or NaN one, so the sum of them all is 0 exactly when every x is finite: four
+/// sums side by side, without a branch, in vector lanes (every agent checks every
+/// neighbour's broadcast, some sixty numbers, at every tick).
+#[inline]
+pub fn all_finite(xs: &[f64]) -> bool {
+    let mut lanes = [0.0f64; 4];
+    let chunks = xs.chunks_exact(4);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (lane, x) in lanes.iter_mut().zip(chunk) {
+            *lane += x * 0.0;
+        }
+    }
+    let mut total = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    for x in rest {
+        total += x * 0.0;
+    }
+    total == 0.0
 }
 
 /// The robots among ids `0..n` that heartbeats `heard` count alive at `time`: those
@@ -208,4 +227,35 @@ pub trait AgentStep {
     /// under way: it has no boot state its neighbours share and should take its
     /// estimates from them. The default does nothing (the boot guesses stand).
     fn join_in_flight(&mut self) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    fn any_value() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => -1e6..1e6f64,
+            1 => Just(f64::MAX),
+            1 => Just(-f64::MAX),
+            1 => Just(f64::MIN_POSITIVE),
+            1 => Just(-0.0),
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => Just(f64::NEG_INFINITY),
+        ]
+    }
+
+    proptest! {
+        /// The branch-free check answers as `is_finite` on every element, for any length
+        /// (the lanes' remainder too) and at the extremes (MAX · 0 is 0, no overflow).
+        #[test]
+        fn all_finite_is_every_element_finite(
+            xs in prop::collection::vec(any_value(), 0..70),
+        ) {
+            prop_assert_eq!(all_finite(&xs), xs.iter().all(|x| x.is_finite()));
+        }
+    }
 }
