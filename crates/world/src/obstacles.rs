@@ -203,12 +203,18 @@ impl ObstacleMap {
     fn near(&self, lo: &Vec3, hi: &Vec3) -> SmallVec<[&Obstacle; 8]> {
         let reach_sq = self.reach * self.reach;
         let within = |o: &Obstacle| {
-            let gap = Vector3::from_fn(|a, _| {
-                (o.aabb.mins[a] - hi[a])
+            // Most obstacles are far along some axis: that one gap decides.
+            let mut gap_sq = 0.0;
+            for a in 0..3 {
+                let gap = (o.aabb.mins[a] - hi[a])
                     .max(lo[a] - o.aabb.maxs[a])
-                    .max(0.0)
-            });
-            gap.norm_squared() <= reach_sq
+                    .max(0.0);
+                if gap > self.reach {
+                    return false;
+                }
+                gap_sq += gap * gap;
+            }
+            gap_sq <= reach_sq
         };
         match &self.bvh {
             None => self.obstacles.iter().filter(|o| within(o)).collect(),
