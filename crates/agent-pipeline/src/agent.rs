@@ -191,6 +191,29 @@ impl Agent {
         measurements: &Measurements,
         broadcasts: &[AgentState],
     ) -> Vec3 {
+        self.step_inner(dt, measurements, broadcasts, Checked::No)
+    }
+
+    /// [`Agent::step_command`] on broadcasts the runtime has already found [`usable`]
+    /// (every number finite): a runtime that hands one list to all its agents checks each
+    /// state once per tick, not once per agent that senses it.
+    pub fn step_command_on_usable(
+        &mut self,
+        dt: f64,
+        measurements: &Measurements,
+        usable_broadcasts: &[AgentState],
+    ) -> Vec3 {
+        debug_assert!(usable_broadcasts.iter().all(usable));
+        self.step_inner(dt, measurements, usable_broadcasts, Checked::Usable)
+    }
+
+    fn step_inner(
+        &mut self,
+        dt: f64,
+        measurements: &Measurements,
+        broadcasts: &[AgentState],
+        checked: Checked,
+    ) -> Vec3 {
         let clean = sanitize(measurements, self.config.id, self.config.n);
         let measurements = self.links.apply(&clean, dt, &self.config.weights);
         // Only sensed partners' broadcasts are read, so that the step costs the degree, not
@@ -202,11 +225,9 @@ impl Agent {
             sensed[link.partner] = link.partner != self.config.id;
         }
         let mut sensed_broadcasts: SmallVec<[&AgentState; 16]> = SmallVec::new();
-        sensed_broadcasts.extend(
-            broadcasts
-                .iter()
-                .filter(|s| s.id < n && sensed[s.id] && s.joined && usable(s)),
-        );
+        sensed_broadcasts.extend(broadcasts.iter().filter(|s| {
+            s.id < n && sensed[s.id] && s.joined && (checked == Checked::Usable || usable(s))
+        }));
         let broadcasts = sensed_broadcasts.as_slice();
         if let Some(joiner) = &mut self.joining {
             // The filtered links need two agreeing ranges: a joining agent boots on the
@@ -382,8 +403,15 @@ impl AgentStep for Agent {
     }
 }
 
+/// Whether the runtime checked the broadcasts it hands a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Checked {
+    No,
+    Usable,
+}
+
 /// Whether every number of a neighbour's broadcast that the step reads is finite.
-fn usable(s: &AgentState) -> bool {
+pub fn usable(s: &AgentState) -> bool {
     s.is_finite()
         & s.collision_factor.is_finite()
         & messages::all_finite(&s.consensus_z)

@@ -25,7 +25,7 @@ mod neighbours;
 mod oracle;
 mod position;
 
-pub use agent::{Agent, AgentConfig};
+pub use agent::{Agent, AgentConfig, usable};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};
 pub use membership::MIN_BOOT_NEIGHBOURS;
 pub use messages::{

@@ -165,6 +165,19 @@ impl Team for InProcessTeam {
                     .map(|(agent, _)| *agent.state()),
             );
         }
+        // Each broadcast checked once here, as a receiver would, for every agent that
+        // reads it; one that is not usable is left out (almost never: then a copy).
+        let filtered: Vec<AgentState>;
+        let usable: &[AgentState] = if previous.iter().all(agent_pipeline::usable) {
+            &previous
+        } else {
+            filtered = previous
+                .iter()
+                .filter(|s| agent_pipeline::usable(s))
+                .copied()
+                .collect();
+            &filtered
+        };
         for (i, m) in measurements.iter().enumerate().take(self.agents.len()) {
             let down = self.faults.as_slice().agent_down(i, time);
             if !self.dead[i] && down {
@@ -204,7 +217,7 @@ impl Team for InProcessTeam {
                     missed_ticks: 0,
                 });
             }
-            self.commands[i] = self.agents[i].step_command(self.dt, m, &previous);
+            self.commands[i] = self.agents[i].step_command_on_usable(self.dt, m, usable);
             self.latest[i] = Some(time);
         }
         self.broadcasts = previous;
