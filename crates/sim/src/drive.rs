@@ -82,7 +82,8 @@ pub fn drive(
             recorder.log(world, &states, team.commands())?;
             observe(world);
         }
-        let (exchanged, _) = exchange(world, team, k, options.stop)?;
+        let (exchanged, measurements) = exchange(world, team, k, options.stop)?;
+        world.recycle(measurements);
         for stall in team.take_stalls() {
             recorder.commands_stalled(world, stall.agent, stall.held, stall.missed_ticks)?;
             if stall.held {

@@ -64,6 +64,8 @@ pub struct World {
     /// Each robot's blended obstacle clearance at its current position, from the contact
     /// check's closest-point queries (the positions only change in [`World::step`]).
     point_clearances: Vec<Option<PointClearance>>,
+    /// A used tick's measurements, handed back to be refilled ([`World::recycle`]).
+    spare: Vec<Measurements>,
     /// The robots' positions, kept with them (sensing and contacts read them every tick).
     positions: Vec<Vec3>,
     /// The robot pairs' distances at the current positions, within the sensing range (or
@@ -86,6 +88,7 @@ impl World {
             references: start.clone(),
             robots: start.iter().map(|&p| hover_state(p)).collect(),
             positions: start.clone(),
+            spare: Vec::new(),
             rng: StdRng::seed_from_u64(scenario.seed ^ WORLD_STREAM),
             fault_rng: StdRng::seed_from_u64(scenario.seed ^ FAULT_STREAM),
             latency_ticks: (scenario.sensing.latency * scenario.rates.agent_hz).round() as usize,
@@ -223,15 +226,20 @@ impl World {
         let clearances = self.take_clearances();
         let positions = std::mem::take(&mut self.positions);
         self.mark_faults();
-        let mut out: Vec<Measurements> = (0..n)
-            .map(|i| Measurements {
-                tick: self.tick,
-                time: self.time,
-                links: Vec::with_capacity(n - 1),
-                obstacle_clearance: clearances.point[i].map(|c| (c.distance, c.gradient)),
-                ..Measurements::default()
-            })
-            .collect();
+        // Into the lists of a tick handed back by `recycle`, when there is one: no
+        // allocation per robot and tick.
+        let mut out = std::mem::take(&mut self.spare);
+        out.resize_with(n, Measurements::default);
+        out.truncate(n);
+        for (m, point) in out.iter_mut().zip(&clearances.point) {
+            m.tick = self.tick;
+            m.time = self.time;
+            m.links.clear();
+            m.links.reserve(n - 1);
+            m.obstacle_clearance = point.map(|c| (c.distance, c.gradient));
+            m.relative_positions.clear();
+            m.operator_input = Vec3::zeros();
+        }
         for u in 0..n {
             for v in u + 1..n {
                 let k = pair_index(u, v, n);
@@ -378,6 +386,12 @@ impl World {
     /// `sensing.latency`: the measurements of `latency_ticks` ago (the oldest there is
     /// while the first ones are on their way), stamped with this tick and carrying this
     /// tick's operator inputs.
+    /// Gives back a tick's measurements once they are used: the next [`World::sense`]
+    /// refills their lists.
+    pub fn recycle(&mut self, measurements: Vec<Measurements>) {
+        self.spare = measurements;
+    }
+
     fn delay(&mut self, now: Vec<Measurements>) -> Vec<Measurements> {
         if self.latency_ticks == 0 {
             return now;
