@@ -25,8 +25,6 @@ struct Held {
     relative: Option<Vec3>,
     /// Seconds since it was measured and accepted.
     age: f64,
-    /// `γa·γb` of the accepted measurement.
-    factor: f64,
 }
 
 /// What no sensor should give and no agent may act on: links to itself or to an id
@@ -147,12 +145,10 @@ impl LinkFilter {
                 self.rejected += 1;
                 push(&mut out, held);
             } else {
-                let factor = factor(weights, link);
                 let held = Held {
                     link: *link,
                     relative,
                     age: 0.0,
-                    factor,
                 };
                 *slot = Some(held);
                 push(&mut out, &held);
@@ -165,7 +161,8 @@ impl LinkFilter {
             self.pending[partner] = None;
             match slot {
                 Some(held)
-                    if held.age + dt <= self.hold + AGE_SLACK && held.factor >= HOLD_MIN_FACTOR =>
+                    if held.age + dt <= self.hold + AGE_SLACK
+                        && factor(weights, &held.link) >= HOLD_MIN_FACTOR =>
                 {
                     held.age += dt;
                     self.bridged += 1;
@@ -188,7 +185,8 @@ fn push(out: &mut Measurements, held: &Held) {
     }
 }
 
-/// `γa·γb` of a measured link.
+/// `γa·γb` of a measured link (of the held one, when it goes missing: only then is it
+/// needed).
 fn factor(weights: &WeightParams, link: &LinkMeasurement) -> f64 {
     let los = link.los_clearance.map_or(1.0, |c| weights.los_factor(c).0);
     weights.gamma_range(link.range).0 * los

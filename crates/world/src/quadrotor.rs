@@ -80,9 +80,30 @@ pub fn rk4_step(
     reference_velocity: &Vec3,
     dt: f64,
 ) -> QuadrotorState {
+    rk4_step_with_tilt(
+        (model, max_tilt_tan(model)),
+        state,
+        reference,
+        reference_velocity,
+        dt,
+    )
+}
+
+/// `tan` of the model's tilt limit, which [`rk4_step_with_tilt`] takes precomputed.
+pub fn max_tilt_tan(model: &Quadrotor) -> f64 {
+    model.max_tilt_deg.to_radians().tan()
+}
+
+/// [`rk4_step`] with the tilt limit's tangent known (a world steps every robot at every
+/// tick with the same model).
+pub fn rk4_step_with_tilt(
+    model: (&Quadrotor, f64),
+    state: &QuadrotorState,
+    reference: &Vec3,
+    reference_velocity: &Vec3,
+    dt: f64,
+) -> QuadrotorState {
     let at = |t: f64| reference + t * reference_velocity;
-    // Once per step, not per stage.
-    let model = (model, model.max_tilt_deg.to_radians().tan());
     let k1 = derivative(model, state, &at(0.0), reference_velocity);
     let k2 = derivative(
         model,

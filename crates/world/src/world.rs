@@ -10,7 +10,8 @@ use scenario::{Operator, Scenario};
 
 use crate::broad_phase::PairDistances;
 use crate::events::{Event, EventKind, LinkLoss};
-use crate::{ObstacleMap, QuadrotorState, hover_state, rk4_step};
+use crate::quadrotor::{max_tilt_tan, rk4_step_with_tilt};
+use crate::{ObstacleMap, QuadrotorState, hover_state};
 
 /// Index of pair `u < v` in the lexicographic list of the complete graph on `n` agents.
 pub fn pair_index(u: usize, v: usize, n: usize) -> usize {
@@ -431,6 +432,7 @@ impl World {
         assert_eq!(commands.len(), self.n());
         let h = self.dt / self.substeps as f64;
         let model = self.scenario.quadrotor;
+        let model = (&model, max_tilt_tan(&model));
         for ((robot, reference), command) in self
             .robots
             .iter_mut()
@@ -438,7 +440,7 @@ impl World {
             .zip(commands)
         {
             for _ in 0..self.substeps {
-                *robot = rk4_step(&model, robot, reference, command, h);
+                *robot = rk4_step_with_tilt(model, robot, reference, command, h);
                 *reference += h * command;
             }
         }
