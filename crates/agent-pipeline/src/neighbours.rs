@@ -1,6 +1,6 @@
 //! The neighbours an agent uses at one step: partners it senses whose broadcast it holds.
 
-use messages::{AgentState, LinkMeasurement, Measurements, Vec3};
+use messages::{AgentState, LinkMeasurement, MAX_TEAM, Measurements, Vec3};
 use rigidity::weights::WeightParams;
 use smallvec::SmallVec;
 
@@ -44,10 +44,19 @@ pub(crate) fn fill_sensed_neighbours<'a>(
     broadcasts: &[&'a AgentState],
 ) {
     neighbours.clear();
+    // Each partner's broadcast by id, the first of a list that holds two: one pass over the
+    // list instead of one search per link.
+    let mut first: [Option<&'a AgentState>; MAX_TEAM] = [None; MAX_TEAM];
+    for s in broadcasts {
+        if s.id != id
+            && let Some(slot) = first.get_mut(s.id)
+            && slot.is_none()
+        {
+            *slot = Some(*s);
+        }
+    }
     neighbours.extend(measurements.links.iter().filter_map(|link| {
-        let state = *broadcasts
-            .iter()
-            .find(|s| s.id == link.partner && s.id != id)?;
+        let state = (*first.get(link.partner)?)?;
         let offset = own.position - state.position;
         let norm = offset.norm();
         let unit = if norm > 1e-9 {
