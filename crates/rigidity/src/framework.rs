@@ -191,3 +191,14 @@ pub fn complete_graph(n: usize) -> Vec<[usize; 2]> {
         .flat_map(|i| (i + 1..n).map(move |j| [i, j]))
         .collect()
 }
+
+/// The smallest distance between two of `positions` (∞ for fewer than two).
+pub fn min_pair_distance(positions: &[Vec3]) -> f64 {
+    let mut min = f64::INFINITY;
+    for (k, p) in positions.iter().enumerate() {
+        for q in &positions[k + 1..] {
+            min = min.min((p - q).norm());
+        }
+    }
+    min
+}

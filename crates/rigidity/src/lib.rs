@@ -18,7 +18,7 @@ mod spectrum;
 pub mod weights;
 
 pub use error::RigidityError;
-pub use framework::{Edge, Framework, complete_graph};
+pub use framework::{Edge, Framework, complete_graph, min_pair_distance};
 pub use gradient::{lambda7_gradient_fixed, lambda7_gradient_weighted};
 pub use nullspace::{null_space_basis, null_space_block, null_space_projector};
 pub use potential::{PotentialParams, PotentialShape};

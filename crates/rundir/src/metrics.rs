@@ -358,13 +358,4 @@ impl Accumulator {
     }
 }
 
-/// The smallest distance between two of `positions` (∞ for fewer than two).
-pub fn min_pair_distance(positions: &[Vec3]) -> f64 {
-    let mut min = f64::INFINITY;
-    for (k, p) in positions.iter().enumerate() {
-        for q in &positions[k + 1..] {
-            min = min.min((p - q).norm());
-        }
-    }
-    min
-}
+pub use rigidity::min_pair_distance;

@@ -50,18 +50,6 @@ impl PairDistances {
         }
     }
 
-    /// The smallest distance between any two of `positions`, all pairs measured (infinite
-    /// for fewer than two).
-    pub fn nearest_of(positions: &[Vec3]) -> f64 {
-        let mut nearest = f64::INFINITY;
-        for (u, a) in positions.iter().enumerate() {
-            for b in &positions[u + 1..] {
-                nearest = nearest.min((a - b).norm());
-            }
-        }
-        nearest
-    }
-
     /// Pair `k`'s distance ([`pair_index`] order); infinite when not measured.
     pub fn get(&self, k: usize) -> f64 {
         self.distances[k]

@@ -465,7 +465,7 @@ impl World {
         } else {
             // No pair within the cutoff (a scattered team): the summary's closest approach
             // is still the true one.
-            PairDistances::nearest_of(&self.positions)
+            rigidity::min_pair_distance(&self.positions)
         };
         self.min_pair_distance = self.min_pair_distance.min(nearest);
         for u in 0..n {
