@@ -3,9 +3,8 @@
 //! potential's gain and the speed saturation.
 
 use messages::{CHANNELS, GRADIENT_SQ, Measurements, OPERATOR_RATE, Vec3};
-use rigidity::weights::{WeightParams, product_rule_lazy};
+use rigidity::weights::{WeightParams, product_rule_of};
 use scenario::ControlLaw;
-use smallvec::SmallVec;
 
 use crate::AgentConfig;
 use crate::neighbours::Neighbour;
@@ -17,15 +16,17 @@ pub(crate) fn collision_factor(
     neighbours: &[Neighbour],
     measurements: &Measurements,
 ) -> (f64, Vec3) {
-    let mut factors: SmallVec<[(f64, f64, Vec3); 16]> = neighbours
+    let obstacle = measurements
+        .obstacle_clearance
+        .map(|(clearance, gradient)| {
+            let (value, derivative) = params.clearance_factor(clearance);
+            (value, derivative, gradient)
+        });
+    let factors = neighbours
         .iter()
         .map(|nb| (nb.proximity.0, nb.proximity.1, nb.unit))
-        .collect();
-    if let Some((clearance, gradient)) = measurements.obstacle_clearance {
-        let (value, derivative) = params.clearance_factor(clearance);
-        factors.push((value, derivative, gradient));
-    }
-    let (value, contributions) = product_rule_lazy(&factors);
+        .chain(obstacle);
+    let (value, contributions) = product_rule_of(factors);
     (value, contributions.sum())
 }
 

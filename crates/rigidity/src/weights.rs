@@ -239,16 +239,25 @@ pub fn product_rule(terms: &[(f64, f64, Vec3)]) -> (f64, Vec<Vec3>) {
 /// [`product_rule`] with the contributions computed as they are read (no allocation: an
 /// agent sums them at every step).
 pub fn product_rule_lazy(terms: &[(f64, f64, Vec3)]) -> (f64, impl Iterator<Item = Vec3> + '_) {
-    let value = terms.iter().map(|t| t.0).product();
+    product_rule_of(terms.iter().copied())
+}
+
+/// [`product_rule_lazy`] over terms read as often as needed from an iterator that can be
+/// cloned (an agent's neighbours, mapped): not even the list of terms is built.
+pub fn product_rule_of<I>(terms: I) -> (f64, impl Iterator<Item = Vec3>)
+where
+    I: Iterator<Item = (f64, f64, Vec3)> + Clone,
+{
+    let value = terms.clone().map(|t| t.0).product();
     let contributions = terms
-        .iter()
+        .clone()
         .enumerate()
-        .map(|(m, &(_, derivative, direction))| {
+        .map(move |(m, (_, derivative, direction))| {
             if derivative == 0.0 {
                 return Vec3::zeros();
             }
             let others: f64 = terms
-                .iter()
+                .clone()
                 .enumerate()
                 .filter(|&(q, _)| q != m)
                 .map(|(_, t)| t.0)
