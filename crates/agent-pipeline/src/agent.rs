@@ -304,10 +304,13 @@ impl Agent {
         // Too few to be rigid: no motion can restore rigidity, so none is commanded.
         let holding = time < self.hold_until || n_live < messages::MIN_RIGID_TEAM || gave_up;
         let (c_i, grad_c_i) = collision_factor(&cfg.weights, &neighbours, measurements);
-        let weights: SmallVec<[(f64, Vec3); 16]> = neighbours
-            .iter()
-            .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
-            .collect();
+        // Extended in place: a collected list would be moved into the frame by a copy.
+        let mut weights: SmallVec<[(f64, Vec3); 16]> = SmallVec::new();
+        weights.extend(
+            neighbours
+                .iter()
+                .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i)),
+        );
         let z = &own.consensus_z;
         let averages = Averages {
             z,
