@@ -231,7 +231,6 @@ impl World {
         // allocation per robot and tick.
         let mut out = std::mem::take(&mut self.spare);
         out.resize_with(n, Measurements::default);
-        out.truncate(n);
         for (m, point) in out.iter_mut().zip(&clearances.point) {
             m.tick = self.tick;
             m.time = self.time;
@@ -384,15 +383,15 @@ impl World {
             })
     }
 
-    /// `sensing.latency`: the measurements of `latency_ticks` ago (the oldest there is
-    /// while the first ones are on their way), stamped with this tick and carrying this
-    /// tick's operator inputs.
     /// Gives back a tick's measurements once they are used: the next [`World::sense`]
     /// refills their lists.
     pub fn recycle(&mut self, measurements: Vec<Measurements>) {
         self.spare = measurements;
     }
 
+    /// `sensing.latency`: the measurements of `latency_ticks` ago (the oldest there is
+    /// while the first ones are on their way), stamped with this tick and carrying this
+    /// tick's operator inputs.
     fn delay(&mut self, now: Vec<Measurements>) -> Vec<Measurements> {
         if self.latency_ticks == 0 {
             return now;
