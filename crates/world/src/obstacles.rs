@@ -54,7 +54,7 @@ pub struct ObstacleMap {
     bvh: Option<Bvh>,
 }
 
-/// Below this many obstacles a linear scan of their AABBs is as fast as a tree walk.
+/// Up to this many obstacles a linear scan of their AABBs is as fast as a tree walk.
 const BVH_MIN_OBSTACLES: usize = 12;
 
 /// Distances to the features near a query and their gradients; a query rarely has more
@@ -145,7 +145,7 @@ impl ObstacleMap {
                 },
             );
         }
-        let bvh = (obstacles.len() >= BVH_MIN_OBSTACLES).then(|| {
+        let bvh = (obstacles.len() > BVH_MIN_OBSTACLES).then(|| {
             Bvh::from_iter(
                 BvhBuildStrategy::Binned,
                 obstacles.iter().map(|o| o.aabb).enumerate(),
@@ -220,11 +220,11 @@ impl ObstacleMap {
             None => self.obstacles.iter().filter(|o| within(o)).collect(),
             Some(bvh) => {
                 // The tree answers boxes: the query box grown by the reach holds every
-                // obstacle within it (and some at the corners, which `within` drops).
-                let grown = Aabb::new(
-                    (lo - Vec3::repeat(self.reach)).into(),
-                    (hi + Vec3::repeat(self.reach)).into(),
-                );
+                // obstacle within it (and some at the corners, which `within` drops). A
+                // hair more than the reach, so that rounding in the growth never drops one
+                // that `within` takes at exactly the reach.
+                let margin = Vec3::repeat(self.reach * (1.0 + 1e-9) + 1e-9);
+                let grown = Aabb::new((lo - margin).into(), (hi + margin).into());
                 let mut ids: SmallVec<[u32; 8]> = bvh.intersect_aabb(&grown).collect();
                 ids.sort_unstable();
                 ids.iter()
