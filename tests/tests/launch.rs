@@ -459,6 +459,81 @@ fn twelve_agents_in_lockstep_equal_swarm_sim_bit_for_bit() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// A generated 12-robot scenario whose operator drives its robot through a teammate
+/// (`swarm generate`'s push_teammate): the safety filter acts in every agent process as
+/// in `swarm sim`, and the lockstep run gives the in-process run's numbers bit for bit.
+#[test]
+fn a_generated_push_in_lockstep_equals_swarm_sim_bit_for_bit() {
+    use scenario::generate::{Family, Motion, Room, Spec, generate};
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let spec = Spec {
+        family: Family::Lattice,
+        room: Room::Pillar,
+        motion: Motion::PushTeammate,
+        n: 12,
+        seed: 2,
+        duration: 10.0,
+        operator_speed: scenario::generate::OPERATOR_SPEED,
+    };
+    let generated = generate(&spec).unwrap();
+    let config = dir.path().join(format!("{}.toml", generated.name));
+    std::fs::write(&config, &generated.toml).unwrap();
+    let (multi, single) = (dir.path().join("multi"), dir.path().join("single"));
+    let mut launch = Launch::start_config(&config, "t-push-12", &multi, &[]);
+    assert_eq!(launch.pids().1.len(), 12);
+    let status = launch.wait(Duration::from_secs(300));
+    assert!(status.success(), "{}", launch.output());
+    assert_eq!(launch.summary()["completed"], true);
+    run_config_in_process(&config, &[], &single);
+    assert_same_files(
+        &multi,
+        &single,
+        &["rigidity.csv", "truth.csv", "agents.csv"],
+        "generated push, 12 robots",
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+/// Team steering in twelve agent processes: the operators' mean input reaches every
+/// robot through the consensus channels of the broadcasts, as in `swarm sim`, bit for bit.
+#[test]
+fn team_steering_in_lockstep_equals_swarm_sim_bit_for_bit() {
+    use scenario::generate::{Family, Motion, Room, Spec, generate};
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let spec = Spec {
+        family: Family::Blob,
+        room: Room::Forest,
+        motion: Motion::East,
+        n: 12,
+        seed: 1,
+        duration: 8.0,
+        operator_speed: scenario::generate::OPERATOR_SPEED,
+    };
+    let generated = generate(&spec).unwrap();
+    let config = dir.path().join(format!("{}.toml", generated.name));
+    std::fs::write(&config, &generated.toml).unwrap();
+    let (multi, single) = (dir.path().join("multi"), dir.path().join("single"));
+    let team = "controller.steering=team";
+    let mut launch = Launch::start_config(&config, "t-team-12", &multi, &["--set", team]);
+    let status = launch.wait(Duration::from_secs(300));
+    assert!(status.success(), "{}", launch.output());
+    let summary = run_config_in_process(&config, &[team], &single);
+    assert!(
+        summary.follow_ratio > 0.8,
+        "the team follows: {}",
+        summary.follow_ratio
+    );
+    assert_same_files(
+        &multi,
+        &single,
+        &["rigidity.csv", "truth.csv", "agents.csv"],
+        "team steering, 12 robots",
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
 #[test]
 fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
     let _guard = serial();

@@ -1,14 +1,14 @@
 use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
 use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
-use scenario::{Consensus, Controller, EigenGains, EstimatorMode, Scenario};
+use scenario::{Consensus, Controller, EigenGains, EstimatorMode, Scenario, Steering};
 use smallvec::SmallVec;
 
 use crate::anchors::AnchorChoice;
 use crate::consensus::{channels, consensus_inputs, consensus_rates};
 use crate::controller::{
-    NORM_FLOOR, TeamSums, collision_factor, command, controlled_level, edge_weight,
-    eigenvalue_gradient, lambda7_gradient,
+    NORM_FLOOR, TeamSums, collision_factor, command, controlled_level, edge_energy, edge_weight,
+    eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
     Averages, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_hat, lambda8_hat, u2_bar,
@@ -39,6 +39,11 @@ pub struct AgentConfig {
     pub controller: Controller,
     /// Whether an operator steers this robot (its own configuration, not a measurement).
     pub steered: bool,
+    /// How many robots operators steer (the scenario's, known to every agent).
+    pub operators: usize,
+    /// The largest operator `max_speed` of the scenario, m/s: the bound of the
+    /// operators' mean input that team steering adds to a follower's command.
+    pub operator_speed: f64,
 }
 
 impl AgentConfig {
@@ -58,6 +63,46 @@ impl AgentConfig {
             consensus: scenario.consensus,
             controller: scenario.controller,
             steered: scenario.operators.iter().any(|op| op.agent == id),
+            operators: scenario.operators.len(),
+            operator_speed: scenario
+                .operators
+                .iter()
+                .map(|op| op.max_speed)
+                .fold(0.0, f64::max),
+        }
+    }
+
+    /// `λb = λmin + barrier_margin`, where the barrier law holds μ̂.
+    pub fn barrier_level(&self) -> f64 {
+        self.potential.lambda_min + self.controller.barrier_margin
+    }
+
+    /// `β_i / α`, this robot's share of the rate at which the team may lower μ towards λb
+    /// (the safety filter's level condition): the operated robots share it, the others
+    /// never lower μ.
+    ///
+    /// With team steering every robot carries an intent: the operated robots share half
+    /// the rate, the others the other half.
+    pub fn level_share(&self) -> f64 {
+        let k = self.operators;
+        match self.controller.steering {
+            _ if k == 0 => 0.0,
+            Steering::Individual if self.steered => 1.0 / k as f64,
+            Steering::Individual => 0.0,
+            Steering::Team if self.steered => 0.5 / k as f64,
+            Steering::Team if self.n > k => 0.5 / (self.n - k) as f64,
+            Steering::Team => 0.0,
+        }
+    }
+
+    /// The safety filter's `ℓ_stop`: `controller.clearance_stop`, or the middle of the
+    /// collision band when that is 0.
+    pub fn clearance_stop(&self) -> f64 {
+        let c = self.controller.clearance_stop;
+        if c > 0.0 {
+            c
+        } else {
+            0.5 * (self.weights.min_clearance + self.weights.safe_clearance)
         }
     }
 
@@ -110,6 +155,8 @@ impl Agent {
             0.0,
             0.0,
             &eigenvector8_guess,
+            &Vec3::zeros(),
+            config.steered,
         );
         let mut state = AgentState {
             id: config.id,
@@ -122,6 +169,7 @@ impl Agent {
             lambda7_hat: 0.0,
             lambda8_hat: 0.0,
             collision_factor: 1.0,
+            edge_energy: [0.0; 2],
             anchors: [None; MAX_ANCHORS],
             heard: messages::boot_heard(config.n),
             joined: true,
@@ -334,16 +382,25 @@ impl Agent {
                 u2_bar(z),
                 &neighbours,
                 &weights,
-                |s| s.eigenvector8,
+                |s| (s.eigenvector8, s.edge_energy[1]),
             );
             (own.lambda8_hat, gradient8)
         });
         let (level, gradient) = controlled_level(cfg, (own.lambda7_hat, gradient7), lambda8);
         let team = TeamSums::from_consensus(n_live, z);
+        let intent = intent(cfg, z, &measurements.operator_input);
         let command = if holding {
             Vec3::zeros()
         } else {
-            command(cfg, level, &gradient, &team, measurements)
+            command(
+                cfg,
+                level,
+                &gradient,
+                &team,
+                measurements,
+                &neighbours,
+                &intent,
+            )
         };
         let u_rate = eigenvector8_rate(
             cfg,
@@ -360,6 +417,7 @@ impl Agent {
             own,
             &gradient,
             &measurements.operator_input,
+            &intent,
             &neighbours,
         );
 
@@ -368,6 +426,7 @@ impl Agent {
         } else {
             [None; MAX_ANCHORS]
         };
+        let energy = edge_energy(&own.eigenvector, &own.eigenvector8, &neighbours, &weights);
         // In place: the state is a kilobyte, and a step is a few of them.
         let next = &mut self.state;
         next.tick = measurements.tick;
@@ -381,6 +440,7 @@ impl Agent {
         next.lambda7_hat = lambda7_hat(&cfg.gains, &next.consensus_z);
         next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
         next.collision_factor = c_i;
+        next.edge_energy = energy;
         next.holding = gave_up;
         next.anchors = anchors;
         command
@@ -417,6 +477,7 @@ enum Checked {
 pub fn usable(s: &AgentState) -> bool {
     s.is_finite()
         & s.collision_factor.is_finite()
+        & messages::all_finite(&s.edge_energy)
         & messages::all_finite(&s.consensus_z)
         & messages::all_finite(&s.consensus_w)
         && s.anchors

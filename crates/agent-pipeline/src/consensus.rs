@@ -1,7 +1,8 @@
 //! PI average consensus (eqs. 26–33, vectorized over the channels of [`CHANNELS`]).
 
 use messages::{
-    AgentState, GRADIENT_SQ, OPERATOR_RATE, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
+    AgentState, GRADIENT_SQ, OPERATED, OPERATOR_RATE, POSITION, STEER, U_NULL_SPACE, U_SQ, V_DOT_U,
+    Vec3,
 };
 pub use messages::{CHANNELS, PAPER_CHANNELS};
 use scenario::EstimatorMode;
@@ -11,15 +12,19 @@ use crate::neighbours::Neighbour;
 
 /// The local inputs `u_i` of the consensus filters for position estimate `q = p̂_i` and
 /// eigenvector estimate `v = v̂_i`, the barrier law's `m_i ‖ĝ_i‖²` and `ĝ_i·ξ*_i`, and
-/// λ8-eigenvector estimate `u = û_i`. Channels 3..6 equal the paper's
+/// λ8-eigenvector estimate `u = û_i`, and for team steering the operator input `steer`
+/// (`ξ*_i`) and whether an operator steers the robot. Channels 3..6 equal the paper's
 /// `z^xy`, `z^xz` and `−z^yz` (the sign matches column 6 of `T`); 11..17 are the same
 /// six for û.
+#[allow(clippy::too_many_arguments)]
 pub fn consensus_inputs(
     q: &Vec3,
     v: &Vec3,
     gradient_sq: f64,
     operator_rate: f64,
     u: &Vec3,
+    steer: &Vec3,
+    operated: bool,
 ) -> [f64; CHANNELS] {
     let mut inputs = [0.0; CHANNELS];
     inputs[0..6].copy_from_slice(&null_space_coordinates(q, v));
@@ -29,6 +34,8 @@ pub fn consensus_inputs(
     inputs[U_NULL_SPACE..U_NULL_SPACE + 6].copy_from_slice(&null_space_coordinates(q, u));
     inputs[U_SQ] = u.norm_squared();
     inputs[V_DOT_U] = v.dot(u);
+    inputs[STEER..STEER + 3].copy_from_slice(steer.as_slice());
+    inputs[OPERATED] = f64::from(u8::from(operated));
     inputs[POSITION..POSITION + 9].copy_from_slice(&[
         q.x,
         q.y,
@@ -92,8 +99,8 @@ pub fn pi_consensus_derivative<'a>(
     (dz, dw)
 }
 
-/// How many channels an estimator mode needs: the paper's nineteen, or all twenty-eight (the
-/// projected form's Gram matrix).
+/// How many channels an estimator mode needs: the paper's twenty-three, or all thirty-two
+/// (the projected form's Gram matrix).
 pub(crate) fn channels(mode: EstimatorMode) -> usize {
     match mode {
         EstimatorMode::Paper => PAPER_CHANNELS,
@@ -101,12 +108,15 @@ pub(crate) fn channels(mode: EstimatorMode) -> usize {
     }
 }
 
-/// `(ż_i, ẇ_i)` of this agent's consensus filters on its inputs of this tick.
+/// `(ż_i, ẇ_i)` of this agent's consensus filters on its inputs of this tick: `intent` is
+/// the velocity the robot is asked for (its operator's, or with team steering the
+/// operators' mean), `operator_input` its own operator's alone.
 pub(crate) fn consensus_rates(
     cfg: &AgentConfig,
     own: &AgentState,
     gradient: &Vec3,
     operator_input: &Vec3,
+    intent: &Vec3,
     neighbours: &[Neighbour],
 ) -> ([f64; CHANNELS], [f64; CHANNELS]) {
     let c = cfg.consensus;
@@ -119,8 +129,10 @@ pub(crate) fn consensus_rates(
             &own.position,
             &own.eigenvector,
             cfg.barrier_share() * gradient.norm_squared(),
-            gradient.dot(operator_input),
+            gradient.dot(intent),
             &own.eigenvector8,
+            operator_input,
+            cfg.steered,
         ),
         &own.consensus_z,
         &own.consensus_w,

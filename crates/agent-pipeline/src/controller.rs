@@ -2,9 +2,9 @@
 //! touching i as agent i estimates them, the normalised λ7 gradient estimate, the
 //! potential's gain and the speed saturation.
 
-use messages::{CHANNELS, GRADIENT_SQ, Measurements, OPERATOR_RATE, Vec3};
+use messages::{CHANNELS, GRADIENT_SQ, Measurements, OPERATED, OPERATOR_RATE, STEER, Vec3};
 use rigidity::weights::{WeightParams, product_rule_of};
-use scenario::ControlLaw;
+use scenario::{ControlLaw, Steering};
 
 use crate::AgentConfig;
 use crate::neighbours::Neighbour;
@@ -65,8 +65,8 @@ pub(crate) fn edge_weight(
     (weight, gradient)
 }
 
-/// `ĝ_i`: agent i's estimate of `∂λ7/∂p_i` (eq. 13 corrected, 1-hop terms), normalised by
-/// the estimated `‖v̂‖² = 3n·v̄2_i`; zero while that norm is not yet known.
+/// `ĝ_i`: agent i's estimate of `∂λ7/∂p_i` (eq. 13 corrected), normalised by the
+/// estimated `‖v̂‖² = 3n·v̄2_i`; zero while that norm is not yet known.
 pub(crate) fn lambda7_gradient(
     n: usize,
     eigenvector: &Vec3,
@@ -75,32 +75,64 @@ pub(crate) fn lambda7_gradient(
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
     eigenvalue_gradient(n, eigenvector, v2_bar, neighbours, weights, |s| {
-        s.eigenvector
+        (s.eigenvector, s.edge_energy[0])
     })
 }
 
-/// The same 1-hop gradient `Σ_j 2 W_ij s_ij (x_i − x_j) + s_ij² ∂W_ij/∂p_i`,
-/// `s_ij = d_ij·(x_i − x_j)`, normalised by `‖x‖² = 3n·x̄2`, for the eigenvector x whose
-/// blocks `pick` reads from the broadcasts (v̂ for λ7, û for λ8).
+/// `∂λ/∂p_i` for the eigenvector x whose blocks and edge energies `pick` reads from the
+/// broadcasts (v̂ and `E_j[0]` for λ7, û and `E_j[1]` for λ8), normalised by
+/// `‖x‖² = 3n·x̄2`:
+///
+/// `Σ_j 2 W_ij s_ij (x_i − x_j) + s_ij² ∂W_ij/∂p_i + (E_j − W_ij s_ij²) s'(ℓ_ij)/s(ℓ_ij) ∂ℓ_ij/∂p_i`,
+///
+/// `s_ij = d_ij·(x_i − x_j)`. The last term is the part the paper's 1-hop controller
+/// leaves out: every weight `W_jk` of neighbour j carries `c_j`, and `c_j` carries the
+/// proximity factor `s(ℓ_ij)`; `E_j = Σ_k W_jk s_jk²` (j's broadcast) less the pair's own
+/// term is what those other edges weigh. Near a collision it dominates: a robot pressed
+/// against j takes every link of j down at once.
 pub(crate) fn eigenvalue_gradient(
     n: usize,
     eigenvector: &Vec3,
     x2_bar: f64,
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
-    pick: impl Fn(&messages::AgentState) -> Vec3,
+    pick: impl Fn(&messages::AgentState) -> (Vec3, f64),
 ) -> Vec3 {
     let normalisation = 3.0 * n as f64 * x2_bar;
     let mut gradient = Vec3::zeros();
     if normalisation > NORM_FLOOR {
         for (nb, &(w, dw)) in neighbours.iter().zip(weights) {
-            let dv = eigenvector - pick(nb.state);
+            let (x_j, energy_j) = pick(nb.state);
+            let dv = eigenvector - x_j;
             let s = nb.offset.dot(&dv);
             gradient += 2.0 * w * s * dv + s * s * dw;
+            let (proximity, d_proximity) = nb.proximity;
+            if d_proximity != 0.0 && proximity > 1e-12 {
+                let others = (energy_j - w * s * s).max(0.0);
+                gradient += others * d_proximity / proximity * nb.unit;
+            }
         }
         gradient /= normalisation;
     }
     gradient
+}
+
+/// `E_i = Σ_j W_ij s_ij²` for v̂ and û (unnormalised, as the neighbours' gradients use
+/// it): what agent i broadcasts for its neighbours' two-hop term.
+pub(crate) fn edge_energy(
+    eigenvector: &Vec3,
+    eigenvector8: &Vec3,
+    neighbours: &[Neighbour],
+    weights: &[(f64, Vec3)],
+) -> [f64; 2] {
+    let mut energy = [0.0; 2];
+    for (nb, &(w, _)) in neighbours.iter().zip(weights) {
+        let s7 = nb.offset.dot(&(eigenvector - nb.state.eigenvector));
+        let s8 = nb.offset.dot(&(eigenvector8 - nb.state.eigenvector8));
+        energy[0] += w * s7 * s7;
+        energy[1] += w * s8 * s8;
+    }
+    energy
 }
 
 /// Below this estimated `‖x‖²` an eigenvector estimate has collapsed (for û: λ8 above
@@ -154,6 +186,22 @@ impl TeamSums {
     }
 }
 
+/// The velocity robot i is asked for: its operator's input; with team steering, for a
+/// robot nobody steers, the operators' mean input `ξ̄ = avg(ξ*) / avg(o)` from the
+/// consensus (channels [`STEER`] and [`OPERATED`]), bounded by the operators' speed, and
+/// nothing until the consensus has heard of half an operator.
+pub(crate) fn intent(cfg: &AgentConfig, z: &[f64; CHANNELS], operator_input: &Vec3) -> Vec3 {
+    if cfg.steered || cfg.controller.steering == Steering::Individual {
+        return *operator_input;
+    }
+    let operated = z[OPERATED];
+    if operated * cfg.n as f64 <= 0.5 {
+        return Vec3::zeros();
+    }
+    let mean = Vec3::new(z[STEER], z[STEER + 1], z[STEER + 2]) / operated;
+    saturate(mean, cfg.operator_speed)
+}
+
 /// Below this `Ŝ` ((λ/m)²) the gradient carries no usable direction: the barrier law
 /// holds the robot's own term at zero instead of dividing by it.
 const GRADIENT_SQ_FLOOR: f64 = 1e-6;
@@ -177,12 +225,18 @@ pub(crate) fn barrier_rate_demand(
 /// and agent i's block `gradient` of its gradient ([`controlled_level`]): the paper's
 /// `−V'(λ̂7_i) ĝ_i + ξ*_i` (`law = "gradient"`) or the barrier law's
 /// `ξ*_i + u m_i ĝ_i / Ŝ`, under which the team moves μ at `Σ_i ĝ_i·ξ_i = u + ρ̂`.
+///
+/// With `controller.safety_filter` (barrier law only) the sum is filtered through the
+/// robot's own safety conditions first ([`crate::safety`]), the operator's input faded
+/// out below λb.
 pub(crate) fn command(
     cfg: &AgentConfig,
     level: f64,
     gradient: &Vec3,
     team: &TeamSums,
     measurements: &Measurements,
+    neighbours: &[Neighbour],
+    intent: &Vec3,
 ) -> Vec3 {
     let controller = &cfg.controller;
     if measurements.time < controller.warmup {
@@ -196,7 +250,14 @@ pub(crate) fn command(
         }
         ControlLaw::Barrier => Vec3::zeros(),
     };
-    saturate(own + measurements.operator_input, controller.max_speed)
+    let filtered = controller.law == ControlLaw::Barrier && controller.safety_filter;
+    let wanted = if filtered {
+        let intent = crate::safety::intent_scale(cfg, level) * intent;
+        crate::safety::filter(cfg, own + intent, level, gradient, neighbours, measurements)
+    } else {
+        own + intent
+    };
+    saturate(wanted, controller.max_speed)
 }
 
 fn saturate(v: Vec3, max: f64) -> Vec3 {
@@ -305,6 +366,8 @@ mod tests {
                 ..Controller::default()
             },
             steered: false,
+            operators: 0,
+            operator_speed: 0.4,
         }
     }
 
@@ -349,6 +412,7 @@ mod tests {
             lambda7_hat: 0.0,
             lambda8_hat: 0.0,
             collision_factor: c,
+            edge_energy: [0.0; 2],
             anchors: [None; MAX_ANCHORS],
             heard: messages::boot_heard(messages::MAX_TEAM),
             joined: true,
@@ -357,22 +421,52 @@ mod tests {
     }
 
     /// Every agent's broadcast as the truth gives it: position, the unit rigidity
-    /// eigenvector, and its own collision factor from its own measurements.
-    fn truth_broadcasts(positions: &[Vec3], eigenvector: &[Vec3]) -> Vec<AgentState> {
+    /// eigenvector (and `eigenvector8` for û), its own collision factor from its own
+    /// measurements, then its edge energies from the weights those factors give.
+    fn truth_broadcasts_with(
+        positions: &[Vec3],
+        eigenvector: &[Vec3],
+        eigenvector8: &[Vec3],
+    ) -> Vec<AgentState> {
         let n = positions.len();
         let params = WeightParams::default();
-        let bare: Vec<AgentState> = (0..n)
-            .map(|j| state(j, positions[j], eigenvector[j], 1.0))
+        let mut states: Vec<AgentState> = (0..n)
+            .map(|j| {
+                let mut s = state(j, positions[j], eigenvector[j], 1.0);
+                s.eigenvector8 = eigenvector8[j];
+                s
+            })
             .collect();
-        (0..n)
+        let factors: Vec<f64> = (0..n)
             .map(|j| {
                 let m = measurements(positions, j, 0.0);
-                let refs: Vec<&AgentState> = bare.iter().collect();
-                let nbs = sensed_neighbours(j, &bare[j], &params, &m, &refs);
-                let (c, _) = collision_factor(&params, &nbs, &m);
-                state(j, positions[j], eigenvector[j], c)
+                let refs: Vec<&AgentState> = states.iter().collect();
+                let nbs = sensed_neighbours(j, &states[j], &params, &m, &refs);
+                collision_factor(&params, &nbs, &m).0
             })
-            .collect()
+            .collect();
+        for (s, c) in states.iter_mut().zip(&factors) {
+            s.collision_factor = *c;
+        }
+        let energies: Vec<[f64; 2]> = (0..n)
+            .map(|j| {
+                let m = measurements(positions, j, 0.0);
+                let (nbs, weights) = agent_weights(j, &states, &m);
+                edge_energy(&eigenvector[j], &eigenvector8[j], &nbs, &weights)
+            })
+            .collect();
+        for (s, e) in states.iter_mut().zip(energies) {
+            s.edge_energy = e;
+        }
+        states
+    }
+
+    fn truth_broadcasts(positions: &[Vec3], eigenvector: &[Vec3]) -> Vec<AgentState> {
+        truth_broadcasts_with(
+            positions,
+            eigenvector,
+            &vec![Vec3::zeros(); positions.len()],
+        )
     }
 
     #[test]
@@ -420,8 +514,12 @@ mod tests {
         );
     }
 
+    /// With the neighbours' edge energies the agent's gradient is the whole
+    /// `∂λ7/∂p_i`, every pair's weight derivative included (the centralized gradient is
+    /// tested against finite differences in `rigidity`); the paper's 1-hop part alone
+    /// misses the pairs of a neighbour whose collision factor the agent's distance sets.
     #[test]
-    fn agent_gradient_and_command_equal_the_centralized_one_hop_gradient() {
+    fn agent_gradient_and_command_equal_the_centralized_gradient() {
         let positions = placement();
         let n = positions.len();
         let (pairs, spectrum) = centralized(&positions);
@@ -439,23 +537,25 @@ mod tests {
             operator_rate: 0.0,
         };
         let lambda7_hat = 9.0;
+        let mut two_hop_mattered = false;
         for i in 0..n {
             let cfg = config(i, n);
             let m = measurements(&positions, i, 3.0);
             let (nbs, weights) = agent_weights(i, &broadcasts, &m);
             let g = lambda7_gradient(n, &v[i], v2_bar, &nbs, &weights);
-            // The paper's 1-hop controller: the terms of the pairs touching i.
+            let expected = lambda7_gradient_weighted(&positions, &pairs, &v)[i];
+            assert!(
+                (g - expected).norm() < 1e-9 * (1.0 + expected.norm()),
+                "agent {i}: {g} vs {expected}"
+            );
             let touching: Vec<_> = pairs
                 .iter()
                 .filter(|p| p.u == i || p.v == i)
                 .cloned()
                 .collect();
-            let expected = lambda7_gradient_weighted(&positions, &touching, &v)[i];
-            assert!(
-                (g - expected).norm() < 1e-9 * (1.0 + expected.norm()),
-                "agent {i}: {g} vs {expected}"
-            );
-            let command = command(&cfg, lambda7_hat, &g, &team, &m);
+            let one_hop = lambda7_gradient_weighted(&positions, &touching, &v)[i];
+            two_hop_mattered |= (one_hop - expected).norm() > 1e-3 * (1.0 + expected.norm());
+            let command = command(&cfg, lambda7_hat, &g, &team, &m, &nbs, &m.operator_input);
             let want = -cfg.potential.derivative(lambda7_hat) * expected;
             assert!(
                 (command - want).norm() < 1e-9 * (1.0 + want.norm()),
@@ -465,10 +565,22 @@ mod tests {
             // During the warm-up the command is held at zero.
             let early = measurements(&positions, i, 1.0);
             assert_eq!(
-                super::command(&cfg, lambda7_hat, &g, &team, &early),
+                super::command(
+                    &cfg,
+                    lambda7_hat,
+                    &g,
+                    &team,
+                    &early,
+                    &nbs,
+                    &early.operator_input
+                ),
                 Vec3::zeros()
             );
         }
+        assert!(
+            two_hop_mattered,
+            "the placement has a pair inside the collision band (agents 1 and 6)"
+        );
     }
 
     /// The pair weights and the spectrum of the placement, centralized.
@@ -517,10 +629,7 @@ mod tests {
         let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
         let v = spectrum.rigidity_eigenvector_blocks();
         let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
-        let mut broadcasts = truth_broadcasts(&positions, &v);
-        for (b, u_j) in broadcasts.iter_mut().zip(&u) {
-            b.eigenvector8 = *u_j;
-        }
+        let broadcasts = truth_broadcasts_with(&positions, &v, &u);
         let width = 2.0;
         let mu = soft_min(&positions, width);
         let operator = [Vec3::new(0.3, -0.2, 0.1), Vec3::new(-0.1, 0.25, 0.0)];
@@ -529,6 +638,8 @@ mod tests {
             cfg.controller.law = ControlLaw::Barrier;
             cfg.controller.cluster_width = width;
             cfg.controller.barrier_margin = 0.0;
+            // The rate-shaped law alone: the safety filter has its own test.
+            cfg.controller.safety_filter = false;
             cfg.potential.lambda_min = lambda_min;
             cfg.potential.lambda_safe = mu + 1.0;
             let mut levels = Vec::new();
@@ -541,7 +652,9 @@ mod tests {
                 let (nbs, weights) = agent_weights(i, &broadcasts, &m);
                 let unit = 1.0 / (3.0 * n as f64);
                 let g7 = lambda7_gradient(n, &v[i], unit, &nbs, &weights);
-                let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| s.eigenvector8);
+                let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| {
+                    (s.eigenvector8, s.edge_energy[1])
+                });
                 levels.push(controlled_level(&cfg, (l7, g7), Some((l8, g8))));
                 ms.push(m);
             }
@@ -559,7 +672,11 @@ mod tests {
             let commands: Vec<Vec3> = levels
                 .iter()
                 .zip(&ms)
-                .map(|((level, g), m)| command(&cfg, *level, g, &team, m))
+                .enumerate()
+                .map(|(i, ((level, g), m))| {
+                    let nbs = agent_weights(i, &broadcasts, m).0;
+                    command(&cfg, *level, g, &team, m, &nbs, &m.operator_input)
+                })
                 .collect();
             let rate: f64 = levels
                 .iter()
@@ -587,6 +704,237 @@ mod tests {
                 (finite_difference - want).abs() < 1e-4 * (1.0 + want.abs()),
                 "{branch}: d mu/dt {finite_difference} vs designed {want}"
             );
+        }
+    }
+
+    /// The safety filter against operators that push the controlled level down as hard
+    /// as they can (robot 6 into robot 1, inside the collision band, robot 0 down its
+    /// gradient) while the followers do not make up for them: with the truth, every
+    /// robot's command keeps its own conditions, the
+    /// team's `Σ_i ∇μ_i·u_i` stays at or above `−α_f (μ − λb)`, and moving every robot by
+    /// `h u_i` changes the centralized soft minimum accordingly (finite differences).
+    #[test]
+    fn filtered_commands_never_lower_the_level_faster_than_the_filter_allows() {
+        let positions = placement();
+        let n = positions.len();
+        let (_, spectrum) = centralized(&positions);
+        let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
+        let v = spectrum.rigidity_eigenvector_blocks();
+        let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
+        let broadcasts = truth_broadcasts_with(&positions, &v, &u);
+        let width = 0.5;
+        let mu = soft_min(&positions, width);
+        let unit = 1.0 / (3.0 * n as f64);
+        for gap in [0.05, 0.5] {
+            let mut cfg = config(0, n);
+            cfg.controller.law = ControlLaw::Barrier;
+            cfg.controller.cluster_width = width;
+            cfg.controller.max_speed = 1.0;
+            cfg.controller.barrier_margin = 0.5;
+            cfg.potential.lambda_min = mu - gap - 0.5;
+            cfg.potential.lambda_safe = mu + 1.0;
+            cfg.operators = 2;
+            let levels: Vec<(f64, Vec3)> = (0..n)
+                .map(|i| {
+                    let m = measurements(&positions, i, 3.0);
+                    let (nbs, weights) = agent_weights(i, &broadcasts, &m);
+                    let g7 = lambda7_gradient(n, &v[i], unit, &nbs, &weights);
+                    let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| {
+                        (s.eigenvector8, s.edge_energy[1])
+                    });
+                    controlled_level(&cfg, (l7, g7), Some((l8, g8)))
+                })
+                .collect();
+            let ms: Vec<Measurements> = (0..n)
+                .map(|i| {
+                    let mut m = measurements(&positions, i, 3.0);
+                    m.operator_input = match i {
+                        0 => -0.3 * levels[0].1.normalize(),
+                        6 => 0.3 * (positions[1] - positions[6]).normalize(),
+                        _ => Vec3::zeros(),
+                    };
+                    m
+                })
+                .collect();
+            // The consensus has not yet heard of the operators' pull (ρ̂ = 0): the followers
+            // do not make up for it, so only the filter stands between the operators and λb.
+            let team = TeamSums {
+                gradient_sq: levels.iter().map(|(_, g)| g.norm_squared()).sum(),
+                operator_rate: 0.0,
+            };
+            let mut rate = 0.0;
+            let mut commands = Vec::new();
+            for i in 0..n {
+                let mut cfg_i = cfg.clone();
+                cfg_i.id = i;
+                cfg_i.steered = i == 0 || i == 6;
+                let (nbs, _) = agent_weights(i, &broadcasts, &ms[i]);
+                let (level, g) = levels[i];
+                let c = command(
+                    &cfg_i,
+                    level,
+                    &g,
+                    &team,
+                    &ms[i],
+                    &nbs,
+                    &ms[i].operator_input,
+                );
+                let h = level - cfg_i.barrier_level();
+                assert!(
+                    g.dot(&c) >= -cfg_i.level_share() * cfg.controller.filter_rate * h - 1e-9,
+                    "robot {i}: level condition"
+                );
+                for nb in &nbs {
+                    let bound = -0.5
+                        * cfg.controller.clearance_rate
+                        * (nb.link.range - cfg.clearance_stop());
+                    assert!(nb.unit.dot(&c) >= bound - 1e-9, "robot {i}: pair condition");
+                }
+                rate += g.dot(&c);
+                commands.push(c);
+            }
+            let h = mu - cfg.barrier_level();
+            let floor = -cfg.controller.filter_rate * h;
+            assert!(
+                rate >= floor - 1e-9,
+                "gap {gap}: team rate {rate} below {floor}"
+            );
+            // The operators did push: without the filter the team rate is lower.
+            let mut open = cfg.clone();
+            open.controller.safety_filter = false;
+            let unfiltered: f64 = (0..n)
+                .map(|i| {
+                    let (nbs, _) = agent_weights(i, &broadcasts, &ms[i]);
+                    let mut c = open.clone();
+                    c.id = i;
+                    c.steered = i == 0 || i == 6;
+                    levels[i].1.dot(&command(
+                        &c,
+                        levels[i].0,
+                        &levels[i].1,
+                        &team,
+                        &ms[i],
+                        &nbs,
+                        &ms[i].operator_input,
+                    ))
+                })
+                .sum();
+            if gap < 0.1 {
+                assert!(
+                    unfiltered < floor,
+                    "gap {gap}: the test pushes ({unfiltered} vs {floor})"
+                );
+            }
+            let step = 1e-6;
+            let moved: Vec<Vec3> = positions
+                .iter()
+                .zip(&commands)
+                .map(|(p, c)| p + step * c)
+                .collect();
+            let finite_difference = (soft_min(&moved, width) - mu) / step;
+            assert!(
+                (finite_difference - rate).abs() < 1e-3 * (1.0 + rate.abs()),
+                "gap {gap}: d mu/dt {finite_difference} vs the gradients' {rate}"
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod steering_tests {
+    //! Team steering's intent against the averages it is built from.
+
+    use super::*;
+    use crate::consensus::consensus_inputs;
+
+    fn config(steered: bool, steering: Steering) -> AgentConfig {
+        let mut scenario = scenario::Scenario::from_toml_str(
+            r#"
+            [agents]
+            positions = [[0,0,2],[4,0,2],[0,4,2],[0,0,6],[4,4,6]]
+            [potential]
+            lambda_min = 0.01
+            [[operators]]
+            agent = 0
+            max_speed = 0.3
+            [[operators]]
+            agent = 1
+            max_speed = 0.4
+            "#,
+            "test",
+            &[],
+        )
+        .unwrap();
+        scenario.controller.steering = steering;
+        let mut cfg = AgentConfig::from_scenario(&scenario, if steered { 0 } else { 3 });
+        assert_eq!(cfg.steered, steered);
+        cfg.steered = steered;
+        cfg
+    }
+
+    /// The team averages of the steering channels, as the consensus converges to them.
+    fn averages(inputs: &[(Vec3, bool)]) -> [f64; CHANNELS] {
+        let mut z = [0.0; CHANNELS];
+        for (steer, operated) in inputs {
+            let u = consensus_inputs(
+                &Vec3::zeros(),
+                &Vec3::zeros(),
+                0.0,
+                0.0,
+                &Vec3::zeros(),
+                steer,
+                *operated,
+            );
+            for c in 0..CHANNELS {
+                z[c] += u[c] / inputs.len() as f64;
+            }
+        }
+        z
+    }
+
+    #[test]
+    fn a_follower_takes_the_operators_mean_input_and_an_operator_its_own() {
+        let a = Vec3::new(0.3, 0.0, 0.0);
+        let b = Vec3::new(0.1, 0.2, 0.0);
+        let none = (Vec3::zeros(), false);
+        let z = averages(&[(a, true), (b, true), none, none, none]);
+        let follower = intent(&config(false, Steering::Team), &z, &Vec3::zeros());
+        assert!((follower - (a + b) / 2.0).norm() < 1e-12, "{follower}");
+        // An operated robot keeps its own operator's input.
+        let own = intent(&config(true, Steering::Team), &z, &a);
+        assert_eq!(own, a);
+        // The paper's steering: a follower has no intent.
+        let paper = intent(&config(false, Steering::Individual), &z, &Vec3::zeros());
+        assert_eq!(paper, Vec3::zeros());
+        // Opposite operators (a split) cancel out.
+        let z = averages(&[(a, true), (-a, true), none, none, none]);
+        let split = intent(&config(false, Steering::Team), &z, &Vec3::zeros());
+        assert!(split.norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_mean_input_is_bounded_and_waits_for_an_operator() {
+        // A consensus transient that overshoots: bounded by the fastest operator (0.4).
+        let mut z = [0.0; CHANNELS];
+        z[OPERATED] = 0.4;
+        z[STEER] = 2.0;
+        let v = intent(&config(false, Steering::Team), &z, &Vec3::zeros());
+        assert!((v.norm() - 0.4).abs() < 1e-12, "{v}");
+        // Less than half an operator heard of (n = 5: avg(o) ≤ 0.1): nothing.
+        z[OPERATED] = 0.09;
+        assert_eq!(
+            intent(&config(false, Steering::Team), &z, &Vec3::zeros()),
+            Vec3::zeros()
+        );
+    }
+
+    #[test]
+    fn the_level_rate_is_shared_out_whole() {
+        // Σ_i β_i / α_f = 1 in both modes: two operators of five robots.
+        for steering in [Steering::Team, Steering::Individual] {
+            let total = 2.0 * config(true, steering).level_share()
+                + 3.0 * config(false, steering).level_share();
+            assert!((total - 1.0).abs() < 1e-12, "{steering:?}: {total}");
         }
     }
 }

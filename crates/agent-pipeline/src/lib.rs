@@ -24,6 +24,7 @@ mod membership;
 mod neighbours;
 mod oracle;
 mod position;
+mod safety;
 
 pub use agent::{Agent, AgentConfig, usable};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};

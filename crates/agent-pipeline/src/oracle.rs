@@ -9,8 +9,8 @@ use rigidity::weights::{Clearances, pair_weights_from, weighted_framework};
 
 use crate::AgentConfig;
 use crate::controller::{
-    TeamSums, collision_factor, command, controlled_level, edge_weight, eigenvalue_gradient,
-    lambda7_gradient,
+    TeamSums, collision_factor, command, controlled_level, edge_energy, edge_weight,
+    eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::neighbours::sensed_neighbours;
 
@@ -60,7 +60,16 @@ pub fn oracle_outputs(
     let mut z = [0.0; CHANNELS];
     z[6..9].fill(v2_bar);
     z[messages::U_SQ] = 3.0 * v2_bar;
-    let state = |i: usize, c: f64| AgentState {
+    // The team averages of the operators' inputs and of who is operated, exact.
+    for (cfg, m) in configs.iter().zip(measurements) {
+        if cfg.steered {
+            for k in 0..3 {
+                z[messages::STEER + k] += m.operator_input[k] / n as f64;
+            }
+            z[messages::OPERATED] += 1.0 / n as f64;
+        }
+    }
+    let state = |i: usize, c: f64, energy: [f64; 2]| AgentState {
         id: i,
         tick: measurements[i].tick,
         position: positions[i] - origin,
@@ -71,13 +80,14 @@ pub fn oracle_outputs(
         lambda7_hat: lambda7,
         lambda8_hat: lambda8,
         collision_factor: c,
+        edge_energy: energy,
         anchors: [None; MAX_ANCHORS],
         heard: messages::boot_heard(messages::MAX_TEAM),
         joined: true,
         holding: false,
     };
     // The collision factors first: c_j is what neighbour j would broadcast.
-    let bare: Vec<AgentState> = (0..n).map(|i| state(i, 1.0)).collect();
+    let bare: Vec<AgentState> = (0..n).map(|i| state(i, 1.0, [0.0; 2])).collect();
     let bare_refs: Vec<&AgentState> = bare.iter().collect();
     let factors: Vec<f64> = (0..n)
         .map(|i| {
@@ -85,28 +95,44 @@ pub fn oracle_outputs(
             collision_factor(&params, &nbs, &truthful[i]).0
         })
         .collect();
-    let states: Vec<AgentState> = (0..n).map(|i| state(i, factors[i])).collect();
+    // Then the edge energies, which need the neighbours' collision factors in the weights.
+    let weighted: Vec<AgentState> = (0..n).map(|i| state(i, factors[i], [0.0; 2])).collect();
+    let weighted_refs: Vec<&AgentState> = weighted.iter().collect();
+    let energies: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let (nbs, weights) =
+                weights_of(&configs[i], i, &weighted[i], &truthful[i], &weighted_refs);
+            edge_energy(&v[i], &u[i], &nbs, &weights)
+        })
+        .collect();
+    let states: Vec<AgentState> = (0..n).map(|i| state(i, factors[i], energies[i])).collect();
     let state_refs: Vec<&AgentState> = states.iter().collect();
-    let levels: Vec<(f64, Vec3)> = configs
+    let neighbours: Vec<_> = configs
         .iter()
         .enumerate()
-        .map(|(i, cfg)| {
-            let m = &truthful[i];
-            let nbs = sensed_neighbours(i, &states[i], &cfg.weights, m, &state_refs);
-            let (c_i, grad_c_i) = collision_factor(&cfg.weights, &nbs, m);
-            let weights: Vec<(f64, Vec3)> = nbs
-                .iter()
-                .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
-                .collect();
+        .map(|(i, cfg)| weights_of(cfg, i, &states[i], &truthful[i], &state_refs))
+        .collect();
+    let levels: Vec<(f64, Vec3)> = configs
+        .iter()
+        .zip(&neighbours)
+        .enumerate()
+        .map(|(i, (cfg, (nbs, weights)))| {
             controlled_level(
                 cfg,
-                (lambda7, lambda7_gradient(n, &v[i], v2_bar, &nbs, &weights)),
+                (lambda7, lambda7_gradient(n, &v[i], v2_bar, nbs, weights)),
                 Some((
                     lambda8,
-                    eigenvalue_gradient(n, &u[i], v2_bar, &nbs, &weights, |s| s.eigenvector8),
+                    eigenvalue_gradient(n, &u[i], v2_bar, nbs, weights, |s| {
+                        (s.eigenvector8, s.edge_energy[1])
+                    }),
                 )),
             )
         })
+        .collect();
+    let intents: Vec<Vec3> = configs
+        .iter()
+        .zip(&truthful)
+        .map(|(cfg, m)| intent(cfg, &z, &m.operator_input))
         .collect();
     // The sums the agents' consensus estimates, exact.
     let team = TeamSums {
@@ -117,8 +143,8 @@ pub fn oracle_outputs(
             .sum(),
         operator_rate: levels
             .iter()
-            .zip(&truthful)
-            .map(|((_, g), m)| g.dot(&m.operator_input))
+            .zip(&intents)
+            .map(|((_, g), intent)| g.dot(intent))
             .sum(),
     };
     configs
@@ -126,8 +152,33 @@ pub fn oracle_outputs(
         .zip(&levels)
         .enumerate()
         .map(|(i, (cfg, (level, gradient)))| AgentOutput {
-            command: command(cfg, *level, gradient, &team, &truthful[i]),
+            command: command(
+                cfg,
+                *level,
+                gradient,
+                &team,
+                &truthful[i],
+                &neighbours[i].0,
+                &intents[i],
+            ),
             state: states[i],
         })
         .collect()
+}
+
+/// Agent i's sensed neighbours and its `(W_ij, ∂W_ij/∂p_i)` from the truthful states.
+fn weights_of<'a>(
+    cfg: &AgentConfig,
+    i: usize,
+    own: &AgentState,
+    m: &'a Measurements,
+    states: &[&'a AgentState],
+) -> (crate::neighbours::Neighbours<'a>, Vec<(f64, Vec3)>) {
+    let nbs = sensed_neighbours(i, own, &cfg.weights, m, states);
+    let (c_i, grad_c_i) = collision_factor(&cfg.weights, &nbs, m);
+    let weights = nbs
+        .iter()
+        .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i))
+        .collect();
+    (nbs, weights)
 }

@@ -34,12 +34,14 @@ pub const MIN_RIGID_TEAM: usize = 3;
 /// `0..6` `T_iᵀ v̂_i` (the six null-space coordinates), `6..9` `v̂_i ∘ v̂_i`,
 /// [`GRADIENT_SQ`] `‖ĝ_i‖²` and [`OPERATOR_RATE`] `ĝ_i·ξ*_i` (the barrier controller's
 /// team sums), `11..17` `T_iᵀ û_i` and [`U_SQ`] `‖û_i‖²`, [`V_DOT_U`] `v̂_i·û_i` (the
-/// deflated iteration for λ8's eigenvector `û`), `19..22` `p̂_i`, `22..28` the second
-/// moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`. The paper's estimator needs the first
-/// nineteen; the projected one all twenty-eight, the last nine giving the Gram matrix
-/// `TᵀT/n`.
-pub const CHANNELS: usize = 28;
-pub const PAPER_CHANNELS: usize = 19;
+/// deflated iteration for λ8's eigenvector `û`), [`STEER`] `19..22` the operator input
+/// `ξ*_i` (zero for a robot nobody steers) and [`OPERATED`] 1 for an operated robot
+/// (team steering: their ratio is the operators' mean intent), `23..26` `p̂_i`, `26..32`
+/// the second moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`. The paper's estimator
+/// needs the first twenty-three; the projected one all thirty-two, the last nine giving
+/// the Gram matrix `TᵀT/n`.
+pub const CHANNELS: usize = 32;
+pub const PAPER_CHANNELS: usize = 23;
 /// Channel of `‖ĝ_i‖²`, agent i's squared gradient estimate of the controlled level.
 pub const GRADIENT_SQ: usize = 9;
 /// Channel of `ĝ_i·ξ*_i`, the rate at which agent i's operator input moves that level.
@@ -50,8 +52,12 @@ pub const U_NULL_SPACE: usize = 11;
 pub const U_SQ: usize = 17;
 /// Channel of `v̂_i·û_i`, what deflation removes from û.
 pub const V_DOT_U: usize = 18;
+/// First of the three channels `ξ*_i`, the operator input (team steering).
+pub const STEER: usize = 19;
+/// Channel of 1 for an operated robot, 0 for the others (team steering).
+pub const OPERATED: usize = 22;
 /// First of the three channels `p̂_i`; the six second moments follow.
-pub const POSITION: usize = 19;
+pub const POSITION: usize = 23;
 
 /// The special agent anchors two neighbours (ι, κ).
 pub const MAX_ANCHORS: usize = 2;
@@ -77,6 +83,10 @@ pub struct AgentState {
     pub lambda8_hat: f64,
     /// `c_i`, the collision factor (α is 2-hop information).
     pub collision_factor: f64,
+    /// `E_i = Σ_j W_ij s_ij²` over this agent's edges, for v̂ and for û: each of those
+    /// weights carries `c_i`, so a neighbour k whose distance enters `c_i` moves all of
+    /// them; with `E_i` it has the exact gradient instead of the 1-hop part alone.
+    pub edge_energy: [f64; 2],
     /// Special agent only: `(ι, m_ι)`, `(κ, m_κ)` with `m = p − p_ic` measured.
     pub anchors: [Option<(usize, Vec3)>; MAX_ANCHORS],
     /// Membership without a centre: per robot id, the simulated time of the newest
@@ -107,6 +117,7 @@ impl AgentState {
             lambda7_hat: 0.0,
             lambda8_hat: 0.0,
             collision_factor: 1.0,
+            edge_energy: [0.0; 2],
             anchors: [None; MAX_ANCHORS],
             heard: boot_heard(n),
             joined: true,

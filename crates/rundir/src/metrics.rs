@@ -110,13 +110,41 @@ pub fn instant_figures(input: &InstantInput) -> InstantFigures {
 }
 
 /// How the robots moved, from their real positions at the logged instants.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MotionFigures {
     /// Median and max over robots of the oscillation index (see [`oscillation_index`]).
     pub oscillation_median: f64,
     pub oscillation_max: f64,
     /// Distance between the team's centroid at the first and at the last logged instant, m.
     pub centroid_displacement: f64,
+    /// Per robot, the distance between its first and last logged positions, m.
+    pub displacements: Vec<f64>,
+}
+
+impl MotionFigures {
+    /// `follow_ratio`: the centroid's displacement over the mean displacement of the
+    /// `operated` robots; NaN without operators or when they did not move (1 cm).
+    pub fn follow_ratio(&self, operated: &[usize]) -> f64 {
+        let mean = self.operated_displacement(operated);
+        if mean.is_nan() || mean < 0.01 {
+            f64::NAN
+        } else {
+            self.centroid_displacement / mean
+        }
+    }
+
+    /// The mean displacement of the `operated` robots, m (NaN without any).
+    pub fn operated_displacement(&self, operated: &[usize]) -> f64 {
+        let moved: Vec<f64> = operated
+            .iter()
+            .filter_map(|&i| self.displacements.get(i).copied())
+            .collect();
+        if moved.is_empty() {
+            f64::NAN
+        } else {
+            moved.iter().sum::<f64>() / moved.len() as f64
+        }
+    }
 }
 
 /// Window of the moving average that [`oscillation_index`] compares a path with, s.
@@ -176,6 +204,13 @@ pub fn motion_figures(paths: &[Vec<Vec3>], sample_hz: f64) -> MotionFigures {
         oscillation_median: median,
         oscillation_max: indices.last().copied().unwrap_or(f64::NAN),
         centroid_displacement,
+        displacements: paths
+            .iter()
+            .map(|p| match (p.first(), p.last()) {
+                (Some(a), Some(b)) => (b - a).norm(),
+                _ => f64::NAN,
+            })
+            .collect(),
     }
 }
 

@@ -37,6 +37,18 @@ pub struct Summary {
     /// How far the team's centroid moved from the first to the last logged instant, m.
     #[serde(default = "nan", deserialize_with = "nan_if_null")]
     pub centroid_displacement: f64,
+    /// The centroid's displacement over the mean displacement of the operated robots
+    /// (how much of the team follows its operators); null without operators, or when
+    /// they did not move.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub follow_ratio: f64,
+    /// The centroid's mean speed after the warm-up (displacement over the time), m/s.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub team_speed: f64,
+    /// The same for the operated robots (their mean displacement over the time), m/s:
+    /// what the operators' commands achieved, to compare `team_speed` with.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub operated_speed: f64,
     /// Mean of `e_λ = mean_i |λ7 − λ̂7_i|` (eq. 35).
     #[serde(deserialize_with = "nan_if_null")]
     pub e_lambda_mean: f64,
@@ -376,6 +388,9 @@ impl Summary {
         wall_s: f64,
         messages: Option<MessageStats>,
     ) -> Self {
+        let operated: Vec<usize> = scenario.operators.iter().map(|o| o.agent).collect();
+        // The warm-up holds every robot: speeds are over the rest of the run.
+        let moving_s = (duration_s - scenario.controller.warmup).max(1e-9);
         let mut summary = Self {
             scenario: scenario.name.clone(),
             seed: scenario.seed,
@@ -390,6 +405,9 @@ impl Summary {
             oscillation_median: f.motion.oscillation_median,
             oscillation_max: f.motion.oscillation_max,
             centroid_displacement: f.motion.centroid_displacement,
+            follow_ratio: f.motion.follow_ratio(&operated),
+            team_speed: f.motion.centroid_displacement / moving_s,
+            operated_speed: f.motion.operated_displacement(&operated) / moving_s,
             e_lambda_mean: f.e_lambda_mean,
             e_lambda_p95: f.e_lambda_p95,
             e_lambda_rel_mean: f.e_lambda_rel_mean,
@@ -449,6 +467,9 @@ mod tests {
             oscillation_median: 0.01,
             oscillation_max: 0.02,
             centroid_displacement: 10.0,
+            follow_ratio: 0.5,
+            team_speed: 0.1,
+            operated_speed: 0.2,
             e_lambda_mean: 0.01,
             e_lambda_p95: 0.02,
             e_lambda_rel_mean: 0.001,

@@ -509,11 +509,36 @@ impl ControlLaw {
     }
 }
 
+/// Who the operators steer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Steering {
+    /// The whole team: every robot learns the operators' mean input through the consensus
+    /// and adds it to its own command (an operated robot keeps its own operator's); the
+    /// rigidity law shapes the team around that motion.
+    Team,
+    /// Only the operated robots (the paper's): the others follow as far as λ7 needs, so
+    /// the centroid moves at `Σ ξ* / n`.
+    Individual,
+}
+
+impl Steering {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Team => "team",
+            Self::Individual => "individual",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Controller {
     /// Saturation of each agent's commanded speed, m/s.
     pub max_speed: f64,
+    /// `"individual"` (default, the paper's): only the operated robots move with their
+    /// operators; `"team"`: every robot moves with the operators' mean input.
+    pub steering: Steering,
     /// Commands are held at zero for this long so the estimators settle first, seconds.
     pub warmup: f64,
     /// `"barrier"` (default) or `"gradient"` (the paper's eq. 34).
@@ -545,12 +570,30 @@ pub struct Controller {
     /// restore rigidity and holds position (operator input included), saying so, until its
     /// λ̂7 is above λmin again or the team changes; 0 = never give up.
     pub recovery_timeout: f64,
+    /// Barrier law: filter every robot's command through its own safety conditions
+    /// (the level, each sensed neighbour's distance, the obstacle clearance; docs/design/
+    /// safety.md), so that no operator input can take the team under λb or a pair
+    /// closer than `clearance_stop`. Off: the rate-shaped law alone.
+    pub safety_filter: bool,
+    /// Safety filter: the distance (m) below which no pair of robots and no robot and
+    /// obstacle close; 0 = the middle of the collision band,
+    /// `(weights.min_clearance + weights.safe_clearance) / 2`.
+    pub clearance_stop: f64,
+    /// Safety filter: `κ`, the fastest a distance may close towards `clearance_stop`,
+    /// as a rate (1/s): `ℓ̇ ≥ −κ (ℓ − ℓ_stop)`.
+    pub clearance_rate: f64,
+    /// Safety filter: `α_f`, the fastest the operators may take μ towards λb whatever
+    /// the followers do, as a rate (1/s): `Σ_i ĝ_i·u_i ≥ −α_f (μ̂ − λb)`. At or above
+    /// `barrier_rate`, so that it bites only where the followers cannot make up for the
+    /// operators (saturated, the estimate of the operators' pull late).
+    pub filter_rate: f64,
 }
 
 impl Default for Controller {
     fn default() -> Self {
         Self {
             max_speed: 1.0,
+            steering: Steering::Individual,
             warmup: 2.0,
             law: ControlLaw::Barrier,
             barrier_rate: 1.0,
@@ -560,6 +603,10 @@ impl Default for Controller {
             operator_share: 1.0,
             settle_time: 0.5,
             recovery_timeout: 10.0,
+            safety_filter: true,
+            clearance_stop: 0.0,
+            clearance_rate: 1.0,
+            filter_rate: 3.0,
         }
     }
 }

@@ -8,7 +8,9 @@
 
 mod config;
 pub mod gains;
+pub mod generate;
 pub mod layout;
+pub mod levels;
 mod overrides;
 mod validate;
 
@@ -79,6 +81,7 @@ impl Scenario {
             apply_override(&mut tree, assignment)?;
         }
         validate::refuse_non_finite(&toml::Value::Table(tree.clone()), "")?;
+        let derived_levels = levels::take_auto(&mut tree)?;
         let given: Vec<&str> = gains::DERIVED_KEYS
             .into_iter()
             .filter(|key| gains::given(&tree, key))
@@ -108,6 +111,7 @@ impl Scenario {
             scenario.agents.positions = layout::generate(layout)?;
         }
         gains::apply(&mut scenario, |key| given.contains(&key));
+        levels::apply(&mut scenario, &derived_levels);
         scenario.validate()?;
         Ok(scenario)
     }

@@ -277,6 +277,26 @@ impl Scenario {
             positive("controller.recovery_rate", c.recovery_rate)?;
             non_negative("controller.barrier_margin", c.barrier_margin)?;
             positive("controller.cluster_width", c.cluster_width)?;
+            positive("controller.clearance_rate", c.clearance_rate)?;
+            require(
+                c.filter_rate >= c.barrier_rate,
+                "controller.filter_rate",
+                c.filter_rate,
+                &format!(
+                    "must be >= controller.barrier_rate = {} (the filter must leave the law its own rate)",
+                    c.barrier_rate
+                ),
+            )?;
+            non_negative("controller.clearance_stop", c.clearance_stop)?;
+            require(
+                c.clearance_stop == 0.0 || c.clearance_stop > 2.0 * self.world.robot_radius,
+                "controller.clearance_stop",
+                c.clearance_stop,
+                &format!(
+                    "must be 0 (the middle of the collision band) or more than two robot radii = {} m",
+                    2.0 * self.world.robot_radius
+                ),
+            )?;
             require(
                 c.operator_share > 0.0 && c.operator_share <= 1.0,
                 "controller.operator_share",
@@ -460,6 +480,8 @@ impl Scenario {
             for (key, rate) in [
                 ("controller.barrier_rate", c.barrier_rate),
                 ("controller.recovery_rate", c.recovery_rate),
+                ("controller.filter_rate", c.filter_rate),
+                ("controller.clearance_rate", c.clearance_rate),
             ] {
                 require(
                     rate <= limit,

@@ -270,15 +270,50 @@ fn rates_beyond_the_cap_are_refused() {
 fn barrier_law_gains_that_break_its_conditions_are_refused() {
     // λb = λmin + margin = 7.5 + 2: the recovery level must lie above it.
     refused(
-        &["potential.lambda_safe=9.0"],
+        &["potential.lambda_safe=9.0", "controller.barrier_margin=2.0"],
         &[
             "potential.lambda_safe = 9",
             "lambda_min + controller.barrier_margin = 9.5",
         ],
     );
+    // The derived levels are refused by name too when the rest contradicts them.
+    refused(
+        &["controller.barrier_margin=3.5"],
+        &[
+            "potential.lambda_safe = 10.04",
+            "lambda_min + controller.barrier_margin = 11",
+        ],
+    );
+    refused(
+        &["controller.barrier_margin=\"derived\""],
+        &[
+            "controller.barrier_margin = \"derived\"",
+            "a number or \"auto\"",
+        ],
+    );
+    // The safety filter must leave the law its own rate, and obey the loop bound.
+    refused(
+        &["controller.filter_rate=0.5"],
+        &[
+            "controller.filter_rate = 0.5",
+            ">= controller.barrier_rate = 1",
+        ],
+    );
+    refused(
+        &["controller.filter_rate=5.0"],
+        &["controller.filter_rate = 5", "must be <= 3."],
+    );
+    refused(
+        &["controller.clearance_stop=0.4"],
+        &["controller.clearance_stop = 0.4", "two robot radii = 0.5 m"],
+    );
+    refused(
+        &["controller.steering=\"crowd\""],
+        &["controller.steering", "unknown variant `crowd`"],
+    );
     // The default quadrotor's loop oscillates above ~14 1/s; a quarter of it is allowed.
     refused(
-        &["controller.barrier_rate=5.0"],
+        &["controller.barrier_rate=5.0", "controller.filter_rate=5.0"],
         &[
             "controller.barrier_rate = 5",
             "must be <= 3.",

@@ -13,9 +13,15 @@ use serde_json::{Map, Value, json};
 
 #[derive(Args)]
 #[command(
-    about = "Run a scenario over many seeds in parallel: one row per run, an aggregate, the failures",
+    about = "Run a scenario over many seeds, or a directory of scenarios (a suite), in parallel",
     long_about = "Runs CONFIG (with every --set) once per seed of --seeds, in-process as `swarm sim` \
-does, --jobs runs at a time. Writes to --out:\n  \
+does, --jobs runs at a time. CONFIG may also be a directory (a suite, e.g. from `swarm generate`): \
+then every *.toml in it runs once with its own seed (and every --set), and --out gets \
+suite_summary.json (counts and one row per scenario), suite.html (one sortable row per scenario, \
+failures first, each linking to its run's report.html) and runs/<name>/ for every run (of a \
+sound run only its report.html, summary.json, config.toml, meta.json and events.csv unless \
+--keep-runs). \
+For seeds, writes to --out:\n  \
 batch.csv           one row per run as it finishes: seed, status (sound, unsound, diverged, \
 stopped, error), failures (;-separated), then every numeric figure of summary.json (alphabetical)\n  \
 batch_summary.json  runs, sound, unsound, diverged, stopped, errors, failures by kind, and min / \
@@ -28,11 +34,12 @@ Exit status: 0 every run sound, 5 any run unsound (rigidity lost, a collision, a
 estimate), diverged or stopped, 2 bad input (flags, config, --seeds), 1 files not written."
 )]
 pub struct BatchArgs {
-    /// Scenario TOML file.
+    /// Scenario TOML file, or a directory of them (a suite).
     config: PathBuf,
-    /// Seeds: an inclusive range `A..B` or a list `1,4,9`.
-    #[arg(long, default_value = "1..10", value_name = "A..B|LIST")]
-    seeds: String,
+    /// Seeds: an inclusive range `A..B` or a list `1,4,9` [default: 1..10]; not with a
+    /// suite, whose scenarios carry their own.
+    #[arg(long, value_name = "A..B|LIST")]
+    seeds: Option<String>,
     /// Runs at a time (default: the machine's cores).
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
@@ -99,7 +106,21 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     if args.scenario.seed.is_some() {
         bail!("--seed: swarm batch takes its seeds from --seeds");
     }
-    let seeds = parse_seeds(&args.seeds)?;
+    if args.config.is_dir() {
+        if args.seeds.is_some() {
+            bail!("--seeds: a suite's scenarios carry their own seeds");
+        }
+        return crate::suite::run(&crate::suite::SuiteArgs {
+            dir: &args.config,
+            overrides: args.scenario.assignments(),
+            jobs: args.jobs,
+            out: args.out.clone(),
+            force: args.force,
+            keep_runs: args.keep_runs,
+        });
+    }
+    let seeds_text = args.seeds.as_deref().unwrap_or("1..10");
+    let seeds = parse_seeds(seeds_text)?;
     let overrides = args.scenario.assignments();
     // Every seed's scenario is validated before any run starts: bad input fails at once.
     let (scenario, _) = sim::load_checked(&args.config, &overrides)?;
@@ -119,7 +140,7 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
         "swarm batch: {} over {} seeds ({}), {} at a time, directory {}",
         scenario.name,
         seeds.len(),
-        args.seeds,
+        seeds_text,
         jobs.min(seeds.len()),
         out.display()
     );
@@ -205,7 +226,7 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
 }
 
 /// Refuses a non-empty directory unless `force` and it holds an earlier batch.
-fn claim_batch_dir(dir: &Path, force: bool) -> Result<()> {
+pub(crate) fn claim_batch_dir(dir: &Path, force: bool) -> Result<()> {
     let occupied = std::fs::read_dir(dir).is_ok_and(|mut e| e.next().is_some());
     if occupied {
         if !force {
@@ -214,7 +235,7 @@ fn claim_batch_dir(dir: &Path, force: bool) -> Result<()> {
                 dir.display()
             );
         }
-        if !dir.join(BATCH_CSV).is_file() {
+        if !dir.join(BATCH_CSV).is_file() && !dir.join(crate::suite::SUITE_CSV).is_file() {
             bail!(
                 "{}: is not a batch directory (no {BATCH_CSV}); --force only replaces an earlier batch",
                 dir.display()
@@ -240,7 +261,7 @@ fn figure_keys(scenario: &scenario::Scenario) -> Vec<String> {
     numeric_figures(&probe).keys().cloned().collect()
 }
 
-fn numeric_figures(summary: &rundir::Summary) -> Map<String, Value> {
+pub(crate) fn numeric_figures(summary: &rundir::Summary) -> Map<String, Value> {
     let Ok(Value::Object(map)) = serde_json::to_value(summary) else {
         return Map::new();
     };
@@ -285,25 +306,10 @@ fn run_one(
             pace: None,
         },
     );
-    // A diverged run has written its summary too.
-    let summary = match result {
-        Ok(s) => Some(s),
-        Err(_) => std::fs::read_to_string(dir.join(rundir::schema::SUMMARY_JSON))
-            .ok()
-            .and_then(|t| serde_json::from_str::<rundir::Summary>(&t).ok()),
-    };
-    let Some(summary) = summary else {
+    let Some(summary) = summary_of(result, &dir) else {
         return error_row("the run wrote no summary".to_owned());
     };
-    let status = if summary.exit_reason.starts_with("diverged") {
-        "diverged"
-    } else if !summary.completed {
-        "stopped"
-    } else if summary.failures.is_empty() {
-        "sound"
-    } else {
-        "unsound"
-    };
+    let status = status_of(&summary);
     if status == "sound" && !args.keep_runs {
         let _ = std::fs::remove_dir_all(&dir);
     }
@@ -313,6 +319,32 @@ fn run_one(
         failures: summary.failures.clone(),
         figures: numeric_figures(&summary),
         error: None,
+    }
+}
+
+/// How a run that wrote its summary ended: sound, unsound, diverged or stopped.
+pub(crate) fn status_of(summary: &rundir::Summary) -> &'static str {
+    if summary.exit_reason.starts_with("diverged") {
+        "diverged"
+    } else if !summary.completed {
+        "stopped"
+    } else if summary.failures.is_empty() {
+        "sound"
+    } else {
+        "unsound"
+    }
+}
+
+/// The summary a run left, also when it failed (a diverged run writes its summary too).
+pub(crate) fn summary_of(
+    result: Result<rundir::Summary, sim::SimError>,
+    dir: &Path,
+) -> Option<rundir::Summary> {
+    match result {
+        Ok(s) => Some(s),
+        Err(_) => std::fs::read_to_string(dir.join(rundir::schema::SUMMARY_JSON))
+            .ok()
+            .and_then(|t| serde_json::from_str::<rundir::Summary>(&t).ok()),
     }
 }
 

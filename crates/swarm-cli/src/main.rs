@@ -31,9 +31,11 @@ impl std::error::Error for StdoutError {
 }
 
 mod batch_cmd;
+mod generate_cmd;
 mod launch_cmd;
 mod rigidity_cmd;
 mod sim_cmd;
+mod suite;
 
 /// Exit status for input the command refuses (bad file, bad JSON, invalid framework or
 /// config); the same status clap uses for bad flags.
@@ -52,10 +54,13 @@ fn exit_code(error: &anyhow::Error) -> u8 {
                 .downcast_ref::<wire::WireError>()
                 .is_some_and(|e| !e.is_bad_input())
     });
+    let generator_bug = error
+        .chain()
+        .any(|cause| cause.downcast_ref::<generate_cmd::GeneratorBug>().is_some());
     let stdout_failed = error
         .chain()
         .any(|cause| cause.downcast_ref::<StdoutError>().is_some());
-    if failed_run || stdout_failed {
+    if failed_run || stdout_failed || generator_bug {
         EXIT_RUN_FAILED
     } else {
         EXIT_BAD_INPUT
@@ -88,6 +93,7 @@ enum Command {
     Check(sim_cmd::CheckArgs),
     Sim(sim_cmd::SimArgs),
     Batch(batch_cmd::BatchArgs),
+    Generate(generate_cmd::GenerateArgs),
     Report(sim_cmd::ReportArgs),
     Launch(launch_cmd::LaunchArgs),
     /// Join one host's share of a run to the other hosts' over Zenoh: runs `swarm-bridge`
@@ -129,6 +135,7 @@ fn main() -> ExitCode {
         Command::Check(args) => sim_cmd::check(&args).map(|()| 0),
         Command::Sim(args) => sim_cmd::run(&args),
         Command::Batch(args) => batch_cmd::run(&args),
+        Command::Generate(args) => generate_cmd::run(&args),
         Command::Report(args) => sim_cmd::report(&args),
         Command::Launch(args) => launch_cmd::run(&args),
         Command::Bridge { args } => bridge(&args),

@@ -109,6 +109,9 @@ pub fn check(args: &CheckArgs) -> Result<()> {
             outln!("controller     gradient: the paper's eq. 34 with the potential above")?
         }
     }
+    if let Some(line) = levels_line(&scenario) {
+        outln!("{line}")?;
+    }
     if !scenario.faults.is_empty() {
         let script: Vec<String> = scenario
             .faults
@@ -129,6 +132,40 @@ pub fn check(args: &CheckArgs) -> Result<()> {
         report.gram_max
     )?;
     Ok(())
+}
+
+/// The barrier levels and what `"auto"` gives for them, from the start's λ7.
+fn levels_line(scenario: &scenario::Scenario) -> Option<String> {
+    if scenario.controller.law != scenario::ControlLaw::Barrier {
+        return None;
+    }
+    let lambda7 = scenario::levels::start_lambda7(scenario)?;
+    let lambda_min = scenario.potential.lambda_min;
+    let (margin, safe) = scenario::levels::rule(lambda7, lambda_min);
+    let mark = |value: f64, auto: f64| {
+        if (value - auto).abs() <= 1e-9 * auto.abs().max(1.0) {
+            "auto".to_owned()
+        } else {
+            format!("given; auto {auto:.4}")
+        }
+    };
+    let c = &scenario.controller;
+    Some(format!(
+        "levels         barrier_margin {:.4} ({}), lambda_safe {:.4} ({}): auto takes a third of the room between the start's lambda7 {lambda7:.4} (no obstacles) and lambda_min {lambda_min} as the margin, two thirds as lambda_safe; safety filter {} (filter_rate {} 1/s, pairs and obstacles kept {:.2} m / {} m apart at clearance_rate {} 1/s)",
+        c.barrier_margin,
+        mark(c.barrier_margin, margin),
+        scenario.potential.lambda_safe,
+        mark(scenario.potential.lambda_safe, safe),
+        if c.safety_filter { "on" } else { "off" },
+        c.filter_rate,
+        if c.clearance_stop > 0.0 {
+            c.clearance_stop
+        } else {
+            0.5 * (scenario.weights.min_clearance + scenario.weights.safe_clearance)
+        },
+        scenario.weights.min_clearance,
+        c.clearance_rate,
+    ))
 }
 
 /// The gains in use, which of them `"auto"` derived, and the time-scale separation they
@@ -303,10 +340,13 @@ pub fn print_summary(summary: &rundir::Summary) -> Result<()> {
         summary.collisions
     )?;
     outln!(
-        "oscillation median {:.3} max {:.3} | centroid displacement {:.2} m | e_lambda8 rel mean {:.2}%",
+        "oscillation median {:.3} max {:.3} | centroid displacement {:.2} m (follow ratio {:.2}, team {:.3} m/s against the operated robots' {:.3}) | e_lambda8 rel mean {:.2}%",
         summary.oscillation_median,
         summary.oscillation_max,
         summary.centroid_displacement,
+        summary.follow_ratio,
+        summary.team_speed,
+        summary.operated_speed,
         100.0 * summary.e_lambda8_rel_mean
     )?;
     Ok(())

@@ -205,6 +205,7 @@ pub struct StateMsg {
     pub lambda7_hat: f64,
     pub lambda8_hat: f64,
     pub collision_factor: f64,
+    pub edge_energy: [f64; 2],
     pub anchors: [WireOffset; MAX_ANCHORS],
     pub heard: [f64; MAX_AGENTS],
 }
@@ -235,6 +236,7 @@ impl StateMsg {
             lambda7_hat: s.lambda7_hat,
             lambda8_hat: s.lambda8_hat,
             collision_factor: s.collision_factor,
+            edge_energy: s.edge_energy,
             anchors,
             heard: s.heard,
         }
@@ -259,6 +261,7 @@ impl StateMsg {
             lambda7_hat: self.lambda7_hat,
             lambda8_hat: self.lambda8_hat,
             collision_factor: self.collision_factor,
+            edge_energy: self.edge_energy,
             anchors,
             heard: self.heard,
             joined: self.joined == 1,

@@ -1,0 +1,140 @@
+//! A slice of the generated suite (`swarm generate`, `swarm batch DIR`) in CI: operators
+//! at full speed for the whole run pushing a robot through a teammate, swapping places,
+//! diving at the floor and driving into a pillar, at 8 to 20 robots, with the project's
+//! defaults (derived gains and barrier levels, the safety filter). Each run must be
+//! sound (true λ7 above λmin throughout, no collision), keep every pair at least
+//! `weights.min_clearance` apart and fly smooth paths (oscillation median ≤ 0.05). The
+//! law alone is checked with the oracle on the pushes. The whole suite is
+//! `scripts/suite.sh` (docs/guide/suites.md).
+
+use scenario::generate::{Family, Motion, OPERATOR_SPEED, Room, Spec, generate};
+
+fn run(spec: &Spec, overrides: &[&str]) -> rundir::Summary {
+    let generated = generate(spec).unwrap_or_else(|e| panic!("{}: {e}", spec.name()));
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let scenario =
+        scenario::Scenario::from_toml_str(&generated.toml, &generated.name, &overrides).unwrap();
+    sim::check_start(&scenario).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: dir.path(),
+            progress: false,
+            stop: &stop,
+            live: None,
+            pace: None,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", generated.name))
+}
+
+fn spec(family: Family, room: Room, motion: Motion, n: usize, seed: u64) -> Spec {
+    Spec {
+        family,
+        room,
+        motion,
+        n,
+        seed,
+        duration: 40.0,
+        operator_speed: OPERATOR_SPEED,
+    }
+}
+
+fn assert_sound(spec: &Spec, s: &rundir::Summary, what: &str) {
+    let name = format!("{} ({what})", spec.name());
+    assert!(s.completed, "{name}: {}", s.exit_reason);
+    assert!(s.failures.is_empty(), "{name}: {:?}", s.failures);
+    assert!(
+        s.lambda7_min > s.lambda_min,
+        "{name}: lambda7 min {} <= lambda_min {}",
+        s.lambda7_min,
+        s.lambda_min
+    );
+    assert!(
+        s.min_pair_distance >= 1.0,
+        "{name}: min pair distance {} below min_clearance",
+        s.min_pair_distance
+    );
+    assert!(
+        s.oscillation_median <= 0.05,
+        "{name}: oscillation median {}",
+        s.oscillation_median
+    );
+}
+
+fn slice() -> Vec<Spec> {
+    vec![
+        spec(Family::Blob, Room::Forest, Motion::PushTeammate, 12, 1),
+        spec(Family::Blob, Room::Forest, Motion::PushTeammate, 12, 3),
+        spec(Family::Lattice, Room::Pillar, Motion::PushTeammate, 20, 1),
+        spec(Family::Sphere, Room::Lamps, Motion::PushTeammate, 20, 2),
+        spec(Family::Ring, Room::None, Motion::Swap, 12, 1),
+        spec(Family::Lattice, Room::Forest, Motion::Swap, 20, 1),
+        spec(Family::Blob, Room::Pillar, Motion::Dive, 12, 2),
+        spec(Family::Blob, Room::Pillar, Motion::PushObstacle, 8, 1),
+        spec(Family::Sphere, Room::Wall, Motion::Split, 8, 1),
+    ]
+}
+
+#[test]
+fn a_slice_of_the_generated_suite_is_sound_and_smooth_decentralized() {
+    for spec in slice() {
+        let s = run(&spec, &[]);
+        assert_sound(&spec, &s, "projected estimate");
+    }
+}
+
+#[test]
+fn the_law_alone_holds_the_pushes_with_the_truth() {
+    for spec in slice().iter().filter(|s| s.motion == Motion::PushTeammate) {
+        let s = run(spec, &["estimator.mode=oracle"]);
+        assert_sound(spec, &s, "oracle");
+    }
+}
+
+/// The slice can fail: without the safety filter (the rate-shaped law alone, the
+/// followers making up for the operator through the consensus) the push at 12 robots,
+/// seed 3, takes true λ7 under λmin (measured: 0.473 against 0.504 at t = 33.5 s).
+#[test]
+fn without_the_filter_a_push_breaks_rigidity() {
+    let spec = spec(Family::Blob, Room::Forest, Motion::PushTeammate, 12, 3);
+    let s = run(&spec, &["controller.safety_filter=false"]);
+    assert!(
+        s.lambda7_min <= s.lambda_min,
+        "lambda7 min {} above lambda_min {}: the push no longer tests the filter",
+        s.lambda7_min,
+        s.lambda_min
+    );
+    let s = run(&spec, &[]);
+    assert_sound(&spec, &s, "with the filter");
+}
+
+/// Team steering (`controller.steering = "team"`): operators going east in the open carry
+/// the whole team with them at every size — the centroid moves at least 0.8 of the
+/// operated robots' mean displacement — and the team stays sound.
+#[test]
+fn team_steering_carries_the_team_east_at_every_size() {
+    for n in [6, 12, 24, 48] {
+        let mut spec = spec(Family::Lattice, Room::None, Motion::East, n, 1);
+        spec.duration = 20.0;
+        let s = run(&spec, &["controller.steering=team"]);
+        assert_sound(&spec, &s, "team steering");
+        assert!(
+            s.follow_ratio >= 0.8,
+            "{}: follow ratio {}",
+            spec.name(),
+            s.follow_ratio
+        );
+        // Without team steering the same operators move a large team far less.
+        if n == 48 {
+            let paper = run(&spec, &[]);
+            assert!(
+                paper.follow_ratio < 0.5,
+                "individual: {}",
+                paper.follow_ratio
+            );
+        }
+    }
+}
