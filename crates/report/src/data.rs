@@ -272,6 +272,29 @@ pub struct RunData {
     pub live_summary: Option<rundir::Summary>,
 }
 
+/// `meta.json`, when present, is a JSON object naming at least the scenario, the mode and
+/// the config hash (what every writer of it writes).
+fn check_meta(path: &Path) -> Result<(), ReportError> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(());
+    };
+    let malformed = |reason: String| ReportError::Malformed {
+        path: path.to_owned(),
+        reason,
+    };
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| malformed(format!("not JSON: {e}")))?;
+    let object = value
+        .as_object()
+        .ok_or_else(|| malformed(format!("expected a JSON object, found {value}")))?;
+    for key in ["scenario", "mode", "config_hash"] {
+        if !object.get(key).is_some_and(serde_json::Value::is_string) {
+            return Err(malformed(format!("no string \"{key}\"")));
+        }
+    }
+    Ok(())
+}
+
 impl RunData {
     pub fn load(dir: &Path) -> Result<Self, ReportError> {
         if !dir.is_dir() {
@@ -288,10 +311,19 @@ impl RunData {
             reason: e.message().to_owned(),
         })?;
         let n = scenario.n();
-        let live_summary: Option<rundir::Summary> =
-            std::fs::read_to_string(dir.join(schema::SUMMARY_JSON))
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok());
+        // Absent, the run was killed before its end; present, it must be whole: a summary
+        // or meta.json that does not parse is refused by name, not taken for a kill.
+        let summary_path = dir.join(schema::SUMMARY_JSON);
+        let live_summary: Option<rundir::Summary> = match std::fs::read_to_string(&summary_path) {
+            Err(_) => None,
+            Ok(text) => Some(
+                serde_json::from_str(&text).map_err(|e| ReportError::Malformed {
+                    path: summary_path.clone(),
+                    reason: format!("not a run summary: {e}"),
+                })?,
+            ),
+        };
+        check_meta(&dir.join(schema::META_JSON))?;
         // A run killed before its end (SIGKILL, power loss) wrote no summary; its files
         // were flushed about once a second, not all at the same instant.
         let unfinished = live_summary.is_none();

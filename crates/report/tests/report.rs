@@ -402,6 +402,40 @@ fn report_refuses_truncated_and_empty_directories_naming_the_file() {
     );
 }
 
+/// A `summary.json` or `meta.json` that does not parse — cut short, empty, of the wrong
+/// type, or missing its fields — is refused naming the file (status 2 in `swarm report`),
+/// never taken for a killed run.
+#[test]
+fn report_refuses_a_malformed_summary_or_meta_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    run(dir.path());
+    for (name, bad) in [
+        ("summary.json", "{"),
+        ("summary.json", ""),
+        ("summary.json", "null"),
+        ("summary.json", "[]"),
+        ("summary.json", "{\"completed\":true}"),
+        ("meta.json", "{"),
+        ("meta.json", ""),
+        ("meta.json", "null"),
+        ("meta.json", "[]"),
+        ("meta.json", "{\"completed\":true}"),
+    ] {
+        let path = dir.path().join(name);
+        let kept = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, bad).unwrap();
+        let error = report::report(dir.path())
+            .map(|s| format!("accepted: {}", s.exit_reason))
+            .unwrap_or_else(|e| e.to_string());
+        assert!(
+            error.contains(name) && !error.starts_with("accepted"),
+            "{name} = {bad:?}: {error}"
+        );
+        std::fs::write(&path, kept).unwrap();
+    }
+    report::report(dir.path()).expect("whole again");
+}
+
 /// An infinity anywhere (which used to hang the plots' axis ranges at 100 % CPU), a time
 /// that is NaN, negative or not increasing: refused, naming the file, the row and the
 /// column.

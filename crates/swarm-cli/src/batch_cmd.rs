@@ -24,7 +24,8 @@ sound run only its report.html, summary.json, config.toml, meta.json and events.
 For seeds, writes to --out:\n  \
 batch.csv           one row per run as it finishes: seed, status (sound, unsound, diverged, \
 stopped, error), failures (;-separated), then every numeric figure of summary.json (alphabetical)\n  \
-batch_summary.json  runs, sound, unsound, diverged, stopped, errors, failures by kind, and min / \
+batch_summary.json  seeds, runs (started), sound, unsound, diverged, stopped, errors, not_started \
+(each with its seeds), failures by kind, and min / \
 median / max of every figure over the runs that have it\n  \
 runs/seed-<N>/      the run directory (no plots) of every run that was not sound; --keep-runs \
 keeps every one\n\
@@ -397,6 +398,12 @@ fn describe(row: &Row) -> String {
 /// Counts and min / median / max of every figure.
 fn aggregate(scenario: &str, seeds: &[u64], rows: &[Row], keys: &[String]) -> Value {
     let count = |status: &str| rows.iter().filter(|r| r.status == status).count();
+    let seeds_of = |status: &str| {
+        rows.iter()
+            .filter(|r| r.status == status)
+            .map(|r| r.seed)
+            .collect::<Vec<_>>()
+    };
     let mut by_kind = Map::new();
     for r in rows {
         for f in &r.failures {
@@ -430,15 +437,23 @@ fn aggregate(scenario: &str, seeds: &[u64], rows: &[Row], keys: &[String]) -> Va
         "diverged": count("diverged"),
         "stopped": count("stopped"),
         "errors": count("error"),
+        "not_started": seeds.len() - rows.len(),
         "failures_by_kind": by_kind,
-        "unsound_seeds": rows.iter().filter(|r| r.status != "sound").map(|r| r.seed).collect::<Vec<_>>(),
+        "unsound_seeds": seeds_of("unsound"),
+        "diverged_seeds": seeds_of("diverged"),
+        "stopped_seeds": seeds_of("stopped"),
+        "error_seeds": seeds_of("error"),
+        "not_started_seeds": seeds
+            .iter()
+            .filter(|s| !rows.iter().any(|r| r.seed == **s))
+            .collect::<Vec<_>>(),
         "figures": figures,
     })
 }
 
 fn print_aggregate(summary: &Value, keys: &[String]) -> Result<()> {
     outln!(
-        "{}: {} of {} runs sound; unsound {}, diverged {}, stopped {}, errors {}; failures {}",
+        "{}: {} of {} runs sound; unsound {}, diverged {}, stopped {}, errors {}, not started {}; failures {}",
         summary["scenario"].as_str().unwrap_or(""),
         summary["sound"],
         summary["seeds"],
@@ -446,6 +461,7 @@ fn print_aggregate(summary: &Value, keys: &[String]) -> Result<()> {
         summary["diverged"],
         summary["stopped"],
         summary["errors"],
+        summary["not_started"],
         summary["failures_by_kind"]
     )?;
     outln!(

@@ -112,3 +112,61 @@ fn generate_refuses_bad_flags() {
         assert!(!out_dir.exists(), "{flags:?} wrote files");
     }
 }
+
+/// Ctrl-C in a batch: the run in flight says stopped, the seeds never started are listed
+/// as such, and the printed line and `batch_summary.json` count the same.
+#[test]
+fn an_interrupted_batch_counts_every_seed_once() {
+    use std::time::{Duration, Instant};
+    let config = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/paper-six-quadrotors.toml"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("batch");
+    let child = Command::new(env!("CARGO_BIN_EXE_swarm"))
+        .args([
+            "batch",
+            config,
+            "--seeds",
+            "1..4",
+            "--jobs",
+            "1",
+            "--set",
+            "duration=100000",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn swarm batch");
+    // Once the first run writes its files, interrupt.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !out.join("runs/seed-1/rigidity.csv").exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: kill(2) on the PID of the child this test spawned and still owns.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let output = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("batch_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["seeds"], 4);
+    assert_eq!(summary["runs"], 1, "{summary}");
+    assert_eq!(summary["stopped"], 1);
+    assert_eq!(summary["stopped_seeds"], serde_json::json!([1]));
+    assert_eq!(summary["unsound"], 0);
+    assert_eq!(summary["unsound_seeds"], serde_json::json!([]));
+    assert_eq!(summary["not_started"], 3);
+    assert_eq!(summary["not_started_seeds"], serde_json::json!([2, 3, 4]));
+    assert!(
+        stdout.contains("0 of 4 runs sound")
+            && stdout.contains("stopped 1")
+            && stdout.contains("not started 3"),
+        "{stdout}"
+    );
+    assert_eq!(output.status.code(), Some(5), "{stdout}");
+}
