@@ -23,7 +23,7 @@ const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
 const REJOIN_WAIT: Duration = Duration::from_secs(30);
 
 /// How long past a realtime tick's due time world-sim waits for a command still missing,
-/// as a share of the agent period (README, `agent`).
+/// as a share of the agent period (docs/reference/processes.md, `agent`).
 const COMMAND_GRACE: f64 = 0.9;
 
 /// Realtime: [`messages::HOLD_AFTER_S`].
@@ -190,6 +190,13 @@ impl IpcTeam {
             .receive()
             .map_err(wire_error("receive state"))?
         {
+            // A malformed state (a bridge can carry any bytes of the right size) is
+            // refused and counted with the dropped messages.
+            if let Err(e) = sample.check() {
+                self.dropped += 1;
+                tracing::warn!("{e}: refused");
+                continue;
+            }
             if let Some(link) = self
                 .links
                 .get_mut(sample.id as usize)

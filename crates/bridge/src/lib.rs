@@ -693,6 +693,25 @@ fn receive(
     result
 }
 
+/// Messages from the network refused before they reach a local process: of the wrong
+/// size, with counts beyond their arrays ([`wire::Malformed`]), or a state whose sender id
+/// is not its topic's.
+#[derive(Debug, Default)]
+struct Refused(u64);
+
+impl Refused {
+    fn refuse(&mut self, topic: &str) {
+        self.0 += 1;
+        if self.0 % 1000 == 1 {
+            tracing::warn!(
+                topic,
+                "a malformed message from the network: refused ({} so far)",
+                self.0
+            );
+        }
+    }
+}
+
 fn receive_loop(
     options: &BridgeOptions,
     net: &Net,
@@ -710,6 +729,7 @@ fn receive_loop(
     let mut names: BTreeMap<u64, String> = BTreeMap::new();
     let local_agent = |i: usize| options.agents.contains(&i);
     let mut last_stats = Instant::now();
+    let mut refused = Refused::default();
     loop {
         if shared.stop.load(Ordering::Relaxed) {
             return Ok(());
@@ -781,14 +801,19 @@ fn receive_loop(
             };
             match what {
                 "state" if !local_agent(i) => {
-                    if let Some(msg) = StateMsg::from_bytes(body) {
-                        ports.state.send_copy(msg).map_err(ipc("send state"))?;
+                    match StateMsg::from_bytes(body).map(|m| (m.check(), m)) {
+                        Some((Ok(()), msg)) if msg.id as usize == i => {
+                            ports.state.send_copy(msg).map_err(ipc("send state"))?;
+                        }
+                        _ => refused.refuse(topic),
                     }
                 }
                 "sense" if local_agent(i) && !options.world_here => {
-                    if let (Some(msg), Some((sense, wake))) =
-                        (SenseMsg::from_bytes(body), ports.senses.get(&i))
-                    {
+                    let msg = SenseMsg::from_bytes(body).filter(|m| m.check().is_ok());
+                    if msg.is_none() {
+                        refused.refuse(topic);
+                    }
+                    if let (Some(msg), Some((sense, wake))) = (msg, ports.senses.get(&i)) {
                         sense.send_copy(msg).map_err(ipc("send sense"))?;
                         wake.notify().map_err(ipc("notify agent"))?;
                     }

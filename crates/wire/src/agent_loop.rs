@@ -76,6 +76,8 @@ struct Session<'a> {
     histories: Vec<History>,
     world_seen: bool,
     last_world_check: Instant,
+    /// Received messages refused as malformed ([`crate::Malformed`]).
+    malformed: u64,
 }
 
 impl Session<'_> {
@@ -104,6 +106,10 @@ impl Session<'_> {
     fn drain_states(&mut self) -> Result<(), WireError> {
         let own = self.ports.id;
         while let Some(sample) = self.ports.states.receive().map_err(ipc("receive state"))? {
+            if let Err(e) = sample.check() {
+                self.refuse(&e);
+                continue;
+            }
             let sender = sample.id as usize;
             if sender != own
                 && let Some(history) = self.histories.get_mut(sender)
@@ -140,13 +146,22 @@ impl Session<'_> {
         ))
     }
 
-    fn next_sense(&self) -> Result<Option<SenseMsg>, WireError> {
-        Ok(self
-            .ports
-            .sense
-            .receive()
-            .map_err(ipc("receive sense"))?
-            .map(|s| *s))
+    fn next_sense(&mut self) -> Result<Option<SenseMsg>, WireError> {
+        while let Some(sample) = self.ports.sense.receive().map_err(ipc("receive sense"))? {
+            match sample.check() {
+                Ok(()) => return Ok(Some(*sample)),
+                Err(e) => self.refuse(&e),
+            }
+        }
+        Ok(None)
+    }
+
+    /// Counts a malformed message, saying so at the first and every thousandth.
+    fn refuse(&mut self, error: &crate::Malformed) {
+        self.malformed += 1;
+        if self.malformed % 1000 == 1 {
+            tracing::warn!("{error}: refused ({} so far)", self.malformed);
+        }
     }
 }
 
@@ -186,6 +201,7 @@ pub fn serve(
         histories: (0..ports.n).map(|_| History::default()).collect(),
         world_seen: false,
         last_world_check: Instant::now() - WORLD_CHECK_PERIOD,
+        malformed: 0,
     };
     // Boot handshake. Messages sent before a subscriber exists are lost, so the boot
     // state (what every neighbour uses at tick 0) is re-published until the first
@@ -350,7 +366,7 @@ fn realtime(
         // that its command reaches world-sim within the tick; without one, the agent
         // steps on its own clock with the latest it has. No wall-clock throttle on fresh
         // measurements: a timed wait of a fraction of a tick wakes up to a tick late on a
-        // loaded machine, and the command then misses its tick (README, `agent`).
+        // loaded machine, and the command then misses its tick (docs/reference/processes.md, `agent`).
         let fresh = latest.tick >= stepped_tick.saturating_add(ticks_per_step);
         if fresh || since >= period {
             if since > RESYNC_AFTER + period {

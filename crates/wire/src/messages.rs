@@ -159,11 +159,27 @@ impl SenseMsg {
         End::from_code(self.shutdown)
     }
 
+    /// Refuses a message whose counts exceed its arrays (a bridge can carry any bytes of
+    /// the right size): receivers drop and count it instead of decoding it.
+    pub fn check(&self) -> Result<(), Malformed> {
+        Malformed::count("sense", "link_count", self.link_count, MAX_NEIGHBOURS)?;
+        Malformed::count(
+            "sense",
+            "relative_count",
+            self.relative_count,
+            MAX_NEIGHBOURS,
+        )
+    }
+
+    /// The measurements (counts beyond the arrays are cut to them: [`SenseMsg::check`]
+    /// says whether the message is whole).
     pub fn to_measurements(&self) -> Measurements {
+        let links = (self.link_count as usize).min(MAX_NEIGHBOURS);
+        let relative = (self.relative_count as usize).min(MAX_NEIGHBOURS);
         Measurements {
             tick: self.tick.max(0) as u64,
             time: self.time,
-            links: self.links[..self.link_count as usize]
+            links: self.links[..links]
                 .iter()
                 .map(|l| LinkMeasurement {
                     partner: l.partner as usize,
@@ -174,7 +190,7 @@ impl SenseMsg {
                 .collect(),
             obstacle_clearance: (self.has_obstacle == 1)
                 .then(|| (self.obstacle_clearance, vec3(&self.obstacle_gradient))),
-            relative_positions: self.relative[..self.relative_count as usize]
+            relative_positions: self.relative[..relative]
                 .iter()
                 .map(|r| (r.partner as usize, vec3(&r.offset)))
                 .collect(),
@@ -242,11 +258,20 @@ impl StateMsg {
         }
     }
 
+    /// Refuses a state whose anchor count exceeds its array or whose sender id is not a
+    /// team member's (a bridge can carry any bytes of the right size).
+    pub fn check(&self) -> Result<(), Malformed> {
+        Malformed::count("state", "anchor_count", self.anchor_count, MAX_ANCHORS)?;
+        Malformed::count("state", "id", self.id, MAX_AGENTS - 1)
+    }
+
+    /// The state (an anchor count beyond the array is cut to it: [`StateMsg::check`] says
+    /// whether the message is whole).
     pub fn to_state(&self) -> AgentState {
         let mut anchors = [None; MAX_ANCHORS];
         for (slot, a) in anchors
             .iter_mut()
-            .zip(&self.anchors[..self.anchor_count as usize])
+            .zip(&self.anchors[..(self.anchor_count as usize).min(MAX_ANCHORS)])
         {
             *slot = Some((a.partner as usize, vec3(&a.offset)));
         }
@@ -336,6 +361,36 @@ impl TruthMsg {
             *slot = arr(r);
         }
         msg
+    }
+}
+
+/// A received message whose count field exceeds what its arrays hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("malformed {message} message: {field} = {value}, at most {max}")]
+pub struct Malformed {
+    pub message: &'static str,
+    pub field: &'static str,
+    pub value: u32,
+    pub max: usize,
+}
+
+impl Malformed {
+    fn count(
+        message: &'static str,
+        field: &'static str,
+        value: u32,
+        max: usize,
+    ) -> Result<(), Self> {
+        if value as usize <= max {
+            Ok(())
+        } else {
+            Err(Self {
+                message,
+                field,
+                value,
+                max,
+            })
+        }
     }
 }
 
