@@ -396,7 +396,7 @@ pub enum GainsMode {
     /// Each of those gains the config does not give is derived from the team size, the
     /// agent rate and the start framework ([`crate::gains`]).
     Auto,
-    /// Those not given take the fixed defaults (math.md's validated set).
+    /// Those not given take the fixed defaults (docs/design/math.md's validated set).
     Explicit,
 }
 

@@ -2,14 +2,14 @@
 //! the consensus, the projected eigenvector estimator and the position estimator that the
 //! config does not give is derived from the team size `n`, the agent step `dt` and the
 //! start framework, so that each explicit Euler step keeps the same share of its stability
-//! bound and the time scales stay in the order the loop needs (README, "Derived gains"):
+//! bound and the time scales stay in the order the loop needs (docs/reference/check-and-gains.md):
 //!
 //! 1. consensus (fastest): `γ = k_P = 1.4 / ((1 + n)·dt)`, so that its stiffest mode,
 //!    `(γ + k_P·λmax(L))·dt ≤ (γ + k_P·n)·dt`, is 1.4 of the bound 2; `k_I = 0.4·k_P`;
 //! 2. the estimator's projection and normalisation read consensus averages, so they run
 //!    slower than the consensus forgets: `k1 = 0.75·γ`, `k3 = 2·k1`;
 //! 3. the power iteration (slowest): `k2 = min(0.75 / (λmax·dt), k1 / (1.25·λ7))` — its
-//!    step at 0.75 of the 1.5 margin, and `k1`, `k3` at least 1.25× `k2·λ7` (math.md's
+//!    step at 0.75 of the 1.5 margin, and `k1`, `k3` at least 1.25× `k2·λ7` (docs/design/math.md's
 //!    convergence condition with margin);
 //! 4. position estimator: `k_pos = 0.57 / ((2·D²·(n − 1) + 20)·dt)`, `k_anc = 20·k_pos`:
 //!    its linearised stiffness `(2·k_pos·D²·(n − 1) + k_anc)·dt` at 0.57 of the bound 2.
@@ -19,7 +19,7 @@
 //! on the safe side; [`crate::start_report`] then checks the conditions with obstacles.
 //! At n = 6 and 1 kHz the rules give the default scenario's hand-tuned gains within 3 %.
 //! The paper's estimator form (`estimator.mode = "paper"`) is stiffer and slower to
-//! converge (math.md); it keeps its own explicit gains, consensus and position estimator
+//! converge (docs/design/math.md); it keeps its own explicit gains, consensus and position estimator
 //! included: "auto" derives nothing there.
 
 use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
@@ -34,7 +34,7 @@ pub const PROJECTION_OVER_CONSENSUS: f64 = 0.75;
 pub const NORMALISATION_OVER_PROJECTION: f64 = 2.0;
 /// `k2·λmax·dt` of the derived power iteration (the check refuses 1.5).
 pub const POWER_STEP: f64 = 0.75;
-/// Least `k1 / (k2·λ7)` (math.md needs > 1).
+/// Least `k1 / (k2·λ7)` (docs/design/math.md needs > 1).
 pub const CONVERGENCE_MARGIN: f64 = 1.25;
 /// Share of the position estimator's step bound (2) that the derived gains use.
 pub const POSITION_STEP: f64 = 0.57;

@@ -4,7 +4,7 @@
 //! Loading goes through three gates, each refusing with a message that names the key
 //! and the value: TOML syntax and unknown keys (serde), non-finite numbers anywhere in
 //! the tree, and [`Scenario::validate`], which checks values, their consistency, the
-//! start's rigidity (Assumption III.4) and the estimator gain conditions of math.md.
+//! start's rigidity (Assumption III.4) and the estimator gain conditions of docs/design/math.md.
 
 mod config;
 pub mod gains;
@@ -112,7 +112,9 @@ impl Scenario {
         }
         gains::apply(&mut scenario, |key| given.contains(&key));
         levels::apply(&mut scenario, &derived_levels);
-        scenario.validate()?;
+        scenario
+            .validate()
+            .map_err(|e| scenario.name_the_layout(e))?;
         Ok(scenario)
     }
 

@@ -95,7 +95,9 @@ pub fn with_run_flags(
     seed: Option<u64>,
 ) -> Vec<String> {
     let mut all = overrides.to_vec();
-    all.extend(duration.map(|d| format!("duration={d}")));
+    // Debug keeps the exponent (1e19, not twenty digits the TOML parser reads as an
+    // integer too large for i64), and a fraction point on whole numbers.
+    all.extend(duration.map(|d| format!("duration={d:?}")));
     all.extend(seed.map(|s| format!("seed={s}")));
     all
 }

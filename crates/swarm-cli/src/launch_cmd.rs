@@ -68,7 +68,7 @@ pub struct LaunchArgs {
     no_world: bool,
     /// Also start `swarm-bridge` for this launch's share of the run, listening for the other
     /// hosts' bridges on this Zenoh endpoint (e.g. tcp/0.0.0.0:7447): a run across hosts
-    /// (README, "Across hosts"). Needs the bridge built: `cargo build --release -p bridge`.
+    /// (docs/guide/multi-host.md). Needs the bridge built: `cargo build --release -p bridge`.
     #[arg(
         long,
         value_name = "ENDPOINT",

@@ -123,6 +123,11 @@ pub fn check(args: &CheckArgs) -> Result<()> {
     for warning in scenario.warnings() {
         outln!("warning        {warning}")?;
     }
+    outln!(
+        "wall time      ~{:.0} s in one process (swarm sim) for {} s simulated: ~5 ms per simulated second for six robots at 1 kHz, growing as n^1.5 and with the agent rate (docs/results/2026-12-14-benchmarks.md); lockstep processes take ~25x that",
+        expected_wall_s(&scenario),
+        scenario.duration
+    )?;
     outln!("start lambda7  {:.6}", report.lambda7)?;
     outln!("start lambda8  {:.6}", report.lambda8)?;
     outln!("start edges    {}", report.edges)?;
@@ -132,6 +137,13 @@ pub fn check(args: &CheckArgs) -> Result<()> {
         report.gram_max
     )?;
     Ok(())
+}
+
+/// A rough wall time of the in-process run, from the benchmarks' scaling (six robots
+/// at 1 kHz: 5.1 ms per simulated second; 12, 24, 48 robots within 15 % of n^1.5).
+fn expected_wall_s(scenario: &scenario::Scenario) -> f64 {
+    let n = scenario.n() as f64;
+    scenario.duration * 0.0051 * (n / 6.0).powf(1.5) * scenario.rates.agent_hz / 1000.0
 }
 
 /// The barrier levels and what `"auto"` gives for them, from the start's λ7.
