@@ -24,7 +24,7 @@ printf '%-44s %9.1fx\n' "  in-process (swarm sim, 1 core)" "$(field "$tmp/inproc
 printf '%-44s %9.1fx\n' "  lockstep, 7 processes over iceoryx2" "$(field "$tmp/lockstep/summary.json" realtime_factor)"
 cmp -s "$tmp/inproc/rigidity.csv" "$tmp/lockstep/rigidity.csv" && echo "  (time series identical bit for bit)"
 
-# 500 Hz with the gains math.md validated at a 2 ms step.
+# 500 Hz with the gains docs/design/math.md validated at a 2 ms step.
 RIGIDSWARM_NO_BUILD=1 scripts/launch.sh "$config" --mode realtime --duration 10 --out "$tmp/rt" \
   --set rates.agent_hz=500 --set consensus.gamma=100 --set consensus.k_p=100 --set consensus.k_i=40 \
   --set estimator.projected.k2=5 --set estimator.projected.k3=150 > /dev/null 2>&1
@@ -33,7 +33,7 @@ printf '%-44s p50 %.0f us, p99 %.0f us; %s dropped, %s late commands\n' "realtim
   "$(field "$tmp/rt/summary.json" messages_dropped)" "$(field "$tmp/rt/summary.json" messages_late)"
 
 # Realtime, 60 s each, side by side: the default scenario at its 1 kHz and the 200 Hz
-# profile (README, `agent`): the share of agent ticks whose command did not reach
+# profile (docs/reference/processes.md, `agent`): the share of agent ticks whose command did not reach
 # world-sim in time (issue 11 aims at < 1 %).
 profile_200hz=(--set rates.agent_hz=200 --set consensus.gamma=60 --set consensus.k_p=40
   --set consensus.k_i=16 --set estimator.position_gain=0.8 --set estimator.projected.k1=60

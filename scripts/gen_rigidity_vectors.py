@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Generate an independent set of lambda7 test vectors with numpy.
 
-Same kinds and format as shared/testdata/rigidity_vectors.json, but from other seeds and
+Same kinds and format as testdata/shared_rigidity_vectors.json, but from other seeds and
 an implementation that shares no code with crates/rigidity: the rigidity matrix is built
 row by row (m x 3n), the spectrum comes from LAPACK's eigh, the rank from an SVD of
 sqrt(W) R, and the analytic gradient is checked here against central finite differences

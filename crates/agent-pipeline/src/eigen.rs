@@ -1,4 +1,4 @@
-//! Power-iteration estimator of the rigidity eigenvector (eq. 17/24 corrected, math.md)
+//! Power-iteration estimator of the rigidity eigenvector (eq. 17/24 corrected, docs/design/math.md)
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
 use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};

@@ -1,5 +1,5 @@
 //! One agent's decentralized pipeline (paper Sections IV–VI with the corrections of
-//! math.md): range-only position estimator (eq. 25), PI average consensus (eqs. 26–33,
+//! docs/design/math.md): range-only position estimator (eq. 25), PI average consensus (eqs. 26–33,
 //! vectorized), power-iteration rigidity eigenvector estimator in the paper's `TTᵀ` form
 //! or the projected form, λ̂7 (Corollary V.4), and the gradient controller (eq. 34).
 //!

@@ -131,7 +131,7 @@ duration = 20.0
 special = 0
 [estimator]
 mode = "{mode}"
-# math.md's fixed gains, which these closed-form checks were written against.
+# docs/design/math.md's fixed gains, which these closed-form checks were written against.
 gains = "explicit"
 [controller]
 warmup = 19.0
@@ -344,7 +344,7 @@ fn paper_eigen_estimator_converges_to_lambda7_and_its_eigenvector() {
 
 #[test]
 fn paper_gain_condition_failure_of_math_md_is_reproduced() {
-    // k1·μmin(TᵀT) < k2·λ7: λ̂7 then converges to k1·μmin/k2 instead of λ7 (math.md).
+    // k1·μmin(TᵀT) < k2·λ7: λ̂7 then converges to k1·μmin/k2 instead of λ7 (docs/design/math.md).
     let extra = "[rates]\nagent_hz = 1000.0\n";
     let mut scenario = static_scenario("paper", extra);
     let (lambda7, _) = central_spectrum(&scenario);

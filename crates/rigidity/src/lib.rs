@@ -1,6 +1,6 @@
 //! Weighted rigidity of 3-D frameworks, after Zelazo, Franchi, Bülthoff and Robuffo
 //! Giordano, "Decentralized rigidity maintenance control with range measurements", with
-//! the corrections of `shared/design/math.md`.
+//! the corrections of `docs/design/math.md`.
 //!
 //! Conventions: agents are `0..n`; a 3n-vector is stored interleaved
 //! `(x0, y0, z0, x1, …)`; the symmetric rigidity matrix is `R(p)ᵀ W R(p)` with one weight

@@ -11,7 +11,7 @@ pub enum PotentialShape {
     #[default]
     Inverse,
     /// `V = k_V h² / ((λsafe − λmin) g)`, `h = λsafe − λ`, for λ < λsafe and 0 above
-    /// (math.md): no force while λ7 is safe, C¹ at λsafe, unbounded at λmin.
+    /// (docs/design/math.md): no force while λ7 is safe, C¹ at λsafe, unbounded at λmin.
     Safe,
 }
 

@@ -1,5 +1,5 @@
 //! The state-dependent weights of eq. (11), `W_uv = α_uv β_uv γa_uv γb_uv`, with the
-//! default shapes of math.md and analytic gradients.
+//! default shapes of docs/design/math.md and analytic gradients.
 
 use serde::{Deserialize, Serialize};
 

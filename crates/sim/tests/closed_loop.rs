@@ -331,7 +331,7 @@ fn paper_estimator_holds_rigidity_with_its_own_gains_and_step() {
     );
     assert_rigidity_held(&s);
     assert_eq!(s.estimator, "paper");
-    // Less accurate than the projected form (math.md), but it tracks.
+    // Less accurate than the projected form (docs/design/math.md), but it tracks.
     assert!(
         s.e_lambda_rel_mean <= 0.25,
         "e_lambda_rel_mean {}",

@@ -3,7 +3,7 @@
 use agent_pipeline::{LinkMeasurement, Measurements};
 use rigidity::Vec3;
 
-/// The `[agents]` positions line of a jittered octahedron (math.md's validated start).
+/// The `[agents]` positions line of a jittered octahedron (docs/design/math.md's validated start).
 pub const OCTAHEDRON: &str = "positions = [[2.84, -1.36, 5.26], [-2.4, 0.46, 1.8], [-1.2, 2.16, 4.87], [1.59, -2.16, 1.76], [-1.72, -1.83, 4.82], [1.52, 1.78, 1.8]]";
 
 /// Agent i's measurements at `tick` on a fixed framework: perfect ranges of every pair
