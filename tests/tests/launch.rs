@@ -534,6 +534,109 @@ fn team_steering_in_lockstep_equals_swarm_sim_bit_for_bit() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// `kill -9` of the launcher: nothing is left flying unsupervised. World-sim and every
+/// agent get SIGTERM from the kernel as their parent dies and end within 2 s, world-sim
+/// writing the run's files as on Ctrl-C (its summary says it was stopped).
+#[test]
+fn children_end_when_their_launcher_is_killed() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("orphans");
+    let mut launch = Launch::start("t-orphans", &out, &["--duration", "120"]);
+    let (world, agents) = launch.pids();
+    // Flying: the first rows are written.
+    let rigidity = out.join("rigidity.csv");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < 100 {
+        assert!(Instant::now() < deadline, "{}", launch.output());
+        thread::sleep(Duration::from_millis(50));
+    }
+    launch.child.kill().unwrap();
+    let killed = Instant::now();
+    let _ = launch.child.wait();
+    let everyone: Vec<i32> = std::iter::once(world).chain(agents).collect();
+    while everyone.iter().any(|&p| alive(p)) && killed.elapsed() < Duration::from_secs(10) {
+        thread::sleep(Duration::from_millis(20));
+    }
+    let gone_after = killed.elapsed();
+    assert!(
+        everyone.iter().all(|&p| !alive(p)),
+        "still alive 10 s after the launcher: {:?}",
+        everyone.iter().filter(|&&p| alive(p)).collect::<Vec<_>>()
+    );
+    assert!(
+        gone_after < Duration::from_secs(2),
+        "gone after {gone_after:?}"
+    );
+    let summary = launch.summary();
+    assert_eq!(summary["completed"], false, "{summary}");
+    report_reads(&out);
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
+/// `swarm report` reads a run directory back (every file a run writes, its own tools can
+/// read).
+fn report_reads(dir: &Path) {
+    let out = Command::new(root().join("target/release/swarm"))
+        .arg("report")
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(5)),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// An agent stopped with SIGSTOP in lockstep: world-sim says within 2 s which agent it
+/// waits for, and past `--stall-timeout` ends the run with status 3 naming it (files
+/// written, nothing left in /dev/shm).
+#[test]
+fn a_stopped_agent_in_lockstep_is_reported_and_ends_the_run() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stalled");
+    let mut launch = Launch::start(
+        "t-stalled",
+        &out,
+        &["--duration", "120", "--stall-timeout", "6"],
+    );
+    let (_, agents) = launch.pids();
+    let rigidity = out.join("rigidity.csv");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < 100 {
+        assert!(Instant::now() < deadline, "{}", launch.output());
+        thread::sleep(Duration::from_millis(50));
+    }
+    signal(agents[3], "-STOP");
+    let stopped = Instant::now();
+    let said = launch
+        .wait_line(
+            "waits for the commands of agents [3]",
+            Duration::from_secs(10),
+        )
+        .unwrap_or_else(|| panic!("world-sim never said: {}", launch.output()));
+    assert!(
+        said.duration_since(stopped) < Duration::from_secs(4),
+        "said after {:?}",
+        said.duration_since(stopped)
+    );
+    let status = launch.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(3), "{}", launch.output());
+    let summary = launch.summary();
+    let reason = summary["exit_reason"].as_str().unwrap();
+    assert!(reason.contains("agent 3 stalled"), "{reason}");
+    // The launcher ended it (SIGKILL reaches a stopped process); if not, end it here.
+    if alive(agents[3]) {
+        let _ = Command::new("kill")
+            .args(["-KILL", &agents[3].to_string()])
+            .status();
+    }
+    assert!(!alive(agents[3]));
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}
+
 #[test]
 fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
     let _guard = serial();

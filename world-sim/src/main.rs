@@ -140,7 +140,8 @@ fn serve(
         scenario.rates.agent_hz,
         scenario.faults.clone(),
         scenario.config_hash(),
-    );
+    )
+    .with_stall_timeout(stall_timeout(args.run.stall_timeout)?);
     team.boot(
         scenario.config_hash(),
         Duration::from_secs_f64(args.run.startup_timeout.max(0.1)),
@@ -225,7 +226,18 @@ fn serve(
         ExitReason::Completed if !summary.failures.is_empty() => rundir::EXIT_RUN_UNSOUND,
         ExitReason::Completed => 0,
         ExitReason::Diverged(_) => 1,
-        ExitReason::AgentDied { .. } => 3,
+        ExitReason::AgentDied { .. } | ExitReason::AgentStalled { .. } => 3,
         ExitReason::Stopped => 4,
     })
+}
+
+/// `--stall-timeout` (0: wait for ever), refused unless finite and ≥ 0.
+fn stall_timeout(seconds: f64) -> Result<Option<Duration>> {
+    match seconds {
+        0.0 => Ok(None),
+        t if t.is_finite() && t > 0.0 => Ok(Some(Duration::from_secs_f64(t))),
+        t => Err(
+            cli_args::BadInput(format!("--stall-timeout {t}: must be finite and >= 0 s")).into(),
+        ),
+    }
 }

@@ -18,6 +18,10 @@ use wire::{
 /// How often a waiting world-sim checks that the agent processes are alive; well under
 /// the 1 s in which a dead agent must be noticed.
 const LIVENESS_PERIOD: Duration = Duration::from_millis(200);
+/// Lockstep: after this long waiting for a live agent's command, world-sim says which
+/// agents it waits for, and again every [`STALL_REPORT_EVERY`].
+const STALL_FIRST_REPORT: Duration = Duration::from_secs(2);
+const STALL_REPORT_EVERY: Duration = Duration::from_secs(10);
 
 /// How long a lockstep world-sim waits for a scripted restart's new process.
 const REJOIN_WAIT: Duration = Duration::from_secs(30);
@@ -127,9 +131,18 @@ pub struct IpcTeam {
     /// The bridges seen on this host (node name, process id): a remote agent's node is
     /// its bridge's proxy.
     bridges: Vec<(String, i32)>,
+    /// Lockstep: how long a live agent's command may keep the tick waiting before the
+    /// run ends naming it (`None`: for ever).
+    stall_timeout: Option<Duration>,
 }
 
 impl IpcTeam {
+    /// Lockstep: end the run when a live agent's command keeps a tick waiting this long.
+    pub fn with_stall_timeout(mut self, timeout: Option<Duration>) -> Self {
+        self.stall_timeout = timeout;
+        self
+    }
+
     pub fn new(
         run: Run,
         mut ports: WorldPorts,
@@ -178,6 +191,7 @@ impl IpcTeam {
             time: 0.0,
             bridge_links: Vec::new(),
             bridges: Vec::new(),
+            stall_timeout: None,
         }
     }
 
@@ -542,6 +556,8 @@ impl IpcTeam {
     ) -> Result<Exchange, WireError> {
         self.publish(measurements, true)?;
         let tick = tick as i64;
+        let waiting_since = Instant::now();
+        let mut next_report = STALL_FIRST_REPORT;
         // Every live agent's command for this tick, event-driven; a periodic liveness
         // check notices a dead agent within LIVENESS_PERIOD.
         loop {
@@ -561,6 +577,34 @@ impl IpcTeam {
             }
             if stop.load(Ordering::Relaxed) {
                 return Ok(Exchange::Stopped);
+            }
+            // A live agent that sends nothing (stopped, hung) keeps the tick waiting: say
+            // so, and end the run past the stall timeout.
+            let waited = waiting_since.elapsed();
+            if waited >= next_report || self.stall_timeout.is_some_and(|t| waited >= t) {
+                let late: Vec<usize> = (0..self.links.len())
+                    .filter(|&i| self.links[i].alive && self.links[i].command_tick < tick)
+                    .collect();
+                if let Some(&agent) = late.first()
+                    && self.stall_timeout.is_some_and(|t| waited >= t)
+                {
+                    tracing::error!(
+                        "no command from agent {agent} for {:.1} s (--stall-timeout): ending the run",
+                        waited.as_secs_f64()
+                    );
+                    return Ok(Exchange::Stalled {
+                        agent,
+                        waited_s: waited.as_secs_f64(),
+                    });
+                }
+                if waited >= next_report {
+                    eprintln!(
+                        "world-sim: tick {tick} (t = {:.3} s) waits for the commands of agents {late:?} for {:.1} s",
+                        self.time,
+                        waited.as_secs_f64()
+                    );
+                    next_report += STALL_REPORT_EVERY;
+                }
             }
             if self.last_liveness.elapsed() >= LIVENESS_PERIOD
                 || self.links.iter().any(|l| l.alive && l.rebooted)

@@ -214,6 +214,11 @@ pub struct RunArgs {
     /// How long world-sim waits for every agent to boot, seconds.
     #[arg(long, default_value_t = 60.0)]
     pub startup_timeout: f64,
+    /// Lockstep: how long world-sim waits for a live agent's command before it ends the
+    /// run (status 3) naming the agent, seconds; it says which agents it waits for after
+    /// 2 s and every 10 s after that. 0: wait for ever.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    pub stall_timeout: f64,
 }
 
 impl RunArgs {

@@ -41,6 +41,12 @@ pub enum ExitReason {
         agent: usize,
         time: f64,
     },
+    /// A live agent sent no command for `waited_s` (lockstep's stall timeout).
+    AgentStalled {
+        agent: usize,
+        time: f64,
+        waited_s: f64,
+    },
 }
 
 impl ExitReason {
@@ -50,6 +56,13 @@ impl ExitReason {
             Self::Stopped => "stopped".to_owned(),
             Self::Diverged(t) => format!("diverged at t = {t:.3} s"),
             Self::AgentDied { agent, time } => format!("agent {agent} died at t = {time:.3} s"),
+            Self::AgentStalled {
+                agent,
+                time,
+                waited_s,
+            } => {
+                format!("agent {agent} stalled at t = {time:.3} s: no command for {waited_s:.1} s")
+            }
         }
     }
 }

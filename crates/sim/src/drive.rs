@@ -115,8 +115,16 @@ pub fn drive(
             recorder.agent_rejoined(world, agent)?;
             tracing::warn!("agent {agent} rejoined at t = {:.3} s", world.time());
         }
-        if exchanged == Exchange::Stopped {
-            exit = ExitReason::Stopped;
+        match exchanged {
+            Exchange::Stopped => exit = ExitReason::Stopped,
+            Exchange::Stalled { agent, waited_s } => {
+                exit = ExitReason::AgentStalled {
+                    agent,
+                    time: world.time(),
+                    waited_s,
+                };
+            }
+            Exchange::Commands => {}
         }
         if exit != ExitReason::Completed {
             break;

@@ -11,12 +11,14 @@ use scenario::{Fault, FaultScript, Scenario};
 use world::World;
 
 /// How one tick's exchange with the team ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Exchange {
     /// Every live agent's command for the tick is in.
     Commands,
     /// The stop flag was raised while waiting.
     Stopped,
+    /// Lockstep: a live agent sent no command for the tick within the stall timeout.
+    Stalled { agent: usize, waited_s: f64 },
 }
 
 /// An agent whose commands stopped coming (it is alive but silent) or came back.

@@ -252,6 +252,7 @@ fn launch(
     }
 
     let stop = cli_args::stop_flag()?;
+    let launcher = std::process::id() as libc::pid_t;
     let level = args.log.log_level.as_str();
     let mode = wire::Mode::from(args.run.mode).as_str();
     let world_sim = out.map(|out| {
@@ -270,10 +271,13 @@ fn launch(
                 args.run.on_agent_death.as_str(),
                 "--startup-timeout",
                 &args.run.startup_timeout.to_string(),
+                "--stall-timeout",
+                &args.run.stall_timeout.to_string(),
             ]);
         if let Some(addr) = &args.live.live {
             world_sim.arg("--live").arg(addr.to_string());
         }
+        die_with(&mut world_sim, launcher);
         world_sim
     });
     let agent_command = |i: usize| {
@@ -286,6 +290,7 @@ fn launch(
             .arg(resolved)
             .args(["--id", &i.to_string(), "--run-id", &run_id, "--mode", mode])
             .args(["--log-level", level]);
+        die_with(&mut agent, launcher);
         if mode == "realtime" {
             // World-sim's tick comes first on a busy machine: when it wakes late it runs
             // ticks back to back and every agent misses one. The agents, each a short
@@ -333,6 +338,7 @@ fn launch(
         if !has_world {
             bridge.arg("--no-world");
         }
+        die_with(&mut bridge, launcher);
         commands.push((BRIDGE_ROLE.to_owned(), bridge));
     }
     let mut processes = Vec::with_capacity(commands.len());
@@ -589,6 +595,27 @@ fn supervise(
 /// The id of an "agent N" role.
 fn agent_id(role: &str) -> Option<usize> {
     role.strip_prefix("agent ")?.parse().ok()
+}
+
+/// The child gets SIGTERM when the launcher dies, however it dies (`kill -9`
+/// included): it ends the run as on Ctrl-C, writing its files, instead of flying on
+/// unsupervised. Every child is spawned from the launcher's main thread, which lives as
+/// long as the launcher (the signal follows the thread that forked).
+fn die_with(command: &mut Command, launcher: libc::pid_t) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only prctl, getppid and raise between fork and exec (async-signal-safe).
+    unsafe {
+        command.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher may have died between fork and prctl.
+            if libc::getppid() != launcher {
+                libc::raise(libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
 }
 
 /// Reaps processes that were started before a failed spawn.
