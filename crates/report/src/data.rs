@@ -456,7 +456,8 @@ impl RunData {
                         .collect(),
                     live,
                 };
-                let figures = instant_figures(&owned.input(special));
+                let figures =
+                    instant_figures(&owned.input(special, self.scenario.potential.lambda_min));
                 (owned, figures)
             })
             .collect())
@@ -476,7 +477,7 @@ pub struct InstantInputOwned {
 }
 
 impl InstantInputOwned {
-    pub fn input(&self, special: usize) -> InstantInput<'_> {
+    pub fn input(&self, special: usize, lambda_min: f64) -> InstantInput<'_> {
         InstantInput {
             time: self.time,
             lambda7: self.lambda7,
@@ -486,6 +487,7 @@ impl InstantInputOwned {
             live: &self.live,
             estimates: &self.estimates,
             special,
+            lambda_min,
         }
     }
 }

@@ -13,7 +13,10 @@ pub fn recompute_summary(data: &RunData) -> Result<Summary, ReportError> {
         Accumulator::new(s.controller.warmup, s.potential.lambda_min, s.rates.log_hz);
     let mut min_pair = f64::INFINITY;
     for (owned, figures) in data.instants()? {
-        accumulator.push(&owned.input(s.agents.special), &figures);
+        accumulator.push(
+            &owned.input(s.agents.special, s.potential.lambda_min),
+            &figures,
+        );
         min_pair = min_pair.min(min_pair_distance(&owned.positions));
     }
     let edges = data.rigidity.col("edges")?;

@@ -31,12 +31,21 @@ pub struct InstantInput<'a> {
     pub estimates: &'a [Option<Estimate>],
     /// The special agent (the common origin).
     pub special: usize,
+    /// `potential.lambda_min`: where λ7 is below [`REL_DEFINED_SHARE`] of it, the
+    /// relative error is not defined.
+    pub lambda_min: f64,
 }
+
+/// `e_λ / λ7` is defined at the instants where the true λ7 is above this share of λmin:
+/// below it the team has lost its rigidity (a failure of its own, `rigidity_lost`), and a
+/// ratio to a λ7 near zero (1e15 % after a kill) says nothing of the estimator.
+pub const REL_DEFINED_SHARE: f64 = 0.1;
 
 /// The figures of one logged instant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InstantFigures {
-    /// `e_λ = mean_i |λ7 − λ̂7_i|` over live agents (eq. 35), and `e_λ / λ7`.
+    /// `e_λ = mean_i |λ7 − λ̂7_i|` over live agents (eq. 35), and `e_λ / λ7` (NaN where λ7
+    /// is below [`REL_DEFINED_SHARE`] of λmin).
     pub e_lambda: f64,
     pub e_lambda_rel: f64,
     /// `mean_i |λ8 − λ̂8_i| / λ8` over live agents with a finite λ̂8 (NaN without any).
@@ -101,7 +110,11 @@ pub fn instant_figures(input: &InstantInput) -> InstantFigures {
     );
     InstantFigures {
         e_lambda,
-        e_lambda_rel: e_lambda / input.lambda7,
+        e_lambda_rel: if input.lambda7 > REL_DEFINED_SHARE * input.lambda_min {
+            e_lambda / input.lambda7
+        } else {
+            f64::NAN
+        },
         e_lambda8_rel: e_lambda8 / input.lambda8,
         origin,
         position_errors,
@@ -330,7 +343,9 @@ impl Accumulator {
             let errors = figures.position_error_values();
             if input.lambda7 > RIGID_LAMBDA7_FLOOR {
                 self.e_lambda.push(figures.e_lambda);
-                self.e_lambda_rel.push(figures.e_lambda_rel);
+                if !figures.e_lambda_rel.is_nan() {
+                    self.e_lambda_rel.push(figures.e_lambda_rel);
+                }
                 if figures.e_lambda8_rel.is_finite() {
                     self.e_lambda8_rel.push(figures.e_lambda8_rel);
                 }

@@ -360,6 +360,7 @@ impl Files {
             live: &snap.live,
             estimates: &estimates,
             special: self.scenario.agents.special,
+            lambda_min: self.scenario.potential.lambda_min,
         };
         let figures = instant_figures(&input);
         self.stats.push(&input, &figures);

@@ -96,7 +96,9 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
         })
         .collect();
     let mut accumulator = Accumulator::new(0.0, 5.0, 10.0);
-    for (k, lambda7) in [10.0, 10.0, 1e-14, 1e-14].into_iter().enumerate() {
+    // λ7 = 0.3 < 0.1 λmin: rigidity lost, so no relative error (10.2 / 0.3 = 3400 % would
+    // say nothing of the estimator); the absolute error still counts.
+    for (k, lambda7) in [10.0, 10.0, 1e-14, 1e-14, 0.3].into_iter().enumerate() {
         let input = InstantInput {
             time: k as f64 * 0.1,
             lambda7,
@@ -106,8 +108,10 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
             live: &live,
             estimates: &estimates,
             special: 0,
+            lambda_min: 5.0,
         };
         let figures = instant_figures(&input);
+        assert_eq!(figures.e_lambda_rel.is_nan(), lambda7 < 0.5, "{lambda7}");
         accumulator.push(&input, &figures);
     }
     let f = accumulator.finish();
@@ -116,9 +120,9 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
         "{}",
         f.e_lambda_rel_mean
     );
-    assert!((f.e_lambda_mean - 0.5).abs() < 1e-12);
+    assert!((f.e_lambda_mean - (0.5 + 0.5 + 10.2) / 3.0).abs() < 1e-12);
     // λ7 itself still says rigidity was lost.
-    assert_eq!(f.lambda7_below_min_fraction, 0.5);
+    assert_eq!(f.lambda7_below_min_fraction, 0.6);
 }
 
 /// The live team follows the events strictly before an instant: a death ends an agent's

@@ -551,3 +551,39 @@ fn durations_and_layouts_are_refused_naming_what_the_user_wrote() {
     let out = swarm(&["check", CONFIG]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("wall time      ~"));
 }
+
+/// A kill and a restart: while the five survivors are not rigid (λ7 ≈ 0) there is no
+/// relative error to speak of. The run's figures stay meaningful (e_λ rel mean 14 738 %
+/// before), and `swarm report` reads back every file the run wrote.
+#[test]
+fn a_kill_and_restart_gives_a_meaningful_relative_error_that_report_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("kill-restart");
+    let faults = r#"faults=[{kind="kill",agent=3,at=4.0},{kind="restart",agent=3,at=6.0}]"#;
+    let out = swarm(&[
+        "sim",
+        CONFIG,
+        "--duration",
+        "12",
+        "--set",
+        faults,
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(5)),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let rel = summary["e_lambda_rel_mean"].as_f64().unwrap();
+    assert!(rel < 0.05, "e_lambda rel mean {rel}");
+    let report = swarm(&["report", run.to_str().unwrap()]);
+    assert_eq!(
+        report.status.code(),
+        out.status.code(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+}
