@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Markdown tables of one or more suite runs (`swarm batch DIR`), side by side.
 
-Usage: scripts/suite-table.py LABEL=SUITE_DIR [LABEL=SUITE_DIR ...]
+Usage: scripts/suite-table.py LABEL=SUITE_DIR[+SUITE_DIR...] [LABEL=... ...]
 
 For every grouping (team family, team size, operator motion, room) one table: a row per
 group, and for each suite its sound count, worst lambda7 min / lambda_min and worst
@@ -13,11 +13,28 @@ from collections import defaultdict
 
 
 def load(arg):
-    label, _, path = arg.partition("=")
-    if not path:
+    """LABEL=DIR, or LABEL=DIR1+DIR2 for one suite run in parts (their rows merged)."""
+    label, _, paths = arg.partition("=")
+    if not paths:
         sys.exit(f"suite-table: {arg!r}: expected LABEL=SUITE_DIR")
-    with open(f"{path}/suite_summary.json") as f:
-        return label, json.load(f)
+    parts = []
+    for path in paths.split("+"):
+        with open(f"{path}/suite_summary.json") as f:
+            parts.append(json.load(f))
+    rows = [r for p in parts for r in p["rows"]]
+
+    def worst(key, pick):
+        values = [r[key] for r in rows if r[key] is not None]
+        return pick(values) if values else None
+
+    return label, {
+        "scenarios": len(rows),
+        "sound": sum(r["status"] == "sound" for r in rows),
+        "worst_lambda7_min_over_min": worst("lambda7_min_over_min", min),
+        "worst_oscillation_median": worst("oscillation_median", max),
+        "worst_e_lambda_rel_mean": worst("e_lambda_rel_mean", max),
+        "rows": rows,
+    }
 
 
 def fmt(x, digits):

@@ -7,8 +7,8 @@
 #
 # OUT_DIR (default runs/suite-<UTC time>) gets scenarios/ and one suite directory per
 # law and estimate. The oracle recomputes the whole spectrum every agent tick: at 48
-# robots that is ~0.35x real time, so the four suites take about 1 h 45 min on 2 cores
-# (the decentralized barrier suite alone ~5 min). Skip the oracle with SUITE_ORACLE=0,
+# robots that is ~0.35x real time, so the four suites take about 2 h 20 min on 2 cores
+# (the decentralized barrier suite alone ~7 min). Skip the oracle with SUITE_ORACLE=0,
 # the paper's law with SUITE_PAPER=0.
 set -euo pipefail
 cd "$(dirname "$0")/.."

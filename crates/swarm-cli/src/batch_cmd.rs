@@ -160,55 +160,16 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     writer.flush()?;
     let writer = Mutex::new(writer);
 
-    let progress = std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(seeds.len() as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left {msg}",
-            )
-            .expect("template"),
-        );
-        bar
-    });
-    let next = AtomicUsize::new(0);
-    let rows: Mutex<Vec<Row>> = Mutex::new(Vec::new());
-    let write_failed: Mutex<Option<anyhow::Error>> = Mutex::new(None);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.min(seeds.len()) {
-            scope.spawn(|| {
-                loop {
-                    if stop.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&seed) = seeds.get(k) else { break };
-                    let row = run_one(args, &overrides, &out, seed, &stop);
-                    let written = write_row(&writer, &header_keys, &row);
-                    if let Err(e) = written {
-                        write_failed.lock().unwrap().get_or_insert(e);
-                        stop.store(true, Ordering::Relaxed);
-                    }
-                    match &progress {
-                        Some(bar) => {
-                            if row.status != "sound" {
-                                bar.println(describe(&row));
-                            }
-                            bar.inc(1);
-                        }
-                        None => eprintln!("{}", describe(&row)),
-                    }
-                    rows.lock().unwrap().push(row);
-                }
-            });
-        }
-    });
-    if let Some(bar) = &progress {
-        bar.finish_and_clear();
-    }
-    if let Some(e) = write_failed.into_inner().unwrap() {
-        return Err(e);
-    }
-    let mut rows = rows.into_inner().unwrap();
+    let rows = run_parallel(
+        seeds.len(),
+        jobs,
+        "runs",
+        &stop,
+        |k| run_one(args, &overrides, &out, seeds[k], &stop),
+        |row| write_row(&writer, &header_keys, row),
+        |row| (row.status == "sound", describe(row)),
+    )?;
+    let mut rows: Vec<Row> = rows.into_iter().flatten().collect();
     rows.sort_by_key(|r| r.seed);
     let summary = aggregate(&scenario.name, &seeds, &rows, &header_keys);
     let path = out.join(BATCH_SUMMARY);
@@ -224,6 +185,73 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     } else {
         rundir::EXIT_RUN_UNSOUND
     })
+}
+
+/// Runs `run(k)` for every k in `0..count`, in order, `jobs` at a time, until `stop` is
+/// raised: `record` writes each finished row at once (a failure stops the rest and is
+/// returned), and each row's line (`describe`: whether it is sound, and the line) goes
+/// to stderr — above a progress bar on a terminal, where only the rows that are not
+/// sound are printed. Returns every row by k; `None` for one never started.
+pub(crate) fn run_parallel<R: Send>(
+    count: usize,
+    jobs: usize,
+    what: &str,
+    stop: &AtomicBool,
+    run: impl Fn(usize) -> R + Sync,
+    record: impl Fn(&R) -> Result<()> + Sync,
+    describe: impl Fn(&R) -> (bool, String) + Sync,
+) -> Result<Vec<Option<R>>> {
+    let progress = std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(count as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{{bar:40}} {{pos}}/{{len}} {what}, {{elapsed}} elapsed, ~{{eta}} left {{msg}}"
+            ))
+            .expect("template"),
+        );
+        bar
+    });
+    let next = AtomicUsize::new(0);
+    let rows: Mutex<Vec<Option<R>>> = Mutex::new((0..count).map(|_| None).collect());
+    let write_failed: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(count) {
+            scope.spawn(|| {
+                loop {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= count {
+                        break;
+                    }
+                    let row = run(k);
+                    if let Err(e) = record(&row) {
+                        write_failed.lock().unwrap().get_or_insert(e);
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                    let (sound, line) = describe(&row);
+                    match &progress {
+                        Some(bar) => {
+                            if !sound {
+                                bar.println(line);
+                            }
+                            bar.inc(1);
+                        }
+                        None => eprintln!("{line}"),
+                    }
+                    rows.lock().unwrap()[k] = Some(row);
+                }
+            });
+        }
+    });
+    if let Some(bar) = &progress {
+        bar.finish_and_clear();
+    }
+    if let Some(e) = write_failed.into_inner().unwrap() {
+        return Err(e);
+    }
+    Ok(rows.into_inner().unwrap())
 }
 
 /// Refuses a non-empty directory unless `force` and it holds an earlier batch.

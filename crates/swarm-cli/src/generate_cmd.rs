@@ -27,7 +27,7 @@ pub struct GenerateArgs {
     #[arg(long, default_value = "6,8,12,20,32,48", value_delimiter = ',')]
     sizes: Vec<usize>,
     /// Seeds per combination (1..=N).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 4)]
     seeds: u64,
     /// Family/room rotations per size and motion.
     #[arg(long, default_value_t = 1)]

@@ -1,15 +1,13 @@
 //! `swarm batch DIR`: every scenario of a directory once, in parallel; one row per
 //! scenario in `suite.csv` (as each finishes), `suite_summary.json` and `suite.html`.
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-use crate::batch_cmd::{claim_batch_dir, status_of, summary_of};
+use crate::batch_cmd::{claim_batch_dir, run_parallel, status_of, summary_of};
 
 pub const SUITE_CSV: &str = "suite.csv";
 pub const SUITE_SUMMARY: &str = "suite_summary.json";
@@ -107,59 +105,24 @@ pub fn run(args: &SuiteArgs) -> Result<u8> {
     writer.write_record(CSV_HEADER)?;
     writer.flush()?;
     let writer = Mutex::new(writer);
-    let progress = std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(scenarios.len() as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} scenarios, {elapsed} elapsed, ~{eta} left {msg}",
+    let rows = run_parallel(
+        scenarios.len(),
+        jobs,
+        "scenarios",
+        &stop,
+        |k| {
+            run_one(
+                &scenarios[k].0,
+                &scenarios[k].1,
+                &out,
+                &stop,
+                args.keep_runs,
             )
-            .expect("template"),
-        );
-        bar
-    });
-    let next = AtomicUsize::new(0);
-    let rows: Mutex<Vec<Option<SuiteRow>>> = Mutex::new(vec![None; scenarios.len()]);
-    let write_failed: Mutex<Option<anyhow::Error>> = Mutex::new(None);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.min(scenarios.len()) {
-            scope.spawn(|| {
-                loop {
-                    if stop.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some((name, scenario)) = scenarios.get(k) else {
-                        break;
-                    };
-                    let row = run_one(name, scenario, &out, &stop, args.keep_runs);
-                    if let Err(e) = write_csv_row(&writer, &row) {
-                        write_failed.lock().unwrap().get_or_insert(e);
-                        stop.store(true, Ordering::Relaxed);
-                    }
-                    let line = describe(&row);
-                    match &progress {
-                        Some(bar) => {
-                            if row.status != "sound" {
-                                bar.println(line);
-                            }
-                            bar.inc(1);
-                        }
-                        None => eprintln!("{line}"),
-                    }
-                    rows.lock().unwrap()[k] = Some(row);
-                }
-            });
-        }
-    });
-    if let Some(bar) = &progress {
-        bar.finish_and_clear();
-    }
-    if let Some(e) = write_failed.into_inner().unwrap() {
-        return Err(e);
-    }
+        },
+        |row| write_csv_row(&writer, row),
+        |row| (row.status == "sound", describe(row)),
+    )?;
     let rows: Vec<SuiteRow> = rows
-        .into_inner()
-        .unwrap()
         .into_iter()
         .zip(&scenarios)
         .map(|(row, (name, scenario))| row.unwrap_or_else(|| not_started(name, scenario)))
