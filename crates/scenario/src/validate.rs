@@ -120,17 +120,6 @@ impl Scenario {
             "must be non-empty, without '/'",
         )?;
         positive("duration", self.duration)?;
-        let ticks = self.duration * self.rates.physics_hz;
-        require(
-            ticks <= MAX_TICKS,
-            "duration",
-            format!("{:?}", self.duration),
-            &format!(
-                "at most {MAX_TICKS:e} physics ticks a run ({} s at rates.physics_hz = {}): no run could finish it",
-                MAX_TICKS / self.rates.physics_hz.max(1e-300),
-                self.rates.physics_hz
-            ),
-        )?;
 
         let n = self.agents.positions.len();
         require(
@@ -509,6 +498,18 @@ impl Scenario {
                 )?;
             }
         }
+        // After the rates' own checks: the ticks a run takes.
+        let ticks = self.duration * self.rates.physics_hz;
+        require(
+            ticks <= MAX_TICKS,
+            "duration",
+            format!("{:?}", self.duration),
+            &format!(
+                "at most {MAX_TICKS:e} physics ticks a run ({} s at rates.physics_hz = {}): no run could finish it",
+                MAX_TICKS / self.rates.physics_hz.max(1e-300),
+                self.rates.physics_hz
+            ),
+        )?;
         Ok(())
     }
 
