@@ -428,13 +428,11 @@ fn compose(spec: &Spec, positions: &[Point]) -> Result<String, ConfigError> {
         }
         Motion::Reverse => {
             let half = 0.5 * t_end;
-            let back = |_: ()| {
-                vec![
-                    seg(0.0, half, [v, 0.0, 0.0]),
-                    seg(half, t_end, [-v, 0.0, 0.0]),
-                ]
-            };
-            [back(()), back(())]
+            let there_and_back = vec![
+                seg(0.0, half, [v, 0.0, 0.0]),
+                seg(half, t_end, [-v, 0.0, 0.0]),
+            ];
+            [there_and_back.clone(), there_and_back]
         }
         Motion::Orbit => [orbit(&pa, &centre, v, t_end), orbit(&pb, &centre, v, t_end)],
         Motion::Dive => [
