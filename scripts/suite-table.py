@@ -8,8 +8,11 @@ group, and for each suite its sound count, worst lambda7 min / lambda_min and wo
 oscillation median. Reads only each directory's suite_summary.json.
 """
 import json
+import signal
 import sys
-from collections import defaultdict
+
+# Piped into head: end quietly when the reader closes the pipe.
+signal.signal(signal.SIGPIPE, signal.SIG_DFL)
 
 
 def load(arg):
