@@ -617,6 +617,18 @@ mod tests {
         -width * ((-l7 / width).exp() + (-l8 / width).exp()).ln()
     }
 
+    /// `dμ/dt` of the centralized soft minimum when every robot moves at its command
+    /// (forward difference over 1e-6 s).
+    fn soft_min_rate(positions: &[Vec3], commands: &[Vec3], width: f64) -> f64 {
+        let step = 1e-6;
+        let moved: Vec<Vec3> = positions
+            .iter()
+            .zip(commands)
+            .map(|(p, c)| p + step * c)
+            .collect();
+        (soft_min(&moved, width) - soft_min(positions, width)) / step
+    }
+
     /// The barrier law moves the controlled level at exactly the rate it designs:
     /// fed the truth (λ7, λ8, their eigenvectors, the team sums), the commands give
     /// `Σ_i ∇μ_i·ξ_i = ρ + u`, and moving every robot by `h ξ_i` changes the centralized
@@ -693,13 +705,7 @@ mod tests {
                 "barrier" => assert!(demand > recovery + 0.1, "the barrier acts: {demand}"),
                 _ => assert!((demand - recovery).abs() < 1e-12, "only the recovery acts"),
             }
-            let h = 1e-6;
-            let moved: Vec<Vec3> = positions
-                .iter()
-                .zip(&commands)
-                .map(|(p, c)| p + h * c)
-                .collect();
-            let finite_difference = (soft_min(&moved, width) - mu) / h;
+            let finite_difference = soft_min_rate(&positions, &commands, width);
             assert!(
                 (finite_difference - want).abs() < 1e-4 * (1.0 + want.abs()),
                 "{branch}: d mu/dt {finite_difference} vs designed {want}"
@@ -825,13 +831,7 @@ mod tests {
                     "gap {gap}: the test pushes ({unfiltered} vs {floor})"
                 );
             }
-            let step = 1e-6;
-            let moved: Vec<Vec3> = positions
-                .iter()
-                .zip(&commands)
-                .map(|(p, c)| p + step * c)
-                .collect();
-            let finite_difference = (soft_min(&moved, width) - mu) / step;
+            let finite_difference = soft_min_rate(&positions, &commands, width);
             assert!(
                 (finite_difference - rate).abs() < 1e-3 * (1.0 + rate.abs()),
                 "gap {gap}: d mu/dt {finite_difference} vs the gradients' {rate}"

@@ -147,8 +147,6 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     );
 
     let header_keys = figure_keys(&scenario);
-    let mut writer = csv::Writer::from_path(out.join(BATCH_CSV))
-        .with_context(|| format!("create {}", out.join(BATCH_CSV).display()))?;
     let mut header = vec![
         "seed".to_owned(),
         "status".to_owned(),
@@ -156,9 +154,7 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     ];
     header.extend(header_keys.iter().cloned());
     header.push("error".to_owned());
-    writer.write_record(&header)?;
-    writer.flush()?;
-    let writer = Mutex::new(writer);
+    let writer = create_csv(&out.join(BATCH_CSV), &header)?;
 
     let rows = run_parallel(
         seeds.len(),
@@ -185,6 +181,18 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     } else {
         rundir::EXIT_RUN_UNSOUND
     })
+}
+
+/// A CSV file with its header on disk at once, for rows written from several threads.
+pub(crate) fn create_csv(
+    path: &Path,
+    header: &[impl AsRef<[u8]>],
+) -> Result<Mutex<csv::Writer<std::fs::File>>> {
+    let mut writer =
+        csv::Writer::from_path(path).with_context(|| format!("create {}", path.display()))?;
+    writer.write_record(header)?;
+    writer.flush()?;
+    Ok(Mutex::new(writer))
 }
 
 /// Runs `run(k)` for every k in `0..count`, in order, `jobs` at a time, until `stop` is

@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-use crate::batch_cmd::{claim_batch_dir, run_parallel, status_of, summary_of};
+use crate::batch_cmd::{claim_batch_dir, create_csv, run_parallel, status_of, summary_of};
 
 pub const SUITE_CSV: &str = "suite.csv";
 pub const SUITE_SUMMARY: &str = "suite_summary.json";
@@ -99,12 +99,7 @@ pub fn run(args: &SuiteArgs) -> Result<u8> {
         jobs.min(scenarios.len()),
         out.display()
     );
-    let csv_path = out.join(SUITE_CSV);
-    let mut writer = csv::Writer::from_path(&csv_path)
-        .with_context(|| format!("create {}", csv_path.display()))?;
-    writer.write_record(CSV_HEADER)?;
-    writer.flush()?;
-    let writer = Mutex::new(writer);
+    let writer = create_csv(&out.join(SUITE_CSV), &CSV_HEADER)?;
     let rows = run_parallel(
         scenarios.len(),
         jobs,
