@@ -11,8 +11,8 @@ use crate::controller::{
     eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_hat, lambda8_hat, u2_bar,
-    v2_bar,
+    Averages, CERTIFICATE_MARGIN, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
+    lambda7_hat, lambda8_hat, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
@@ -138,6 +138,20 @@ pub struct Agent {
     /// Since when λ̂7 has stayed at or below λmin (after the warm-up, since the team last
     /// changed): past `controller.recovery_timeout` the agent holds position.
     low_since: Option<f64>,
+    /// The heavy-ball momenta of the two eigenvector estimators (`estimator.projected.
+    /// momentum`): internal, not broadcast.
+    momentum: [Vec3; 2],
+    /// `dλ̂7/dt`, low-passed over the consensus lag: how far λ7 moved while the
+    /// certificate's averages caught up ([`certificate_lag`]).
+    lambda7_rate: f64,
+}
+
+/// How long the certificate's consensus averages lag the team's sums, s: twice the
+/// consensus's `1/γ` (its disagreement modes are slower than its forgetting). The lag of
+/// the eigenvector estimate itself is in the residual; this is what the residual, read
+/// through the consensus, has not seen yet.
+fn certificate_lag(cfg: &AgentConfig) -> f64 {
+    2.0 / cfg.consensus.gamma
 }
 
 impl Agent {
@@ -168,6 +182,7 @@ impl Agent {
             consensus_w: [0.0; CHANNELS],
             lambda7_hat: 0.0,
             lambda8_hat: 0.0,
+            lambda7_bound: f64::NAN,
             collision_factor: 1.0,
             edge_energy: [0.0; 2],
             anchors: [None; MAX_ANCHORS],
@@ -187,6 +202,8 @@ impl Agent {
             counted,
             hold_until: f64::NEG_INFINITY,
             low_since: None,
+            momentum: [Vec3::zeros(); 2],
+            lambda7_rate: 0.0,
         }
     }
 
@@ -296,6 +313,7 @@ impl Agent {
                     self.counted = state.live_count(measurements.time, self.config.n);
                     self.hold_until = measurements.time + self.config.controller.settle_time;
                     self.low_since = None;
+                    self.momentum = [Vec3::zeros(); 2];
                 }
                 step @ (JoinStep::Wait | JoinStep::Probe(_)) => {
                     let command = match step {
@@ -418,7 +436,9 @@ impl Agent {
             &gradient,
             &measurements.operator_input,
             &intent,
+            &v_rate.product,
             &neighbours,
+            &weights,
         );
 
         let anchors = if cfg.is_special() {
@@ -431,14 +451,28 @@ impl Agent {
         let next = &mut self.state;
         next.tick = measurements.tick;
         next.position += dt * p_rate;
-        next.eigenvector += dt * v_rate;
-        next.eigenvector8 += dt * u_rate;
+        let [momentum7, momentum8] = &mut self.momentum;
+        next.eigenvector += v_rate.increment(&cfg.gains, dt, momentum7);
+        next.eigenvector8 += u_rate.increment(&cfg.gains, dt, momentum8);
         for k in 0..channels(cfg.mode) {
             next.consensus_z[k] += dt * dz[k];
             next.consensus_w[k] += dt * dw[k];
         }
+        let previous_hat = next.lambda7_hat;
         next.lambda7_hat = lambda7_hat(&cfg.gains, &next.consensus_z);
         next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
+        // λ̂7's rate, low-passed over the consensus lag (the certificate's lag term).
+        let rate = (next.lambda7_hat - previous_hat) / dt;
+        let lag = certificate_lag(cfg);
+        if rate.is_finite() && lag.is_finite() {
+            self.lambda7_rate += (dt / (lag + dt)) * (rate - self.lambda7_rate);
+        }
+        next.lambda7_bound = lambda7_bound(
+            &next.consensus_z,
+            gram_factor(cfg.mode, &next.consensus_z).as_ref(),
+            next.lambda7_hat,
+            next.lambda8_hat,
+        ) + CERTIFICATE_MARGIN * self.lambda7_rate.abs() * lag;
         next.collision_factor = c_i;
         next.edge_energy = energy;
         next.holding = gave_up;

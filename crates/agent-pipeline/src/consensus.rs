@@ -1,8 +1,8 @@
 //! PI average consensus (eqs. 26–33, vectorized over the channels of [`CHANNELS`]).
 
 use messages::{
-    AgentState, GRADIENT_SQ, OPERATED, OPERATOR_RATE, POSITION, STEER, U_NULL_SPACE, U_SQ, V_DOT_U,
-    Vec3,
+    AgentState, GRADIENT_SQ, MODEL_ERROR, OPERATED, OPERATOR_RATE, POSITION, PRODUCT_SQ, RAYLEIGH,
+    STEER, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
 };
 pub use messages::{CHANNELS, PAPER_CHANNELS};
 use scenario::EstimatorMode;
@@ -99,6 +99,24 @@ pub fn pi_consensus_derivative<'a>(
     (dz, dw)
 }
 
+/// This agent's share of the first-order change of `v̂ᵀ𝓡̂v̂` that the position estimate's
+/// distortion makes: per edge `δ(Δvᵀ o oᵀ Δv) = 2 (o·Δv)(δo·Δv)` with `|δo|` taken as √2 times
+/// the range residual `|‖p̂_i − p̂_j‖ − ℓ_ij|` (the residual sees the error along the edge,
+/// the two directions across it are of the same order; a rigid shift or rotation of the
+/// whole estimate leaves both the residuals and the spectrum alone). Each edge is counted
+/// at both ends, which gives the factor 2.
+fn model_error(own: &AgentState, neighbours: &[Neighbour], weights: &[(f64, Vec3)]) -> f64 {
+    neighbours
+        .iter()
+        .zip(weights)
+        .map(|(nb, &(w, _))| {
+            let dv = own.eigenvector - nb.state.eigenvector;
+            let residual = ((own.position - nb.state.position).norm() - nb.link.range).abs();
+            w * nb.offset.dot(&dv).abs() * dv.norm() * std::f64::consts::SQRT_2 * residual
+        })
+        .sum()
+}
+
 /// How many channels an estimator mode needs: the paper's twenty-three, or all thirty-two
 /// (the projected form's Gram matrix).
 pub(crate) fn channels(mode: EstimatorMode) -> usize {
@@ -110,30 +128,38 @@ pub(crate) fn channels(mode: EstimatorMode) -> usize {
 
 /// `(ż_i, ẇ_i)` of this agent's consensus filters on its inputs of this tick: `intent` is
 /// the velocity the robot is asked for (its operator's, or with team steering the
-/// operators' mean), `operator_input` its own operator's alone.
+/// operators' mean), `operator_input` its own operator's alone, `product` `(𝓡̂ v̂)_i` and
+/// `weights` the `W_ij` of `neighbours`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn consensus_rates(
     cfg: &AgentConfig,
     own: &AgentState,
     gradient: &Vec3,
     operator_input: &Vec3,
     intent: &Vec3,
+    product: &Vec3,
     neighbours: &[Neighbour],
+    weights: &[(f64, Vec3)],
 ) -> ([f64; CHANNELS], [f64; CHANNELS]) {
     let c = cfg.consensus;
+    let mut inputs = consensus_inputs(
+        &own.position,
+        &own.eigenvector,
+        cfg.barrier_share() * gradient.norm_squared(),
+        gradient.dot(intent),
+        &own.eigenvector8,
+        operator_input,
+        cfg.steered,
+    );
+    inputs[RAYLEIGH] = own.eigenvector.dot(product);
+    inputs[PRODUCT_SQ] = product.norm_squared();
+    inputs[MODEL_ERROR] = model_error(own, neighbours, weights);
     pi_consensus_derivative(
         c.gamma,
         c.k_p,
         c.k_i,
         channels(cfg.mode),
-        &consensus_inputs(
-            &own.position,
-            &own.eigenvector,
-            cfg.barrier_share() * gradient.norm_squared(),
-            gradient.dot(intent),
-            &own.eigenvector8,
-            operator_input,
-            cfg.steered,
-        ),
+        &inputs,
         &own.consensus_z,
         &own.consensus_w,
         neighbours

@@ -1,7 +1,9 @@
 //! Power-iteration estimator of the rigidity eigenvector (eq. 17/24 corrected, docs/design/math.md)
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
-use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};
+use messages::{
+    CHANNELS, MODEL_ERROR, POSITION, PRODUCT_SQ, RAYLEIGH, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
+};
 use nalgebra::{Matrix3, Vector6};
 use rigidity::null_space_block;
 use scenario::{EigenGains, EstimatorMode};
@@ -33,6 +35,32 @@ pub(crate) fn lambda7_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
     gains.k3 / gains.k2 * (1.0 - v2_bar(z))
 }
 
+/// The two parts of an eigenvector estimator's rate: the power iteration's `−k2 (𝓡̂ x)_i`,
+/// which the momentum filters, and the projection and normalisation terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct EigenRate {
+    pub power: Vec3,
+    pub rest: Vec3,
+    /// `(𝓡̂ x)_i`, the product the power term scales (the certificate's channels read it).
+    pub product: Vec3,
+}
+
+impl EigenRate {
+    /// The Euler increment of one step of `dt`, through the heavy-ball `momentum` state
+    /// (`β = gains.momentum`): `m ← β m + (1 − β)·dt·power`, `Δx = m + dt·rest`. Its fixed
+    /// point is the plain iteration's (`m = dt·power`); a slow mode moves at the full
+    /// `k2`, a stiff one sees `(1 − β)·k2` and rings at `√β` per step
+    /// (docs/design/estimation.md). With β = 0 it is the plain Euler step, bit for bit.
+    pub(crate) fn increment(&self, gains: &EigenGains, dt: f64, momentum: &mut Vec3) -> Vec3 {
+        let beta = gains.momentum;
+        if beta == 0.0 {
+            return dt * (self.power + self.rest);
+        }
+        *momentum = beta * *momentum + ((1.0 - beta) * dt) * self.power;
+        *momentum + dt * self.rest
+    }
+}
+
 /// `v̂̇_i = −k1 (P v̂)_i − k2 (𝓡̂ v̂)_i − k3 (v̄2_i − 1) v̂_i`, with `P` the paper's `TTᵀ`
 /// or the orthogonal projector onto the null space, both from consensus; `weights` are
 /// the `W_ij` of `neighbours`, in order.
@@ -44,12 +72,16 @@ pub(crate) fn eigenvector_rate(
     averages: &Averages,
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
-) -> Vec3 {
+) -> EigenRate {
     let (z, gram) = (averages.z, averages.gram.as_ref());
     let g = cfg.gains;
-    -g.k1 * null_space_projection(cfg, n_live, position, z, gram, 0)
-        - g.k2 * rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector)
-        - g.k3 * (v2_bar(z) - 1.0) * eigenvector
+    let product = rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector);
+    EigenRate {
+        power: -g.k2 * product,
+        rest: -g.k1 * null_space_projection(cfg, n_live, position, z, gram, 0)
+            - g.k3 * (v2_bar(z) - 1.0) * eigenvector,
+        product,
+    }
 }
 
 /// The same iteration for λ8's eigenvector, deflated by v̂ (beyond the paper):
@@ -64,7 +96,7 @@ pub(crate) fn eigenvector8_rate(
     averages: &Averages,
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
-) -> Vec3 {
+) -> EigenRate {
     let (z, gram) = (averages.z, averages.gram.as_ref());
     let (eigenvector, eigenvector8) = own;
     let g = cfg.gains;
@@ -74,10 +106,65 @@ pub(crate) fn eigenvector8_rate(
     } else {
         Vec3::zeros()
     };
-    -g.k1 * (null_space_projection(cfg, n_live, position, z, gram, U_NULL_SPACE) + deflation)
-        - g.k2 * rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8)
-        - g.k3 * (u2_bar(z) - 1.0) * eigenvector8
+    let product = rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8);
+    EigenRate {
+        power: -g.k2 * product,
+        product,
+        rest: -g.k1
+            * (null_space_projection(cfg, n_live, position, z, gram, U_NULL_SPACE) + deflation)
+            - g.k3 * (u2_bar(z) - 1.0) * eigenvector8,
+    }
 }
+
+/// The certificate `b_i ≥ |λ̂7_i − λ7|` from the consensus averages `z` (every one a team
+/// sum over n): with `w = v̂ − P v̂` the estimate's part off the null space (`‖P v̂‖²/n =
+/// zᵀG⁻¹z` over the six null-space channels), its Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²`
+/// bounds λ7 from above, and its residual `ε² = ‖𝓡̂w − θw‖² / ‖w‖² = (‖𝓡̂v̂‖² − θ·v̂ᵀ𝓡̂v̂) /
+/// ‖w‖²` from below: Kato–Temple, `λ7 ≥ θ − ε² / (λ8 − θ)`, with λ̂8 for λ8 while the gap
+/// is wider than ε; without a gap (λ̂8 at or under θ: a new weak mode that û found first)
+/// λ7 lies under `min(θ, λ̂8)` by at most `ε + |λ̂8 − θ|`. The bound is how far λ̂7 is
+/// from that interval's far end, widened by the first-order effect of the position
+/// estimate's distortion on λ7 ([`MODEL_ERROR`]: the interval is that of the agents' 𝓡̂,
+/// not the truth's) and never under a rounding floor. NaN without a Gram matrix (the
+/// paper's form, or before the consensus converged). docs/design/estimation.md.
+pub(crate) fn lambda7_bound(
+    z: &[f64; CHANNELS],
+    gram: Option<&Gram>,
+    lambda7_hat: f64,
+    lambda8_hat: f64,
+) -> f64 {
+    let Some(gram) = gram else {
+        return f64::NAN;
+    };
+    let t = Vector6::from_column_slice(&z[0..6]);
+    let off_null = 3.0 * v2_bar(z) - t.dot(&gram.solve(&t));
+    if off_null.is_nan() || off_null <= V_SQ_FLOOR {
+        return f64::NAN;
+    }
+    let theta = z[RAYLEIGH] / off_null;
+    let residual = ((z[PRODUCT_SQ] - theta * z[RAYLEIGH]) / off_null)
+        .max(0.0)
+        .sqrt();
+    let gap = lambda8_hat - theta;
+    let (lower, upper) = if gap > residual {
+        (theta - residual * residual / gap, theta)
+    } else {
+        let upper = theta.min(lambda8_hat);
+        (upper - residual - gap.abs(), upper)
+    };
+    let model = z[MODEL_ERROR].max(0.0) / off_null;
+    CERTIFICATE_MARGIN * ((lambda7_hat - lower).max(upper - lambda7_hat).max(0.0) + model)
+        + ROUNDING_FLOOR * lambda7_hat.abs()
+}
+
+/// The factor on the certificate's terms for the error of the consensus averages they
+/// are read from (the interval is exact for exact team sums): 1.5 left 1.4 % of a 48-robot
+/// lattice's convergence uncovered, 2 none (docs/design/estimation.md).
+pub(crate) const CERTIFICATE_MARGIN: f64 = 2.0;
+
+/// Relative rounding of λ̂7 that no bound can go under (a static, converged team's error is
+/// a few ulps).
+const ROUNDING_FLOOR: f64 = 1e-12;
 
 /// Below this mean `‖v̂_i‖²` v̂ carries no direction to deflate by.
 const V_SQ_FLOOR: f64 = 1e-9;
@@ -243,7 +330,83 @@ mod tests {
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
 
-    use super::Gram;
+    use super::{EigenRate, Gram};
+    use messages::Vec3;
+    use scenario::EigenGains;
+
+    fn gains(k2: f64, momentum: f64) -> EigenGains {
+        EigenGains {
+            k1: 100.0,
+            k2,
+            k3: 200.0,
+            momentum,
+        }
+    }
+
+    #[test]
+    fn without_momentum_the_increment_is_the_euler_step() {
+        let rate = EigenRate {
+            power: Vec3::new(0.3, -1.7, 2.9),
+            rest: Vec3::new(-4.1, 0.2, 1.3),
+            product: Vec3::zeros(),
+        };
+        let mut m = Vec3::new(9.0, 9.0, 9.0);
+        let step = rate.increment(&gains(5.0, 0.0), 1e-3, &mut m);
+        assert_eq!(step, 1e-3 * (rate.power + rate.rest));
+        assert_eq!(m, Vec3::new(9.0, 9.0, 9.0), "no momentum state is kept");
+    }
+
+    /// One mode of 𝓡 at eigenvalue `lambda`, shifted by the normalisation's equilibrium
+    /// `+k2·λ7`: the heavy-ball step leaves the λ7 mode fixed and scales the λ8 one by the
+    /// slow root of `z² − (1 + hλ7 + β − (1 − β)hλ8) z + β(1 + hλ7) = 0` per step, and a
+    /// stiff mode at `(1 − β)·h·λmax = 0.75` decays (its roots have modulus `√β(1 + hλ7)`).
+    #[test]
+    fn heavy_ball_modes_follow_their_closed_form_roots() {
+        let (dt, k2, beta) = (1e-3, 40.0, 0.7);
+        let g = gains(k2, beta);
+        let h = k2 * dt;
+        let (lambda7, lambda8) = (2.0, 2.5);
+        let lambda_max = 0.75 / ((1.0 - beta) * h);
+        let run = |lambda: f64, steps: usize| {
+            let (mut x, mut m) = (Vec3::new(1.0, 0.0, 0.0), Vec3::zeros());
+            for _ in 0..steps {
+                let rate = EigenRate {
+                    power: -k2 * lambda * x,
+                    rest: k2 * lambda7 * x,
+                    product: lambda * x,
+                };
+                x += rate.increment(&g, dt, &mut m);
+            }
+            x.x
+        };
+        let steps = 3000;
+        // The λ7 mode (roots 1 and c = β(1 + hλ7)), started without momentum, settles at
+        // 1 + hλ7·β / (1 − c) of its start.
+        let fixed = run(lambda7, steps);
+        let transient = beta * (1.0 + h * lambda7);
+        let settled = 1.0 + h * lambda7 * beta / (1.0 - transient);
+        assert!(
+            (fixed - settled).abs() < 1e-9,
+            "lambda7 mode {fixed} against {settled}"
+        );
+        let b = 1.0 + h * lambda7 + beta - (1.0 - beta) * h * lambda8;
+        let c = beta * (1.0 + h * lambda7);
+        let slow = 0.5 * (b + (b * b - 4.0 * c).sqrt());
+        let ratio = run(lambda8, steps + 1) / run(lambda8, steps);
+        assert!(
+            (ratio - slow).abs() < 1e-9,
+            "lambda8 mode ratio {ratio} against {slow}"
+        );
+        assert!(
+            (1.0 - slow) / dt > 0.99 * k2 * (lambda8 - lambda7),
+            "the slow root keeps the full k2: {} 1/s",
+            (1.0 - slow) / dt
+        );
+        // Complex roots of modulus √c: after 3000 steps below 1e-100.
+        assert!(c.sqrt().powi(steps as i32) < 1e-150);
+        let stiff = run(lambda_max, steps).abs();
+        assert!(stiff < 1e-100, "stiff mode {stiff}");
+    }
 
     #[test]
     fn gram_factor_and_solve_equal_nalgebras_cholesky() {

@@ -79,6 +79,8 @@ pub fn oracle_outputs(
         consensus_w: [0.0; CHANNELS],
         lambda7_hat: lambda7,
         lambda8_hat: lambda8,
+        // Truth: no error to bound.
+        lambda7_bound: 0.0,
         collision_factor: c,
         edge_energy: energy,
         anchors: [None; MAX_ANCHORS],

@@ -38,9 +38,10 @@ pub const MIN_RIGID_TEAM: usize = 3;
 /// `ξ*_i` (zero for a robot nobody steers) and [`OPERATED`] 1 for an operated robot
 /// (team steering: their ratio is the operators' mean intent), `23..26` `p̂_i`, `26..32`
 /// the second moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`. The paper's estimator
-/// needs the first twenty-three; the projected one all thirty-two, the last nine giving
-/// the Gram matrix `TᵀT/n`.
-pub const CHANNELS: usize = 32;
+/// needs the first twenty-three; the projected one all thirty-four, `23..32` giving the
+/// Gram matrix `TᵀT/n`, [`RAYLEIGH`], [`PRODUCT_SQ`] and [`MODEL_ERROR`] the certificate
+/// of λ̂7.
+pub const CHANNELS: usize = 35;
 pub const PAPER_CHANNELS: usize = 23;
 /// Channel of `‖ĝ_i‖²`, agent i's squared gradient estimate of the controlled level.
 pub const GRADIENT_SQ: usize = 9;
@@ -58,6 +59,13 @@ pub const STEER: usize = 19;
 pub const OPERATED: usize = 22;
 /// First of the three channels `p̂_i`; the six second moments follow.
 pub const POSITION: usize = 23;
+/// Channel of `v̂_i·(𝓡̂ v̂)_i`: its average is `v̂ᵀ𝓡̂v̂ / n`, the Rayleigh quotient's numerator.
+pub const RAYLEIGH: usize = 32;
+/// Channel of `‖(𝓡̂ v̂)_i‖²`: with [`RAYLEIGH`], the residual of λ̂7's eigenpair.
+pub const PRODUCT_SQ: usize = 33;
+/// Channel of `Σ_j W_ij |o_ij·Δv_ij| ‖Δv_ij‖ √2 |‖p̂_i − p̂_j‖ − ℓ_ij|`: to first order, how far
+/// the position estimate's distortion moves λ7 of the agents' 𝓡̂ from that of the truth.
+pub const MODEL_ERROR: usize = 34;
 
 /// The special agent anchors two neighbours (ι, κ).
 pub const MAX_ANCHORS: usize = 2;
@@ -81,6 +89,10 @@ pub struct AgentState {
     pub lambda7_hat: f64,
     /// `λ̂8_i`, from û as λ̂7 from v̂.
     pub lambda8_hat: f64,
+    /// `b_i`, the certificate: agent i's bound on `|λ̂7_i − λ7|` from the residual of its
+    /// eigenpair and the gap to λ̂8 (Kato–Temple), all through consensus; NaN where it has
+    /// none (the paper's estimator, an unconverged Gram matrix).
+    pub lambda7_bound: f64,
     /// `c_i`, the collision factor (α is 2-hop information).
     pub collision_factor: f64,
     /// `E_i = Σ_j W_ij s_ij²` over this agent's edges, for v̂ and for û: each of those
@@ -116,6 +128,7 @@ impl AgentState {
             consensus_w: [0.0; CHANNELS],
             lambda7_hat: 0.0,
             lambda8_hat: 0.0,
+            lambda7_bound: f64::NAN,
             collision_factor: 1.0,
             edge_energy: [0.0; 2],
             anchors: [None; MAX_ANCHORS],

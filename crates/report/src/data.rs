@@ -433,6 +433,10 @@ impl RunData {
         let hats8: Vec<Option<&[f64]>> = (0..n)
             .map(|i| self.rigidity.col(&format!("lambda8_hat_{i}")).ok())
             .collect();
+        // Absent in run directories written before agents certified λ̂7.
+        let bounds: Vec<Option<&[f64]>> = (0..n)
+            .map(|i| self.rigidity.col(&format!("lambda7_bound_{i}")).ok())
+            .collect();
         let at = |c: &[&[f64]; 3], k: usize| Vec3::new(c[0][k], c[1][k], c[2][k]);
         let special = self.scenario.agents.special;
         Ok((0..t.len())
@@ -451,6 +455,7 @@ impl RunData {
                                 position: at(&estimate[i], k),
                                 lambda7_hat: hats[i][k],
                                 lambda8_hat: hats8[i].map_or(f64::NAN, |h| h[k]),
+                                lambda7_bound: bounds[i].map_or(f64::NAN, |b| b[k]),
                             })
                         })
                         .collect(),

@@ -14,6 +14,8 @@ pub struct Estimate {
     pub lambda7_hat: f64,
     /// `λ̂8_i` (NaN where a run directory has none, e.g. written before λ8 was estimated).
     pub lambda8_hat: f64,
+    /// `b_i`, the agent's certificate on `|λ̂7_i − λ7|` (NaN where it has none).
+    pub lambda7_bound: f64,
 }
 
 /// One logged instant: the truth, and the estimates of the agents alive then.
@@ -56,6 +58,8 @@ pub struct InstantFigures {
     pub position_errors: Vec<Option<f64>>,
     /// `mean_i ‖p_i − p_i,real‖` over every robot (eq. 36).
     pub tracking_error: f64,
+    /// Per live agent with an estimate: `(|λ̂7_i − λ7|, b_i)`.
+    pub certificates: Vec<(f64, f64)>,
 }
 
 impl InstantFigures {
@@ -108,7 +112,13 @@ pub fn instant_figures(input: &InstantInput) -> InstantFigures {
             .map(|(r, p)| (r - p).norm())
             .collect::<Vec<_>>(),
     );
+    let certificates = live
+        .iter()
+        .filter_map(|&i| estimate(i))
+        .map(|e| ((input.lambda7 - e.lambda7_hat).abs(), e.lambda7_bound))
+        .collect();
     InstantFigures {
+        certificates,
         e_lambda,
         e_lambda_rel: if input.lambda7 > REL_DEFINED_SHARE * input.lambda_min {
             e_lambda / input.lambda7
@@ -258,6 +268,10 @@ pub fn live_team(events: &[world::Event], n: usize, time: f64) -> Vec<bool> {
         .collect()
 }
 
+/// An error of λ̂7 below this share of λ7 is rounding (a static, converged team): the
+/// certificate's looseness is measured where there is an error to bound.
+pub const CERTIFIED_ERROR_FLOOR: f64 = 1e-9;
+
 /// Below this true λ7 the live team is not rigid: there is no rigidity eigenvalue to
 /// estimate, and e_λ / λ7 would only measure the division.
 pub const RIGID_LAMBDA7_FLOOR: f64 = 1e-6;
@@ -281,6 +295,12 @@ pub struct Accumulator {
     position_error_max: f64,
     tracking_error: Vec<f64>,
     tracking_error_max: f64,
+    /// Agent-instants after the warm-up where the team is rigid: how many, how many with
+    /// `|λ̂7_i − λ7| ≤ b_i` (a NaN bound holds nothing), and `b_i / |λ̂7_i − λ7|` where
+    /// the error is above [`CERTIFIED_ERROR_FLOOR`].
+    certificate_count: usize,
+    certificate_held: usize,
+    certificate_ratios: Vec<f64>,
 }
 
 /// What an [`Accumulator`] gives at the end of a run.
@@ -305,6 +325,12 @@ pub struct AccumulatedFigures {
     /// Each stretch of logged instants with true λ7 ≤ λmin: `[first such instant, first
     /// instant back above]` (the last instant when the run ends below).
     pub below_min: Vec<[f64; 2]>,
+    /// Share of agent-instants (after the warm-up, the team rigid) at which the agent's
+    /// certificate held, `|λ̂7_i − λ7| ≤ b_i` (NaN without any).
+    pub certificate_coverage: f64,
+    /// Median of `b_i / |λ̂7_i − λ7|` over the same agent-instants with an error above
+    /// [`CERTIFIED_ERROR_FLOOR`] (how loose the certificate is).
+    pub certificate_ratio_median: f64,
 }
 
 impl Accumulator {
@@ -324,6 +350,9 @@ impl Accumulator {
             position_error_max: f64::NAN,
             tracking_error: Vec::new(),
             tracking_error_max: f64::NAN,
+            certificate_count: 0,
+            certificate_held: 0,
+            certificate_ratios: Vec::new(),
         }
     }
 
@@ -348,6 +377,13 @@ impl Accumulator {
                 }
                 if figures.e_lambda8_rel.is_finite() {
                     self.e_lambda8_rel.push(figures.e_lambda8_rel);
+                }
+                for &(error, bound) in &figures.certificates {
+                    self.certificate_count += 1;
+                    self.certificate_held += usize::from(error <= bound);
+                    if error > CERTIFIED_ERROR_FLOOR * input.lambda7 && bound.is_finite() {
+                        self.certificate_ratios.push(bound / error);
+                    }
                 }
             }
             self.position_error.push(mean(&errors));
@@ -385,6 +421,12 @@ impl Accumulator {
             lambda_gap_small_fraction: share(small_gaps),
             motion: motion_figures(&self.paths, self.log_hz),
             below_min: self.below_min_intervals(),
+            certificate_coverage: if self.certificate_count == 0 {
+                f64::NAN
+            } else {
+                self.certificate_held as f64 / self.certificate_count as f64
+            },
+            certificate_ratio_median: percentile(&self.certificate_ratios, 0.5),
         }
     }
 

@@ -120,6 +120,11 @@ impl Files {
         ]);
         self.row.extend(hats.iter().map(|h| h.unwrap_or(f64::NAN)));
         self.row.extend(hats8.iter().map(|h| h.unwrap_or(f64::NAN)));
+        self.row.extend(
+            s.agents
+                .iter()
+                .map(|a| a.map_or(f64::NAN, |(st, _)| st.lambda7_bound)),
+        );
         self.rigidity.numbers(&t, &self.row)?;
 
         self.row.clear();
@@ -348,6 +353,7 @@ impl Files {
                     position: s.position,
                     lambda7_hat: s.lambda7_hat,
                     lambda8_hat: s.lambda8_hat,
+                    lambda7_bound: s.lambda7_bound,
                 })
             })
             .collect();

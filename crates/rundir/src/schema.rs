@@ -12,7 +12,8 @@ pub const META_JSON: &str = "meta.json";
 pub const SUMMARY_JSON: &str = "summary.json";
 
 /// The fixed columns of `rigidity.csv`; `lambda7_hat_<i>` per agent follow, then
-/// `lambda8_hat_<i>` per agent.
+/// `lambda8_hat_<i>`, then `lambda7_bound_<i>` (the certificate, empty where an agent has
+/// none).
 pub const RIGIDITY_COLUMNS: [&str; 7] = [
     "t_s",
     "lambda7",
@@ -70,6 +71,7 @@ pub fn rigidity_header(n: usize) -> Vec<String> {
         .map(|s| s.to_string())
         .chain((0..n).map(|i| format!("lambda7_hat_{i}")))
         .chain((0..n).map(|i| format!("lambda8_hat_{i}")))
+        .chain((0..n).map(|i| format!("lambda7_bound_{i}")))
         .collect()
 }
 

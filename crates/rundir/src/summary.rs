@@ -65,6 +65,12 @@ pub struct Summary {
     pub e_lambda8_rel_mean: f64,
     #[serde(default = "nan", deserialize_with = "nan_if_null")]
     pub e_lambda8_rel_p95: f64,
+    /// The agents' certificates: the share of agent-instants after the warm-up at which
+    /// `|λ̂7_i − λ7| ≤ b_i`, and the median of `b_i / |λ̂7_i − λ7|`.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub certificate_coverage: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub certificate_ratio_median: f64,
     /// `‖(p̂_i − p̂_c) − (p_i − p_c)‖` over agents i ≠ c (c the special agent), metres.
     #[serde(deserialize_with = "nan_if_null")]
     pub position_error_mean: f64,
@@ -414,6 +420,8 @@ impl Summary {
             e_lambda_rel_p95: f.e_lambda_rel_p95,
             e_lambda8_rel_mean: f.e_lambda8_rel_mean,
             e_lambda8_rel_p95: f.e_lambda8_rel_p95,
+            certificate_coverage: f.certificate_coverage,
+            certificate_ratio_median: f.certificate_ratio_median,
             position_error_mean: f.position_error_mean,
             position_error_max: f.position_error_max,
             tracking_error_mean: f.tracking_error_mean,
@@ -476,6 +484,8 @@ mod tests {
             e_lambda_rel_p95: 0.003,
             e_lambda8_rel_mean: 0.01,
             e_lambda8_rel_p95: 0.02,
+            certificate_coverage: 0.99,
+            certificate_ratio_median: 1.5,
             position_error_mean: 0.01,
             position_error_max: 0.05,
             tracking_error_mean: 0.01,

@@ -92,6 +92,7 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
                 position: positions[i],
                 lambda7_hat: 10.5,
                 lambda8_hat: 12.0,
+                lambda7_bound: 0.6,
             })
         })
         .collect();
@@ -123,6 +124,18 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
     assert!((f.e_lambda_mean - (0.5 + 0.5 + 10.2) / 3.0).abs() < 1e-12);
     // λ7 itself still says rigidity was lost.
     assert_eq!(f.lambda7_below_min_fraction, 0.6);
+    // The certificate 0.6 covers the error 0.5 at the two rigid instants, not 10.2 at
+    // λ7 = 0.3; bound / error is 1.2, 1.2 and 0.06, so the median is 1.2.
+    assert!(
+        (f.certificate_coverage - 2.0 / 3.0).abs() < 1e-12,
+        "{}",
+        f.certificate_coverage
+    );
+    assert!(
+        (f.certificate_ratio_median - 1.2).abs() < 1e-12,
+        "{}",
+        f.certificate_ratio_median
+    );
 }
 
 /// The live team follows the events strictly before an instant: a death ends an agent's

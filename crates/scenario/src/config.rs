@@ -387,6 +387,12 @@ pub struct EigenGains {
     pub k1: f64,
     pub k2: f64,
     pub k3: f64,
+    /// `β` of the heavy-ball power iteration: the `k2` term enters each step through a
+    /// momentum `m ← β m − (1 − β)·dt·k2·𝓡̂ v̂`, so that slow modes move at `k2` while
+    /// the stiff ones see only `(1 − β)·k2` (docs/design/estimation.md). 0: the plain
+    /// iteration.
+    #[serde(default)]
+    pub momentum: f64,
 }
 
 /// Where the consensus, projected-estimator and position-estimator gains come from.
@@ -409,9 +415,11 @@ pub struct Estimator {
     pub position_gain: f64,
     /// `k_anc`: gain of the anchor terms of the position estimator (1/s).
     pub anchor_gain: f64,
-    /// Gains used when `mode = "projected"`.
+    /// Gains used when `mode = "projected"`; a table may give any of them.
+    #[serde(deserialize_with = "projected_gains")]
     pub projected: EigenGains,
     /// Gains used when `mode = "paper"` (needs a shorter step: `rates.agent_hz = 1000`).
+    #[serde(deserialize_with = "paper_gains")]
     pub paper: EigenGains,
     /// A range that jumps by more than this many metres from the link's last accepted one
     /// is an outlier: the last accepted measurement stands in for it (0: no gate). Never
@@ -434,16 +442,49 @@ impl Default for Estimator {
                 k1: 150.0,
                 k2: 5.0,
                 k3: 150.0,
+                momentum: 0.0,
             },
             paper: EigenGains {
                 k1: 15.0,
                 k2: 1.0,
                 k3: 30.0,
+                momentum: 0.0,
             },
             range_gate: 0.3,
             link_hold: 0.05,
         }
     }
+}
+
+/// An `[estimator.projected]` or `[estimator.paper]` table as written: any of its keys.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GivenGains {
+    k1: Option<f64>,
+    k2: Option<f64>,
+    k3: Option<f64>,
+    momentum: Option<f64>,
+}
+
+impl GivenGains {
+    /// The given keys over `defaults` (under `gains = "auto"` the derivation then replaces
+    /// the ones not given).
+    fn over(self, defaults: EigenGains) -> EigenGains {
+        EigenGains {
+            k1: self.k1.unwrap_or(defaults.k1),
+            k2: self.k2.unwrap_or(defaults.k2),
+            k3: self.k3.unwrap_or(defaults.k3),
+            momentum: self.momentum.unwrap_or(defaults.momentum),
+        }
+    }
+}
+
+fn projected_gains<'de, D: serde::Deserializer<'de>>(d: D) -> Result<EigenGains, D::Error> {
+    Ok(GivenGains::deserialize(d)?.over(Estimator::default().projected))
+}
+
+fn paper_gains<'de, D: serde::Deserializer<'de>>(d: D) -> Result<EigenGains, D::Error> {
+    Ok(GivenGains::deserialize(d)?.over(Estimator::default().paper))
 }
 
 impl Estimator {

@@ -10,7 +10,10 @@
 //!    slower than the consensus forgets: `k1 = 0.75·γ`, `k3 = 2·k1`;
 //! 3. the power iteration (slowest): `k2 = min(0.75 / (λmax·dt), k1 / (1.25·λ7))` — its
 //!    step at 0.75 of the 1.5 margin, and `k1`, `k3` at least 1.25× `k2·λ7` (docs/design/math.md's
-//!    convergence condition with margin);
+//!    convergence condition with margin); where the step bound is the smaller, a momentum
+//!    `β` (at most 0.8) raises `k2` towards `k1 / (1.25·max(2·λ7, λ8))` — room for λ7 to
+//!    double, or to reach the start's λ8 — while `(1 − β)·k2·λmax·dt` stays 0.75: the slow modes converge at
+//!    `k2·(λ_k − λ7)` with less dependence on `λmax / λ7` (docs/design/estimation.md);
 //! 4. position estimator: `k_pos = 0.57 / ((2·D²·(n − 1) + 20)·dt)`, `k_anc = 20·k_pos`:
 //!    its linearised stiffness `(2·k_pos·D²·(n − 1) + k_anc)·dt` at 0.57 of the bound 2.
 //!
@@ -36,13 +39,20 @@ pub const NORMALISATION_OVER_PROJECTION: f64 = 2.0;
 pub const POWER_STEP: f64 = 0.75;
 /// Least `k1 / (k2·λ7)` (docs/design/math.md needs > 1).
 pub const CONVERGENCE_MARGIN: f64 = 1.25;
+/// Largest derived momentum `β`: the stiff modes ring at `√β` per step.
+pub const MAX_MOMENTUM: f64 = 0.8;
+/// How far above the start's λ7 the true λ7 may rise before a momentum-raised `k2` makes
+/// the estimate saturate near `k1 / k2`, below the truth (a team pressed together gains
+/// rigidity: up to 3.5× its start in the generated suite). More room is a slower
+/// iteration: 2 measured best of 1, 2 and 4 (docs/results/2026-12-17-estimation.md).
+pub const LAMBDA7_HEADROOM: f64 = 2.0;
 /// Share of the position estimator's step bound (2) that the derived gains use.
 pub const POSITION_STEP: f64 = 0.57;
 /// `k_anc / k_pos`.
 pub const ANCHOR_OVER_RANGE: f64 = 20.0;
 
 /// The gain keys that `"auto"` derives, as config paths.
-pub const DERIVED_KEYS: [&str; 8] = [
+pub const DERIVED_KEYS: [&str; 9] = [
     "consensus.gamma",
     "consensus.k_p",
     "consensus.k_i",
@@ -51,6 +61,7 @@ pub const DERIVED_KEYS: [&str; 8] = [
     "estimator.projected.k1",
     "estimator.projected.k2",
     "estimator.projected.k3",
+    "estimator.projected.momentum",
 ];
 
 /// What the rules give for one scenario, and what they assumed.
@@ -61,12 +72,15 @@ pub struct Derivation {
     /// Of the start framework weighted without obstacles.
     pub lambda7: f64,
     pub lambda_max: f64,
+    /// Of the same framework (λ7 when it has no eighth eigenvalue).
+    pub lambda8: f64,
     pub gamma: f64,
     pub k_p: f64,
     pub k_i: f64,
     pub k1: f64,
     pub k2: f64,
     pub k3: f64,
+    pub momentum: f64,
     pub position_gain: f64,
     pub anchor_gain: f64,
 }
@@ -83,13 +97,26 @@ impl Derivation {
             "estimator.projected.k1" => self.k1,
             "estimator.projected.k2" => self.k2,
             "estimator.projected.k3" => self.k3,
+            "estimator.projected.momentum" => self.momentum,
             _ => return None,
         })
     }
 
-    /// `k2` is set by the step bound, not by the convergence margin.
-    pub fn k2_step_bound(&self) -> bool {
-        POWER_STEP / (self.lambda_max * self.dt) <= self.k1 / (CONVERGENCE_MARGIN * self.lambda7)
+    /// Which bound set `k2`, in words for `swarm check`.
+    pub fn k2_rule(&self) -> &'static str {
+        let k2_margin = self.k1 / (CONVERGENCE_MARGIN * self.lambda7);
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b;
+        match self.momentum > 0.0 {
+            false if near(self.k2, k2_margin) => "the convergence margin over k1",
+            false => "its step bound",
+            true if near(self.k2, k2_margin / LAMBDA7_HEADROOM) => {
+                "the margin over k1 with room for lambda7 to double, the momentum keeping its step"
+            }
+            true if near(self.k2, self.k1 / (CONVERGENCE_MARGIN * self.lambda8)) => {
+                "the margin over k1 with room for lambda7 to rise to the start's lambda8, the momentum keeping its step"
+            }
+            true => "its step bound with the largest momentum",
+        }
     }
 }
 
@@ -114,9 +141,10 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         return None;
     }
     let (lambda7, lambda_max) = (spectrum.lambda7(), spectrum.lambda_max());
+    let lambda8 = spectrum.lambda8().unwrap_or(lambda7);
     let gamma = CONSENSUS_STEP / ((1.0 + n as f64) * dt);
     let k1 = PROJECTION_OVER_CONSENSUS * gamma;
-    let k2 = (POWER_STEP / (lambda_max * dt)).min(k1 / (CONVERGENCE_MARGIN * lambda7));
+    let (k2, momentum) = power_iteration(k1, [lambda7, lambda8, lambda_max], dt);
     let range = scenario.weights.sensing_range;
     let position_gain =
         POSITION_STEP / ((2.0 * range * range * (n - 1) as f64 + ANCHOR_OVER_RANGE) * dt);
@@ -125,15 +153,34 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         dt,
         lambda7,
         lambda_max,
+        lambda8,
         gamma,
         k_p: gamma,
         k_i: 0.4 * gamma,
         k1,
         k2,
         k3: NORMALISATION_OVER_PROJECTION * k1,
+        momentum,
         position_gain,
         anchor_gain: ANCHOR_OVER_RANGE * position_gain,
     })
+}
+
+/// `(k2, β)` of the heavy-ball power iteration from the start's `[λ7, λ8, λmax]`. The
+/// plain iteration's `k2` is the smaller of the step bound and the convergence margin; the
+/// momentum raises it, at most to the margin over the larger of [`LAMBDA7_HEADROOM`] times
+/// λ7 and λ8 (past `k1 / k2` the estimate saturates there, below the truth; a weak start
+/// far under its λ8 is one that can stiffen most) and to [`MAX_MOMENTUM`]; never lowers it.
+pub fn power_iteration(k1: f64, [lambda7, lambda8, lambda_max]: [f64; 3], dt: f64) -> (f64, f64) {
+    let k2_margin = k1 / (CONVERGENCE_MARGIN * lambda7);
+    let k2_step = POWER_STEP / (lambda_max * dt);
+    let k2_plain = k2_margin.min(k2_step);
+    let room = (LAMBDA7_HEADROOM * lambda7).max(lambda8);
+    let k2_fast = (k1 / (CONVERGENCE_MARGIN * room)).min(k2_step / (1.0 - MAX_MOMENTUM));
+    if k2_fast <= k2_plain {
+        return (k2_plain, 0.0);
+    }
+    (k2_fast, 1.0 - k2_step / k2_fast)
 }
 
 /// Sets every derived key that `given` says the config does not give.
@@ -156,6 +203,12 @@ pub(crate) fn apply(scenario: &mut Scenario, given: impl Fn(&str) -> bool) {
     set("estimator.projected.k1", &mut e.projected.k1);
     set("estimator.projected.k2", &mut e.projected.k2);
     set("estimator.projected.k3", &mut e.projected.k3);
+    set("estimator.projected.momentum", &mut e.projected.momentum);
+    if given("estimator.projected.k2") && !given("estimator.projected.momentum") {
+        // The momentum a given k2 needs for the derived step share, not the derived k2's.
+        let k2_step = POWER_STEP / (d.lambda_max * d.dt);
+        e.projected.momentum = (1.0 - k2_step / e.projected.k2).clamp(0.0, MAX_MOMENTUM);
+    }
 }
 
 /// Whether the dotted `key` is present in the config tree.

@@ -109,6 +109,10 @@ fn in_table(table: &str, error: RigidityError) -> ConfigError {
 /// of the paper's team takes ~5 ms of wall time per simulated second in one process).
 pub const MAX_TICKS: f64 = 1e10;
 
+/// Momentum `β` at or above this is refused: the stiff modes would ring at `√β` per step,
+/// undamped in practice.
+pub const MAX_MOMENTUM: f64 = 0.99;
+
 impl Scenario {
     /// Checks every value on its own and against the others. The start's rigidity and
     /// the gain conditions need the obstacles: see [`start_report`].
@@ -258,6 +262,12 @@ impl Scenario {
             positive(&format!("{table}.k1"), g.k1)?;
             positive(&format!("{table}.k2"), g.k2)?;
             positive(&format!("{table}.k3"), g.k3)?;
+            require(
+                (0.0..MAX_MOMENTUM).contains(&g.momentum),
+                format!("{table}.momentum"),
+                g.momentum,
+                &format!("must be in [0, {MAX_MOMENTUM})"),
+            )?;
         }
         positive("consensus.gamma", self.consensus.gamma)?;
         positive("consensus.k_p", self.consensus.k_p)?;
@@ -754,7 +764,9 @@ fn start_checks(
         EstimatorMode::Projected | EstimatorMode::Oracle => gains.k1,
         EstimatorMode::Paper => gains.k1 * gram_max,
     };
-    let stiffness = k1_stiffness.max(gains.k2 * spectrum.lambda_max());
+    // With momentum β the k2 term's step is (1 − β)·k2 (docs/design/estimation.md); the
+    // heavy-ball step's own edge, 2(1 + β), is not used as margin.
+    let stiffness = k1_stiffness.max((1.0 - gains.momentum) * gains.k2 * spectrum.lambda_max());
     // 2 is the stability edge at the start; λmax and μmax grow as the team spreads, so a
     // start at 1.8 diverges seconds later (seen with the paper's gains at 1 ms).
     require(
@@ -762,7 +774,7 @@ fn start_checks(
         "rates.agent_hz",
         scenario.rates.agent_hz,
         &format!(
-            "too slow for the {} estimator: max(k1*{}, k2*lambda_max)*dt = {:.2} must be < 1.5 for a stable explicit step with margin (lambda_max = {:.2})",
+            "too slow for the {} estimator: max(k1*{}, (1 - momentum)*k2*lambda_max)*dt = {:.2} must be < 1.5 for a stable explicit step with margin (lambda_max = {:.2})",
             mode.as_str(),
             if mode == EstimatorMode::Paper {
                 "mu_max(T'T)"

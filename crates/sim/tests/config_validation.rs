@@ -209,6 +209,35 @@ fn gains_that_break_the_convergence_conditions_are_refused() {
 }
 
 #[test]
+fn a_momentum_outside_its_range_is_refused_and_a_partial_gain_table_is_taken() {
+    refused(
+        &["estimator.projected.momentum=0.99"],
+        &["estimator.projected.momentum = 0.99", "[0, 0.99)"],
+    );
+    refused(
+        &["estimator.projected.momentum=-0.1"],
+        &["estimator.projected.momentum = -0.1"],
+    );
+    refused(
+        &["estimator.projected.k4=1"],
+        &["estimator.projected.k4", "unknown field"],
+    );
+    // One gain set alone keeps the others (the file gives the derived ones); the momentum
+    // follows the given k2.
+    let (scenario, _) =
+        sim::load_checked(&default_config(), &["estimator.projected.k2=3".to_string()])
+            .expect("a table that gives k2 alone");
+    let derived = scenario::gains::derive(&scenario).expect("derived gains");
+    let g = scenario.estimator.projected;
+    assert_eq!(g.k2, 3.0);
+    assert!(
+        (g.k1 - derived.k1).abs() < 1e-9 * derived.k1
+            && (g.k3 - derived.k3).abs() < 1e-9 * derived.k3
+    );
+    assert_eq!(g.momentum, 0.0, "k2 = 3 fits the plain step");
+}
+
+#[test]
 fn malformed_overrides_are_refused() {
     refused(&["duration"], &["--set duration", "KEY=VALUE"]);
     refused(

@@ -190,6 +190,10 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
     let round = |x: f64| (x * 1e4).round() / 1e4;
     let show = |key: &str, value: f64| {
         let mark = match derived.and_then(|d| d.value(key)) {
+            // The momentum follows a given k2.
+            Some(d) if (d - value).abs() > 1e-9 * d.abs() && key.ends_with("momentum") => {
+                format!(" (for the k2 in use; auto {})", round(d))
+            }
             Some(d) if (d - value).abs() > 1e-9 * d.abs() => format!(" (given; auto {})", round(d)),
             _ => String::new(),
         };
@@ -201,7 +205,7 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
     };
     let dt = 1.0 / scenario.rates.agent_hz;
     let mut lines = vec![format!(
-        "gains          {}: consensus {}, {}, {}; {} {}, {}, {}; {}, {}",
+        "gains          {}: consensus {}, {}, {}; {} {}, {}, {}, {}; {}, {}",
         match e.gains {
             _ if paper => "explicit (the paper's form: auto derives nothing)",
             scenario::GainsMode::Auto => "auto (a given value that differs says so)",
@@ -214,28 +218,25 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
         show("estimator.projected.k1", g.k1),
         show("estimator.projected.k2", g.k2),
         show("estimator.projected.k3", g.k3),
+        show("estimator.projected.momentum", g.momentum),
         show("estimator.position_gain", e.position_gain),
         show("estimator.anchor_gain", e.anchor_gain),
     )];
     if let Some(d) = derived {
         lines.push(format!(
-            "gains from     n = {}, dt = {} s, start without obstacles: lambda7 {:.3}, lambda_max {:.3}; k2 set by its {}",
+            "gains from     n = {}, dt = {} s, start without obstacles: lambda7 {:.3}, lambda_max {:.3}; k2 set by {}",
             d.n,
             d.dt,
             d.lambda7,
             d.lambda_max,
-            if d.k2_step_bound() {
-                "step bound"
-            } else {
-                "convergence margin over k1"
-            }
+            d.k2_rule()
         ));
     }
     lines.push(format!(
-        "time scales    consensus step (gamma + k_p n) dt = {:.2} (< 2); k1 / gamma = {:.2} (projection against the consensus it reads); power step k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
+        "time scales    consensus step (gamma + k_p n) dt = {:.2} (< 2); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
         scenario.consensus_step(),
         g.k1 / c.gamma,
-        g.k2 * report.lambda_max * dt,
+        (1.0 - g.momentum) * g.k2 * report.lambda_max * dt,
         g.k1 / (g.k2 * report.lambda7),
         g.k3 / (g.k2 * report.lambda7),
         scenario.position_step(),

@@ -41,6 +41,8 @@ pub struct SuiteRow {
     pub oscillation_median: f64,
     pub e_lambda_rel_mean: f64,
     pub e_lambda_rel_p95: f64,
+    pub certificate_coverage: f64,
+    pub certificate_ratio_median: f64,
     pub min_pair_distance: f64,
     pub min_clearance: f64,
     pub collisions: u64,
@@ -173,6 +175,8 @@ fn blank_row(name: &str, scenario: &scenario::Scenario, status: &'static str) ->
         oscillation_median: f64::NAN,
         e_lambda_rel_mean: f64::NAN,
         e_lambda_rel_p95: f64::NAN,
+        certificate_coverage: f64::NAN,
+        certificate_ratio_median: f64::NAN,
         min_pair_distance: f64::NAN,
         min_clearance: scenario.weights.min_clearance,
         collisions: 0,
@@ -221,6 +225,8 @@ fn run_one(
     row.oscillation_median = summary.oscillation_median;
     row.e_lambda_rel_mean = summary.e_lambda_rel_mean;
     row.e_lambda_rel_p95 = summary.e_lambda_rel_p95;
+    row.certificate_coverage = summary.certificate_coverage;
+    row.certificate_ratio_median = summary.certificate_ratio_median;
     row.min_pair_distance = summary.min_pair_distance;
     row.collisions = summary.collisions;
     row.progress_m = summary.centroid_displacement;
@@ -253,7 +259,7 @@ fn thin_out(dir: &Path) {
     }
 }
 
-const CSV_HEADER: [&str; 18] = [
+const CSV_HEADER: [&str; 20] = [
     "name",
     "family",
     "n",
@@ -268,6 +274,8 @@ const CSV_HEADER: [&str; 18] = [
     "oscillation_median",
     "e_lambda_rel_mean",
     "e_lambda_rel_p95",
+    "certificate_coverage",
+    "certificate_ratio_median",
     "min_pair_distance",
     "collisions",
     "progress_m",
@@ -298,6 +306,8 @@ fn write_csv_row(writer: &Mutex<csv::Writer<std::fs::File>>, r: &SuiteRow) -> Re
         f(r.oscillation_median),
         f(r.e_lambda_rel_mean),
         f(r.e_lambda_rel_p95),
+        f(r.certificate_coverage),
+        f(r.certificate_ratio_median),
         f(r.min_pair_distance),
         r.collisions.to_string(),
         f(r.progress_m),

@@ -3,6 +3,8 @@
 use agent_pipeline::{LinkMeasurement, Measurements};
 use rigidity::Vec3;
 
+// Each test binary compiles this module and uses a part of it.
+#[allow(dead_code)]
 /// The `[agents]` positions line of a jittered octahedron (docs/design/math.md's validated start).
 pub const OCTAHEDRON: &str = "positions = [[2.84, -1.36, 5.26], [-2.4, 0.46, 1.8], [-1.2, 2.16, 4.87], [1.59, -2.16, 1.76], [-1.72, -1.83, 4.82], [1.52, 1.78, 1.8]]";
 
