@@ -187,14 +187,17 @@ impl Run {
     }
 
     /// A node of this run. Signal handling is left to the process (it flushes its logs).
+    /// Then no file of the run is writable by other users ([`restrict_run_files`]).
     pub fn node(&self, name: &str) -> Result<Node<Ipc>, WireError> {
         let node_name = NodeName::new(name).map_err(ipc(format!("node name {name}")))?;
-        NodeBuilder::new()
+        let node = NodeBuilder::new()
             .config(&self.config)
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
-            .map_err(ipc(format!("create node {name}")))
+            .map_err(ipc(format!("create node {name}")))?;
+        restrict_run_files(&self.config, &self.prefix())?;
+        Ok(node)
     }
 
     fn name(&self, topic: &str) -> Result<ServiceName, WireError> {
@@ -406,6 +409,41 @@ pub fn close_run(config: &Config, prefix: &str) -> Result<Vec<PathBuf>, WireErro
             .map_err(ipc("remove the run's management segment"))?;
     }
     Ok(leftover_files(config, prefix))
+}
+
+/// Takes group and other write access off every file of the run (`prefix`) this user
+/// owns. iceoryx2 creates its node-counter segment (`…global_mgmt`) writable by every user,
+/// so that users can share a domain; a run's domain is its own, and another user writing
+/// into the counter breaks the run's next node (`UnableToGenerateUniqueNodeId`). A file of
+/// the run that another user owns is refused: it was not made by this run.
+pub fn restrict_run_files(config: &Config, prefix: &str) -> Result<(), WireError> {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    // Safety: getuid has no preconditions and cannot fail.
+    let uid = unsafe { libc::getuid() };
+    for path in leftover_files(config, prefix) {
+        // A file removed meanwhile (a node that ended) needs nothing.
+        let Ok(meta) = std::fs::symlink_metadata(&path) else {
+            continue;
+        };
+        if !meta.file_type().is_file() {
+            continue;
+        }
+        if meta.uid() != uid {
+            return Err(WireError::Ipc {
+                what: format!("{}", path.display()),
+                detail: format!(
+                    "belongs to user {} (this run's processes run as {uid}): another user made a file under this run's prefix",
+                    meta.uid()
+                ),
+            });
+        }
+        let mode = meta.permissions().mode();
+        if mode & 0o022 != 0 {
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & !0o022))
+                .map_err(ipc(format!("restrict {}", path.display())))?;
+        }
+    }
+    Ok(())
 }
 
 /// Directories where iceoryx2 keeps a run's resources: shared memory and its root path.
