@@ -241,6 +241,13 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
         g.k3 / (g.k2 * report.lambda7),
         scenario.position_step(),
     ));
+    if !paper && report.lambda8.is_finite() && report.lambda8 > report.lambda7 {
+        let rate = g.k2 * (report.lambda8 - report.lambda7);
+        lines.push(format!(
+            "convergence    the eigenvector estimate's error decays at most at k2 (lambda8 - lambda7) = {rate:.2} 1/s at the start: {:.1} s per decade or more (the consensus in the loop slows it, to about half at 48 robots: docs/design/estimation.md)",
+            std::f64::consts::LN_10 / rate
+        ));
+    }
     lines
 }
 
