@@ -5,7 +5,8 @@ Usage: scripts/suite-table.py LABEL=SUITE_DIR[+SUITE_DIR...] [LABEL=... ...]
 
 For every grouping (team family, team size, operator motion, room) one table: a row per
 group, and for each suite its sound count, worst lambda7 min / lambda_min and worst
-oscillation median. Reads only each directory's suite_summary.json.
+oscillation median. Reads only each directory's suite_summary.json; scenarios a suite
+stopped or did not start are left out (their count is what a cell's "of" says).
 """
 import json
 import signal
@@ -24,7 +25,13 @@ def load(arg):
     for path in paths.split("+"):
         with open(f"{path}/suite_summary.json") as f:
             parts.append(json.load(f))
-    rows = [r for p in parts for r in p["rows"]]
+    # A scenario a part stopped or never started (a suite run in parts, or cut short) is
+    # left out: it has no figures. A later part's row of the same scenario wins.
+    by_name = {}
+    for r in (r for p in parts for r in p["rows"]):
+        if r["status"] not in ("not_started", "stopped"):
+            by_name[r["name"]] = r
+    rows = list(by_name.values())
 
     def worst(key, pick):
         values = [r[key] for r in rows if r[key] is not None]

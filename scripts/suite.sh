@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The safety suite: generate the scenario families (swarm generate), run them with the
 # barrier law and the paper's law, each decentralized (projected estimate) and with the
-# oracle, and print the docs' tables (scripts/suite-table.py).
+# oracle, and print the docs' tables (scripts/suite-table.py; the barrier law's
+# estimation tables, decentralized, with scripts/estimation-table.py).
 #
 #   scripts/suite.sh [OUT_DIR] [swarm generate flags...]
 #
@@ -36,3 +37,4 @@ if [ "${SUITE_PAPER:-1}" != 0 ]; then
     [ "${SUITE_ORACLE:-1}" = 0 ] || run paper-oracle controller.law=gradient estimator.mode=oracle
 fi
 python3 scripts/suite-table.py "${labels[@]}" | tee "$out/tables.md"
+python3 scripts/estimation-table.py "${labels[0]}" | tee "$out/estimation.md"

@@ -124,37 +124,45 @@ fn network_map(
     map
 }
 
-/// The decay rate, 1/s, of the slowest real mode of the linearised network whose v̂ part
-/// lies mostly along `v8` (slower modes exist on large teams: consensus disagreement that
-/// barely reaches v̂; the modes at 1 are the integrators' conserved sums).
+/// The decay rate, 1/s, of the slowest mode of the linearised network whose v̂ part lies
+/// mostly along `v8` (real or a complex pair: the PI consensus's integral makes some modes
+/// oscillate; slower modes with little of v8 exist on large teams, consensus disagreement
+/// that barely reaches v̂; the modes at 1 are the integrators' conserved sums).
 fn network_rate(map: &DMatrix<f64>, dt: f64, v8: &[Vec3]) -> f64 {
-    let mut real: Vec<f64> = nalgebra::Schur::try_new(map.clone(), 1e-13, 100_000)
+    use nalgebra::Complex;
+    let mut modes: Vec<Complex<f64>> = nalgebra::Schur::try_new(map.clone(), 1e-13, 100_000)
         .expect("the real Schur form converges")
         .complex_eigenvalues()
         .iter()
-        .filter(|mu| mu.im.abs() < 1e-12 && mu.re.abs() < 1.0 - 1e-9)
-        .map(|mu| mu.re)
+        .copied()
+        .filter(|mu| mu.norm() < 1.0 - 1e-9 && mu.im >= 0.0)
         .collect();
-    real.sort_by(|a, b| b.abs().total_cmp(&a.abs()));
+    modes.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
     let size = map.nrows();
-    for &mu in real.iter().take(40) {
+    let complex_map = map.map(|x| Complex::new(x, 0.0));
+    let v8_norm: f64 = v8.iter().map(|e| e.norm_squared()).sum::<f64>().sqrt();
+    for &mu in modes.iter().take(16) {
         // Inverse iteration just off the eigenvalue.
-        let shifted = map - DMatrix::identity(size, size) * (mu * (1.0 + 1e-9));
+        let shift = mu * (1.0 + 1e-9);
+        let shifted = &complex_map - DMatrix::<Complex<f64>>::identity(size, size) * shift;
         let lu = shifted.lu();
-        let mut x = nalgebra::DVector::from_fn(size, |k, _| 1.0 + (k % 7) as f64);
+        let mut x =
+            nalgebra::DVector::from_fn(size, |k, _| Complex::new(1.0 + (k % 7) as f64, 0.0));
         for _ in 0..4 {
             x = lu.solve(&x).expect("a regular shifted map");
-            x /= x.norm();
+            let norm = x.norm();
+            x /= Complex::new(norm, 0.0);
         }
-        let (mut along, mut norm) = (0.0, 0.0);
+        let (mut along, mut norm) = (Complex::new(0.0, 0.0), 0.0);
         for (i, e) in v8.iter().enumerate() {
-            let dv = Vec3::new(x[i * PER_AGENT], x[i * PER_AGENT + 1], x[i * PER_AGENT + 2]);
-            along += dv.dot(e);
-            norm += dv.norm_squared();
+            for d in 0..3 {
+                let component = x[i * PER_AGENT + d];
+                along += component * e[d];
+                norm += component.norm_sqr();
+            }
         }
-        let v8_norm: f64 = v8.iter().map(|e| e.norm_squared()).sum::<f64>().sqrt();
-        if norm > 0.0 && along.abs() / (norm.sqrt() * v8_norm) > 0.5 {
-            return -mu.abs().ln() / dt;
+        if norm > 0.0 && along.norm() / (norm.sqrt() * v8_norm) > 0.5 {
+            return -mu.norm().ln() / dt;
         }
     }
     panic!("no mode of the linearised network lies along v8");
@@ -232,9 +240,10 @@ fn run(n: usize, family: Family) -> Run {
         };
         (along(&v8) / along(&v7)).abs().ln()
     };
-    // The slope of ln|c8/c7| once the faster modes have died out (ratio below 1e-4), over
-    // the next 5 decades, or as far as 12 s go.
-    let (mut start, mut end) = (None, None);
+    // The slope of ln|c8/c7|, least squares, from the ratio's last time above 1e-4 (the
+    // faster modes gone; c8 may cross zero on the way) over the next 5 decades, or as far
+    // as 12 s go.
+    let mut samples: Vec<(f64, f64)> = Vec::new();
     let (mut certified, mut looseness) = ((0, 0), Vec::new());
     for tick in 0..(12.0 / dt) as u64 {
         let previous = states.clone();
@@ -253,20 +262,39 @@ fn run(n: usize, family: Family) -> Run {
                 }
             }
         }
-        let r = ratio(&states);
-        match start {
-            None if r < (1e-4f64).ln() => start = Some((t, r)),
-            Some((_, r0)) if r < r0 - 5.0 * std::f64::consts::LN_10 => {
-                end = Some((t, r));
-                break;
-            }
-            _ => end = Some((t, r)),
+        if tick % 10 == 0 {
+            samples.push((t, ratio(&states)));
         }
     }
-    let ((t0, r0), (t1, r1)) = (start.expect("the ratio falls below 1e-4"), end.unwrap());
-    assert!(t1 - t0 > 0.2, "n = {n}: a window of {} s", t1 - t0);
+    let last_above = samples
+        .iter()
+        .rposition(|&(_, r)| r >= (1e-4f64).ln())
+        .expect("the ratio starts above 1e-4");
+    let r0 = samples[last_above].1;
+    let window: Vec<(f64, f64)> = samples[last_above..]
+        .iter()
+        .copied()
+        .take_while(|&(_, r)| r > r0 - 5.0 * std::f64::consts::LN_10 && r.is_finite())
+        .collect();
+    assert!(
+        window.len() > 20,
+        "n = {n}: a window of {} samples",
+        window.len()
+    );
+    let count = window.len() as f64;
+    let (mean_t, mean_r) = window
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(t, r)| (a + t / count, b + r / count));
+    let slope = window
+        .iter()
+        .map(|&(t, r)| (t - mean_t) * (r - mean_r))
+        .sum::<f64>()
+        / window
+            .iter()
+            .map(|&(t, _)| (t - mean_t).powi(2))
+            .sum::<f64>();
     Run {
-        measured: (r0 - r1) / (t1 - t0),
+        measured: -slope,
         derived,
         plain,
         momentum: gains.momentum,

@@ -5,7 +5,8 @@
 //! bound and the time scales stay in the order the loop needs (docs/reference/check-and-gains.md):
 //!
 //! 1. consensus (fastest): `γ = k_P = 1.4 / ((1 + n)·dt)`, so that its stiffest mode,
-//!    `(γ + k_P·λmax(L))·dt ≤ (γ + k_P·n)·dt`, is 1.4 of the bound 2; `k_I = 0.4·k_P`;
+//!    `(γ + k_P·λmax(L))·dt ≤ (γ + k_P·n)·dt`, is 1.4 of the bound 2; `k_I = 0.4·k_P`, its
+//!    integral's step `(k_I·n·dt)² / ((γ + k_P·n)·dt)` under 0.23 of its bound 1;
 //! 2. the estimator's projection and normalisation read consensus averages, so they run
 //!    slower than the consensus forgets: `k1 = 0.75·γ`, `k3 = 2·k1`;
 //! 3. the power iteration (slowest): `k2 = min(0.75 / (λmax·dt), k1 / (1.25·λ7))` — its
@@ -31,6 +32,13 @@ use crate::{EstimatorMode, GainsMode, Scenario};
 
 /// Share of the consensus step's stability bound (2) that the derived gains use.
 pub const CONSENSUS_STEP: f64 = 1.4;
+/// `k_I / k_P` of the derived consensus (docs/design/math.md's ratio). The slow graph
+/// modes go as `s ≈ −k_I² λ² / (γ + k_P λ)` for a small Laplacian eigenvalue λ, and the
+/// estimator with them: 0.7 (inside the integral's step bound, `< 0.845` at λmax = n)
+/// converges 1.2–1.9× faster on fixed 12–48-robot frameworks and halved e_λ on the hardest
+/// generated scenarios, but one 48-robot ring in a forest then lost rigidity (a pulsing
+/// λ7 that no estimate follows); docs/design/estimation.md.
+pub const INTEGRAL_OVER_PROPORTIONAL: f64 = 0.4;
 /// `k1 / γ`: the projection slower than the consensus it reads.
 pub const PROJECTION_OVER_CONSENSUS: f64 = 0.75;
 /// `k3 / k1`.
@@ -156,7 +164,7 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         lambda8,
         gamma,
         k_p: gamma,
-        k_i: 0.4 * gamma,
+        k_i: INTEGRAL_OVER_PROPORTIONAL * gamma,
         k1,
         k2,
         k3: NORMALISATION_OVER_PROJECTION * k1,

@@ -389,6 +389,16 @@ impl Scenario {
                 c.gamma, r.agent_hz, consensus_step
             ),
         )?;
+        let integral_step = self.consensus_integral_step();
+        require(
+            integral_step < 1.0,
+            "consensus.k_i",
+            c.k_i,
+            &format!(
+                "with consensus.gamma = {}, k_p = {} and rates.agent_hz = {}: (k_i*n*dt)^2 / ((gamma + k_p*n)*dt) = {:.2} must be < 1 for a stable explicit step of the integral",
+                c.gamma, c.k_p, r.agent_hz, integral_step
+            ),
+        )?;
         let position_step = self.position_step();
         require(
             position_step < 2.0,
@@ -548,6 +558,17 @@ impl Scenario {
     pub fn consensus_step(&self) -> f64 {
         let c = &self.consensus;
         (c.gamma + c.k_p * self.n() as f64) / self.rates.agent_hz
+    }
+
+    /// `(K_I·n·dt)² / ((γ + K_P·n)·dt)`: on a Laplacian mode λ the explicit step of the PI
+    /// filters has the characteristic `μ² − (2 − a)μ + 1 − a + c² = 0` with
+    /// `a = (γ + K_P λ)·dt`, `c = K_I λ·dt`; its roots stay inside the unit circle while
+    /// `c² < a` (with `a < 2`, [`Scenario::consensus_step`]), and `c²/a` grows with λ, so
+    /// λ = n is the worst case. Stable below 1.
+    pub fn consensus_integral_step(&self) -> f64 {
+        let c = &self.consensus;
+        let (n, dt) = (self.n() as f64, 1.0 / self.rates.agent_hz);
+        (c.k_i * n * dt).powi(2) / ((c.gamma + c.k_p * n) * dt)
     }
 
     /// `(2·k_pos·D²·(n − 1) + k_anc)·dt`: the position estimator's range term, linearised,

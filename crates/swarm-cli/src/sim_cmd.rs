@@ -233,8 +233,9 @@ fn gains_lines(scenario: &scenario::Scenario, report: &scenario::StartReport) ->
         ));
     }
     lines.push(format!(
-        "time scales    consensus step (gamma + k_p n) dt = {:.2} (< 2); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
+        "time scales    consensus step (gamma + k_p n) dt = {:.2} (< 2), integral (k_i n dt)^2 / ((gamma + k_p n) dt) = {:.2} (< 1); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
         scenario.consensus_step(),
+        scenario.consensus_integral_step(),
         g.k1 / c.gamma,
         (1.0 - g.momentum) * g.k2 * report.lambda_max * dt,
         g.k1 / (g.k2 * report.lambda7),
