@@ -682,6 +682,52 @@ fn a_scripted_kill_and_restart_replay_bit_for_bit_in_lockstep() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// A kill that leaves a team that is not rigid (before t ≈ 4.3 s the team holds the
+/// start's minimally rigid 12 links: five robots without robot 3 cannot be rigid) is not
+/// a completed run that went well: `swarm launch` and `swarm sim` both end with status 5
+/// and a FAILED line naming the loss of rigidity, and both summaries say so.
+#[test]
+fn a_team_its_faults_leave_not_rigid_ends_with_status_5_in_launch_and_in_sim() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("launched");
+    let fault = r#"faults=[{kind="kill", agent=3, at=2.0}]"#;
+    let mut launch = Launch::start("t-unrigid", &out, &["--duration", "4", "--set", fault]);
+    let status = launch.wait(Duration::from_secs(120));
+    assert_eq!(status.code(), Some(5), "{}", launch.output());
+    assert!(
+        launch.output().contains("FAILED") && launch.output().contains("RIGIDITY LOST"),
+        "{}",
+        launch.output()
+    );
+    assert_eq!(
+        launch.summary()["failures"],
+        serde_json::json!(["rigidity_lost"])
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+
+    let single = dir.path().join("single");
+    let sim = Command::new(root().join("target/release/swarm"))
+        .arg("sim")
+        .arg(config())
+        .args(["--duration", "4", "--set", fault, "--out"])
+        .arg(&single)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&sim.stderr);
+    assert_eq!(sim.status.code(), Some(5), "{stderr}");
+    assert!(
+        stderr.contains("FAILED") && stderr.contains("RIGIDITY LOST"),
+        "{stderr}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(single.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["failures"], serde_json::json!(["rigidity_lost"]));
+    report_reads(&out);
+    report_reads(&single);
+}
+
 /// The same script in realtime: world-sim goes on ticking (and serving the dead agent's
 /// id) until it notices the death, while the launcher has started the new process; that
 /// process leaves those measurements to the dead one, says "ready" and is admitted at the
@@ -1479,10 +1525,18 @@ fn a_custom_agent_runs_on_the_same_ports() {
     let s = launch.summary();
     assert_eq!(s["completed"], true);
     assert_eq!(s["collisions"], 0);
-    // The spring law estimates no eigenvalue: every agent broadcasts λ̂7 = 0.
+    // The spring law estimates no eigenvalue: every agent broadcasts λ̂7 = λ̂8 = 0, and no
+    // certificate (empty).
     let rigidity = std::fs::read_to_string(out.join("rigidity.csv")).unwrap();
-    let last = rigidity.lines().last().unwrap();
-    assert!(last.ends_with(",0,0,0,0,0,0"), "{last}");
+    let header: Vec<&str> = rigidity.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = rigidity.lines().last().unwrap().split(',').collect();
+    for (name, value) in header.iter().zip(&last) {
+        if name.starts_with("lambda7_hat_") || name.starts_with("lambda8_hat_") {
+            assert_eq!(*value, "0", "{name}");
+        } else if name.starts_with("lambda7_bound_") {
+            assert_eq!(*value, "", "{name}");
+        }
+    }
     assert!(launch.leftovers().is_empty());
 }
 

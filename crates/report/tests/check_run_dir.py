@@ -22,7 +22,7 @@ def expect(name, header):
     return rows
 
 pairs = [(u, v) for u in range(n) for v in range(u + 1, n)]
-rigidity = expect("rigidity.csv", ["t_s", "lambda7", "lambda8", "lambda_gap", "edges", "e_lambda", "e_lambda_rel"] + [f"lambda7_hat_{i}" for i in range(n)] + [f"lambda8_hat_{i}" for i in range(n)])
+rigidity = expect("rigidity.csv", ["t_s", "lambda7", "lambda8", "lambda_gap", "edges", "e_lambda", "e_lambda_rel"] + [f"lambda7_hat_{i}" for i in range(n)] + [f"lambda8_hat_{i}" for i in range(n)] + [f"lambda7_bound_{i}" for i in range(n)])
 truth = expect("truth.csv", ["t_s"] + [f"robot{i}_{q}" for i in range(n) for q in ["ref_x_m", "ref_y_m", "ref_z_m", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps"]])
 agents = expect("agents.csv", ["t_s"] + [f"agent{i}_{q}" for i in range(n) for q in ["px_hat_m", "py_hat_m", "pz_hat_m", "vx_hat", "vy_hat", "vz_hat", "lambda7_hat", "cmd_x_mps", "cmd_y_mps", "cmd_z_mps"]])
 weights = expect("weights.csv", ["t_s", "u", "v", "w", "alpha", "beta", "gamma_range", "gamma_los"])

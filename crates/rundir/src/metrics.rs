@@ -325,6 +325,8 @@ pub struct AccumulatedFigures {
     /// Each stretch of logged instants with true λ7 ≤ λmin: `[first such instant, first
     /// instant back above]` (the last instant when the run ends below).
     pub below_min: Vec<[f64; 2]>,
+    /// Whether the run ends with true λ7 ≤ λmin: its last stretch never came back.
+    pub ends_below_min: bool,
     /// Share of agent-instants (after the warm-up, the team rigid) at which the agent's
     /// certificate held, `|λ̂7_i − λ7| ≤ b_i` (NaN without any).
     pub certificate_coverage: f64,
@@ -421,6 +423,7 @@ impl Accumulator {
             lambda_gap_small_fraction: share(small_gaps),
             motion: motion_figures(&self.paths, self.log_hz),
             below_min: self.below_min_intervals(),
+            ends_below_min: self.lambda7.last().is_some_and(|&l| l <= self.lambda_min),
             certificate_coverage: if self.certificate_count == 0 {
                 f64::NAN
             } else {

@@ -110,8 +110,9 @@ pub struct Summary {
     /// Every stretch of the run with true λ7 ≤ λmin: when it began and ended, and whether
     /// it began within [`RECOVERY_ONSET_S`] of a change
     /// of the live team (an agent died, rejoined, stalled or resumed) and ended within
-    /// [`RECOVERY_LIMIT_S`]: a bounded recovery, not a failure. Any other dip is
-    /// `rigidity_lost`.
+    /// [`RECOVERY_LIMIT_S`], back above λmin before the run ended: a bounded recovery, not a
+    /// failure. Any other dip — one the run ends in, too: the team its faults left was
+    /// not rigid — is `rigidity_lost`.
     #[serde(default)]
     pub recoveries: Vec<Recovery>,
     /// The longest dip of `recoveries`, seconds (0 without any).
@@ -128,8 +129,8 @@ pub struct Recovery {
     pub start_s: f64,
     pub end_s: f64,
     pub length_s: f64,
-    /// Began within [`RECOVERY_ONSET_S`] after a change of the live team and lasted at
-    /// most [`RECOVERY_LIMIT_S`].
+    /// Began within [`RECOVERY_ONSET_S`] after a change of the live team, lasted at most
+    /// [`RECOVERY_LIMIT_S`] and ended before the run did.
     pub after_team_change: bool,
 }
 
@@ -140,10 +141,14 @@ pub const RECOVERY_ONSET_S: f64 = 1.0;
 /// recovery.
 pub const RECOVERY_LIMIT_S: f64 = 10.0;
 
-fn recoveries(below_min: &[[f64; 2]], team_changes: &[f64]) -> Vec<Recovery> {
+/// The dips of `below_min`, the last one still open at the run's end when `ends_below`.
+fn recoveries(below_min: &[[f64; 2]], team_changes: &[f64], ends_below: bool) -> Vec<Recovery> {
+    let last = below_min.len().checked_sub(1);
     below_min
         .iter()
-        .map(|&[start, end]| {
+        .enumerate()
+        .map(|(k, &[start, end])| {
+            let open = ends_below && Some(k) == last;
             // To the µs of the CSVs, so that `swarm report` reads back the same figures.
             let micro = |t: f64| (t * 1e6).round() / 1e6;
             let (start_s, end_s) = (micro(start), micro(end));
@@ -155,7 +160,7 @@ fn recoveries(below_min: &[[f64; 2]], team_changes: &[f64]) -> Vec<Recovery> {
                 start_s,
                 end_s,
                 length_s,
-                after_team_change: caused && length_s <= RECOVERY_LIMIT_S,
+                after_team_change: caused && length_s <= RECOVERY_LIMIT_S && !open,
             }
         })
         .collect()
@@ -441,7 +446,7 @@ impl Summary {
             } else {
                 duration_s / wall_s.max(1e-9)
             },
-            recoveries: recoveries(&f.below_min, &c.team_changes),
+            recoveries: recoveries(&f.below_min, &c.team_changes, f.ends_below_min),
             recovery_longest_s: 0.0,
             failures: Vec::new(),
             messages,
@@ -513,10 +518,13 @@ mod tests {
     #[test]
     fn dips_after_a_team_change_are_recoveries_and_others_are_not() {
         let dips = [[20.1, 22.0], [30.0, 31.0], [40.5, 52.0]];
-        let found = recoveries(&dips, &[20.0, 40.0]);
+        let found = recoveries(&dips, &[20.0, 40.0], false);
         let bounded: Vec<bool> = found.iter().map(|r| r.after_team_change).collect();
         // 30 s: no change before it; 40.5 s: after one, but 11.5 s long.
         assert_eq!(bounded, [true, false, false]);
+        // A dip the run ends in is no recovery, however soon after a change it began.
+        let open = recoveries(&[[20.1, 22.0]], &[20.0], true);
+        assert!(!open[0].after_team_change);
         assert!((found[0].length_s - 1.9).abs() < 1e-12);
         let recovered = Summary {
             lambda7_below_min_fraction: 0.02,

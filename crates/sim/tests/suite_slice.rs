@@ -95,15 +95,19 @@ fn the_law_alone_holds_the_pushes_with_the_truth() {
 }
 
 /// The slice can fail: without the safety filter (the rate-shaped law alone, the
-/// followers making up for the operator through the consensus) the push at 12 robots,
-/// seed 3, takes true λ7 under λmin (measured: 0.473 against 0.504 at t = 33.5 s).
+/// followers making up for the operators through the consensus) two operators swapping
+/// places at their `max_speed` of 1 m/s in a 12-robot blob take true λ7 to zero
+/// (measured: 1.1e-4 of λmin); with the filter the same run keeps it at 2.49 λmin. (At the
+/// suite's 0.3 m/s the whole gradient and the estimate hold every push and swap of 8–20
+/// robots even without the filter.)
 #[test]
-fn without_the_filter_a_push_breaks_rigidity() {
-    let spec = spec(Family::Blob, Room::Forest, Motion::PushTeammate, 12, 3);
+fn without_the_filter_operators_at_full_speed_break_rigidity() {
+    let mut spec = spec(Family::Blob, Room::Pillar, Motion::Swap, 12, 1);
+    spec.operator_speed = 1.0;
     let s = run(&spec, &["controller.safety_filter=false"]);
     assert!(
         s.lambda7_min <= s.lambda_min,
-        "lambda7 min {} above lambda_min {}: the push no longer tests the filter",
+        "lambda7 min {} above lambda_min {}: the swap no longer tests the filter",
         s.lambda7_min,
         s.lambda_min
     );
