@@ -461,17 +461,21 @@ fn compose(spec: &Spec, positions: &[Point]) -> Result<String, ConfigError> {
         let _ = writeln!(w, "  [{}, {}, {}],", p[0], p[1], p[2]);
     }
     let _ = writeln!(w, "]\n");
-    let margin = 30.0;
+    // The world box (a simulation bound the agents do not sense) leaves room for the
+    // operators' whole travel, `v·t_end`, on every side and above: at 1 m/s a split or a
+    // climb reached the 30 m margin and the 6 m ceiling.
+    let travel = v * t_end;
+    let margin = 30.0 + travel;
+    let ceiling = (hi[2] + 6.0 + travel).ceil();
     let _ = writeln!(
         w,
         "[world]\nbounds_min = [{}, {}, 0.0]\nbounds_max = [{}, {}, {}]\n",
         (lo[0] - margin).floor(),
         (lo[1] - margin).floor(),
-        (hi[0] + 20.0 + margin + v * t_end).ceil(),
+        (hi[0] + 20.0 + margin).ceil(),
         (hi[1] + margin).ceil(),
-        (hi[2] + 6.0).ceil()
+        ceiling
     );
-    let ceiling = (hi[2] + 6.0).ceil();
     for (c, r) in &obstacles.cylinders {
         let _ = writeln!(
             w,
@@ -668,6 +672,41 @@ mod tests {
         }
         let names: std::collections::HashSet<String> = specs.iter().map(Spec::name).collect();
         assert_eq!(names.len(), specs.len(), "one file per scenario");
+    }
+
+    /// The world box is a simulation bound the agents do not sense: every robot's whole
+    /// reach — its start plus the operators' travel at their speed for the whole run, in
+    /// any direction — lies inside it, with 10 m to spare sideways and 5 m above, at the
+    /// suite's speed and at 1 m/s.
+    #[test]
+    fn the_world_box_holds_the_operators_whole_travel() {
+        for speed in [OPERATOR_SPEED, 1.0] {
+            for (k, &motion) in Motion::ALL.iter().enumerate() {
+                let spec = Spec {
+                    family: Family::ALL[k % Family::ALL.len()],
+                    room: Room::ALL[k % Room::ALL.len()],
+                    motion,
+                    n: 12,
+                    seed: 1,
+                    duration: 40.0,
+                    operator_speed: speed,
+                };
+                let s = generate(&spec).unwrap().scenario;
+                let reach = speed * spec.duration + 10.0;
+                let (lo, hi) = (s.world.bounds_min, s.world.bounds_max);
+                for p in s.start_positions() {
+                    for axis in 0..2 {
+                        assert!(
+                            p[axis] - reach >= lo[axis] && p[axis] + reach <= hi[axis],
+                            "{} at {speed} m/s: robot at {p:?} in [{lo:?}, {hi:?}]",
+                            spec.name()
+                        );
+                    }
+                    let climb = speed * spec.duration + 5.0;
+                    assert!(p[2] + climb <= hi[2], "{}: ceiling {}", spec.name(), hi[2]);
+                }
+            }
+        }
     }
 
     #[test]
