@@ -11,8 +11,8 @@ use crate::controller::{
     eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, CERTIFICATE_MARGIN, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
-    lambda7_hat, lambda8_hat, u2_bar, v2_bar,
+    Averages, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound, lambda7_hat,
+    lambda8_hat, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
@@ -464,15 +464,15 @@ impl Agent {
         // λ̂7's rate, low-passed over the consensus lag (the certificate's lag term).
         let rate = (next.lambda7_hat - previous_hat) / dt;
         let lag = certificate_lag(cfg);
-        if rate.is_finite() && lag.is_finite() {
+        if rate.is_finite() {
             self.lambda7_rate += (dt / (lag + dt)) * (rate - self.lambda7_rate);
         }
         next.lambda7_bound = lambda7_bound(
             &next.consensus_z,
             gram_factor(cfg.mode, &next.consensus_z).as_ref(),
-            next.lambda7_hat,
-            next.lambda8_hat,
-        ) + CERTIFICATE_MARGIN * self.lambda7_rate.abs() * lag;
+            [next.lambda7_hat, next.lambda8_hat],
+            self.lambda7_rate.abs() * lag,
+        );
         next.collision_factor = c_i;
         next.edge_energy = energy;
         next.holding = gave_up;

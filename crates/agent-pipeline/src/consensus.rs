@@ -111,14 +111,13 @@ fn model_error(own: &AgentState, neighbours: &[Neighbour], weights: &[(f64, Vec3
         .zip(weights)
         .map(|(nb, &(w, _))| {
             let dv = own.eigenvector - nb.state.eigenvector;
-            let residual = ((own.position - nb.state.position).norm() - nb.link.range).abs();
-            w * nb.offset.dot(&dv).abs() * dv.norm() * std::f64::consts::SQRT_2 * residual
+            w * nb.offset.dot(&dv).abs() * dv.norm() * std::f64::consts::SQRT_2 * nb.range_residual
         })
         .sum()
 }
 
-/// How many channels an estimator mode needs: the paper's twenty-three, or all thirty-two
-/// (the projected form's Gram matrix).
+/// How many channels an estimator mode needs: the paper's twenty-three, or all of them
+/// (the projected form's Gram matrix and certificate).
 pub(crate) fn channels(mode: EstimatorMode) -> usize {
     match mode {
         EstimatorMode::Paper => PAPER_CHANNELS,
@@ -151,9 +150,12 @@ pub(crate) fn consensus_rates(
         operator_input,
         cfg.steered,
     );
-    inputs[RAYLEIGH] = own.eigenvector.dot(product);
-    inputs[PRODUCT_SQ] = product.norm_squared();
-    inputs[MODEL_ERROR] = model_error(own, neighbours, weights);
+    // The certificate's channels: the paper's form carries none.
+    if channels(cfg.mode) > MODEL_ERROR {
+        inputs[RAYLEIGH] = own.eigenvector.dot(product);
+        inputs[PRODUCT_SQ] = product.norm_squared();
+        inputs[MODEL_ERROR] = model_error(own, neighbours, weights);
+    }
     pi_consensus_derivative(
         c.gamma,
         c.k_p,

@@ -125,13 +125,14 @@ pub(crate) fn eigenvector8_rate(
 /// λ7 lies under `min(θ, λ̂8)` by at most `ε + |λ̂8 − θ|`. The bound is how far λ̂7 is
 /// from that interval's far end, widened by the first-order effect of the position
 /// estimate's distortion on λ7 ([`MODEL_ERROR`]: the interval is that of the agents' 𝓡̂,
-/// not the truth's) and never under a rounding floor. NaN without a Gram matrix (the
-/// paper's form, or before the consensus converged). docs/design/estimation.md.
+/// not the truth's) and by `lag_error`, how far λ7 moved while the averages caught up;
+/// never under a rounding floor. NaN without a Gram matrix (the paper's form, or before
+/// the consensus converged). docs/design/estimation.md.
 pub(crate) fn lambda7_bound(
     z: &[f64; CHANNELS],
     gram: Option<&Gram>,
-    lambda7_hat: f64,
-    lambda8_hat: f64,
+    [lambda7_hat, lambda8_hat]: [f64; 2],
+    lag_error: f64,
 ) -> f64 {
     let Some(gram) = gram else {
         return f64::NAN;
@@ -155,12 +156,13 @@ pub(crate) fn lambda7_bound(
     let model = z[MODEL_ERROR].max(0.0) / off_null;
     CERTIFICATE_MARGIN * ((lambda7_hat - lower).max(upper - lambda7_hat).max(0.0) + model)
         + ROUNDING_FLOOR * lambda7_hat.abs()
+        + CERTIFICATE_MARGIN * lag_error
 }
 
 /// The factor on the certificate's terms for the error of the consensus averages they
 /// are read from (the interval is exact for exact team sums): 1.5 left 1.4 % of a 48-robot
 /// lattice's convergence uncovered, 2 none (docs/design/estimation.md).
-pub(crate) const CERTIFICATE_MARGIN: f64 = 2.0;
+const CERTIFICATE_MARGIN: f64 = 2.0;
 
 /// Relative rounding of λ̂7 that no bound can go under (a static, converged team's error is
 /// a few ulps).

@@ -12,6 +12,8 @@ pub(crate) struct Neighbour<'a> {
     pub offset: Vec3,
     /// Unit vector of `offset`.
     pub unit: Vec3,
+    /// `|‖p̂_i − p̂_j‖ − ℓ_ij|`: how far the position estimates are off along the edge.
+    pub range_residual: f64,
     /// Collision factor term `s(ℓ_ij)` and its derivative.
     pub proximity: (f64, f64),
 }
@@ -72,6 +74,7 @@ pub(crate) fn fill_sensed_neighbours<'a>(
             // bounded by the sensing range while the estimates are off.
             offset: unit * link.range,
             unit,
+            range_residual: (norm - link.range).abs(),
             proximity: weights.clearance_factor(link.range),
         })
     }));

@@ -89,6 +89,8 @@ pub struct Derivation {
     pub k2: f64,
     pub k3: f64,
     pub momentum: f64,
+    /// Which bound set `k2`.
+    pub k2_set_by: K2Rule,
     pub position_gain: f64,
     pub anchor_gain: f64,
 }
@@ -112,20 +114,47 @@ impl Derivation {
 
     /// Which bound set `k2`, in words for `swarm check`.
     pub fn k2_rule(&self) -> &'static str {
-        let k2_margin = self.k1 / (CONVERGENCE_MARGIN * self.lambda7);
-        let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b;
-        match self.momentum > 0.0 {
-            false if near(self.k2, k2_margin) => "the convergence margin over k1",
-            false => "its step bound",
-            true if near(self.k2, k2_margin / LAMBDA7_HEADROOM) => {
+        self.k2_set_by.describe()
+    }
+}
+
+/// Which bound of [`power_iteration`] set `k2`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum K2Rule {
+    /// The plain iteration, `k1 / (1.25 λ7)`.
+    ConvergenceMargin,
+    /// The plain iteration, `0.75 / (λmax dt)`.
+    StepBound,
+    /// With momentum, the margin over twice the start's λ7 ...
+    RoomToDouble,
+    /// ... or over the start's λ8, the larger.
+    RoomToLambda8,
+    /// With momentum at [`MAX_MOMENTUM`]: the step bound over `1 − β`.
+    MomentumCap,
+}
+
+impl K2Rule {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::ConvergenceMargin => "the convergence margin over k1",
+            Self::StepBound => "its step bound",
+            Self::RoomToDouble => {
                 "the margin over k1 with room for lambda7 to double, the momentum keeping its step"
             }
-            true if near(self.k2, self.k1 / (CONVERGENCE_MARGIN * self.lambda8)) => {
+            Self::RoomToLambda8 => {
                 "the margin over k1 with room for lambda7 to rise to the start's lambda8, the momentum keeping its step"
             }
-            true => "its step bound with the largest momentum",
+            Self::MomentumCap => "its step bound with the largest momentum",
         }
     }
+}
+
+/// What [`power_iteration`] derives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerIteration {
+    pub k2: f64,
+    pub momentum: f64,
+    pub set_by: K2Rule,
 }
 
 /// The derived gains of `scenario`, or `None` when it derives none (`estimator.gains =
@@ -152,7 +181,11 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
     let lambda8 = spectrum.lambda8().unwrap_or(lambda7);
     let gamma = CONSENSUS_STEP / ((1.0 + n as f64) * dt);
     let k1 = PROJECTION_OVER_CONSENSUS * gamma;
-    let (k2, momentum) = power_iteration(k1, [lambda7, lambda8, lambda_max], dt);
+    let PowerIteration {
+        k2,
+        momentum,
+        set_by: k2_set_by,
+    } = power_iteration(k1, [lambda7, lambda8, lambda_max], dt);
     let range = scenario.weights.sensing_range;
     let position_gain =
         POSITION_STEP / ((2.0 * range * range * (n - 1) as f64 + ANCHOR_OVER_RANGE) * dt);
@@ -169,6 +202,7 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         k2,
         k3: NORMALISATION_OVER_PROJECTION * k1,
         momentum,
+        k2_set_by,
         position_gain,
         anchor_gain: ANCHOR_OVER_RANGE * position_gain,
     })
@@ -179,16 +213,38 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
 /// momentum raises it, at most to the margin over the larger of [`LAMBDA7_HEADROOM`] times
 /// λ7 and λ8 (past `k1 / k2` the estimate saturates there, below the truth; a weak start
 /// far under its λ8 is one that can stiffen most) and to [`MAX_MOMENTUM`]; never lowers it.
-pub fn power_iteration(k1: f64, [lambda7, lambda8, lambda_max]: [f64; 3], dt: f64) -> (f64, f64) {
+pub fn power_iteration(
+    k1: f64,
+    [lambda7, lambda8, lambda_max]: [f64; 3],
+    dt: f64,
+) -> PowerIteration {
     let k2_margin = k1 / (CONVERGENCE_MARGIN * lambda7);
     let k2_step = POWER_STEP / (lambda_max * dt);
-    let k2_plain = k2_margin.min(k2_step);
     let room = (LAMBDA7_HEADROOM * lambda7).max(lambda8);
-    let k2_fast = (k1 / (CONVERGENCE_MARGIN * room)).min(k2_step / (1.0 - MAX_MOMENTUM));
+    let k2_room = k1 / (CONVERGENCE_MARGIN * room);
+    let k2_capped = k2_step / (1.0 - MAX_MOMENTUM);
+    let (k2_plain, plain_rule) = if k2_margin <= k2_step {
+        (k2_margin, K2Rule::ConvergenceMargin)
+    } else {
+        (k2_step, K2Rule::StepBound)
+    };
+    let (k2_fast, fast_rule) = match (k2_room <= k2_capped, LAMBDA7_HEADROOM * lambda7 >= lambda8) {
+        (true, true) => (k2_room, K2Rule::RoomToDouble),
+        (true, false) => (k2_room, K2Rule::RoomToLambda8),
+        (false, _) => (k2_capped, K2Rule::MomentumCap),
+    };
     if k2_fast <= k2_plain {
-        return (k2_plain, 0.0);
+        return PowerIteration {
+            k2: k2_plain,
+            momentum: 0.0,
+            set_by: plain_rule,
+        };
     }
-    (k2_fast, 1.0 - k2_step / k2_fast)
+    PowerIteration {
+        k2: k2_fast,
+        momentum: 1.0 - k2_step / k2_fast,
+        set_by: fast_rule,
+    }
 }
 
 /// Sets every derived key that `given` says the config does not give.
