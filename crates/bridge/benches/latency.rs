@@ -154,6 +154,8 @@ fn main() {
             agents,
             world_here,
             endpoint,
+            roster: None,
+            tls: None,
         };
         let stop = stop.clone();
         std::thread::spawn(move || bridge::serve(&options, stop))

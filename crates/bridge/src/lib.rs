@@ -50,6 +50,12 @@ use wire::{
     BridgeLinkWire, BridgeStatsMsg, CmdMsg, Ipc, Plain, Run, SenseMsg, StateMsg, WireError,
 };
 use zenoh::Wait;
+
+pub mod admission;
+pub mod tls;
+
+use admission::{Admission, Roster, RunNode, Share};
+pub use tls::TlsFiles;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Locality;
 
@@ -85,6 +91,14 @@ pub enum BridgeError {
     RemoteLost { host: String },
     #[error("{0}")]
     Input(String),
+    /// A member of the run refused this host (its share is held elsewhere, or it is not
+    /// one of the run's hosts).
+    #[error("host {by} refused this host ({host}): {reason}")]
+    Refused {
+        by: String,
+        host: String,
+        reason: String,
+    },
     /// The bridge's receiving thread could not start, or panicked.
     #[error("{0}")]
     Thread(String),
@@ -141,6 +155,21 @@ pub struct BridgeOptions {
     /// Whether world-sim runs on this host.
     pub world_here: bool,
     pub endpoint: Endpoint,
+    /// The run's other hosts and their shares; `None` admits any host that claims what
+    /// nobody holds yet.
+    pub roster: Option<Roster>,
+    /// TLS with mutual authentication (required by a `quic/` endpoint, which carries it).
+    pub tls: Option<TlsFiles>,
+}
+
+impl BridgeOptions {
+    /// This host's share of the run.
+    pub fn share(&self) -> Share {
+        Share {
+            world: self.world_here,
+            agents: self.agents.iter().copied().collect(),
+        }
+    }
 }
 
 /// How a bridge ended.
@@ -159,6 +188,9 @@ struct Presence {
     nodes: Vec<String>,
     /// The bridge is leaving on purpose (the run ended, or it was stopped).
     bye: bool,
+    /// What this bridge refused: (host, reason).
+    #[serde(default)]
+    refused: Vec<(String, String)>,
 }
 
 /// Latency histogram bins: logarithmic, [`BIN_RATIO`] apart from 1 µs up (≈ 2 % resolution;
@@ -282,9 +314,23 @@ impl Net {
     }
 }
 
-/// Opens the Zenoh session: peer mode, TCP only, no multicast scouting (the endpoints
-/// are given), the low-latency transport.
-fn open_session(endpoint: &Endpoint) -> Result<zenoh::Session, BridgeError> {
+/// Whether an endpoint is reachable from other machines (not a loopback address).
+fn beyond_loopback(endpoint: &str) -> bool {
+    let address = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let host = address.rsplit_once(':').map_or(address, |(h, _)| h);
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    !(host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback()))
+}
+
+/// Opens the Zenoh session: peer mode, TCP or QUIC (TLS 1.3, mutual authentication), no
+/// multicast scouting (the endpoints are given), the low-latency transport.
+fn open_session(
+    endpoint: &Endpoint,
+    tls: Option<&TlsFiles>,
+) -> Result<zenoh::Session, BridgeError> {
     let mut config = zenoh::Config::default();
     let mut set = |key: &str, value: String| {
         config
@@ -299,6 +345,26 @@ fn open_session(endpoint: &Endpoint) -> Result<zenoh::Session, BridgeError> {
     // 114–123 µs against 131–159 µs.
     set("transport/unicast/lowlatency", "true".to_owned())?;
     set("transport/unicast/qos/enabled", "false".to_owned())?;
+    if let Some(tls) = tls {
+        let path = |p: &std::path::Path| format!("{:?}", p.display().to_string());
+        set("transport/link/tls/root_ca_certificate", path(&tls.ca))?;
+        set(
+            "transport/link/tls/listen_certificate",
+            path(&tls.certificate),
+        )?;
+        set("transport/link/tls/listen_private_key", path(&tls.key))?;
+        set(
+            "transport/link/tls/connect_certificate",
+            path(&tls.certificate),
+        )?;
+        set("transport/link/tls/connect_private_key", path(&tls.key))?;
+        // Both ends present a certificate of the run's authority.
+        set("transport/link/tls/enable_mtls", "true".to_owned())?;
+        set(
+            "transport/link/tls/verify_name_on_connect",
+            "true".to_owned(),
+        )?;
+    }
     match endpoint {
         Endpoint::Listen(at) => set("listen/endpoints", format!("[{at:?}]"))?,
         Endpoint::Connect(to) => {
@@ -334,30 +400,76 @@ struct Shared {
     world_seen: AtomicBool,
     /// Per link direction: what this host's bridge and the remote ones counted.
     links: Mutex<BTreeMap<(String, String), BridgeLinkWire>>,
+    /// What the receiving side refused (host, reason), for the announcements.
+    refusals: Mutex<Vec<(String, String)>>,
 }
 
-/// Runs the bridge until the run ends, `stop` is raised, or a remote bridge is lost.
-pub fn serve(options: &BridgeOptions, stop: Arc<AtomicBool>) -> Result<BridgeEnd, BridgeError> {
-    if options.host.is_empty()
-        || options.host.len() > wire::BRIDGE_NAME_LEN
-        || !options
-            .host
+/// Refuses a host name that is not 1 to [`wire::BRIDGE_NAME_LEN`] characters of
+/// `[A-Za-z0-9.-]` (it is part of key expressions, node and file names).
+pub fn check_host_name(host: &str) -> Result<(), String> {
+    if host.is_empty()
+        || host.len() > wire::BRIDGE_NAME_LEN
+        || !host
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '.')
     {
-        return Err(BridgeError::Input(format!(
-            "--host {:?}: use 1 to {} characters from [A-Za-z0-9.-]",
-            options.host,
+        return Err(format!(
+            "use 1 to {} characters from [A-Za-z0-9.-]",
             wire::BRIDGE_NAME_LEN
-        )));
+        ));
     }
+    Ok(())
+}
+
+/// Refuses options that cannot make a bridge: a bad host name, robots beyond the team,
+/// a roster that overlaps, a `quic/` endpoint without certificates or the reverse.
+pub fn check_options(options: &BridgeOptions) -> Result<(), BridgeError> {
+    check_host_name(&options.host)
+        .map_err(|e| BridgeError::Input(format!("--host {:?}: {e}", options.host)))?;
     if let Some(bad) = options.agents.iter().find(|&&i| i >= options.n) {
         return Err(BridgeError::Input(format!(
             "--agents {bad}: the scenario has {} robots",
             options.n
         )));
     }
-    let session = open_session(&options.endpoint)?;
+    if let Some(roster) = &options.roster {
+        for host in roster.hosts.keys() {
+            check_host_name(host)
+                .map_err(|e| BridgeError::Input(format!("--peer {host}=…: {e}")))?;
+        }
+        roster
+            .check(&options.host, &options.share(), options.n)
+            .map_err(BridgeError::Input)?;
+    }
+    let (flag, at) = match &options.endpoint {
+        Endpoint::Listen(at) => ("--listen", at),
+        Endpoint::Connect(to) => ("--connect", to),
+    };
+    match (at.starts_with("quic/"), options.tls.is_some()) {
+        (true, false) => Err(BridgeError::Input(format!(
+            "{flag} {at}: a quic/ endpoint needs --tls DIR (the run's certificates)"
+        ))),
+        (false, true) => Err(BridgeError::Input(format!(
+            "{flag} {at}: --tls is given, so use the quic/ endpoint (quic/{})",
+            at.split_once('/').map_or(at.as_str(), |(_, a)| a)
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Runs the bridge until the run ends, `stop` is raised, or a remote bridge is lost.
+pub fn serve(options: &BridgeOptions, stop: Arc<AtomicBool>) -> Result<BridgeEnd, BridgeError> {
+    check_options(options)?;
+    if let Endpoint::Listen(at) = &options.endpoint
+        && options.tls.is_none()
+        && beyond_loopback(at)
+    {
+        tracing::warn!(
+            "listening on {at} without TLS: any machine that reaches it can join the run and read \
+             its traffic (give --tls DIR and a quic/ endpoint; docs/guide/multi-host.md)"
+        );
+    }
+    let session = open_session(&options.endpoint, options.tls.as_ref())?;
     let net = Arc::new(Net {
         session,
         prefix: format!("rigidswarm/{}", options.run.id()),
@@ -371,6 +483,7 @@ pub fn serve(options: &BridgeOptions, stop: Arc<AtomicBool>) -> Result<BridgeEnd
         remote_nodes: Mutex::new(BTreeMap::new()),
         world_seen: AtomicBool::new(false),
         links: Mutex::new(BTreeMap::new()),
+        refusals: Mutex::new(Vec::new()),
     });
     let subscriber = net
         .session
@@ -527,7 +640,9 @@ fn send(options: &BridgeOptions, net: &Net, shared: &Shared) -> Result<BridgeEnd
         let mut due: Vec<(String, Vec<u8>)> = Vec::new();
         for (i, sense, _) in &ports.senses {
             while let Some(sample) = sense.receive().map_err(ipc("receive sense"))? {
-                due.push((format!("agent/{i}/sense"), sample.as_bytes().to_vec()));
+                if announced.contains("world-sim") {
+                    due.push((format!("agent/{i}/sense"), sample.as_bytes().to_vec()));
+                }
             }
         }
         for (i, cmd) in &ports.cmds {
@@ -553,7 +668,7 @@ fn send(options: &BridgeOptions, net: &Net, shared: &Shared) -> Result<BridgeEnd
     };
     loop {
         if shared.stop.load(Ordering::Relaxed) {
-            let _ = announce(net, &BTreeSet::new(), true);
+            let _ = announce(net, &BTreeSet::new(), true, shared);
             return Ok(ended_at.map_or(BridgeEnd::Stopped, |_| BridgeEnd::RunEnded));
         }
         if last_presence.elapsed() >= HEARTBEAT {
@@ -567,7 +682,7 @@ fn send(options: &BridgeOptions, net: &Net, shared: &Shared) -> Result<BridgeEnd
             // is announced after its last one.
             forward(&announced)?;
             announced = alive;
-            announce(net, &announced, false)?;
+            announce(net, &announced, false, shared)?;
             if let Some(stats) = &ports.stats {
                 let links = shared.links.lock().expect("not poisoned");
                 let links: Vec<BridgeLinkWire> = links.values().copied().collect();
@@ -589,7 +704,7 @@ fn send(options: &BridgeOptions, net: &Net, shared: &Shared) -> Result<BridgeEnd
                 None if over => ended_at = Some(Instant::now()),
                 Some(at) if at.elapsed() >= LINGER => {
                     forward(&announced)?;
-                    announce(net, &announced, true)?;
+                    announce(net, &announced, true, shared)?;
                     return Ok(BridgeEnd::RunEnded);
                 }
                 Some(_) if !over => ended_at = None,
@@ -603,10 +718,16 @@ fn send(options: &BridgeOptions, net: &Net, shared: &Shared) -> Result<BridgeEnd
     }
 }
 
-fn announce(net: &Net, nodes: &BTreeSet<String>, bye: bool) -> Result<(), BridgeError> {
+fn announce(
+    net: &Net,
+    nodes: &BTreeSet<String>,
+    bye: bool,
+    shared: &Shared,
+) -> Result<(), BridgeError> {
     let presence = Presence {
         nodes: nodes.iter().cloned().collect(),
         bye,
+        refused: shared.refusals.lock().expect("not poisoned").clone(),
     };
     let body = serde_json::to_vec(&presence).expect("serializable");
     net.put(&format!("bridge/{}/nodes", net.host), &body)
@@ -693,19 +814,20 @@ fn receive(
     result
 }
 
-/// Messages from the network refused before they reach a local process: of the wrong
-/// size, with counts beyond their arrays ([`wire::Malformed`]), or a state whose sender id
-/// is not its topic's.
+/// Messages from the network dropped before they reach a local process: of the wrong
+/// size, with counts beyond their arrays ([`wire::Malformed`]), a state whose sender id is
+/// not its topic's, or a message not from the host admitted to hold its process.
 #[derive(Debug, Default)]
-struct Refused(u64);
+struct Dropped(u64);
 
-impl Refused {
+impl Dropped {
     fn refuse(&mut self, topic: &str) {
         self.0 += 1;
         if self.0 % 1000 == 1 {
             tracing::warn!(
                 topic,
-                "a malformed message from the network: refused ({} so far)",
+                "a message from the network left out: malformed, or not from the host that \
+                 holds its process ({} so far)",
                 self.0
             );
         }
@@ -727,9 +849,18 @@ fn receive_loop(
     // Per sending bridge (its header tag) what arrived, and its name once announced.
     let mut inbound: BTreeMap<u64, Inbound> = BTreeMap::new();
     let mut names: BTreeMap<u64, String> = BTreeMap::new();
-    let local_agent = |i: usize| options.agents.contains(&i);
+    // Messages of senders not yet announced, in arrival order.
+    let mut pending: BTreeMap<u64, Vec<(String, Vec<u8>)>> = BTreeMap::new();
+    // Senders whose announcement of their nodes was taken.
+    let mut announced_by: BTreeSet<u64> = BTreeSet::new();
+    let mut admission = Admission::new(
+        options.n,
+        &options.host,
+        options.share(),
+        options.roster.clone(),
+    );
     let mut last_stats = Instant::now();
-    let mut refused = Refused::default();
+    let mut dropped = Dropped::default();
     loop {
         if shared.stop.load(Ordering::Relaxed) {
             return Ok(());
@@ -759,7 +890,9 @@ fn receive_loop(
                 let Some((host, what)) = rest.split_once('/') else {
                     continue;
                 };
-                if host == options.host {
+                // A bridge speaks only for itself: its name is its header's tag.
+                if host == options.host || host_tag(host) != sender {
+                    dropped.refuse(topic);
                     continue;
                 }
                 heard.insert(host.to_owned(), Instant::now());
@@ -770,21 +903,64 @@ fn receive_loop(
                             tracing::warn!(host, "an unreadable announcement: left out");
                             continue;
                         };
-                        let announced: BTreeSet<String> = presence.nodes.into_iter().collect();
-                        update_proxies(options, &mut proxies, host, &announced)?;
-                        if announced.contains("world-sim") {
-                            shared.world_seen.store(true, Ordering::Relaxed);
-                        }
-                        let mut remote = shared.remote_nodes.lock().expect("not poisoned");
                         if presence.bye {
-                            remote.remove(host);
+                            admission.leave(host);
+                            shared
+                                .remote_nodes
+                                .lock()
+                                .expect("not poisoned")
+                                .remove(host);
                             heard.remove(host);
                             proxies.remove(host);
-                        } else {
-                            remote.insert(host.to_owned(), announced);
+                            continue;
+                        }
+                        let admitted = admission.announce(host, &presence.nodes);
+                        announced_by.insert(sender);
+                        for refusal in &admitted.new_refusals {
+                            tracing::error!(
+                                "refused host {host}: {refusal}; its messages are left out, the run goes on"
+                            );
+                        }
+                        if !admitted.new_refusals.is_empty() {
+                            *shared.refusals.lock().expect("not poisoned") = admission.refusals();
+                        }
+                        // A member of the run that refused this host: this host's share
+                        // is not the run's, so this bridge ends (by name).
+                        if admission.is_member(host)
+                            && let Some((_, reason)) =
+                                presence.refused.iter().find(|(h, _)| *h == options.host)
+                        {
+                            shared.stop.store(true, Ordering::Relaxed);
+                            return Err(BridgeError::Refused {
+                                by: host.to_owned(),
+                                host: options.host.clone(),
+                                reason: reason.clone(),
+                            });
+                        }
+                        let admitted: BTreeSet<String> =
+                            admitted.nodes.iter().map(|node| node.name()).collect();
+                        update_proxies(options, &mut proxies, host, &admitted)?;
+                        if admitted.contains("world-sim") {
+                            shared.world_seen.store(true, Ordering::Relaxed);
+                        }
+                        shared
+                            .remote_nodes
+                            .lock()
+                            .expect("not poisoned")
+                            .insert(host.to_owned(), admitted);
+                        for (topic, body) in pending.remove(&sender).unwrap_or_default() {
+                            deliver(
+                                options,
+                                &ports,
+                                &admission,
+                                &mut dropped,
+                                &topic,
+                                &body,
+                                sender,
+                            )?;
                         }
                     }
-                    "stats" => {
+                    "stats" if admission.is_member(host) => {
                         if let Some(stats) = BridgeStatsMsg::from_bytes(body) {
                             let mut links = shared.links.lock().expect("not poisoned");
                             for link in stats.links().iter().filter(|l| l.to_name() == host) {
@@ -796,47 +972,46 @@ fn receive_loop(
                 }
                 continue;
             }
-            let Some((i, what)) = agent_topic(topic) else {
+            if !announced_by.contains(&sender) {
+                // Sent before its host's first announcement reached this bridge (this
+                // bridge subscribed in between): held until it does, then taken in order.
+                let held = pending.entry(sender).or_default();
+                if held.len() < RECEIVE_QUEUE {
+                    held.push((topic.to_owned(), body.to_vec()));
+                } else {
+                    dropped.refuse(topic);
+                }
                 continue;
-            };
-            match what {
-                "state" if !local_agent(i) => {
-                    match StateMsg::from_bytes(body).map(|m| (m.check(), m)) {
-                        Some((Ok(()), msg)) if msg.id as usize == i => {
-                            ports.state.send_copy(msg).map_err(ipc("send state"))?;
-                        }
-                        _ => refused.refuse(topic),
-                    }
-                }
-                "sense" if local_agent(i) && !options.world_here => {
-                    let msg = SenseMsg::from_bytes(body).filter(|m| m.check().is_ok());
-                    if msg.is_none() {
-                        refused.refuse(topic);
-                    }
-                    if let (Some(msg), Some((sense, wake))) = (msg, ports.senses.get(&i)) {
-                        sense.send_copy(msg).map_err(ipc("send sense"))?;
-                        wake.notify().map_err(ipc("notify agent"))?;
-                    }
-                }
-                "cmd" if !local_agent(i) && options.world_here => {
-                    if let (Some(msg), Some(cmd)) = (CmdMsg::from_bytes(body), ports.cmds.get(&i)) {
-                        cmd.send_copy(msg).map_err(ipc("send cmd"))?;
-                        if let Some(world) = &ports.world_wake {
-                            world
-                                .notify_with_custom_event_id(EventId::new(i))
-                                .map_err(ipc("notify world"))?;
-                        }
-                    }
-                }
-                _ => {}
             }
+            deliver(
+                options,
+                &ports,
+                &admission,
+                &mut dropped,
+                topic,
+                body,
+                sender,
+            )?;
         }
-        // A remote bridge gone silent: its proxies go, and this bridge ends.
+        // A remote bridge gone silent: its proxies go, and this bridge ends if the run
+        // depended on it; one that never held an admitted node is forgotten.
         let silent: Vec<String> = heard
             .iter()
             .filter(|(_, at)| at.elapsed() > HEARTBEAT_TIMEOUT)
             .map(|(host, _)| host.clone())
             .collect();
+        let (silent, bystanders): (Vec<String>, Vec<String>) = silent
+            .into_iter()
+            .partition(|host| admission.is_member(host));
+        for host in bystanders {
+            tracing::info!(
+                host,
+                "a bridge that held none of the run's processes went silent"
+            );
+            heard.remove(&host);
+            proxies.remove(&host);
+            admission.leave(&host);
+        }
         if let Some(host) = silent.into_iter().next() {
             proxies.remove(&host);
             shared
@@ -853,7 +1028,10 @@ fn receive_loop(
             last_stats = Instant::now();
             let stats: Vec<BridgeLinkWire> = inbound
                 .iter()
-                .filter_map(|(tag, counts)| Some(counts.stats(names.get(tag)?, &options.host)))
+                .filter_map(|(tag, counts)| {
+                    let host = names.get(tag).filter(|h| admission.is_member(h))?;
+                    Some(counts.stats(host, &options.host))
+                })
                 .collect();
             {
                 let mut links = shared.links.lock().expect("not poisoned");
@@ -867,6 +1045,67 @@ fn receive_loop(
             )?;
         }
     }
+}
+
+/// Publishes a remote process's message into the local services, if it comes from the
+/// host admitted to hold that process and is well formed; else it is dropped (counted).
+fn deliver(
+    options: &BridgeOptions,
+    ports: &InPorts,
+    admission: &Admission,
+    dropped: &mut Dropped,
+    topic: &str,
+    body: &[u8],
+    sender: u64,
+) -> Result<(), BridgeError> {
+    let from_holder = |node: RunNode| {
+        admission
+            .holder(node)
+            .is_some_and(|host| host_tag(host) == sender)
+    };
+    let local_agent = |i: usize| options.agents.contains(&i);
+    let Some((i, what)) = agent_topic(topic) else {
+        return Ok(());
+    };
+    if i >= options.n {
+        dropped.refuse(topic);
+        return Ok(());
+    }
+    match what {
+        "state" if !local_agent(i) => match StateMsg::from_bytes(body).map(|m| (m.check(), m)) {
+            Some((Ok(()), msg)) if msg.id as usize == i && from_holder(RunNode::Agent(i)) => {
+                ports.state.send_copy(msg).map_err(ipc("send state"))?;
+            }
+            _ => dropped.refuse(topic),
+        },
+        "sense" if local_agent(i) && !options.world_here => {
+            let msg = SenseMsg::from_bytes(body)
+                .filter(|m| m.check().is_ok() && from_holder(RunNode::WorldSim));
+            if msg.is_none() {
+                dropped.refuse(topic);
+            }
+            if let (Some(msg), Some((sense, wake))) = (msg, ports.senses.get(&i)) {
+                sense.send_copy(msg).map_err(ipc("send sense"))?;
+                wake.notify().map_err(ipc("notify agent"))?;
+            }
+        }
+        "cmd" if !local_agent(i) && options.world_here => {
+            if !from_holder(RunNode::Agent(i)) {
+                dropped.refuse(topic);
+                return Ok(());
+            }
+            if let (Some(msg), Some(cmd)) = (CmdMsg::from_bytes(body), ports.cmds.get(&i)) {
+                cmd.send_copy(msg).map_err(ipc("send cmd"))?;
+                if let Some(world) = &ports.world_wake {
+                    world
+                        .notify_with_custom_event_id(EventId::new(i))
+                        .map_err(ipc("notify world"))?;
+                }
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 /// Holds a proxy node for every node a remote host announced (and none for a node of

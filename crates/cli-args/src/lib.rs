@@ -91,12 +91,23 @@ fn host_port(text: &str) -> Result<LiveAddr, String> {
     }
 }
 
-/// A bridge's Zenoh endpoint, `tcp/HOST:PORT` (the bridge carries Zenoh's TCP transport
-/// only), checked by clap (status 2) before anything starts.
+/// A bridge's Zenoh endpoint, `tcp/HOST:PORT` or `quic/HOST:PORT` (the transports the
+/// bridge carries; QUIC is TLS 1.3 with mutual authentication), checked by clap (status
+/// 2) before anything starts.
 pub fn zenoh_endpoint(text: &str) -> Result<String, String> {
-    let Some(address) = text.strip_prefix("tcp/") else {
+    if text.starts_with("tls/") {
         return Err(format!(
-            "{text:?}: not tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447; the bridge speaks Zenoh over TCP only)"
+            "{text:?}: use quic/… for an encrypted, authenticated link (TLS 1.3 over QUIC, with \
+             --tls); Zenoh's TLS-over-TCP link is not offered: it is unsound when both \
+             directions carry traffic (eclipse-zenoh/zenoh#2557), as a run's always do"
+        ));
+    }
+    let Some(address) = text
+        .strip_prefix("tcp/")
+        .or_else(|| text.strip_prefix("quic/"))
+    else {
+        return Err(format!(
+            "{text:?}: not tcp/HOST:PORT or quic/HOST:PORT (e.g. quic/0.0.0.0:7447; the bridge speaks Zenoh over TCP or QUIC only)"
         ));
     };
     host_port(address)

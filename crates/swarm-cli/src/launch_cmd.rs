@@ -80,6 +80,18 @@ pub struct LaunchArgs {
     /// tcp/10.0.0.1:7447).
     #[arg(long, value_name = "ENDPOINT", value_parser = cli_args::zenoh_endpoint)]
     bridge_connect: Option<String>,
+    /// Handed to the bridge as --peer: another host of the run and its share (e.g.
+    /// b=3,4,5); once per other host. Only these hosts and shares are then admitted.
+    #[arg(long, value_name = "HOST=SHARE")]
+    bridge_peer: Vec<String>,
+    /// Handed to the bridge as --tls: the directory of the run's certificates (ca.pem,
+    /// <host>.pem, <host>.key; `swarm bridge certs`); the endpoint is then quic/HOST:PORT.
+    #[arg(long, value_name = "DIR")]
+    bridge_tls: Option<PathBuf>,
+    /// Handed to the bridge as --host: this host's name among the run's bridges (default:
+    /// --domain, else the machine's host name).
+    #[arg(long, value_name = "NAME")]
+    bridge_host: Option<String>,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -238,6 +250,19 @@ fn launch(
         (None, Some(to)) => Some(("--connect", to.as_str())),
         (None, None) => None,
     };
+    if bridge_endpoint.is_none() {
+        let given = [
+            (!args.bridge_peer.is_empty(), "--bridge-peer"),
+            (args.bridge_tls.is_some(), "--bridge-tls"),
+            (args.bridge_host.is_some(), "--bridge-host"),
+        ];
+        if let Some((_, flag)) = given.iter().find(|(given, _)| *given) {
+            return Err(cli_args::BadInput(format!(
+                "{flag} is for the bridge: give --bridge-listen or --bridge-connect too"
+            ))
+            .into());
+        }
+    }
     let bridge_bin = bin_dir.join("swarm-bridge");
     if bridge_endpoint.is_some() && !bridge_bin.is_file() {
         return Err(cli_args::BadInput(format!(
@@ -337,6 +362,15 @@ fn launch(
         }
         if !has_world {
             bridge.arg("--no-world");
+        }
+        for peer in &args.bridge_peer {
+            bridge.args(["--peer", peer]);
+        }
+        if let Some(dir) = &args.bridge_tls {
+            bridge.arg("--tls").arg(dir);
+        }
+        if let Some(host) = &args.bridge_host {
+            bridge.args(["--host", host]);
         }
         die_with(&mut bridge, launcher);
         commands.push((BRIDGE_ROLE.to_owned(), bridge));
@@ -466,12 +500,28 @@ fn supervise(
     let mut stopping = false;
     let mut agent_failure: Option<u8> = None;
     let mut world_done_at: Option<Instant> = None;
+    // Without world-sim here, the bridge is the only way to it: once it failed, the
+    // agents cannot reach the run (those that had seen world-sim notice at once).
+    let mut bridge_failed_at: Option<Instant> = None;
     let mut terminated = false;
     loop {
         if processes.iter().all(|p| p.status.is_some()) {
             break;
         }
         if stop.load(Ordering::Relaxed) && !stopping {
+            stopping = true;
+            for p in processes.iter() {
+                send(p, libc::SIGTERM);
+            }
+        }
+        if let Some(at) = bridge_failed_at
+            && !stopping
+            && at.elapsed() > AGENT_GRACE
+        {
+            eprintln!(
+                "launch: the agents cannot reach world-sim without the bridge: stopping them"
+            );
+            agent_failure.get_or_insert(1);
             stopping = true;
             for p in processes.iter() {
                 send(p, libc::SIGTERM);
@@ -534,7 +584,11 @@ fn supervise(
                     }
                 } else if !stopping && !status.success() && processes[k].role == BRIDGE_ROLE {
                     // World-sim and the agents notice the remote processes gone (the
-                    // bridge's proxies) and end the run themselves, with its reason.
+                    // bridge's proxies) and end the run themselves, with its reason; agents
+                    // that never saw world-sim are stopped after a grace period.
+                    if !has_world {
+                        bridge_failed_at = Some(Instant::now());
+                    }
                     eprintln!(
                         "launch: {} (pid {}) {}",
                         processes[k].role,

@@ -95,7 +95,8 @@ enum Command {
     Batch(batch_cmd::BatchArgs),
     Generate(generate_cmd::GenerateArgs),
     Report(sim_cmd::ReportArgs),
-    Launch(launch_cmd::LaunchArgs),
+    // Boxed: its flags make it several times the size of the other commands.
+    Launch(Box<launch_cmd::LaunchArgs>),
     /// Join one host's share of a run to the other hosts' over Zenoh: runs `swarm-bridge`
     /// (built apart: `cargo build --release -p bridge`) with these arguments; `swarm bridge
     /// --help` prints its flags.
