@@ -167,7 +167,10 @@ fn serve(
             on_agent_death: if scenario::FaultScript::scripts_a_kill(scenario.faults.as_slice()) {
                 sim::OnAgentDeath::Continue
             } else {
-                args.run.on_agent_death.into()
+                match args.run.on_agent_death {
+                    cli_args::OnAgentDeathArg::Stop => sim::OnAgentDeath::Stop,
+                    cli_args::OnAgentDeathArg::Continue => sim::OnAgentDeath::Continue,
+                }
             },
             duration: scenario.duration,
             agent_hz: scenario.rates.agent_hz,

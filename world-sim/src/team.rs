@@ -6,8 +6,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use agent_pipeline::{AgentState, Measurements};
 use anyhow::{Result, anyhow, bail};
+use messages::{AgentState, Measurements};
 use rigidity::Vec3;
 use rundir::{MessageStats, percentile};
 use sim::{Exchange, Stall, Team, TeamError};

@@ -262,15 +262,6 @@ impl OnAgentDeathArg {
     }
 }
 
-impl From<OnAgentDeathArg> for sim::OnAgentDeath {
-    fn from(arg: OnAgentDeathArg) -> Self {
-        match arg {
-            OnAgentDeathArg::Stop => sim::OnAgentDeath::Stop,
-            OnAgentDeathArg::Continue => sim::OnAgentDeath::Continue,
-        }
-    }
-}
-
 impl LogLevel {
     pub fn as_str(self) -> &'static str {
         match self {
