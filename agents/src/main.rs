@@ -49,7 +49,7 @@ fn run(args: &AgentArgs) -> Result<()> {
     wire::ensure_unused(
         run.config(),
         &args.run_id,
-        Some(&format!("agent-{}", args.id)),
+        Some(&wire::NodeRole::Agent(args.id)),
     )?;
     let result = serve(args, &scenario, &run, rate_hz, &stop);
     // Its node is gone with the ports; the last process of the run out also removes the

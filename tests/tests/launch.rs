@@ -1120,7 +1120,9 @@ fn agents_never_open_the_truth_topic() {
     launch.pids();
     thread::sleep(Duration::from_millis(1500));
     let run = wire::Run::new("t-truth", 6).unwrap();
-    let inspector = run.node("inspector").unwrap();
+    let inspector = run
+        .node(&wire::NodeRole::Tool("inspector".to_owned()))
+        .unwrap();
     let truth = run.truth(&inspector).unwrap();
     let mut on_truth = Vec::new();
     use iceoryx2::prelude::*;

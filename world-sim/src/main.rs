@@ -83,7 +83,7 @@ fn run(args: &Args) -> Result<u8> {
     scenario.refuse_oracle("world-sim")?;
     let run_id = args.run.run_id.clone().unwrap_or_else(wire::default_run_id);
     let run = Run::in_domain(&run_id, args.run.domain.as_deref(), scenario.n())?;
-    wire::ensure_unused(run.config(), &run_id, Some("world-sim"))?;
+    wire::ensure_unused(run.config(), &run_id, Some(&wire::NodeRole::WorldSim))?;
     let out = args
         .run
         .out

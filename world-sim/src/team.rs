@@ -365,7 +365,7 @@ impl IpcTeam {
                 // A run across hosts: the others' processes come through a bridge.
                 let bridged = wire::list_nodes(self.run.config())?
                     .iter()
-                    .any(|n| n.alive && n.name.starts_with("bridge-"));
+                    .any(|n| n.alive && n.role().is_some_and(|r| r.is_bridge()));
                 self.shutdown(BOOT_TICK);
                 self.wait_for_agents_to_leave(Duration::from_secs(2));
                 let mut reason = format!("agents did not boot within {timeout:?}:");
@@ -423,7 +423,7 @@ impl IpcTeam {
     fn note_processes(&mut self, nodes: &[wire::NodeInfo], booting: bool) {
         for node in nodes
             .iter()
-            .filter(|n| n.alive && n.name.starts_with("bridge-"))
+            .filter(|n| n.alive && n.role().is_some_and(|r| r.is_bridge()))
         {
             if let Some(pid) = node.pid
                 && !self.bridges.iter().any(|(_, p)| *p == pid)
@@ -433,10 +433,9 @@ impl IpcTeam {
         }
         for (i, link) in self.links.iter_mut().enumerate() {
             if link.alive && (link.pid.is_none() || booting) {
-                let name = format!("agent-{i}");
                 let current = nodes
                     .iter()
-                    .find(|node| node.alive && node.name == name)
+                    .find(|node| node.alive && node.role() == Some(wire::NodeRole::Agent(i)))
                     .and_then(|n| n.pid);
                 // While booting, a process that is gone keeps its pid: it names the death.
                 link.pid = current.or(if booting { link.pid } else { None });
@@ -454,9 +453,10 @@ impl IpcTeam {
         self.note_processes(&nodes, booting);
         let mut any = false;
         for (i, link) in self.links.iter_mut().enumerate() {
-            let name = format!("agent-{i}");
             let node = nodes.iter().find(|node| {
-                node.alive && node.name == name && (link.pid.is_none() || node.pid == link.pid)
+                node.alive
+                    && node.role() == Some(wire::NodeRole::Agent(i))
+                    && (link.pid.is_none() || node.pid == link.pid)
             });
             let gone = node.is_none();
             if link.alive && (gone || link.rebooted) {

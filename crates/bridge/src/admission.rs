@@ -22,21 +22,26 @@ pub enum RunNode {
 }
 
 impl RunNode {
-    /// The iceoryx2 node name (`world-sim`, `agent-<i>`).
-    pub fn name(self) -> String {
+    /// Its iceoryx2 node.
+    pub fn role(self) -> wire::NodeRole {
         match self {
-            Self::WorldSim => "world-sim".to_owned(),
-            Self::Agent(i) => format!("agent-{i}"),
+            Self::WorldSim => wire::NodeRole::WorldSim,
+            Self::Agent(i) => wire::NodeRole::Agent(i),
         }
     }
 
-    /// The node of an iceoryx2 node name, if it is one of a team of `n`.
+    /// The iceoryx2 node name (`world-sim`, `agent-<i>`), as announced.
+    pub fn name(self) -> String {
+        self.role().to_string()
+    }
+
+    /// The process of an iceoryx2 node name, if it is one of a team of `n`.
     pub fn parse(name: &str, n: usize) -> Option<Self> {
-        if name == "world-sim" {
-            return Some(Self::WorldSim);
+        match wire::NodeRole::parse(name)? {
+            wire::NodeRole::WorldSim => Some(Self::WorldSim),
+            wire::NodeRole::Agent(i) if i < n => Some(Self::Agent(i)),
+            _ => None,
         }
-        let id: usize = name.strip_prefix("agent-")?.parse().ok()?;
-        (id < n && name == format!("agent-{id}")).then_some(Self::Agent(id))
     }
 }
 

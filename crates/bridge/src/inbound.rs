@@ -40,7 +40,7 @@ struct InPorts {
 
 fn open_in_ports(options: &BridgeOptions) -> Result<InPorts, BridgeError> {
     let run = &options.run;
-    let node = run.node(&format!("bridge-{}-in", options.host))?;
+    let node = run.node(&wire::NodeRole::BridgeIn(options.host.clone()))?;
     let local = |i: &usize| options.agents.contains(i);
     let mut senses = HashMap::new();
     let mut cmds = HashMap::new();
@@ -442,7 +442,7 @@ impl<'a> Receiver<'a> {
         for &node in admitted {
             if let std::collections::btree_map::Entry::Vacant(slot) = held.entry(node) {
                 tracing::info!(host, name = %node.name(), "remote node: holding its proxy");
-                slot.insert(self.options.run.node(&node.name())?);
+                slot.insert(self.options.run.node(&node.role())?);
             }
         }
         Ok(())

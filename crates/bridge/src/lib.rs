@@ -201,10 +201,13 @@ pub fn check_host_name(host: &str) -> Result<(), String> {
         || !host
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '.')
+        || host.ends_with(wire::BRIDGE_IN_SUFFIX)
     {
         return Err(format!(
-            "use 1 to {} characters from [A-Za-z0-9.-]",
-            wire::BRIDGE_NAME_LEN
+            "use 1 to {} characters from [A-Za-z0-9.-], not ending in {:?} (the suffix of the \
+             bridge's receiving node)",
+            wire::BRIDGE_NAME_LEN,
+            wire::BRIDGE_IN_SUFFIX
         ));
     }
     Ok(())

@@ -199,7 +199,11 @@ fn run(args: &Args) -> Result<u8> {
         tls,
     };
     bridge::check_options(&options)?;
-    wire::ensure_unused(run.config(), run_id, Some(&format!("bridge-{host}")))?;
+    wire::ensure_unused(
+        run.config(),
+        run_id,
+        Some(&wire::NodeRole::Bridge(host.clone())),
+    )?;
     let stop = cli_args::stop_flag()?;
     eprintln!(
         "swarm-bridge: run {run_id}, host {host}, agents {:?}{}, {}{}",

@@ -37,7 +37,7 @@ struct OutPorts {
 
 fn open_out_ports(options: &BridgeOptions) -> Result<OutPorts, BridgeError> {
     let run = &options.run;
-    let node = run.node(&format!("bridge-{}", options.host))?;
+    let node = run.node(&wire::NodeRole::Bridge(options.host.clone()))?;
     let local = |i: &usize| options.agents.contains(i);
     let mut senses = Vec::new();
     let mut cmds = Vec::new();

@@ -174,10 +174,10 @@ pub fn run(args: &LaunchArgs) -> Result<u8> {
         wire::ensure_unused(run.config(), &run_id, None)?;
     } else {
         if !args.no_world {
-            wire::ensure_unused(run.config(), &run_id, Some("world-sim"))?;
+            wire::ensure_unused(run.config(), &run_id, Some(&wire::NodeRole::WorldSim))?;
         }
         for i in &ids {
-            wire::ensure_unused(run.config(), &run_id, Some(&format!("agent-{i}")))?;
+            wire::ensure_unused(run.config(), &run_id, Some(&wire::NodeRole::Agent(*i)))?;
         }
     }
     // The one resolved scenario of the run: every process loads this file. A launch with

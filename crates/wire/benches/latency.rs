@@ -79,7 +79,9 @@ fn sample_state() -> AgentState {
 /// `side` 0 pings, 1 echoes.
 fn ends(path: Path, side: usize, run_id: &str) -> Ends {
     let run = Run::new(run_id, 2).unwrap();
-    let node = run.node(&format!("bench-{side}")).unwrap();
+    let node = run
+        .node(&wire::NodeRole::Tool(format!("bench-{side}")))
+        .unwrap();
     let (out, back) = (side, 1 - side);
     if path == Path::Runtime {
         let states = run.states(&node).unwrap();

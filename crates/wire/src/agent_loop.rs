@@ -90,7 +90,7 @@ impl Session<'_> {
         self.last_world_check = Instant::now();
         let alive = crate::run::list_nodes(self.config)?
             .iter()
-            .any(|n| n.alive && n.name == "world-sim");
+            .any(|n| n.alive && n.role() == Some(crate::NodeRole::WorldSim));
         if alive {
             self.world_seen = true;
             Ok(())

@@ -12,9 +12,11 @@
 mod agent_loop;
 mod messages;
 mod ports;
+mod role;
 mod run;
 
 pub use agent_loop::{AgentExit, AgentRun, serve};
 pub use messages::*;
 pub use ports::{AgentLinkPorts, AgentPorts, WorldPorts};
+pub use role::{BRIDGE_IN_SUFFIX, NodeRole};
 pub use run::*;

@@ -34,7 +34,7 @@ pub struct WorldPorts {
 
 impl WorldPorts {
     pub fn open(run: &Run, n: usize) -> Result<Self, WireError> {
-        let node = run.node("world-sim")?;
+        let node = run.node(&crate::NodeRole::WorldSim)?;
         let mut agents = Vec::with_capacity(n);
         for i in 0..n {
             agents.push(AgentLinkPorts {
@@ -104,7 +104,7 @@ pub struct AgentPorts {
 
 impl AgentPorts {
     pub fn open(run: &Run, id: usize, n: usize) -> Result<Self, WireError> {
-        let node = run.node(&format!("agent-{id}"))?;
+        let node = run.node(&crate::NodeRole::Agent(id))?;
         let sense = run
             .sense(&node, id)?
             .subscriber_builder()

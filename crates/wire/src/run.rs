@@ -188,8 +188,9 @@ impl Run {
 
     /// A node of this run. Signal handling is left to the process (it flushes its logs).
     /// Then no file of the run is writable by other users ([`restrict_run_files`]).
-    pub fn node(&self, name: &str) -> Result<Node<Ipc>, WireError> {
-        let node_name = NodeName::new(name).map_err(ipc(format!("node name {name}")))?;
+    pub fn node(&self, role: &crate::NodeRole) -> Result<Node<Ipc>, WireError> {
+        let name = role.to_string();
+        let node_name = NodeName::new(&name).map_err(ipc(format!("node name {name}")))?;
         let node = NodeBuilder::new()
             .config(&self.config)
             .name(&node_name)
@@ -328,18 +329,30 @@ impl Run {
 /// A node seen in a run: its name, process, and whether its process is alive.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NodeInfo {
+    /// The node's name as iceoryx2 holds it.
     pub name: String,
     pub pid: Option<i32>,
     pub alive: bool,
 }
 
+impl NodeInfo {
+    /// What holds the node, if it is a process of a run.
+    pub fn role(&self) -> Option<crate::NodeRole> {
+        crate::NodeRole::parse(&self.name)
+    }
+}
+
 /// Refuses when a live process already holds `node` in the run of `config` (`None`:
 /// any node at all), naming it: a second world-sim or a second agent with the same id
 /// would otherwise join (and corrupt) a running run.
-pub fn ensure_unused(config: &Config, run: &str, node: Option<&str>) -> Result<(), WireError> {
+pub fn ensure_unused(
+    config: &Config,
+    run: &str,
+    node: Option<&crate::NodeRole>,
+) -> Result<(), WireError> {
     let taken = list_nodes(config)?
         .into_iter()
-        .find(|n| n.alive && node.is_none_or(|name| n.name == name));
+        .find(|n| n.alive && node.is_none_or(|role| n.role().as_ref() == Some(role)));
     match taken {
         Some(n) => Err(WireError::InUse {
             run: run.to_owned(),

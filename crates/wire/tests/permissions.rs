@@ -12,7 +12,9 @@ fn unique_id(tag: &str) -> String {
 #[test]
 fn no_file_of_a_run_is_writable_by_other_users() {
     let run = Run::new(&unique_id("a"), 2).expect("a run");
-    let node = run.node("probe").expect("a node");
+    let node = run
+        .node(&wire::NodeRole::Tool("probe".to_owned()))
+        .expect("a node");
     let files = wire::leftover_files(run.config(), &run.prefix());
     assert!(
         files
