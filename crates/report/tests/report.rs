@@ -331,7 +331,7 @@ fn report_html_is_one_self_contained_page_with_every_figure() {
     let data = report::RunData::load(dir.path()).unwrap();
     let crashed = rundir::Summary {
         collisions: 2,
-        failures: vec!["collision".to_owned()],
+        failures: vec![rundir::Failure::Collision],
         ..live
     };
     report::write_html(dir.path(), &data, &crashed).unwrap();

@@ -18,8 +18,8 @@ pub use mcap_log::{ChannelSchema, LiveSink, MCAP_CHANNELS, SCENE_TOPIC, channel_
 pub use meta::{ExitReason, Meta, default_run_dir, utc_iso, utc_stamp};
 pub use recorder::Recorder;
 pub use summary::{
-    BridgeLinkStats, ESTIMATE_DIVERGED_REL, EXIT_RUN_UNSOUND, MessageStats, RunCounts, Summary,
-    mean, percentile,
+    BridgeLinkStats, ESTIMATE_DIVERGED_REL, EXIT_RUN_UNSOUND, Failure, MessageStats, RunCounts,
+    Summary, join_failures, mean, percentile,
 };
 
 #[derive(Debug, thiserror::Error)]

@@ -106,7 +106,7 @@ pub struct Summary {
     /// [`ESTIMATE_DIVERGED_REL`] or a non-finite estimator figure). Empty for a sound run;
     /// `swarm sim`, `swarm report` and world-sim then exit with status 5.
     #[serde(default)]
-    pub failures: Vec<String>,
+    pub failures: Vec<Failure>,
     /// Every stretch of the run with true λ7 ≤ λmin: when it began and ended, and whether
     /// it began within [`RECOVERY_ONSET_S`] of a change
     /// of the live team (an agent died, rejoined, stalled or resumed) and ended within
@@ -174,9 +174,47 @@ pub const ESTIMATE_DIVERGED_REL: f64 = 10.0;
 /// The exit status of a run whose summary records a failure (`Summary::failures`).
 pub const EXIT_RUN_UNSOUND: u8 = 5;
 
+/// What went wrong in a run that ran to its end (`summary.json`'s `failures`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Failure {
+    /// True λ7 ≤ λmin at a logged instant, not a bounded recovery after a team change.
+    RigidityLost,
+    /// Two robots, or a robot and an obstacle, closer than the collision distance.
+    Collision,
+    /// e_λ rel p95 above [`ESTIMATE_DIVERGED_REL`], or a non-finite estimator figure.
+    EstimateDiverged,
+}
+
+impl Failure {
+    /// Its name in `summary.json`, the batch tables and the CSVs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::RigidityLost => "rigidity_lost",
+            Self::Collision => "collision",
+            Self::EstimateDiverged => "estimate_diverged",
+        }
+    }
+}
+
+/// Failures' names joined by `separator` (the tables' cells).
+pub fn join_failures(failures: &[Failure], separator: &str) -> String {
+    failures
+        .iter()
+        .map(|f| f.as_str())
+        .collect::<Vec<_>>()
+        .join(separator)
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 impl Summary {
     /// The failures of a run with these figures (see [`Summary::failures`]).
-    fn failures_of(&self) -> Vec<String> {
+    fn failures_of(&self) -> Vec<Failure> {
         let mut failures = Vec::new();
         let recovered = self
             .recoveries
@@ -185,15 +223,15 @@ impl Summary {
             .count();
         let dips = self.recoveries.len();
         if self.lambda7_below_min_fraction > 0.0 && (dips == 0 || recovered < dips) {
-            failures.push("rigidity_lost".to_owned());
+            failures.push(Failure::RigidityLost);
         }
         if self.collisions > 0 {
-            failures.push("collision".to_owned());
+            failures.push(Failure::Collision);
         }
         // NaN means no instant after the warm-up (a short run); infinity a blown estimate.
         let blown = |x: f64| x.is_infinite() || x > ESTIMATE_DIVERGED_REL;
         if blown(self.e_lambda_rel_p95) || self.position_error_max.is_infinite() {
-            failures.push("estimate_diverged".to_owned());
+            failures.push(Failure::EstimateDiverged);
         }
         failures
     }
@@ -206,8 +244,8 @@ impl Summary {
         let parts: Vec<String> = self
             .failures
             .iter()
-            .map(|f| match f.as_str() {
-                "rigidity_lost" => format!(
+            .map(|f| match f {
+                Failure::RigidityLost => format!(
                     "RIGIDITY LOST: true lambda7 min {:.3} <= lambda_min {} for {:.1}% of the run{}",
                     self.lambda7_min,
                     self.lambda_min,
@@ -220,15 +258,14 @@ impl Summary {
                             r.start_s, r.length_s
                         ))
                 ),
-                "collision" => format!(
+                Failure::Collision => format!(
                     "COLLISION: {} (min pair distance {:.3} m)",
                     self.collisions, self.min_pair_distance
                 ),
-                "estimate_diverged" => format!(
+                Failure::EstimateDiverged => format!(
                     "ESTIMATE DIVERGED: e_lambda rel p95 {:.3e} (limit {ESTIMATE_DIVERGED_REL})",
                     self.e_lambda_rel_p95
                 ),
-                other => other.to_uppercase(),
             })
             .collect();
         Some(format!("{}: {}", self.scenario, parts.join("; ")))
@@ -538,7 +575,7 @@ mod tests {
             ..sound()
         };
         lost.failures = lost.failures_of();
-        assert_eq!(lost.failures, ["rigidity_lost"]);
+        assert_eq!(lost.failures, [Failure::RigidityLost]);
         let line = lost.failure_line().unwrap();
         assert!(line.contains("from t = 30.00 s for 1.00 s"), "{line}");
     }
@@ -568,13 +605,13 @@ mod tests {
             lambda7_below_min_fraction: 0.05,
             ..sound()
         };
-        assert_eq!(lost.failures_of(), ["rigidity_lost"]);
+        assert_eq!(lost.failures_of(), [Failure::RigidityLost]);
         let collided = Summary {
             collisions: 2,
             min_pair_distance: 0.3,
             ..sound()
         };
-        assert_eq!(collided.failures_of(), ["collision"]);
+        assert_eq!(collided.failures_of(), [Failure::Collision]);
         for (rel, pos) in [
             (1.1e13, 0.05),
             (f64::INFINITY, 0.05),
@@ -586,13 +623,17 @@ mod tests {
                 position_error_max: pos,
                 ..sound()
             };
-            assert_eq!(blown.failures_of(), ["estimate_diverged"], "{rel} {pos}");
+            assert_eq!(
+                blown.failures_of(),
+                [Failure::EstimateDiverged],
+                "{rel} {pos}"
+            );
         }
         let all = Summary {
             failures: vec![
-                "rigidity_lost".into(),
-                "collision".into(),
-                "estimate_diverged".into(),
+                Failure::RigidityLost,
+                Failure::Collision,
+                Failure::EstimateDiverged,
             ],
             collisions: 1,
             ..lost

@@ -578,7 +578,7 @@ fn a_scripted_dropped_link_is_survived() {
     let s = run_scenario(&scenario, dir.path(), false);
     assert!(s.completed, "{}", s.exit_reason);
     assert_eq!(s.collisions, 0);
-    assert!(!s.failures.contains(&"estimate_diverged".to_owned()));
+    assert!(!s.failures.contains(&rundir::Failure::EstimateDiverged));
     assert_eq!(event_times(dir.path(), "fault on", "0"), [5.0]);
     assert_eq!(event_times(dir.path(), "fault off", "0"), [7.0]);
     assert!(event_times(dir.path(), "edge lost", "1-3").is_empty());

@@ -94,7 +94,7 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
 struct Row {
     seed: u64,
     status: &'static str,
-    failures: Vec<String>,
+    failures: Vec<rundir::Failure>,
     /// Numeric figures of its summary (none for an error).
     figures: Map<String, Value>,
     error: Option<String>,
@@ -389,7 +389,7 @@ fn write_row(writer: &Mutex<csv::Writer<std::fs::File>>, keys: &[String], row: &
     let mut record = vec![
         row.seed.to_string(),
         row.status.to_owned(),
-        row.failures.join(";"),
+        rundir::join_failures(&row.failures, ";"),
     ];
     record.extend(keys.iter().map(|k| match row.figures.get(k) {
         Some(Value::Number(n)) => n.to_string(),
@@ -422,7 +422,7 @@ fn describe(row: &Row) -> String {
             if row.failures.is_empty() {
                 String::new()
             } else {
-                format!(" [{}]", row.failures.join(", "))
+                format!(" [{}]", rundir::join_failures(&row.failures, ", "))
             },
             figure("lambda7_min"),
             100.0 * figure("e_lambda_rel_mean"),
@@ -443,8 +443,8 @@ fn aggregate(scenario: &str, seeds: &[u64], rows: &[Row], keys: &[String]) -> Va
     let mut by_kind = Map::new();
     for r in rows {
         for f in &r.failures {
-            let n = by_kind.get(f).and_then(Value::as_u64).unwrap_or(0);
-            by_kind.insert(f.clone(), json!(n + 1));
+            let n = by_kind.get(f.as_str()).and_then(Value::as_u64).unwrap_or(0);
+            by_kind.insert(f.as_str().to_owned(), json!(n + 1));
         }
     }
     let mut figures = Map::new();

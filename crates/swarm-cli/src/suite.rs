@@ -34,7 +34,7 @@ pub struct SuiteRow {
     pub seed: u64,
     /// sound, unsound, diverged, stopped, error or not_started.
     pub status: &'static str,
-    pub failures: Vec<String>,
+    pub failures: Vec<rundir::Failure>,
     pub lambda7_min: f64,
     pub lambda_min: f64,
     pub lambda7_min_over_min: f64,
@@ -299,7 +299,7 @@ fn write_csv_row(writer: &Mutex<csv::Writer<std::fs::File>>, r: &SuiteRow) -> Re
         opt(&r.motion),
         r.seed.to_string(),
         r.status.to_owned(),
-        r.failures.join(";"),
+        rundir::join_failures(&r.failures, ";"),
         f(r.lambda7_min),
         f(r.lambda_min),
         f(r.lambda7_min_over_min),
@@ -329,7 +329,7 @@ fn describe(r: &SuiteRow) -> String {
             if r.failures.is_empty() {
                 String::new()
             } else {
-                format!(" [{}]", r.failures.join(", "))
+                format!(" [{}]", rundir::join_failures(&r.failures, ", "))
             },
             r.lambda7_min_over_min,
             r.oscillation_median,
@@ -429,7 +429,7 @@ fn html(s: &SuiteSummary) -> String {
             escape(r.room.as_deref().unwrap_or("")),
             escape(r.motion.as_deref().unwrap_or("")),
             r.status,
-            escape(&r.failures.join(", ")),
+            escape(&rundir::join_failures(&r.failures, ", ")),
             num(r.lambda7_min_over_min, 3),
             num(r.oscillation_median, 4),
             num(100.0 * r.e_lambda_rel_mean, 2),
