@@ -1,1 +1,295 @@
-//! Integration tests live in `tests/`; see the crate description.
+//! The harness of the multi-process tests (`tests/`): `scripts/launch.sh` as a user runs
+//! it, the in-process run to compare with, and helpers that find processes by the PIDs
+//! the launcher prints, never by name. Tests run one at a time ([`serial`]: they share
+//! the machine's two cores) and every wait has a timeout.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::thread;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+static BUILT: OnceLock<()> = OnceLock::new();
+
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_owned()
+}
+
+pub fn config() -> PathBuf {
+    root().join("configs/paper-six-quadrotors.toml")
+}
+
+/// One test at a time; the release binaries built once.
+pub fn serial() -> MutexGuard<'static, ()> {
+    let guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    BUILT.get_or_init(|| {
+        let mut child = Command::new(env!("CARGO"))
+            .args([
+                "build",
+                "--release",
+                "--quiet",
+                "-p",
+                "swarm-cli",
+                "-p",
+                "custom-agent",
+                "-p",
+                "agents",
+                "-p",
+                "world-sim",
+                "-p",
+                "bridge",
+            ])
+            .current_dir(root())
+            .spawn()
+            .expect("cargo build");
+        let status =
+            wait_child(&mut child, Duration::from_secs(1800)).expect("release build within 30 min");
+        assert!(status.success(), "release build failed");
+    });
+    guard
+}
+
+pub fn wait_child(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if let Some(status) = child.try_wait().unwrap() {
+            return Some(status);
+        }
+        thread::sleep(Duration::from_millis(20));
+    }
+    None
+}
+
+pub struct Launch {
+    pub child: Child,
+    lines: Arc<Mutex<Vec<(Instant, String)>>>,
+    pub run_id: String,
+    pub out: PathBuf,
+}
+
+impl Launch {
+    pub fn start(run_id: &str, out: &Path, flags: &[&str]) -> Self {
+        Self::start_config(&config(), run_id, out, flags)
+    }
+
+    pub fn start_config(config: &Path, run_id: &str, out: &Path, flags: &[&str]) -> Self {
+        let mut args = vec!["--run-id", run_id, "--out", out.to_str().unwrap()];
+        args.extend(flags);
+        Self::spawn(config, run_id, out, &args)
+    }
+
+    /// A launch of agents only (`--no-world`), joining the run `run_id`; `out` is the
+    /// other launcher's run directory.
+    pub fn start_agents_only(run_id: &str, out: &Path, flags: &[&str]) -> Self {
+        let mut args = vec!["--run-id", run_id, "--no-world"];
+        args.extend(flags);
+        Self::spawn(&config(), run_id, out, &args)
+    }
+
+    pub fn spawn(config: &Path, run_id: &str, out: &Path, args: &[&str]) -> Self {
+        let mut child = Command::new("bash")
+            .arg(root().join("scripts/launch.sh"))
+            .arg(config)
+            .args(args)
+            .env("RIGIDSWARM_NO_BUILD", "1")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn launch.sh");
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        for stream in [
+            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+            Box::new(child.stderr.take().unwrap()),
+        ] {
+            let lines = lines.clone();
+            thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    lines.lock().unwrap().push((Instant::now(), line));
+                }
+            });
+        }
+        Self {
+            child,
+            lines,
+            run_id: run_id.to_owned(),
+            out: out.to_owned(),
+        }
+    }
+
+    /// When a line containing `needle` appeared, waiting up to `timeout`.
+    pub fn wait_line(&self, needle: &str, timeout: Duration) -> Option<Instant> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some((t, _)) = self
+                .lines
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|(_, l)| l.contains(needle))
+            {
+                return Some(*t);
+            }
+            if Instant::now() > deadline {
+                return None;
+            }
+            thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    pub fn output(&self) -> String {
+        self.lines
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|(_, l)| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    /// world-sim's and the agents' PIDs, from the launcher's "run … (pid …)" line.
+    pub fn pids(&self) -> (i32, Vec<i32>) {
+        self.wait_line("agents (pids", Duration::from_secs(60))
+            .expect("launcher started the processes");
+        let text = self.output();
+        let line = text.lines().find(|l| l.contains("agents (pids")).unwrap();
+        let ws = line
+            .split("(pid ")
+            .nth(1)
+            .unwrap()
+            .split(')')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let agents = line
+            .split("(pids ")
+            .nth(1)
+            .unwrap()
+            .split(')')
+            .next()
+            .unwrap()
+            .split_whitespace()
+            .map(|p| p.parse().unwrap())
+            .collect();
+        (ws, agents)
+    }
+
+    pub fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        match wait_child(&mut self.child, timeout) {
+            Some(status) => status,
+            None => {
+                let _ = self.child.kill();
+                panic!("launch did not end within {timeout:?}:\n{}", self.output());
+            }
+        }
+    }
+
+    pub fn summary(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.out.join("summary.json"))
+            .unwrap_or_else(|e| panic!("summary.json: {e}\n{}", self.output()));
+        serde_json::from_str(&text).unwrap()
+    }
+
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let run = wire::Run::new(&self.run_id, 0).unwrap();
+        wire::leftover_files(run.config(), &run.prefix())
+    }
+
+    /// The bridge's PID, from the launcher's "swarm-bridge (pid …)" line.
+    pub fn bridge_pid(&self) -> i32 {
+        self.wait_line("swarm-bridge (pid", Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("no bridge started:\n{}", self.output()));
+        let text = self.output();
+        let line = text
+            .lines()
+            .find(|l| l.contains("swarm-bridge (pid"))
+            .unwrap();
+        line.split("(pid ")
+            .nth(1)
+            .unwrap()
+            .split(')')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    }
+}
+
+/// The default scenario with `overrides`, in one process (`swarm sim`'s run), into `out`.
+pub fn run_in_process(overrides: &[&str], out: &Path) -> rundir::Summary {
+    run_config_in_process(&config(), overrides, out)
+}
+
+pub fn run_config_in_process(config: &Path, overrides: &[&str], out: &Path) -> rundir::Summary {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let (scenario, _) = sim::load_checked(config, &overrides).unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    sim::run(
+        &scenario,
+        &sim::RunOptions {
+            out_dir: out,
+            progress: false,
+            stop: &stop,
+            live: None,
+            pace: None,
+        },
+    )
+    .unwrap()
+}
+
+/// The files are byte for byte the same in the multi-process and the in-process run.
+pub fn assert_same_files(multi: &Path, single: &Path, files: &[&str], case: &str) {
+    for file in files {
+        let (a, b) = (
+            std::fs::read(multi.join(file)).unwrap(),
+            std::fs::read(single.join(file)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{case}: {file} differs between the multi-process and the in-process run"
+        );
+    }
+}
+
+/// `robot`'s reference x in `truth.csv` at the logged instants strictly inside (from, to).
+pub fn reference_x(out: &Path, robot: usize, from: f64, to: f64) -> Vec<f64> {
+    let truth = std::fs::read_to_string(out.join("truth.csv")).unwrap();
+    let header: Vec<&str> = truth.lines().next().unwrap().split(',').collect();
+    let name = format!("robot{robot}_ref_x_m");
+    let col = header.iter().position(|h| *h == name).unwrap();
+    truth
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| {
+            let t: f64 = r[0].parse().unwrap();
+            t > from && t < to
+        })
+        .map(|r| r[col].parse().unwrap())
+        .collect()
+}
+
+pub fn alive(pid: i32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.contains(") Z "))
+}
+
+pub fn signal(pid: i32, sig: &str) {
+    let status = Command::new("kill")
+        .args([sig, &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success(), "kill {sig} {pid}");
+}
+
+pub fn exe_name(pid: i32) -> String {
+    std::fs::read_to_string(format!("/proc/{pid}/comm"))
+        .unwrap_or_default()
+        .trim()
+        .to_owned()
+}
