@@ -31,6 +31,7 @@ pub fn recompute_summary(data: &RunData) -> Result<Summary, ReportError> {
     let duration_s = live.map_or(t.last().copied().unwrap_or(0.0) + log_dt, |l| l.duration_s);
     Ok(Summary::assemble(
         s,
+        live.map_or(rundir::RunEnd::Unknown, |l| l.exit),
         live.map_or_else(
             || {
                 format!(

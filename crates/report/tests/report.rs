@@ -368,6 +368,7 @@ fn report_refuses_truncated_and_empty_directories_naming_the_file() {
     std::fs::write(&truth, &text[..text.len() / 2]).unwrap();
     let summary = report::report(dir.path()).unwrap();
     assert!(!summary.completed && summary.exit_reason.contains("without a summary"));
+    assert_eq!(summary.exit, rundir::RunEnd::Unknown);
     let whole_rows = text[..text.len() / 2].matches('\n').count() - 1;
     let expected = whole_rows as f64 / 50.0;
     assert!(

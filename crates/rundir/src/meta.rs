@@ -49,7 +49,33 @@ pub enum ExitReason {
     },
 }
 
+/// How a run ended, as a kind (`summary.json`'s `exit`); `exit_reason` says it in words.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunEnd {
+    Completed,
+    Stopped,
+    Diverged,
+    AgentDied,
+    AgentStalled,
+    /// Not known: a run that ended without writing its summary (killed), rebuilt from its
+    /// files, or a summary that does not say.
+    #[default]
+    Unknown,
+}
+
 impl ExitReason {
+    /// Its kind.
+    pub fn end(&self) -> RunEnd {
+        match self {
+            Self::Completed => RunEnd::Completed,
+            Self::Stopped => RunEnd::Stopped,
+            Self::Diverged(_) => RunEnd::Diverged,
+            Self::AgentDied { .. } => RunEnd::AgentDied,
+            Self::AgentStalled { .. } => RunEnd::AgentStalled,
+        }
+    }
+
     pub fn describe(&self) -> String {
         match self {
             Self::Completed => "completed".to_owned(),

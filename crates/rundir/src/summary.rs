@@ -14,6 +14,9 @@ pub struct Summary {
     pub completed: bool,
     /// `completed`, `stopped` (Ctrl-C) or `diverged at t = … s`.
     pub exit_reason: String,
+    /// How the run ended, as a kind (`exit_reason` in words).
+    #[serde(default)]
+    pub exit: crate::RunEnd,
     #[serde(deserialize_with = "nan_if_null")]
     pub lambda_min: f64,
     /// Smallest true λ7 at the logged instants.
@@ -413,6 +416,7 @@ impl Summary {
     ) -> Self {
         Self::assemble(
             scenario,
+            exit.end(),
             exit.describe(),
             *exit == ExitReason::Completed,
             figures,
@@ -428,6 +432,7 @@ impl Summary {
     #[allow(clippy::too_many_arguments)]
     pub fn assemble(
         scenario: &scenario::Scenario,
+        exit: crate::RunEnd,
         exit_reason: String,
         completed: bool,
         f: AccumulatedFigures,
@@ -445,6 +450,7 @@ impl Summary {
             estimator: scenario.estimator.mode.as_str().to_owned(),
             completed,
             exit_reason,
+            exit,
             lambda_min: scenario.potential.lambda_min,
             lambda7_min: f.lambda7_min,
             lambda7_below_min_fraction: f.lambda7_below_min_fraction,
@@ -509,6 +515,7 @@ mod tests {
             estimator: "projected".into(),
             completed: true,
             exit_reason: "completed".into(),
+            exit: crate::RunEnd::Completed,
             lambda_min: 7.5,
             lambda7_min: 8.0,
             lambda7_below_min_fraction: 0.0,

@@ -380,6 +380,7 @@ fn a_stopped_run_still_writes_every_file() {
     let s = run_scenario(&scenario, dir.path(), true);
     assert!(!s.completed);
     assert_eq!(s.exit_reason, "stopped");
+    assert_eq!(s.exit, rundir::RunEnd::Stopped);
     let summary: Summary =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
             .unwrap();

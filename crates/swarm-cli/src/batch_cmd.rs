@@ -287,6 +287,7 @@ pub(crate) fn claim_batch_dir(dir: &Path, force: bool) -> Result<()> {
 fn figure_keys(scenario: &scenario::Scenario) -> Vec<String> {
     let probe = rundir::Summary::assemble(
         scenario,
+        rundir::RunEnd::Unknown,
         String::new(),
         false,
         rundir::metrics::Accumulator::new(1.0, 1.0, 1.0).finish(),
@@ -361,7 +362,7 @@ fn run_one(
 
 /// How a run that wrote its summary ended: sound, unsound, diverged or stopped.
 pub(crate) fn status_of(summary: &rundir::Summary) -> &'static str {
-    if summary.exit_reason.starts_with("diverged") {
+    if summary.exit == rundir::RunEnd::Diverged {
         "diverged"
     } else if !summary.completed {
         "stopped"
