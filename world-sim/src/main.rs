@@ -154,7 +154,11 @@ fn serve(
     }
     let world_kill_at = scenario::FaultScript::world_kill_at(scenario.faults.as_slice());
     let started = Instant::now();
-    let mut recorder = Recorder::create(&scenario, &out, mode.as_str(), Some(run_id), live)?;
+    let run_mode = match mode {
+        wire::Mode::Lockstep => rundir::RunMode::Lockstep,
+        wire::Mode::Realtime => rundir::RunMode::Realtime,
+    };
+    let mut recorder = Recorder::create(&scenario, &out, run_mode, Some(run_id), live)?;
     let mut world = World::new(&scenario);
     let outcome = sim::drive(
         &mut world,

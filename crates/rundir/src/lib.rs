@@ -15,7 +15,7 @@ mod table;
 use std::path::{Path, PathBuf};
 
 pub use mcap_log::{ChannelSchema, LiveSink, MCAP_CHANNELS, SCENE_TOPIC, channel_schemas};
-pub use meta::{ExitReason, Meta, RunEnd, default_run_dir, utc_iso, utc_stamp};
+pub use meta::{ExitReason, Meta, RunEnd, RunMode, default_run_dir, utc_iso, utc_stamp};
 pub use recorder::Recorder;
 pub use summary::{
     BridgeLinkStats, ESTIMATE_DIVERGED_REL, EXIT_RUN_UNSOUND, Failure, MessageStats, RunCounts,

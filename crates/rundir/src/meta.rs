@@ -11,8 +11,7 @@ pub struct Meta {
     pub git_commit: Option<&'static str>,
     pub scenario: String,
     pub seed: u64,
-    /// `in-process`, `lockstep` or `realtime`.
-    pub mode: String,
+    pub mode: RunMode,
     pub run_id: Option<String>,
     /// Hash of the resolved `config.toml` every process of the run loaded.
     pub config_hash: String,
@@ -47,6 +46,18 @@ pub enum ExitReason {
         time: f64,
         waited_s: f64,
     },
+}
+
+/// How a run was run (`meta.json`'s `mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunMode {
+    /// `swarm sim`: the whole team in one process.
+    InProcess,
+    /// `swarm launch`: one process per agent, world-sim waiting for every command.
+    Lockstep,
+    /// `swarm launch --mode realtime`: one process per agent, on the wall clock.
+    Realtime,
 }
 
 /// How a run ended, as a kind (`summary.json`'s `exit`); `exit_reason` says it in words.

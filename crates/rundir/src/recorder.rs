@@ -431,12 +431,12 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates the run directory's files. `mode`: `in-process`, `lockstep` or `realtime`.
+    /// Creates the run directory's files.
     /// `live`: where every message of `run.mcap` is mirrored as it is written (`--live`).
     pub fn create(
         scenario: &Scenario,
         dir: &Path,
-        mode: &str,
+        mode: crate::RunMode,
         run_id: Option<&str>,
         live: Option<Arc<dyn LiveSink>>,
     ) -> Result<Self, RunDirError> {
@@ -457,7 +457,7 @@ impl Recorder {
             git_commit: option_env!("RIGIDSWARM_GIT_COMMIT"),
             scenario: scenario.name.clone(),
             seed: scenario.seed,
-            mode: mode.to_owned(),
+            mode,
             run_id: run_id.map(str::to_owned),
             config_hash: format!("{:016x}", scenario.config_hash()),
             host: meta::host_name(),

@@ -106,7 +106,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimErro
     let mut recorder = Recorder::create(
         scenario,
         options.out_dir,
-        "in-process",
+        rundir::RunMode::InProcess,
         None,
         options.live.clone(),
     )?;
