@@ -416,18 +416,59 @@ fn shown_robots(candidates: &[usize], data: &RunData) -> Vec<usize> {
 }
 
 /// Draws every figure of [`FIGURES`] into `dir`.
+/// What every figure reads: the run's data and the figures of every logged row.
+struct Frame<'a> {
+    data: &'a RunData,
+    n: usize,
+    scenario: &'a scenario::Scenario,
+    t: Vec<f64>,
+    special: usize,
+    instants: Vec<(
+        crate::data::InstantInputOwned,
+        rundir::metrics::InstantFigures,
+    )>,
+}
+
+/// A column of a table, owned.
+fn col(table: &crate::Table, name: &str) -> Result<Vec<f64>, ReportError> {
+    table.col(name).map(|c| c.to_vec())
+}
+
+/// Draws every figure of [`FIGURES`] into `dir`.
 pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
-    let n = data.n();
-    let s = &data.scenario;
-    let t = data.rigidity.time().to_vec();
-    let col = |table: &crate::Table, name: &str| table.col(name).map(|c| c.to_vec());
-    let special = s.agents.special;
+    let frame = Frame {
+        data,
+        n: data.n(),
+        scenario: &data.scenario,
+        t: data.rigidity.time().to_vec(),
+        special: data.scenario.agents.special,
+        // Every row's figures once, with the recorder's formulas (linear in rows).
+        instants: data.instants()?,
+    };
+    for draw in [
+        fig7_position_error,
+        fig8_lambda7,
+        fig9_weights,
+        fig10_edges,
+        fig11_positions,
+        fig12_tracking_error,
+        trajectories_top,
+        lambda_gap,
+    ] {
+        draw(&frame, dir)?;
+    }
+    Ok(())
+}
 
-    // Every row's figures once, with the recorder's formulas (linear in rows).
-    let instants = data.instants()?;
-
-    // Fig. 7: ‖(p̂_i − p̂_c) − (p_i − p_c)‖ per agent with its mean (dashed); a larger
-    // team gets the team's mean and max first, then a few agents.
+/// Fig. 7: ‖(p̂_i − p̂_c) − (p_i − p_c)‖ per agent with its mean (dashed); a larger
+/// team gets the team's mean and max first, then a few agents.
+fn fig7_position_error(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let n = frame.n;
+    let s = frame.scenario;
+    let t = frame.t.clone();
+    let special = frame.special;
+    let instants = &frame.instants;
     let mut panels = Vec::new();
     let others: Vec<usize> = (0..n).filter(|&i| i != special).collect();
     let shown = shown_robots(&others, data);
@@ -505,8 +546,15 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         size: (1500, 80 + 240 * rows.max(3) as u32),
     }
     .save(dir, "fig7_position_error")?;
+    Ok(())
+}
 
-    // Fig. 8: λ7, every λ̂7_i, λmin; and e_λ(t) (eq. 35).
+/// Fig. 8: λ7, every λ̂7_i, λmin; and e_λ(t) (eq. 35).
+fn fig8_lambda7(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let n = frame.n;
+    let s = frame.scenario;
+    let t = frame.t.clone();
     let lambda7 = col(&data.rigidity, "lambda7")?;
     let mut lines: Vec<Series> = (0..n)
         .map(|i| {
@@ -570,8 +618,14 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         size: (1400, 1000),
     }
     .save(dir, "fig8_lambda7")?;
+    Ok(())
+}
 
-    // Fig. 9: every pair's W_uv(t): small multiples, or a heat map for a larger team.
+/// Fig. 9: every pair's W_uv(t): small multiples, or a heat map for a larger team.
+fn fig9_weights(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let n = frame.n;
+    let t = frame.t.clone();
     let sensed = data.weights.series(t.len());
     let all_pairs = rigidity::complete_graph(n);
     if all_pairs.len() <= MAX_WEIGHT_PANELS {
@@ -619,8 +673,13 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         )
         .save(dir, "fig9_weights")?;
     }
+    Ok(())
+}
 
-    // Fig. 10: edge count.
+/// Fig. 10: edge count.
+fn fig10_edges(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let t = frame.t.clone();
     let edges = col(&data.rigidity, "edges")?;
     Figure {
         title: "Fig. 10 — number of edges (non-zero weights)".to_owned(),
@@ -636,8 +695,14 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         size: (1200, 500),
     }
     .save(dir, "fig10_edges")?;
+    Ok(())
+}
 
-    // Fig. 11: reference point (solid) vs real quadrotor (dashed), x/y/z per robot.
+/// Fig. 11: reference point (solid) vs real quadrotor (dashed), x/y/z per robot.
+fn fig11_positions(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let n = frame.n;
+    let t = frame.t.clone();
     let mut panels = Vec::new();
     let everyone: Vec<usize> = (0..n).collect();
     let shown = shown_robots(&everyone, data);
@@ -686,8 +751,13 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         size: (1600, 90 + 270 * rows.max(3) as u32),
     }
     .save(dir, "fig11_positions")?;
+    Ok(())
+}
 
-    // Fig. 12: tracking error, eq. 36.
+/// Fig. 12: tracking error, eq. 36.
+fn fig12_tracking_error(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let t = frame.t.clone();
+    let instants = &frame.instants;
     let e_track: Vec<f64> = instants.iter().map(|(_, f)| f.tracking_error).collect();
     Figure {
         title: "Fig. 12 — tracking error e_track = mean_i ‖p_i − p_i,real‖ (eq. 36)".to_owned(),
@@ -703,8 +773,14 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         size: (1200, 500),
     }
     .save(dir, "fig12_tracking_error")?;
+    Ok(())
+}
 
-    // Top view: obstacles and every robot's path (start: dot).
+/// Top view: obstacles and every robot's path (start: dot).
+fn trajectories_top(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let n = frame.n;
+    let s = frame.scenario;
     let mut panel = Panel::new("top view", "x [m]", "y [m]", Vec::new());
     panel.equal_aspect = true;
     for i in 0..n {
@@ -765,8 +841,13 @@ pub fn draw_all(data: &RunData, dir: &Path) -> Result<(), ReportError> {
         size: (1600, 1000),
     }
     .save(dir, "trajectories_top")?;
+    Ok(())
+}
 
-    // λ8 − λ7.
+/// λ8 − λ7.
+fn lambda_gap(frame: &Frame, dir: &Path) -> Result<(), ReportError> {
+    let data = frame.data;
+    let t = frame.t.clone();
     let gap = col(&data.rigidity, "lambda_gap")?;
     Figure {
         title: "Gap between the rigidity eigenvalue and the next one, λ8 − λ7".to_owned(),
