@@ -117,6 +117,20 @@ impl Scenario {
     /// Checks every value on its own and against the others. The start's rigidity and
     /// the gain conditions need the obstacles: see [`start_report`].
     pub fn validate(&self) -> Result<(), ConfigError> {
+        // In this order: a value's own check comes before the checks that combine it.
+        self.validate_team()?;
+        self.validate_world()?;
+        self.validate_sensing()?;
+        self.validate_estimator_and_controller()?;
+        self.validate_dynamics_and_rates()?;
+        self.validate_consensus()?;
+        self.validate_faults()?;
+        self.validate_operators_and_duration()?;
+        Ok(())
+    }
+
+    /// The name, the duration and the team.
+    fn validate_team(&self) -> Result<(), ConfigError> {
         require(
             !self.name.trim().is_empty() && !self.name.contains('/'),
             "name",
@@ -151,7 +165,11 @@ impl Scenario {
             "agents.initial_guess_noise",
             self.agents.initial_guess_noise,
         )?;
+        Ok(())
+    }
 
+    /// The world box and its obstacles, and that every robot starts inside it, clear of them.
+    fn validate_world(&self) -> Result<(), ConfigError> {
         let w = &self.world;
         for axis in 0..3 {
             require(
@@ -207,7 +225,11 @@ impl Scenario {
                 )?;
             }
         }
+        Ok(())
+    }
 
+    /// Sensing noise and faults, the weights and the potential.
+    fn validate_sensing(&self) -> Result<(), ConfigError> {
         non_negative("sensing.range_noise", self.sensing.range_noise)?;
         non_negative("sensing.bearing_noise", self.sensing.bearing_noise)?;
         let probability = |key: &str, value: f64| {
@@ -251,7 +273,11 @@ impl Scenario {
         self.potential
             .validate()
             .map_err(|e| in_table("potential", e))?;
+        Ok(())
+    }
 
+    /// The estimator and its gains, the controller.
+    fn validate_estimator_and_controller(&self) -> Result<(), ConfigError> {
         let e = &self.estimator;
         positive("estimator.position_gain", e.position_gain)?;
         positive("estimator.anchor_gain", e.anchor_gain)?;
@@ -328,7 +354,11 @@ impl Scenario {
                 ),
             )?;
         }
+        Ok(())
+    }
 
+    /// The quadrotor model and the rates.
+    fn validate_dynamics_and_rates(&self) -> Result<(), ConfigError> {
         let q = &self.quadrotor;
         non_negative("quadrotor.drag", q.drag)?;
         require(
@@ -377,7 +407,13 @@ impl Scenario {
             r.physics_hz,
             "too slow for quadrotor.attitude_time_constant (need >= 2 steps per time constant)",
         )?;
+        Ok(())
+    }
 
+    /// The consensus filters and the position estimator's steps.
+    fn validate_consensus(&self) -> Result<(), ConfigError> {
+        let e = &self.estimator;
+        let r = &self.rates;
         let c = &self.consensus;
         let consensus_step = self.consensus_step();
         require(
@@ -409,7 +445,12 @@ impl Scenario {
                 e.anchor_gain, r.agent_hz, position_step
             ),
         )?;
+        Ok(())
+    }
 
+    /// The scripted faults.
+    fn validate_faults(&self) -> Result<(), ConfigError> {
+        let n = self.agents.positions.len();
         for (k, fault) in self.faults.iter().enumerate() {
             let key = |field: &str| format!("faults[{k}].{field}");
             let agent_exists = |agent: usize| {
@@ -457,7 +498,12 @@ impl Scenario {
                 }
             }
         }
+        Ok(())
+    }
 
+    /// The operators, the barrier's operator filter, and the ticks a run takes.
+    fn validate_operators_and_duration(&self) -> Result<(), ConfigError> {
+        let n = self.agents.positions.len();
         let mut seen = Vec::new();
         for (k, op) in self.operators.iter().enumerate() {
             require(
