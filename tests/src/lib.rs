@@ -157,15 +157,7 @@ impl Launch {
             .expect("launcher started the processes");
         let text = self.output();
         let line = text.lines().find(|l| l.contains("agents (pids")).unwrap();
-        let ws = line
-            .split("(pid ")
-            .nth(1)
-            .unwrap()
-            .split(')')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap();
+        let ws = pid_after(line, "(pid ");
         let agents = line
             .split("(pids ")
             .nth(1)
@@ -209,15 +201,17 @@ impl Launch {
             .lines()
             .find(|l| l.contains("swarm-bridge (pid"))
             .unwrap();
-        line.split("(pid ")
-            .nth(1)
-            .unwrap()
-            .split(')')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap()
+        pid_after(line, "(pid ")
     }
+}
+
+/// The PID in `line` right after `marker`, up to the closing parenthesis.
+fn pid_after(line: &str, marker: &str) -> i32 {
+    line.split(marker)
+        .nth(1)
+        .and_then(|rest| rest.split(')').next())
+        .and_then(|pid| pid.parse().ok())
+        .unwrap_or_else(|| panic!("no PID after {marker:?} in {line:?}"))
 }
 
 /// The default scenario with `overrides`, in one process (`swarm sim`'s run), into `out`.
