@@ -14,6 +14,9 @@
 //! iceoryx2 nodes, as two processes would have); the echo is a process of its own per
 //! domain.
 //!
+//! A second pair of bridges carries the same exchange over QUIC with mutual TLS, for
+//! its cost against TCP.
+//!
 //!     cargo bench -p bridge --bench latency
 
 use std::process::{Command, Stdio};
@@ -132,8 +135,21 @@ fn main() {
         .unwrap()
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
+    let udp_port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let quic = format!("quic/127.0.0.1:{udp_port}");
     // Domain "a": world-sim here, agent 1 remote. Domain "b": agent 1. Domain "s": both,
-    // no bridge.
+    // no bridge. Domains "c" and "d" as "a" and "b", over QUIC with mutual TLS.
+    let certs = std::env::temp_dir().join(format!("{run_id}-certs"));
+    let hosts = [
+        bridge::tls::HostSpec::parse("c").unwrap(),
+        bridge::tls::HostSpec::parse("d").unwrap(),
+    ];
+    bridge::tls::generate(&certs, &hosts, true).unwrap();
+    let tls = |host: &str| Some(bridge::TlsFiles::in_dir(&certs, host).unwrap());
     let run = |domain: &str| Run::in_domain(&run_id, Some(domain), TEAM).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let bridges: Vec<_> = [
@@ -144,9 +160,16 @@ fn main() {
             bridge::Endpoint::Listen(endpoint.clone()),
         ),
         ("b", vec![AGENT], false, bridge::Endpoint::Connect(endpoint)),
+        ("c", vec![0], true, bridge::Endpoint::Listen(quic.clone())),
+        ("d", vec![AGENT], false, bridge::Endpoint::Connect(quic)),
     ]
     .into_iter()
     .map(|(host, agents, world_here, endpoint)| {
+        let tls = if matches!(&endpoint, bridge::Endpoint::Listen(e) | bridge::Endpoint::Connect(e) if e.starts_with("quic/")) {
+            tls(host)
+        } else {
+            None
+        };
         let options = bridge::BridgeOptions {
             run: run(host),
             n: TEAM,
@@ -155,20 +178,20 @@ fn main() {
             world_here,
             endpoint,
             roster: None,
-            tls: None,
+            tls,
         };
         let stop = stop.clone();
         std::thread::spawn(move || bridge::serve(&options, stop))
     })
     .collect();
-    let mut worlds: Vec<World> = ["s", "a"]
+    let mut worlds: Vec<World> = ["s", "a", "c"]
         .iter()
         .map(|d| World {
             ports: WorldPorts::open(&run(d), TEAM).unwrap(),
             tick: 0,
         })
         .collect();
-    let mut children: Vec<_> = ["s", "b"]
+    let mut children: Vec<_> = ["s", "b", "d"]
         .iter()
         .map(|d| {
             Command::new(std::env::current_exe().unwrap())
@@ -185,8 +208,8 @@ fn main() {
             world.exchange();
         }
     }
-    let mut state_us = [Vec::new(), Vec::new()];
-    let mut half_trip_us = [Vec::new(), Vec::new()];
+    let mut state_us = [Vec::new(), Vec::new(), Vec::new()];
+    let mut half_trip_us = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..ROUNDS {
         for (k, world) in worlds.iter_mut().enumerate() {
             for _ in 0..PER_ROUND {
@@ -206,6 +229,8 @@ fn main() {
     let (b50, b99) = quantiles(&mut state_us[1]);
     let (sh50, sh99) = quantiles(&mut half_trip_us[0]);
     let (bh50, bh99) = quantiles(&mut half_trip_us[1]);
+    let (q50, q99) = quantiles(&mut state_us[2]);
+    let (qh50, qh99) = quantiles(&mut half_trip_us[2]);
     println!(
         "world-sim <-> agent exchange, {} samples each, rounds interleaved (StateMsg {} bytes, SenseMsg {} bytes):",
         ROUNDS * PER_ROUND,
@@ -216,17 +241,25 @@ fn main() {
     println!("  state one-way, two hosts (bridge, Zenoh):  p50 {b50:8.1} us  p99 {b99:8.1} us");
     println!("  round trip / 2, same host:                 p50 {sh50:8.1} us  p99 {sh99:8.1} us");
     println!("  round trip / 2, two hosts:                 p50 {bh50:8.1} us  p99 {bh99:8.1} us");
+    println!("  state one-way, two hosts (QUIC, mTLS):     p50 {q50:8.1} us  p99 {q99:8.1} us");
+    println!("  round trip / 2, two hosts (QUIC, mTLS):    p50 {qh50:8.1} us  p99 {qh99:8.1} us");
     println!(
         "  ratio two hosts / same host, state one-way: p50 {:.1}x  p99 {:.1}x",
         b50 / s50,
         b99 / s99
+    );
+    println!(
+        "  ratio QUIC with mutual TLS / TCP, state one-way: p50 {:.1}x  p99 {:.1}x",
+        q50 / b50,
+        q99 / b99
     );
     stop.store(true, Ordering::Relaxed);
     for b in bridges {
         b.join().unwrap().unwrap();
     }
     drop(worlds);
-    for d in ["s", "a", "b"] {
+    let _ = std::fs::remove_dir_all(&certs);
+    for d in ["s", "a", "b", "c", "d"] {
         let run = run(d);
         let left = wire::close_run(run.config(), &run.prefix()).unwrap();
         assert!(left.is_empty(), "left behind: {left:?}");
