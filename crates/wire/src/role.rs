@@ -29,8 +29,14 @@ impl NodeRole {
             return Some(Self::WorldSim);
         }
         if let Some(id) = name.strip_prefix("agent-") {
-            let id: usize = id.parse().ok()?;
-            return (name == format!("agent-{id}")).then_some(Self::Agent(id));
+            // Only the canonical spelling (no sign, no leading zero), without building it:
+            // world-sim reads every node's role at each liveness check.
+            let canonical = !id.is_empty()
+                && id.bytes().all(|b| b.is_ascii_digit())
+                && (id == "0" || !id.starts_with('0'));
+            return canonical
+                .then(|| id.parse().ok().map(Self::Agent))
+                .flatten();
         }
         let host = name.strip_prefix("bridge-").filter(|h| !h.is_empty())?;
         Some(match host.strip_suffix(BRIDGE_IN_SUFFIX) {
@@ -73,7 +79,15 @@ mod tests {
         ] {
             assert_eq!(NodeRole::parse(&role.to_string()), Some(role));
         }
-        for other in ["agent-03", "agent-", "agent-x", "bridge-", "inspector", ""] {
+        for other in [
+            "agent-03",
+            "agent-+3",
+            "agent-",
+            "agent-x",
+            "bridge-",
+            "inspector",
+            "",
+        ] {
             assert_eq!(NodeRole::parse(other), None, "{other}");
         }
         assert!(NodeRole::BridgeIn("a".to_owned()).is_bridge());
