@@ -181,6 +181,17 @@ impl Launch {
         }
     }
 
+    /// Waits until the run's rigidity.csv has `lines` lines (header included): the run is
+    /// under way. Up to 60 s.
+    pub fn wait_for_rows(&self, lines: usize) {
+        let rigidity = self.out.join("rigidity.csv");
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < lines {
+            assert!(Instant::now() < deadline, "no rows:\n{}", self.output());
+            thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     pub fn summary(&self) -> serde_json::Value {
         let text = std::fs::read_to_string(self.out.join("summary.json"))
             .unwrap_or_else(|e| panic!("summary.json: {e}\n{}", self.output()));
@@ -202,6 +213,26 @@ impl Launch {
             .find(|l| l.contains("swarm-bridge (pid"))
             .unwrap();
         pid_after(line, "(pid ")
+    }
+}
+
+/// Children started by a test, ended by PID and reaped when the test ends, also early:
+/// SIGTERM first (a process then removes what it made), SIGKILL after 10 s.
+pub struct Children(pub Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for child in &mut self.0 {
+            if child.try_wait().ok().flatten().is_none() {
+                let _ = Command::new("kill")
+                    .args(["-TERM", &child.id().to_string()])
+                    .status();
+                if wait_child(child, Duration::from_secs(10)).is_none() {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                }
+            }
+        }
     }
 }
 

@@ -4,7 +4,7 @@
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
@@ -241,34 +241,6 @@ fn a_killed_bridge_ends_the_run_on_both_hosts_with_its_reason() {
     );
 }
 
-/// Waits until the run's rigidity.csv has rows (the run is under way), up to 60 s.
-fn wait_for_rows(out: &Path, launch: &Launch) {
-    let rigidity = out.join("rigidity.csv");
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < 2 {
-        assert!(Instant::now() < deadline, "no rows:\n{}", launch.output());
-        thread::sleep(Duration::from_millis(50));
-    }
-}
-
-/// A child process ended (SIGTERM by its PID, then reaped) when the test ends, also when
-/// it fails.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        if self.0.try_wait().ok().flatten().is_none() {
-            let _ = Command::new("kill")
-                .args(["-TERM", &self.0.id().to_string()])
-                .status();
-            if wait_child(&mut self.0, Duration::from_secs(10)).is_none() {
-                let _ = self.0.kill();
-                let _ = self.0.wait();
-            }
-        }
-    }
-}
-
 /// A bare `swarm-bridge` (no world-sim, no agents) of host `host` joining `run_id` at
 /// `endpoint`, with its stderr lines collected.
 fn bare_bridge(
@@ -276,7 +248,7 @@ fn bare_bridge(
     host: &str,
     endpoint: &str,
     extra: &[&str],
-) -> (Reaped, Arc<Mutex<Vec<String>>>) {
+) -> (Children, Arc<Mutex<Vec<String>>>) {
     let mut child = Command::new(root().join("target/release/swarm-bridge"))
         .arg("--config")
         .arg(config())
@@ -303,7 +275,7 @@ fn bare_bridge(
             collected.lock().unwrap().push(line);
         }
     });
-    (Reaped(child), lines)
+    (Children(vec![child]), lines)
 }
 
 /// Who may join a run, without a list of its hosts: a third launcher (host c) claiming
@@ -318,7 +290,7 @@ fn an_intruding_launcher_and_a_killed_bare_bridge_leave_the_run_alone() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let flags = ["--duration", "10"];
     let (mut a, mut b) = start_two_hosts_at("t-intruded", &out, &flags, &endpoint, &[], &[]);
-    wait_for_rows(&out, &a);
+    a.wait_for_rows(2);
     let mut c = Launch::start_agents_only(
         "t-intruded",
         &out,
@@ -350,8 +322,8 @@ fn an_intruding_launcher_and_a_killed_bare_bridge_leave_the_run_alone() {
     // The line comes as the bridge creates the proxies: a kill -9 in the middle of
     // creating an iceoryx2 node leaves a half-made node nobody can remove.
     thread::sleep(Duration::from_secs(1));
-    signal(d.0.id() as i32, "-KILL");
-    d.0.wait().unwrap();
+    signal(d.0[0].id() as i32, "-KILL");
+    d.0[0].wait().unwrap();
     let status = c.wait(Duration::from_secs(60));
     assert_eq!(status.code(), Some(1), "{}", c.output());
     assert!(
@@ -422,7 +394,7 @@ fn over_mutual_tls_only_the_listed_hosts_with_the_runs_certificates_join() {
         &["--bridge-peer", "b=3,4,5"],
         &["--bridge-peer", "a=world,0,1,2"],
     );
-    wait_for_rows(&out, &a);
+    a.wait_for_rows(2);
     let (mut d, d_lines) = bare_bridge(
         "t-tls",
         "d",
@@ -430,7 +402,8 @@ fn over_mutual_tls_only_the_listed_hosts_with_the_runs_certificates_join() {
         &["--tls", foreign.to_str().unwrap()],
     );
     let (mut c, c_lines) = bare_bridge("t-tls", "c", &endpoint, &["--tls", tls, "--agents", "3"]);
-    let c_status = wait_child(&mut c.0, Duration::from_secs(60)).expect("host c refused in 60 s");
+    let c_status =
+        wait_child(&mut c.0[0], Duration::from_secs(60)).expect("host c refused in 60 s");
     let c_said = c_lines.lock().unwrap().join("\n");
     assert_eq!(c_status.code(), Some(1), "{c_said}");
     assert!(
@@ -450,12 +423,12 @@ fn over_mutual_tls_only_the_listed_hosts_with_the_runs_certificates_join() {
     // Host d tried all along and was never admitted to a session: no node of the run
     // reached it, and nobody heard of it.
     assert!(
-        d.0.try_wait().unwrap().is_none(),
+        d.0[0].try_wait().unwrap().is_none(),
         "{:?}",
         d_lines.lock().unwrap()
     );
-    signal(d.0.id() as i32, "-TERM");
-    wait_child(&mut d.0, Duration::from_secs(30)).expect("host d stops on SIGTERM");
+    signal(d.0[0].id() as i32, "-TERM");
+    wait_child(&mut d.0[0], Duration::from_secs(30)).expect("host d stops on SIGTERM");
     let d_said = d_lines.lock().unwrap().join("\n");
     assert!(!d_said.contains("remote node"), "{d_said}");
     for output in [a.output(), b.output()] {

@@ -280,12 +280,7 @@ fn children_end_when_their_launcher_is_killed() {
     let mut launch = Launch::start("t-orphans", &out, &["--duration", "120"]);
     let (world, agents) = launch.pids();
     // Flying: the first rows are written.
-    let rigidity = out.join("rigidity.csv");
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < 100 {
-        assert!(Instant::now() < deadline, "{}", launch.output());
-        thread::sleep(Duration::from_millis(50));
-    }
+    launch.wait_for_rows(100);
     launch.child.kill().unwrap();
     let killed = Instant::now();
     let _ = launch.child.wait();
@@ -338,12 +333,7 @@ fn a_stopped_agent_in_lockstep_is_reported_and_ends_the_run() {
         &["--duration", "120", "--stall-timeout", "6"],
     );
     let (_, agents) = launch.pids();
-    let rigidity = out.join("rigidity.csv");
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while std::fs::read_to_string(&rigidity).map_or(0, |t| t.lines().count()) < 100 {
-        assert!(Instant::now() < deadline, "{}", launch.output());
-        thread::sleep(Duration::from_millis(50));
-    }
+    launch.wait_for_rows(100);
     signal(agents[3], "-STOP");
     let stopped = Instant::now();
     let said = launch
@@ -1185,20 +1175,6 @@ fn an_agent_with_another_config_or_mode_is_refused_at_the_handshake() {
             wire::leftover_files(run.config(), &run.prefix()).is_empty(),
             "{case}: resources left"
         );
-    }
-}
-
-/// Children started by a test, killed by PID and reaped if the test ends early.
-struct Children(Vec<Child>);
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        for child in &mut self.0 {
-            if child.try_wait().ok().flatten().is_none() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
-        }
     }
 }
 
