@@ -898,12 +898,17 @@ fn a_launch_after_a_kill_9_of_the_previous_one_starts_cleanly() {
         &["--duration", "60"],
     );
     let (ws, agents) = crashed.pids();
-    thread::sleep(Duration::from_millis(1500));
-    // Everything dies at once, with no chance to clean up.
-    signal(crashed.child.id() as i32, "-KILL");
+    // The run is flying, so every service it uses exists.
+    crashed.wait_for_rows(100);
+    // Everything dies at once, with no chance to clean up. The launcher is stopped first:
+    // killed first, its children would get their parent-death SIGTERM and clean up before
+    // the SIGKILL below reaches them.
+    let launcher = crashed.child.id() as i32;
+    signal(launcher, "-STOP");
     for pid in std::iter::once(ws).chain(agents.iter().copied()) {
         signal(pid, "-KILL");
     }
+    signal(launcher, "-KILL");
     let deadline = Instant::now() + Duration::from_secs(10);
     while std::iter::once(ws).chain(agents.iter().copied()).any(alive) && Instant::now() < deadline
     {
