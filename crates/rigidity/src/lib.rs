@@ -8,6 +8,7 @@
 //!
 //! This crate is pure: no I/O, no clocks, no randomness.
 
+pub mod analysis;
 mod error;
 mod framework;
 mod gradient;

@@ -2,6 +2,7 @@
 //! (every agent's `step` called directly, no IPC). The multi-process runtime implements
 //! [`Team`] over iceoryx2 and goes through the same loop, so both give the same numbers.
 
+pub mod batch;
 mod drive;
 mod team;
 

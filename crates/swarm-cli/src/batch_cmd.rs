@@ -3,13 +3,14 @@
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use cli_args::ScenarioOverrides;
 use serde_json::{Map, Value, json};
+use sim::batch::{RunStatus, summary_of};
 
 #[derive(Args)]
 #[command(
@@ -93,7 +94,7 @@ pub fn parse_seeds(text: &str) -> Result<Vec<u64>> {
 /// One finished run as a row.
 struct Row {
     seed: u64,
-    status: &'static str,
+    status: RunStatus,
     failures: Vec<rundir::Failure>,
     /// Numeric figures of its summary (none for an error).
     figures: Map<String, Value>,
@@ -163,7 +164,7 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
         &stop,
         |k| run_one(args, &overrides, &out, seeds[k], &stop),
         |row| write_row(&writer, &header_keys, row),
-        |row| (row.status == "sound", describe(row)),
+        |row| (row.status == RunStatus::Sound, describe(row)),
     )?;
     let mut rows: Vec<Row> = rows.into_iter().flatten().collect();
     rows.sort_by_key(|r| r.seed);
@@ -173,10 +174,10 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
         .with_context(|| format!("write {}", path.display()))?;
     print_aggregate(&summary, &header_keys)?;
     outln!("batch directory: {}", out.display())?;
-    let all_sound = rows.len() == seeds.len() && rows.iter().all(|r| r.status == "sound");
+    let all_sound = rows.len() == seeds.len() && rows.iter().all(|r| r.status == RunStatus::Sound);
     Ok(if all_sound {
         0
-    } else if rows.iter().any(|r| r.status == "error") {
+    } else if rows.iter().any(|r| r.status == RunStatus::Error) {
         crate::EXIT_RUN_FAILED
     } else {
         rundir::EXIT_RUN_UNSOUND
@@ -195,11 +196,9 @@ pub(crate) fn create_csv(
     Ok(Mutex::new(writer))
 }
 
-/// Runs `run(k)` for every k in `0..count`, in order, `jobs` at a time, until `stop` is
-/// raised: `record` writes each finished row at once (a failure stops the rest and is
-/// returned), and each row's line (`describe`: whether it is sound, and the line) goes
-/// to stderr — above a progress bar on a terminal, where only the rows that are not
-/// sound are printed. Returns every row by k; `None` for one never started.
+/// [`sim::batch::run_parallel`] with each row's line (`describe`: whether it is sound, and
+/// the line) on stderr — above a progress bar on a terminal, where only the rows that are
+/// not sound are printed; `record` writes each finished row at once.
 pub(crate) fn run_parallel<R: Send>(
     count: usize,
     jobs: usize,
@@ -219,47 +218,24 @@ pub(crate) fn run_parallel<R: Send>(
         );
         bar
     });
-    let next = AtomicUsize::new(0);
-    let rows: Mutex<Vec<Option<R>>> = Mutex::new((0..count).map(|_| None).collect());
-    let write_failed: Mutex<Option<anyhow::Error>> = Mutex::new(None);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.min(count) {
-            scope.spawn(|| {
-                loop {
-                    if stop.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= count {
-                        break;
-                    }
-                    let row = run(k);
-                    if let Err(e) = record(&row) {
-                        write_failed.lock().unwrap().get_or_insert(e);
-                        stop.store(true, Ordering::Relaxed);
-                    }
-                    let (sound, line) = describe(&row);
-                    match &progress {
-                        Some(bar) => {
-                            if !sound {
-                                bar.println(line);
-                            }
-                            bar.inc(1);
-                        }
-                        None => eprintln!("{line}"),
-                    }
-                    rows.lock().unwrap()[k] = Some(row);
+    let rows = sim::batch::run_parallel(count, jobs, stop, run, |row| {
+        let written = record(row);
+        let (sound, line) = describe(row);
+        match &progress {
+            Some(bar) => {
+                if !sound {
+                    bar.println(line);
                 }
-            });
+                bar.inc(1);
+            }
+            None => eprintln!("{line}"),
         }
+        written
     });
     if let Some(bar) = &progress {
         bar.finish_and_clear();
     }
-    if let Some(e) = write_failed.into_inner().unwrap() {
-        return Err(e);
-    }
-    Ok(rows.into_inner().unwrap())
+    rows
 }
 
 /// Refuses a non-empty directory unless `force` and it holds an earlier batch.
@@ -324,7 +300,7 @@ fn run_one(
     with_seed.push(format!("seed={seed}"));
     let error_row = |e: String| Row {
         seed,
-        status: "error",
+        status: RunStatus::Error,
         failures: Vec::new(),
         figures: Map::new(),
         error: Some(e),
@@ -347,8 +323,8 @@ fn run_one(
     let Some(summary) = summary_of(result, &dir) else {
         return error_row("the run wrote no summary".to_owned());
     };
-    let status = status_of(&summary);
-    if status == "sound" && !args.keep_runs {
+    let status = RunStatus::of(&summary);
+    if status == RunStatus::Sound && !args.keep_runs {
         let _ = std::fs::remove_dir_all(&dir);
     }
     Row {
@@ -360,36 +336,10 @@ fn run_one(
     }
 }
 
-/// How a run that wrote its summary ended: sound, unsound, diverged or stopped.
-pub(crate) fn status_of(summary: &rundir::Summary) -> &'static str {
-    if summary.exit == rundir::RunEnd::Diverged {
-        "diverged"
-    } else if !summary.completed {
-        "stopped"
-    } else if summary.failures.is_empty() {
-        "sound"
-    } else {
-        "unsound"
-    }
-}
-
-/// The summary a run left, also when it failed (a diverged run writes its summary too).
-pub(crate) fn summary_of(
-    result: Result<rundir::Summary, sim::SimError>,
-    dir: &Path,
-) -> Option<rundir::Summary> {
-    match result {
-        Ok(s) => Some(s),
-        Err(_) => std::fs::read_to_string(dir.join(rundir::schema::SUMMARY_JSON))
-            .ok()
-            .and_then(|t| serde_json::from_str::<rundir::Summary>(&t).ok()),
-    }
-}
-
 fn write_row(writer: &Mutex<csv::Writer<std::fs::File>>, keys: &[String], row: &Row) -> Result<()> {
     let mut record = vec![
         row.seed.to_string(),
-        row.status.to_owned(),
+        row.status.to_string(),
         rundir::join_failures(&row.failures, ";"),
     ];
     record.extend(keys.iter().map(|k| match row.figures.get(k) {
@@ -412,7 +362,7 @@ fn describe(row: &Row) -> String {
             .unwrap_or(f64::NAN)
     };
     match row.status {
-        "error" => format!(
+        RunStatus::Error => format!(
             "seed {}: error: {}",
             row.seed,
             row.error.as_deref().unwrap_or("")
@@ -434,8 +384,8 @@ fn describe(row: &Row) -> String {
 
 /// Counts and min / median / max of every figure.
 fn aggregate(scenario: &str, seeds: &[u64], rows: &[Row], keys: &[String]) -> Value {
-    let count = |status: &str| rows.iter().filter(|r| r.status == status).count();
-    let seeds_of = |status: &str| {
+    let count = |status: RunStatus| rows.iter().filter(|r| r.status == status).count();
+    let seeds_of = |status: RunStatus| {
         rows.iter()
             .filter(|r| r.status == status)
             .map(|r| r.seed)
@@ -469,17 +419,17 @@ fn aggregate(scenario: &str, seeds: &[u64], rows: &[Row], keys: &[String]) -> Va
         "scenario": scenario,
         "seeds": seeds.len(),
         "runs": rows.len(),
-        "sound": count("sound"),
-        "unsound": count("unsound"),
-        "diverged": count("diverged"),
-        "stopped": count("stopped"),
-        "errors": count("error"),
+        "sound": count(RunStatus::Sound),
+        "unsound": count(RunStatus::Unsound),
+        "diverged": count(RunStatus::Diverged),
+        "stopped": count(RunStatus::Stopped),
+        "errors": count(RunStatus::Error),
         "not_started": seeds.len() - rows.len(),
         "failures_by_kind": by_kind,
-        "unsound_seeds": seeds_of("unsound"),
-        "diverged_seeds": seeds_of("diverged"),
-        "stopped_seeds": seeds_of("stopped"),
-        "error_seeds": seeds_of("error"),
+        "unsound_seeds": seeds_of(RunStatus::Unsound),
+        "diverged_seeds": seeds_of(RunStatus::Diverged),
+        "stopped_seeds": seeds_of(RunStatus::Stopped),
+        "error_seeds": seeds_of(RunStatus::Error),
         "not_started_seeds": seeds
             .iter()
             .filter(|s| !rows.iter().any(|r| r.seed == **s))

@@ -7,7 +7,8 @@ use std::sync::Mutex;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-use crate::batch_cmd::{claim_batch_dir, create_csv, run_parallel, status_of, summary_of};
+use crate::batch_cmd::{claim_batch_dir, create_csv, run_parallel};
+use sim::batch::{RunStatus, summary_of};
 
 pub const SUITE_CSV: &str = "suite.csv";
 pub const SUITE_SUMMARY: &str = "suite_summary.json";
@@ -33,7 +34,7 @@ pub struct SuiteRow {
     pub motion: Option<String>,
     pub seed: u64,
     /// sound, unsound, diverged, stopped, error or not_started.
-    pub status: &'static str,
+    pub status: RunStatus,
     pub failures: Vec<rundir::Failure>,
     pub lambda7_min: f64,
     pub lambda_min: f64,
@@ -117,7 +118,7 @@ pub fn run(args: &SuiteArgs) -> Result<u8> {
             )
         },
         |row| write_csv_row(&writer, row),
-        |row| (row.status == "sound", describe(row)),
+        |row| (row.status == RunStatus::Sound, describe(row)),
     )?;
     let rows: Vec<SuiteRow> = rows
         .into_iter()
@@ -158,7 +159,7 @@ fn parse_generated(name: &str) -> Option<(String, String, String)> {
     }
 }
 
-fn blank_row(name: &str, scenario: &scenario::Scenario, status: &'static str) -> SuiteRow {
+fn blank_row(name: &str, scenario: &scenario::Scenario, status: RunStatus) -> SuiteRow {
     let parsed = parse_generated(name);
     SuiteRow {
         name: name.to_owned(),
@@ -188,7 +189,7 @@ fn blank_row(name: &str, scenario: &scenario::Scenario, status: &'static str) ->
 }
 
 fn not_started(name: &str, scenario: &scenario::Scenario) -> SuiteRow {
-    blank_row(name, scenario, "not_started")
+    blank_row(name, scenario, RunStatus::NotStarted)
 }
 
 fn run_one(
@@ -209,7 +210,7 @@ fn run_one(
             pace: None,
         },
     );
-    let mut row = blank_row(name, scenario, "error");
+    let mut row = blank_row(name, scenario, RunStatus::Error);
     let Some(summary) = summary_of(result, &dir) else {
         row.error = Some("the run wrote no summary".to_owned());
         return row;
@@ -218,7 +219,7 @@ fn run_one(
     if report::report(&dir).is_ok() {
         row.report = Some(format!("runs/{name}/{}", report::REPORT_HTML));
     }
-    row.status = status_of(&summary);
+    row.status = RunStatus::of(&summary);
     row.failures = summary.failures.clone();
     row.lambda7_min = summary.lambda7_min;
     row.lambda7_min_over_min = summary.lambda7_min / summary.lambda_min;
@@ -231,7 +232,7 @@ fn run_one(
     row.collisions = summary.collisions;
     row.progress_m = summary.centroid_displacement;
     row.follow_ratio = summary.follow_ratio;
-    if row.status == "sound" && !keep_runs {
+    if row.status == RunStatus::Sound && !keep_runs {
         thin_out(&dir);
     }
     row
@@ -298,7 +299,7 @@ fn write_csv_row(writer: &Mutex<csv::Writer<std::fs::File>>, r: &SuiteRow) -> Re
         opt(&r.room),
         opt(&r.motion),
         r.seed.to_string(),
-        r.status.to_owned(),
+        r.status.to_string(),
         rundir::join_failures(&r.failures, ";"),
         f(r.lambda7_min),
         f(r.lambda_min),
@@ -322,7 +323,7 @@ fn write_csv_row(writer: &Mutex<csv::Writer<std::fs::File>>, r: &SuiteRow) -> Re
 
 fn describe(r: &SuiteRow) -> String {
     match r.status {
-        "error" => format!("{}: error: {}", r.name, r.error.as_deref().unwrap_or("")),
+        RunStatus::Error => format!("{}: error: {}", r.name, r.error.as_deref().unwrap_or("")),
         status => format!(
             "{}: {status}{} (lambda7 min / lambda_min {:.3}, oscillation {:.4}, e_lambda rel mean {:.2}%, min pair distance {:.2} m)",
             r.name,
@@ -361,19 +362,19 @@ pub struct SuiteSummary {
 
 impl SuiteSummary {
     fn new(suite: &str, rows: &[SuiteRow]) -> Self {
-        let count = |s: &str| rows.iter().filter(|r| r.status == s).count();
+        let count = |s: RunStatus| rows.iter().filter(|r| r.status == s).count();
         let finite = |f: fn(&SuiteRow) -> f64| rows.iter().map(f).filter(|x| x.is_finite());
         let mut sorted = rows.to_vec();
-        sorted.sort_by_key(|r| (r.status == "sound", r.name.clone()));
+        sorted.sort_by_key(|r| (r.status == RunStatus::Sound, r.name.clone()));
         Self {
             suite: suite.to_owned(),
             scenarios: rows.len(),
-            sound: count("sound"),
-            unsound: count("unsound"),
-            diverged: count("diverged"),
-            stopped: count("stopped"),
-            errors: count("error"),
-            not_started: count("not_started"),
+            sound: count(RunStatus::Sound),
+            unsound: count(RunStatus::Unsound),
+            diverged: count(RunStatus::Diverged),
+            stopped: count(RunStatus::Stopped),
+            errors: count(RunStatus::Error),
+            not_started: count(RunStatus::NotStarted),
             worst_lambda7_min_over_min: finite(|r| r.lambda7_min_over_min).fold(f64::NAN, f64::min),
             worst_oscillation_median: finite(|r| r.oscillation_median).fold(f64::NAN, f64::max),
             worst_e_lambda_rel_mean: finite(|r| r.e_lambda_rel_mean).fold(f64::NAN, f64::max),
@@ -421,7 +422,11 @@ fn html(s: &SuiteSummary) -> String {
             Some(link) => format!("<a href=\"{}\">{}</a>", escape(link), escape(&r.name)),
             None => escape(&r.name),
         };
-        let class = if r.status == "sound" { "ok" } else { "bad" };
+        let class = if r.status == RunStatus::Sound {
+            "ok"
+        } else {
+            "bad"
+        };
         rows.push_str(&format!(
             "<tr class=\"{class}\"><td>{name}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             escape(r.family.as_deref().unwrap_or("")),
