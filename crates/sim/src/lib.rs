@@ -3,6 +3,7 @@
 //! [`Team`] over iceoryx2 and goes through the same loop, so both give the same numbers.
 
 pub mod batch;
+pub mod check;
 mod drive;
 mod team;
 
