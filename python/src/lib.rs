@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
@@ -59,9 +59,9 @@ fn assignments(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     if let Ok(dict) = set.cast::<PyDict>() {
         let mut out = Vec::with_capacity(dict.len());
         for (key, value) in dict.iter() {
-            let key: String = key.extract().map_err(|_| {
-                PyValueError::new_err(format!("set: key {key}: expected a string"))
-            })?;
+            let key: String = key
+                .extract()
+                .map_err(|_| PyValueError::new_err(format!("set: key {key}: expected a string")))?;
             let text = if let Ok(b) = value.extract::<bool>() {
                 b.to_string()
             } else if value.extract::<f64>().is_ok() || value.extract::<String>().is_ok() {
@@ -197,6 +197,31 @@ impl Scenario {
         self.inner.to_toml()
     }
 
+    /// The resolved scenario as nested dicts and lists (the tables of `to_toml`).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        toml_to_python(py, &resolved(&self.inner))
+    }
+
+    /// One value of the resolved scenario by its dotted key, as `--set` names it (e.g.
+    /// `"controller.warmup"`, `"operators.0.agent"`); KeyError when there is none.
+    fn get<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
+        let mut node = resolved(&self.inner);
+        for segment in key.split('.') {
+            let next = match &node {
+                toml::Value::Table(table) => table.get(segment).cloned(),
+                toml::Value::Array(items) => segment
+                    .parse::<usize>()
+                    .ok()
+                    .and_then(|k| items.get(k).cloned()),
+                _ => None,
+            };
+            node = next.ok_or_else(|| {
+                PyKeyError::new_err(format!("{key}: no such key in the resolved scenario"))
+            })?;
+        }
+        toml_to_python(py, &node)
+    }
+
     #[getter]
     fn name(&self) -> &str {
         &self.inner.name
@@ -231,6 +256,34 @@ impl Scenario {
             self.inner.duration
         )
     }
+}
+
+fn resolved(scenario: &scenario::Scenario) -> toml::Value {
+    toml::Value::try_from(scenario).expect("a scenario always serializes")
+}
+
+fn toml_to_python<'py>(py: Python<'py>, value: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match value {
+        toml::Value::String(s) => s.into_pyobject(py)?.into_any(),
+        toml::Value::Integer(i) => i.into_pyobject(py)?.into_any(),
+        toml::Value::Float(x) => x.into_pyobject(py)?.into_any(),
+        toml::Value::Boolean(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        toml::Value::Datetime(d) => d.to_string().into_pyobject(py)?.into_any(),
+        toml::Value::Array(items) => {
+            let list = PyList::empty(py);
+            for item in items {
+                list.append(toml_to_python(py, item)?)?;
+            }
+            list.into_any()
+        }
+        toml::Value::Table(table) => {
+            let dict = PyDict::new(py);
+            for (key, item) in table {
+                dict.set_item(key, toml_to_python(py, item)?)?;
+            }
+            dict.into_any()
+        }
+    })
 }
 
 /// Runs `work` on its own thread with the interpreter released, looking at Python's
