@@ -1,0 +1,301 @@
+//! Who is in the run: the boot handshake, liveness, rejoins after a restart, the end.
+
+use super::*;
+
+impl IpcTeam {
+    /// Admits new processes of dead agents that said "ready" with this run's config and
+    /// mode: at once, or at their scripted restart. In lockstep a due scripted restart
+    /// is waited for (bounded), so that the run replays as `swarm sim` does.
+    pub(super) fn admit_rejoins(&mut self, stop: &AtomicBool) -> Result<(), WireError> {
+        use scenario::FaultScript;
+        let time = self.time;
+        for i in 0..self.links.len() {
+            let Some(died_at) = self.links[i].died_at else {
+                continue;
+            };
+            let scripted = self.faults.as_slice().restart_after(i, died_at);
+            if scripted.is_some_and(|at| time < at - 1e-9) {
+                // Not due yet: its new process waits, ready, for its time.
+                continue;
+            }
+            let deadline = Instant::now() + REJOIN_WAIT;
+            loop {
+                let link = &mut self.links[i];
+                link.drain()?;
+                if let Some(ready) = link.ready {
+                    if ready.config_hash == self.config_hash
+                        && Mode::from_code(ready.mode) == Some(self.mode)
+                    {
+                        break;
+                    }
+                    let _ = link
+                        .ports
+                        .sense
+                        .send_copy(SenseMsg::end(BOOT_TICK, End::ConfigMismatch));
+                    let _ = link.ports.wake.notify();
+                    tracing::warn!(
+                        "a restarted agent {i} disagrees with the run's config or mode: refused"
+                    );
+                    link.ready = None;
+                }
+                let due = scripted.is_some() && self.mode == Mode::Lockstep;
+                if !due || Instant::now() > deadline || stop.load(Ordering::Relaxed) {
+                    if due {
+                        tracing::warn!(
+                            "agent {i}'s scripted restart did not come within {REJOIN_WAIT:?}: going on without it"
+                        );
+                        // Not waited for again.
+                        self.links[i].died_at = Some(f64::INFINITY);
+                    }
+                    break;
+                }
+                wire::wait(&self.ports.listener, Duration::from_millis(20))?;
+            }
+            let link = &mut self.links[i];
+            if link.ready.is_some() && link.died_at.is_some_and(f64::is_finite) {
+                link.alive = true;
+                link.died_at = None;
+                link.command = Vec3::zeros();
+                link.command_tick = BOOT_TICK;
+                link.missed = 0;
+                link.held = false;
+                link.rebooted = false;
+                link.pid = None;
+                link.rejoin_pending = true;
+                self.rejoins.push(i);
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits until every agent has broadcast its boot state and said "ready" with this
+    /// run's mode and config hash. An agent that disagrees is refused (told why) and the
+    /// whole run with it.
+    pub fn boot(&mut self, config_hash: u64, timeout: Duration, stop: &AtomicBool) -> Result<()> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            for link in &mut self.links {
+                link.drain()?;
+            }
+            self.drain_states()?;
+            for (i, link) in self.links.iter().enumerate() {
+                let Some(ready) = link.ready else { continue };
+                let refusal = if ready.config_hash != config_hash {
+                    Some((
+                        End::ConfigMismatch,
+                        format!(
+                            "agent {i} loaded a different config (hash {:016x}, the run's is {config_hash:016x}): start every process with the run directory's config.toml",
+                            ready.config_hash
+                        ),
+                    ))
+                } else if Mode::from_code(ready.mode) != Some(self.mode) {
+                    Some((
+                        End::ModeMismatch,
+                        format!(
+                            "agent {i} runs in another mode ({}), world-sim in {}",
+                            Mode::from_code(ready.mode).map_or("unknown", Mode::as_str),
+                            self.mode.as_str()
+                        ),
+                    ))
+                } else {
+                    None
+                };
+                if let Some((reason, message)) = refusal {
+                    let _ = link.ports.sense.send_copy(SenseMsg::end(BOOT_TICK, reason));
+                    let _ = link.ports.wake.notify();
+                    self.shutdown(BOOT_TICK);
+                    self.wait_for_agents_to_leave(Duration::from_secs(2));
+                    return Err(anyhow!(cli_args::BadInput(message)));
+                }
+            }
+            if self
+                .links
+                .iter()
+                .all(|l| l.ready.is_some() && l.latest.is_some())
+            {
+                // Which process each agent is: another one under its name later is a
+                // restart.
+                self.check_liveness(true)?;
+                return Ok(());
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            // A bridge killed as the run starts must still be named as the cause.
+            let nodes = wire::list_nodes(self.run.config())?;
+            self.note_processes(&nodes, true);
+            if let Some((bridge, pid)) = self
+                .bridges
+                .iter()
+                .find(|(_, pid)| !nodes.iter().any(|n| n.alive && n.pid == Some(*pid)))
+            {
+                let message = format!(
+                    "{bridge} (pid {pid}), the bridge to the other host, is gone before the run began: the agents behind it cannot join"
+                );
+                self.shutdown(BOOT_TICK);
+                self.wait_for_agents_to_leave(Duration::from_secs(2));
+                bail!("{message}");
+            }
+            if Instant::now() > deadline {
+                let unseen: Vec<usize> = (0..self.links.len())
+                    .filter(|&i| self.links[i].latest.is_none())
+                    .collect();
+                let waiting: Vec<usize> = (0..self.links.len())
+                    .filter(|&i| self.links[i].latest.is_some() && self.links[i].ready.is_none())
+                    .collect();
+                // A run across hosts: the others' processes come through a bridge.
+                let bridged = wire::list_nodes(self.run.config())?
+                    .iter()
+                    .any(|n| n.alive && n.role().is_some_and(|r| r.is_bridge()));
+                self.shutdown(BOOT_TICK);
+                self.wait_for_agents_to_leave(Duration::from_secs(2));
+                let mut reason = format!("agents did not boot within {timeout:?}:");
+                if !unseen.is_empty() {
+                    reason += &format!(" {unseen:?} never appeared (no boot state");
+                    if bridged {
+                        reason += "; is the bridge on their host up and connected?";
+                    }
+                    reason += ")";
+                }
+                if !waiting.is_empty() {
+                    reason += &format!(
+                        "{} {waiting:?} started but wait for every other agent's boot state",
+                        if unseen.is_empty() { "" } else { ";" }
+                    );
+                }
+                bail!("{reason}");
+            }
+            wire::wait(&self.ports.listener, Duration::from_millis(100))?;
+        }
+    }
+
+    /// Waits (bounded) until no agent node of the run is alive, so that the ending
+    /// messages are read before world-sim's publishers go away.
+    pub fn wait_for_agents_to_leave(&self, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            let Ok(nodes) = wire::list_nodes(self.run.config()) else {
+                return;
+            };
+            if !nodes
+                .iter()
+                .any(|n| n.alive && n.name.starts_with("agent-"))
+            {
+                return;
+            }
+            let _ = wire::wait(&self.ports.listener, Duration::from_millis(20));
+        }
+    }
+
+    /// Tells every live agent that the run is over.
+    pub fn shutdown(&self, tick: i64) {
+        for link in self.links.iter().filter(|l| l.alive) {
+            let _ = link
+                .ports
+                .sense
+                .send_copy(SenseMsg::end(tick, End::RunEnded));
+            let _ = link.ports.wake.notify();
+        }
+    }
+
+    /// Remembers this host's bridges and the process of every live agent not yet known
+    /// (`booting`: the current one, as a process restarted before the run began is no
+    /// death): what names a death later, also one right at the start of the run.
+    pub(super) fn note_processes(&mut self, nodes: &[wire::NodeInfo], booting: bool) {
+        for node in nodes
+            .iter()
+            .filter(|n| n.alive && n.role().is_some_and(|r| r.is_bridge()))
+        {
+            if let Some(pid) = node.pid
+                && !self.bridges.iter().any(|(_, p)| *p == pid)
+            {
+                self.bridges.push((node.name.clone(), pid));
+            }
+        }
+        for (i, link) in self.links.iter_mut().enumerate() {
+            if link.alive && (link.pid.is_none() || booting) {
+                let current = nodes
+                    .iter()
+                    .find(|node| node.alive && node.role() == Some(wire::NodeRole::Agent(i)))
+                    .and_then(|n| n.pid);
+                // While booting, a process that is gone keeps its pid: it names the death.
+                link.pid = current.or(if booting { link.pid } else { None });
+            }
+        }
+    }
+
+    /// Marks agents whose process is gone (node dead or absent, or a new process with
+    /// its id said "ready"); their stale resources are removed through iceoryx2.
+    /// `booting`: the last check of the boot ([`IpcTeam::note_processes`]).
+    pub(super) fn check_liveness(&mut self, booting: bool) -> Result<(), WireError> {
+        self.last_liveness = Instant::now();
+        let nodes = wire::list_nodes(self.run.config())?;
+        self.read_bridge_stats()?;
+        self.note_processes(&nodes, booting);
+        let mut any = false;
+        for (i, link) in self.links.iter_mut().enumerate() {
+            let node = nodes.iter().find(|node| {
+                node.alive
+                    && node.role() == Some(wire::NodeRole::Agent(i))
+                    && (link.pid.is_none() || node.pid == link.pid)
+            });
+            let gone = node.is_none();
+            if link.alive && (gone || link.rebooted) {
+                let died_pid = link.pid.take();
+                link.alive = false;
+                link.died_at = Some(self.time);
+                // A new process must say "ready" (again, if it already did).
+                if !std::mem::take(&mut link.rebooted) {
+                    link.ready = None;
+                }
+                link.latest = None;
+                link.command = Vec3::zeros();
+                // A remote agent's node here is its bridge's proxy (same process id).
+                if let Some((bridge, pid)) =
+                    self.bridges.iter().find(|(_, pid)| died_pid == Some(*pid))
+                {
+                    let alive = nodes.iter().any(|n| n.alive && n.pid == Some(*pid));
+                    eprintln!(
+                        "world-sim: agent {i} ran on another host, behind {bridge} (pid {pid}), which {}",
+                        if alive {
+                            "dropped its proxy: the agent ended there, or the link to that host broke"
+                        } else {
+                            "is gone (it ended or was killed)"
+                        }
+                    );
+                }
+                self.deaths.push(i);
+                any = true;
+            }
+        }
+        if any {
+            wire::remove_dead_nodes(self.run.config())?;
+        }
+        Ok(())
+    }
+
+    /// Keeps the latest figures of this host's bridge, if any.
+    pub fn read_bridge_stats(&mut self) -> Result<(), WireError> {
+        while let Some(sample) = self
+            .ports
+            .bridge_stats
+            .receive()
+            .map_err(wire_error("receive bridge stats"))?
+        {
+            self.bridge_links = sample
+                .links()
+                .iter()
+                .map(|l| rundir::BridgeLinkStats {
+                    from: l.from_name(),
+                    to: l.to_name(),
+                    messages: l.messages,
+                    lost: l.lost,
+                    latency_p50_us: l.latency_p50_us,
+                    latency_p99_us: l.latency_p99_us,
+                    latency_max_us: l.latency_max_us,
+                })
+                .collect();
+        }
+        Ok(())
+    }
+}
