@@ -11,12 +11,12 @@ use crate::controller::{
     eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound, lambda7_hat,
+    Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound, lambda7_hat,
     lambda8_hat, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
-use crate::neighbours::{Neighbours, fill_sensed_neighbours};
+use crate::neighbours::{Neighbour, Neighbours, fill_sensed_neighbours};
 use crate::position::position_rate;
 
 /// What one agent needs to know of the scenario: its identity, the team size, and the
@@ -280,50 +280,34 @@ impl Agent {
         checked: Checked,
     ) -> Vec3 {
         let clean = sanitize(measurements, self.config.id, self.config.n);
-        let measurements = self.links.apply(&clean, dt, &self.config.weights);
-        // Only sensed partners' broadcasts are read, so that the step costs the degree, not
-        // the team size (a runtime may hand every agent's state); one that is not finite,
-        // not of this team or not yet joined is not used.
-        let n = self.config.n;
-        let mut sensed = [false; messages::MAX_TEAM];
-        for link in clean.links.iter().chain(&measurements.links) {
-            sensed[link.partner] = link.partner != self.config.id;
-        }
-        let mut sensed_broadcasts: SmallVec<[&AgentState; 16]> = SmallVec::new();
-        sensed_broadcasts.extend(broadcasts.iter().filter(|s| {
-            s.id < n && sensed[s.id] && s.joined && (checked == Checked::Usable || usable(s))
-        }));
-        let broadcasts = sensed_broadcasts.as_slice();
-        if let Some(joiner) = &mut self.joining {
-            // The filtered links need two agreeing ranges: a joining agent boots on the
-            // clean ones of this tick.
-            match joiner.step(self.config.id, &clean, broadcasts) {
-                JoinStep::Booted(boot) => {
-                    let state = &mut self.state;
-                    state.position = boot.position;
-                    state.eigenvector = boot.eigenvector;
-                    state.eigenvector8 = boot.eigenvector8;
-                    state.consensus_z = boot.consensus_z;
-                    state.consensus_w = [0.0; CHANNELS];
-                    state.heard = boot.heard;
-                    state.joined = true;
-                    state.lambda7_hat = lambda7_hat(&self.config.gains, &state.consensus_z);
-                    state.lambda8_hat = lambda8_hat(&self.config.gains, &state.consensus_z);
-                    self.joining = None;
-                    self.counted = state.live_count(measurements.time, self.config.n);
-                    self.hold_until = measurements.time + self.config.controller.settle_time;
-                    self.low_since = None;
-                    self.momentum = [Vec3::zeros(); 2];
-                }
-                step @ (JoinStep::Wait | JoinStep::Probe(_)) => {
-                    let command = match step {
-                        JoinStep::Probe(velocity) => velocity,
-                        _ => Vec3::zeros(),
-                    };
-                    self.state.tick = measurements.tick;
-                    return command;
-                }
-            }
+        // Out of `self` while its output is read: the filtered measurements are the link
+        // filter's own buffer (no copy per tick).
+        let mut links = std::mem::take(&mut self.links);
+        let filtered = links.apply(&clean, dt, &self.config.weights);
+        let command = self.step_filtered(dt, &clean, filtered, broadcasts, checked);
+        self.links = links;
+        command
+    }
+
+    /// The step on this tick's measurements, `clean` (sanitized) and `measurements` (the
+    /// link filter's output).
+    fn step_filtered(
+        &mut self,
+        dt: f64,
+        clean: &Measurements,
+        measurements: &Measurements,
+        broadcasts: &[AgentState],
+        checked: Checked,
+    ) -> Vec3 {
+        let sensed = sensed_broadcasts(
+            (self.config.id, self.config.n),
+            [clean, measurements],
+            broadcasts,
+            checked,
+        );
+        let broadcasts = sensed.as_slice();
+        if let Some(command) = self.join_step(clean, measurements, broadcasts) {
+            return command;
         }
         let cfg = &self.config;
         let mut neighbours = Neighbours::new();
@@ -343,22 +327,78 @@ impl Agent {
             measurements.time,
             neighbours.iter().map(|nb| &nb.state.heard),
         );
-        let own = &self.state;
         // The team size of every normalisation: the robots this agent knows alive.
-        let n_live = messages::alive_in(&own.heard, measurements.time, cfg.n)
+        let n_live = messages::alive_in(&self.state.heard, measurements.time, cfg.n)
             .count()
             .max(1);
+        let (holding, gave_up) = self.holding(n_live, measurements.time);
+        let rates = self.rates(n_live, holding, measurements, &neighbours);
+        let anchors = if self.config.is_special() {
+            self.anchors.choose(measurements)
+        } else {
+            [None; MAX_ANCHORS]
+        };
+        self.integrate(dt, measurements.tick, &rates);
+        let next = &mut self.state;
+        next.holding = gave_up;
+        next.anchors = anchors;
+        rates.command
+    }
+
+    /// While the agent is joining a running team: boots it once its join succeeds
+    /// (`None`: go on with the step), or the command of this tick meanwhile.
+    fn join_step(
+        &mut self,
+        clean: &Measurements,
+        measurements: &Measurements,
+        broadcasts: &[&AgentState],
+    ) -> Option<Vec3> {
+        let joiner = self.joining.as_mut()?;
+        // The filtered links need two agreeing ranges: a joining agent boots on the
+        // clean ones of this tick.
+        match joiner.step(self.config.id, clean, broadcasts) {
+            JoinStep::Booted(boot) => {
+                let state = &mut self.state;
+                state.position = boot.position;
+                state.eigenvector = boot.eigenvector;
+                state.eigenvector8 = boot.eigenvector8;
+                state.consensus_z = boot.consensus_z;
+                state.consensus_w = [0.0; CHANNELS];
+                state.heard = boot.heard;
+                state.joined = true;
+                state.lambda7_hat = lambda7_hat(&self.config.gains, &state.consensus_z);
+                state.lambda8_hat = lambda8_hat(&self.config.gains, &state.consensus_z);
+                self.joining = None;
+                self.counted = state.live_count(measurements.time, self.config.n);
+                self.hold_until = measurements.time + self.config.controller.settle_time;
+                self.low_since = None;
+                self.momentum = [Vec3::zeros(); 2];
+                None
+            }
+            step @ (JoinStep::Wait | JoinStep::Probe(_)) => {
+                self.state.tick = measurements.tick;
+                Some(match step {
+                    JoinStep::Probe(velocity) => velocity,
+                    _ => Vec3::zeros(),
+                })
+            }
+        }
+    }
+
+    /// Whether the robot holds still this tick (a new team settling, too few to be rigid,
+    /// or a recovery given up), and whether it gave up.
+    fn holding(&mut self, n_live: usize, time: f64) -> (bool, bool) {
+        let cfg = &self.config;
         if n_live != self.counted {
             self.counted = n_live;
-            self.hold_until = measurements.time + cfg.controller.settle_time;
+            self.hold_until = time + cfg.controller.settle_time;
             // A new team: a new attempt at restoring rigidity.
             self.low_since = None;
         }
         // A team that did not restore rigidity within the timeout is taken to be unable to:
         // it holds position rather than chase a gradient that leads nowhere, until λ̂7 is
         // above λmin again or the team changes.
-        let time = measurements.time;
-        if own.lambda7_hat > cfg.potential.lambda_min || time < cfg.controller.warmup {
+        if self.state.lambda7_hat > cfg.potential.lambda_min || time < cfg.controller.warmup {
             self.low_since = None;
         } else {
             self.low_since.get_or_insert(time);
@@ -369,7 +409,20 @@ impl Agent {
                 .is_some_and(|since| time - since >= cfg.controller.recovery_timeout);
         // Too few to be rigid: no motion can restore rigidity, so none is commanded.
         let holding = time < self.hold_until || n_live < messages::MIN_RIGID_TEAM || gave_up;
-        let (c_i, grad_c_i) = collision_factor(&cfg.weights, &neighbours, measurements);
+        (holding, gave_up)
+    }
+
+    /// Every rate of this step, and the command, from the state before it.
+    fn rates(
+        &self,
+        n_live: usize,
+        holding: bool,
+        measurements: &Measurements,
+        neighbours: &[Neighbour],
+    ) -> StepRates {
+        let cfg = &self.config;
+        let own = &self.state;
+        let (c_i, grad_c_i) = collision_factor(&cfg.weights, neighbours, measurements);
         // Extended in place: a collected list would be moved into the frame by a copy.
         let mut weights: SmallVec<[(f64, Vec3); 16]> = SmallVec::new();
         weights.extend(
@@ -388,17 +441,17 @@ impl Agent {
             &own.position,
             &own.eigenvector,
             &averages,
-            &neighbours,
+            neighbours,
             &weights,
         );
         let gradient7 =
-            lambda7_gradient(n_live, &own.eigenvector, v2_bar(z), &neighbours, &weights);
+            lambda7_gradient(n_live, &own.eigenvector, v2_bar(z), neighbours, &weights);
         let lambda8 = (3.0 * n_live as f64 * u2_bar(z) > NORM_FLOOR).then(|| {
             let gradient8 = eigenvalue_gradient(
                 n_live,
                 &own.eigenvector8,
                 u2_bar(z),
-                &neighbours,
+                neighbours,
                 &weights,
                 |s| (s.eigenvector8, s.edge_energy[1]),
             );
@@ -416,7 +469,7 @@ impl Agent {
                 &gradient,
                 &team,
                 measurements,
-                &neighbours,
+                neighbours,
                 &intent,
             )
         };
@@ -426,10 +479,10 @@ impl Agent {
             &own.position,
             (&own.eigenvector, &own.eigenvector8),
             &averages,
-            &neighbours,
+            neighbours,
             &weights,
         );
-        let p_rate = position_rate(cfg, &own.position, &neighbours, &command);
+        let position = position_rate(cfg, &own.position, neighbours, &command);
         let (dz, dw) = consensus_rates(
             cfg,
             own,
@@ -437,23 +490,31 @@ impl Agent {
             &measurements.operator_input,
             &intent,
             &v_rate.product,
-            &neighbours,
+            neighbours,
             &weights,
         );
+        StepRates {
+            command,
+            position,
+            eigenvector: v_rate,
+            eigenvector8: u_rate,
+            consensus: (dz, dw),
+            collision_factor: c_i,
+            energy: edge_energy(&own.eigenvector, &own.eigenvector8, neighbours, &weights),
+        }
+    }
 
-        let anchors = if cfg.is_special() {
-            self.anchors.choose(measurements)
-        } else {
-            [None; MAX_ANCHORS]
-        };
-        let energy = edge_energy(&own.eigenvector, &own.eigenvector8, &neighbours, &weights);
+    /// One explicit step of `dt` of every estimate, and what the state derives from them.
+    fn integrate(&mut self, dt: f64, tick: u64, rates: &StepRates) {
+        let cfg = &self.config;
         // In place: the state is a kilobyte, and a step is a few of them.
         let next = &mut self.state;
-        next.tick = measurements.tick;
-        next.position += dt * p_rate;
+        next.tick = tick;
+        next.position += dt * rates.position;
         let [momentum7, momentum8] = &mut self.momentum;
-        next.eigenvector += v_rate.increment(&cfg.gains, dt, momentum7);
-        next.eigenvector8 += u_rate.increment(&cfg.gains, dt, momentum8);
+        next.eigenvector += rates.eigenvector.increment(&cfg.gains, dt, momentum7);
+        next.eigenvector8 += rates.eigenvector8.increment(&cfg.gains, dt, momentum8);
+        let (dz, dw) = &rates.consensus;
         for k in 0..channels(cfg.mode) {
             next.consensus_z[k] += dt * dz[k];
             next.consensus_w[k] += dt * dw[k];
@@ -473,12 +534,40 @@ impl Agent {
             [next.lambda7_hat, next.lambda8_hat],
             self.lambda7_rate.abs() * lag,
         );
-        next.collision_factor = c_i;
-        next.edge_energy = energy;
-        next.holding = gave_up;
-        next.anchors = anchors;
-        command
+        next.collision_factor = rates.collision_factor;
+        next.edge_energy = rates.energy;
     }
+}
+
+/// What one step computes before it integrates.
+struct StepRates {
+    command: Vec3,
+    position: Vec3,
+    eigenvector: EigenRate,
+    eigenvector8: EigenRate,
+    consensus: ([f64; CHANNELS], [f64; CHANNELS]),
+    collision_factor: f64,
+    energy: [f64; 2],
+}
+
+/// The broadcasts of the partners this step senses: only those are read, so that the
+/// step costs the degree, not the team size (a runtime may hand every agent's state); one
+/// that is not finite, not of this team or not yet joined is not used.
+fn sensed_broadcasts<'a>(
+    (id, n): (usize, usize),
+    measured: [&Measurements; 2],
+    broadcasts: &'a [AgentState],
+    checked: Checked,
+) -> SmallVec<[&'a AgentState; 16]> {
+    let mut sensed = [false; messages::MAX_TEAM];
+    for link in measured.iter().flat_map(|m| &m.links) {
+        sensed[link.partner] = link.partner != id;
+    }
+    let mut out: SmallVec<[&AgentState; 16]> = SmallVec::new();
+    out.extend(broadcasts.iter().filter(|s| {
+        s.id < n && sensed[s.id] && s.joined && (checked == Checked::Usable || usable(s))
+    }));
+    out
 }
 
 impl AgentStep for Agent {

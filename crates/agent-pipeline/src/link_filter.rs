@@ -67,7 +67,7 @@ pub(crate) fn sanitize(measured: &Measurements, id: usize, n: usize) -> Cow<'_, 
 }
 
 /// Per-partner memory of the last accepted measurement.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub(crate) struct LinkFilter {
     gate: f64,
     hold: f64,
