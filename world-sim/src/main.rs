@@ -167,15 +167,7 @@ fn serve(
         &DriveOptions {
             stop: &stop,
             progress: false,
-            // A scripted kill is meant: the run goes on with the others.
-            on_agent_death: if scenario::FaultScript::scripts_a_kill(scenario.faults.as_slice()) {
-                sim::OnAgentDeath::Continue
-            } else {
-                match args.run.on_agent_death {
-                    cli_args::OnAgentDeathArg::Stop => sim::OnAgentDeath::Stop,
-                    cli_args::OnAgentDeathArg::Continue => sim::OnAgentDeath::Continue,
-                }
-            },
+            on_agent_death: on_agent_death(args, &scenario),
             duration: scenario.duration,
             agent_hz: scenario.rates.agent_hz,
             log_hz: scenario.rates.log_hz,
@@ -215,6 +207,23 @@ fn serve(
         eprintln!("world-sim: plots not written: {e}");
     }
     team.wait_for_agents_to_leave(Duration::from_secs(2));
+    Ok(finish(&summary, &exit, &out))
+}
+
+/// What happens when an agent dies: a scripted kill is meant (the run goes on with the
+/// others), else `--on-agent-death`.
+fn on_agent_death(args: &Args, scenario: &scenario::Scenario) -> sim::OnAgentDeath {
+    if scenario::FaultScript::scripts_a_kill(scenario.faults.as_slice()) {
+        return sim::OnAgentDeath::Continue;
+    }
+    match args.run.on_agent_death {
+        cli_args::OnAgentDeathArg::Stop => sim::OnAgentDeath::Stop,
+        cli_args::OnAgentDeathArg::Continue => sim::OnAgentDeath::Continue,
+    }
+}
+
+/// The run's line on stdout, its failure on stderr, and world-sim's exit status.
+fn finish(summary: &rundir::Summary, exit: &ExitReason, out: &std::path::Path) -> u8 {
     println!(
         "{}: {:.1} s simulated in {:.2} s ({:.1}x real time); lambda7 min {:.3}; e_lambda rel mean {:.2}%; collisions {}; run directory {}",
         summary.exit_reason,
@@ -229,13 +238,13 @@ fn serve(
     if let Some(line) = summary.failure_line() {
         eprintln!("world-sim: FAILED: {line}");
     }
-    Ok(match exit {
+    match exit {
         ExitReason::Completed if !summary.failures.is_empty() => rundir::EXIT_RUN_UNSOUND,
         ExitReason::Completed => 0,
         ExitReason::Diverged(_) => 1,
         ExitReason::AgentDied { .. } | ExitReason::AgentStalled { .. } => 3,
         ExitReason::Stopped => 4,
-    })
+    }
 }
 
 /// `--stall-timeout` (0: wait for ever), refused unless finite and ≥ 0.

@@ -11,8 +11,8 @@ use crate::controller::{
     eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound, lambda7_hat,
-    lambda8_hat, u2_bar, v2_bar,
+    Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
+    lambda7_hat, lambda8_hat, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
@@ -444,8 +444,7 @@ impl Agent {
             neighbours,
             &weights,
         );
-        let gradient7 =
-            lambda7_gradient(n_live, &own.eigenvector, v2_bar(z), neighbours, &weights);
+        let gradient7 = lambda7_gradient(n_live, &own.eigenvector, v2_bar(z), neighbours, &weights);
         let lambda8 = (3.0 * n_live as f64 * u2_bar(z) > NORM_FLOOR).then(|| {
             let gradient8 = eigenvalue_gradient(
                 n_live,

@@ -14,53 +14,55 @@ use crate::controller::{
 };
 use crate::neighbours::sensed_neighbours;
 
-/// Every agent's command and state from the truth: `positions` (real, every robot) and
-/// `clearances` (the world's, at the same instant); `measurements[i]` gives agent i's
-/// sensed links and operator input (its ranges are replaced by the true distances).
-pub fn oracle_outputs(
+/// The true λ7, its unit eigenvector, λ8 and its eigenvector (per robot blocks).
+struct TrueSpectrum {
+    lambda7: f64,
+    v: Vec<Vec3>,
+    lambda8: f64,
+    u: Vec<Vec3>,
+}
+
+impl TrueSpectrum {
+    fn of(
+        params: &rigidity::weights::WeightParams,
+        positions: &[Vec3],
+        clearances: &Clearances,
+    ) -> Self {
+        let n = positions.len();
+        let pairs = pair_weights_from(params, positions, clearances, false);
+        let spectrum = weighted_framework(positions.to_vec(), &pairs)
+            .map(|f| f.spectrum())
+            .ok();
+        match &spectrum {
+            Some(s) if s.is_infinitesimally_rigid() => Self {
+                lambda7: s.lambda7(),
+                v: s.rigidity_eigenvector_blocks(),
+                lambda8: s.lambda8().unwrap_or(f64::INFINITY),
+                u: to_blocks(&s.eigenvectors().column(7).into_owned()),
+            },
+            // Not rigid (or degenerate): no rigidity term, the operators alone move the team.
+            _ => Self {
+                lambda7: 0.0,
+                v: vec![Vec3::zeros(); n],
+                lambda8: 0.0,
+                u: vec![Vec3::zeros(); n],
+            },
+        }
+    }
+}
+
+/// The consensus averages the estimator would converge to, exact: the normalisations of
+/// the unit eigenvectors, the operators' mean input and who is operated.
+fn exact_averages(
     configs: &[AgentConfig],
     measurements: &[Measurements],
-    positions: &[Vec3],
-    clearances: &Clearances,
-) -> Vec<AgentOutput> {
-    let n = positions.len();
-    let Some(first) = configs.first() else {
-        return Vec::new();
-    };
-    let params = first.weights;
-    let pairs = pair_weights_from(&params, positions, clearances, false);
-    let spectrum = weighted_framework(positions.to_vec(), &pairs)
-        .map(|f| f.spectrum())
-        .ok();
-    let (lambda7, v, lambda8, u) = match &spectrum {
-        Some(s) if s.is_infinitesimally_rigid() => (
-            s.lambda7(),
-            s.rigidity_eigenvector_blocks(),
-            s.lambda8().unwrap_or(f64::INFINITY),
-            to_blocks(&s.eigenvectors().column(7).into_owned()),
-        ),
-        // Not rigid (or degenerate): no rigidity term, the operators alone move the team.
-        _ => (0.0, vec![Vec3::zeros(); n], 0.0, vec![Vec3::zeros(); n]),
-    };
-    let origin = positions[first.special];
-    let truthful: Vec<Measurements> = measurements
-        .iter()
-        .enumerate()
-        .map(|(i, m)| {
-            let mut m = m.clone();
-            for link in &mut m.links {
-                link.range = (positions[i] - positions[link.partner]).norm();
-            }
-            m
-        })
-        .collect();
+    n: usize,
+) -> [f64; CHANNELS] {
     // ‖v‖ = 1, so the estimator's normalisation 3n·v̄2 is 1 at v̄2 = 1/(3n).
-    // The unit eigenvector has ‖v‖² = 3n·v̄2 = 1.
     let v2_bar = 1.0 / (3.0 * n as f64);
     let mut z = [0.0; CHANNELS];
     z[6..9].fill(v2_bar);
     z[messages::U_SQ] = 3.0 * v2_bar;
-    // The team averages of the operators' inputs and of who is operated, exact.
     for (cfg, m) in configs.iter().zip(measurements) {
         if cfg.steered {
             for k in 0..3 {
@@ -69,16 +71,32 @@ pub fn oracle_outputs(
             z[messages::OPERATED] += 1.0 / n as f64;
         }
     }
+    z
+}
+
+/// Every agent's state from the truth, with the collision factors and edge energies its
+/// neighbours would broadcast (each needs the one before: two passes).
+fn truth_states(
+    configs: &[AgentConfig],
+    measurements: &[Measurements],
+    truthful: &[Measurements],
+    positions: &[Vec3],
+    truth: &TrueSpectrum,
+    z: &[f64; CHANNELS],
+) -> Vec<AgentState> {
+    let n = positions.len();
+    let params = configs[0].weights;
+    let origin = positions[configs[0].special];
     let state = |i: usize, c: f64, energy: [f64; 2]| AgentState {
         id: i,
         tick: measurements[i].tick,
         position: positions[i] - origin,
-        eigenvector: v[i],
-        eigenvector8: u[i],
-        consensus_z: z,
+        eigenvector: truth.v[i],
+        eigenvector8: truth.u[i],
+        consensus_z: *z,
         consensus_w: [0.0; CHANNELS],
-        lambda7_hat: lambda7,
-        lambda8_hat: lambda8,
+        lambda7_hat: truth.lambda7,
+        lambda8_hat: truth.lambda8,
         // Truth: no error to bound.
         lambda7_bound: 0.0,
         collision_factor: c,
@@ -104,16 +122,47 @@ pub fn oracle_outputs(
         .map(|i| {
             let (nbs, weights) =
                 weights_of(&configs[i], i, &weighted[i], &truthful[i], &weighted_refs);
-            edge_energy(&v[i], &u[i], &nbs, &weights)
+            edge_energy(&truth.v[i], &truth.u[i], &nbs, &weights)
         })
         .collect();
-    let states: Vec<AgentState> = (0..n).map(|i| state(i, factors[i], energies[i])).collect();
+    (0..n).map(|i| state(i, factors[i], energies[i])).collect()
+}
+
+/// Every agent's command and state from the truth: `positions` (real, every robot) and
+/// `clearances` (the world's, at the same instant); `measurements[i]` gives agent i's
+/// sensed links and operator input (its ranges are replaced by the true distances).
+pub fn oracle_outputs(
+    configs: &[AgentConfig],
+    measurements: &[Measurements],
+    positions: &[Vec3],
+    clearances: &Clearances,
+) -> Vec<AgentOutput> {
+    let n = positions.len();
+    let Some(first) = configs.first() else {
+        return Vec::new();
+    };
+    let truth = TrueSpectrum::of(&first.weights, positions, clearances);
+    let truthful: Vec<Measurements> = measurements
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let mut m = m.clone();
+            for link in &mut m.links {
+                link.range = (positions[i] - positions[link.partner]).norm();
+            }
+            m
+        })
+        .collect();
+    let z = exact_averages(configs, measurements, n);
+    let v2_bar = z[6];
+    let states = truth_states(configs, measurements, &truthful, positions, &truth, &z);
     let state_refs: Vec<&AgentState> = states.iter().collect();
     let neighbours: Vec<_> = configs
         .iter()
         .enumerate()
         .map(|(i, cfg)| weights_of(cfg, i, &states[i], &truthful[i], &state_refs))
         .collect();
+    let (v, u) = (&truth.v, &truth.u);
     let levels: Vec<(f64, Vec3)> = configs
         .iter()
         .zip(&neighbours)
@@ -121,9 +170,12 @@ pub fn oracle_outputs(
         .map(|(i, (cfg, (nbs, weights)))| {
             controlled_level(
                 cfg,
-                (lambda7, lambda7_gradient(n, &v[i], v2_bar, nbs, weights)),
+                (
+                    truth.lambda7,
+                    lambda7_gradient(n, &v[i], v2_bar, nbs, weights),
+                ),
                 Some((
-                    lambda8,
+                    truth.lambda8,
                     eigenvalue_gradient(n, &u[i], v2_bar, nbs, weights, |s| {
                         (s.eigenvector8, s.edge_energy[1])
                     }),

@@ -122,13 +122,13 @@ fn quantiles(v: &mut [f64]) -> (f64, f64) {
     (v[v.len() / 2], v[v.len() * 99 / 100])
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() >= 4 && args[1] == "--echo" {
-        echo(&args[2], &args[3]);
-        return;
-    }
-    let run_id = format!("bbench-{}", std::process::id());
+/// The four bridges: "a" ⇄ "b" over TCP, "c" ⇄ "d" over QUIC with mutual TLS (its
+/// certificates made in `certs`).
+fn start_bridges(
+    run_id: &str,
+    certs: &std::path::Path,
+    stop: &Arc<AtomicBool>,
+) -> Vec<std::thread::JoinHandle<Result<bridge::BridgeEnd, bridge::BridgeError>>> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -143,16 +143,14 @@ fn main() {
     let quic = format!("quic/127.0.0.1:{udp_port}");
     // Domain "a": world-sim here, agent 1 remote. Domain "b": agent 1. Domain "s": both,
     // no bridge. Domains "c" and "d" as "a" and "b", over QUIC with mutual TLS.
-    let certs = std::env::temp_dir().join(format!("{run_id}-certs"));
     let hosts = [
         bridge::tls::HostSpec::parse("c").unwrap(),
         bridge::tls::HostSpec::parse("d").unwrap(),
     ];
-    bridge::tls::generate(&certs, &hosts, true).unwrap();
-    let tls = |host: &str| Some(bridge::TlsFiles::in_dir(&certs, host).unwrap());
-    let run = |domain: &str| Run::in_domain(&run_id, Some(domain), TEAM).unwrap();
-    let stop = Arc::new(AtomicBool::new(false));
-    let bridges: Vec<_> = [
+    bridge::tls::generate(certs, &hosts, true).unwrap();
+    let tls = |host: &str| Some(bridge::TlsFiles::in_dir(certs, host).unwrap());
+    let run = |domain: &str| Run::in_domain(run_id, Some(domain), TEAM).unwrap();
+    [
         (
             "a",
             vec![0],
@@ -183,7 +181,52 @@ fn main() {
         let stop = stop.clone();
         std::thread::spawn(move || bridge::serve(&options, stop))
     })
-    .collect();
+    .collect()
+}
+
+/// The quantiles of each path, and their ratios.
+fn print_report(state_us: &mut [Vec<f64>; 3], half_trip_us: &mut [Vec<f64>; 3]) {
+    let (s50, s99) = quantiles(&mut state_us[0]);
+    let (b50, b99) = quantiles(&mut state_us[1]);
+    let (sh50, sh99) = quantiles(&mut half_trip_us[0]);
+    let (bh50, bh99) = quantiles(&mut half_trip_us[1]);
+    let (q50, q99) = quantiles(&mut state_us[2]);
+    let (qh50, qh99) = quantiles(&mut half_trip_us[2]);
+    println!(
+        "world-sim <-> agent exchange, {} samples each, rounds interleaved (StateMsg {} bytes, SenseMsg {} bytes):",
+        ROUNDS * PER_ROUND,
+        size_of::<StateMsg>(),
+        size_of::<SenseMsg>()
+    );
+    println!("  state one-way, same host (iceoryx2):       p50 {s50:8.1} us  p99 {s99:8.1} us");
+    println!("  state one-way, two hosts (bridge, Zenoh):  p50 {b50:8.1} us  p99 {b99:8.1} us");
+    println!("  round trip / 2, same host:                 p50 {sh50:8.1} us  p99 {sh99:8.1} us");
+    println!("  round trip / 2, two hosts:                 p50 {bh50:8.1} us  p99 {bh99:8.1} us");
+    println!("  state one-way, two hosts (QUIC, mTLS):     p50 {q50:8.1} us  p99 {q99:8.1} us");
+    println!("  round trip / 2, two hosts (QUIC, mTLS):    p50 {qh50:8.1} us  p99 {qh99:8.1} us");
+    println!(
+        "  ratio two hosts / same host, state one-way: p50 {:.1}x  p99 {:.1}x",
+        b50 / s50,
+        b99 / s99
+    );
+    println!(
+        "  ratio QUIC with mutual TLS / TCP, state one-way: p50 {:.1}x  p99 {:.1}x",
+        q50 / b50,
+        q99 / b99
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() >= 4 && args[1] == "--echo" {
+        echo(&args[2], &args[3]);
+        return;
+    }
+    let run_id = format!("bbench-{}", std::process::id());
+    let certs = std::env::temp_dir().join(format!("{run_id}-certs"));
+    let run = |domain: &str| Run::in_domain(&run_id, Some(domain), TEAM).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let bridges = start_bridges(&run_id, &certs, &stop);
     let mut worlds: Vec<World> = ["s", "a", "c"]
         .iter()
         .map(|d| World {
@@ -225,34 +268,7 @@ fn main() {
     for child in &mut children {
         let _ = child.wait();
     }
-    let (s50, s99) = quantiles(&mut state_us[0]);
-    let (b50, b99) = quantiles(&mut state_us[1]);
-    let (sh50, sh99) = quantiles(&mut half_trip_us[0]);
-    let (bh50, bh99) = quantiles(&mut half_trip_us[1]);
-    let (q50, q99) = quantiles(&mut state_us[2]);
-    let (qh50, qh99) = quantiles(&mut half_trip_us[2]);
-    println!(
-        "world-sim <-> agent exchange, {} samples each, rounds interleaved (StateMsg {} bytes, SenseMsg {} bytes):",
-        ROUNDS * PER_ROUND,
-        size_of::<StateMsg>(),
-        size_of::<SenseMsg>()
-    );
-    println!("  state one-way, same host (iceoryx2):       p50 {s50:8.1} us  p99 {s99:8.1} us");
-    println!("  state one-way, two hosts (bridge, Zenoh):  p50 {b50:8.1} us  p99 {b99:8.1} us");
-    println!("  round trip / 2, same host:                 p50 {sh50:8.1} us  p99 {sh99:8.1} us");
-    println!("  round trip / 2, two hosts:                 p50 {bh50:8.1} us  p99 {bh99:8.1} us");
-    println!("  state one-way, two hosts (QUIC, mTLS):     p50 {q50:8.1} us  p99 {q99:8.1} us");
-    println!("  round trip / 2, two hosts (QUIC, mTLS):    p50 {qh50:8.1} us  p99 {qh99:8.1} us");
-    println!(
-        "  ratio two hosts / same host, state one-way: p50 {:.1}x  p99 {:.1}x",
-        b50 / s50,
-        b99 / s99
-    );
-    println!(
-        "  ratio QUIC with mutual TLS / TCP, state one-way: p50 {:.1}x  p99 {:.1}x",
-        q50 / b50,
-        q99 / b99
-    );
+    print_report(&mut state_us, &mut half_trip_us);
     stop.store(true, Ordering::Relaxed);
     for b in bridges {
         b.join().unwrap().unwrap();

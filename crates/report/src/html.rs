@@ -170,6 +170,41 @@ pub fn write_html(
     );
 
     // The verdict first: what someone opening the page wants to know.
+    verdict(&mut out, summary);
+
+    out.push_str("<h2 id=\"summary\">Summary</h2>\n");
+    let source = if data.live_summary.is_some() {
+        "summary.json, written by the run"
+    } else {
+        "recomputed from the CSVs (the run left no summary.json)"
+    };
+    let _ = writeln!(out, "<p>From {source}.</p>");
+    key_value_table(&mut out, &summary_value);
+
+    figures(&mut out, dir)?;
+
+    events(&mut out, &data.events);
+
+    out.push_str("<h2 id=\"scenario\">Scenario</h2>\n<p>The resolved scenario every process ran on (<a href=\"config.toml\">config.toml</a>).</p>\n");
+    let _ = writeln!(out, "<pre>{}</pre>", escape(&config));
+
+    out.push_str("<h2 id=\"meta\">Meta</h2>\n");
+    match meta {
+        Some(map) => key_value_table(&mut out, &map),
+        None => out.push_str("<p>No readable meta.json in this run directory.</p>\n"),
+    }
+    out.push_str("</body>\n</html>\n");
+
+    let path = dir.join(REPORT_HTML);
+    std::fs::write(&path, out).map_err(|e| ReportError::Write {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    Ok(path)
+}
+
+/// The page's first line: sound, or what failed.
+fn verdict(out: &mut String, summary: &rundir::Summary) {
     match summary.failure_line() {
         Some(line) => {
             let _ = writeln!(
@@ -191,16 +226,10 @@ pub fn write_html(
             );
         }
     }
+}
 
-    out.push_str("<h2 id=\"summary\">Summary</h2>\n");
-    let source = if data.live_summary.is_some() {
-        "summary.json, written by the run"
-    } else {
-        "recomputed from the CSVs (the run left no summary.json)"
-    };
-    let _ = writeln!(out, "<p>From {source}.</p>");
-    key_value_table(&mut out, &summary_value);
-
+/// Every figure, embedded, with its caption and links to its files.
+fn figures(out: &mut String, dir: &Path) -> Result<(), ReportError> {
     out.push_str("<h2 id=\"figures\">Figures</h2>\n");
     for name in FIGURES {
         let png = dir.join(format!("{name}.png"));
@@ -213,16 +242,20 @@ pub fn write_html(
             escape(caption(name))
         );
     }
+    Ok(())
+}
 
+/// The run's events, the first [`MAX_EVENTS`] as a table.
+fn events(out: &mut String, events: &[world::Event]) {
     out.push_str("<h2 id=\"events\">Events</h2>\n");
-    if data.events.is_empty() {
+    if events.is_empty() {
         out.push_str("<p>No events.</p>\n");
     } else {
         let _ = writeln!(
             out,
             "<p>{} events{} (all in <a href=\"events.csv\">events.csv</a>).</p>",
-            data.events.len(),
-            if data.events.len() > MAX_EVENTS {
+            events.len(),
+            if events.len() > MAX_EVENTS {
                 format!(", the first {MAX_EVENTS} listed")
             } else {
                 String::new()
@@ -231,7 +264,7 @@ pub fn write_html(
         out.push_str(
             "<table>\n<tr><th>t [s]</th><th>event</th><th>subject</th><th>detail</th></tr>\n",
         );
-        for event in data.events.iter().take(MAX_EVENTS) {
+        for event in events.iter().take(MAX_EVENTS) {
             let _ = writeln!(
                 out,
                 "<tr><td>{:.3}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -243,23 +276,6 @@ pub fn write_html(
         }
         out.push_str("</table>\n");
     }
-
-    out.push_str("<h2 id=\"scenario\">Scenario</h2>\n<p>The resolved scenario every process ran on (<a href=\"config.toml\">config.toml</a>).</p>\n");
-    let _ = writeln!(out, "<pre>{}</pre>", escape(&config));
-
-    out.push_str("<h2 id=\"meta\">Meta</h2>\n");
-    match meta {
-        Some(map) => key_value_table(&mut out, &map),
-        None => out.push_str("<p>No readable meta.json in this run directory.</p>\n"),
-    }
-    out.push_str("</body>\n</html>\n");
-
-    let path = dir.join(REPORT_HTML);
-    std::fs::write(&path, out).map_err(|e| ReportError::Write {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
-    Ok(path)
 }
 
 #[cfg(test)]

@@ -98,9 +98,8 @@ fn lower_this_threads_priority() {
 const SCENE_HZ: f64 = 10.0;
 
 impl Files {
+    /// One logged instant into every file.
     fn write(&mut self, s: &Sample) -> Result<(), RunDirError> {
-        let t = format!("{:.6}", s.time);
-        let [lambda7, lambda8, e_lambda, e_rel] = s.figures;
         let hats: Vec<Option<f64>> = s
             .agents
             .iter()
@@ -111,7 +110,27 @@ impl Files {
             .iter()
             .map(|a| a.map(|(st, _)| st.lambda8_hat))
             .collect();
+        self.write_csv(s, &hats, &hats8)?;
+        self.write_mcap(s, &hats, &hats8)?;
+        self.samples += 1;
+        // Flush about once a second, so little is lost if the process is killed.
+        self.rows_since_flush += 1;
+        if self.rows_since_flush as f64 >= self.scenario.rates.log_hz {
+            self.rows_since_flush = 0;
+            self.flush()?;
+        }
+        Ok(())
+    }
 
+    /// The instant's row of each CSV (one per sensed pair in `weights.csv`).
+    fn write_csv(
+        &mut self,
+        s: &Sample,
+        hats: &[Option<f64>],
+        hats8: &[Option<f64>],
+    ) -> Result<(), RunDirError> {
+        let t = format!("{:.6}", s.time);
+        let [lambda7, lambda8, e_lambda, e_rel] = s.figures;
         self.row.clear();
         self.row.extend([
             lambda7,
@@ -156,7 +175,17 @@ impl Files {
             self.row.extend(f);
             self.weights.numbers(&t, &self.row)?;
         }
+        Ok(())
+    }
 
+    /// The instant's messages of `run.mcap`, and its 3D scene at [`SCENE_HZ`].
+    fn write_mcap(
+        &mut self,
+        s: &Sample,
+        hats: &[Option<f64>],
+        hats8: &[Option<f64>],
+    ) -> Result<(), RunDirError> {
+        let [lambda7, lambda8, e_lambda, e_rel] = s.figures;
         let time = s.time;
         self.mcap.write(
             "/rigidity",
@@ -169,8 +198,8 @@ impl Files {
                 edges: s.edges,
                 e_lambda,
                 e_lambda_rel: e_rel,
-                lambda7_hat: &hats,
-                lambda8_hat: &hats8,
+                lambda7_hat: hats,
+                lambda8_hat: hats8,
             },
         )?;
         let robots: Vec<RobotMsg> = (0..s.positions.len())
@@ -243,14 +272,6 @@ impl Files {
                 s.pairs.iter().map(|&(u, v, w, _)| (u, v, w)).collect();
             self.mcap
                 .write_scene(time, &scene(time, &self.scenario, &s.positions, &links))?;
-        }
-        self.samples += 1;
-
-        // Flush about once a second, so little is lost if the process is killed.
-        self.rows_since_flush += 1;
-        if self.rows_since_flush as f64 >= self.scenario.rates.log_hz {
-            self.rows_since_flush = 0;
-            self.flush()?;
         }
         Ok(())
     }

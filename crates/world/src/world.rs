@@ -248,54 +248,15 @@ impl World {
                 let los = clearances.segment[k];
                 let sensed = params.link_sensed(distance, los.map(|c| c.distance));
                 if self.sensed_initialised && sensed != self.sensed[k] {
-                    if sensed {
-                        self.edge_gains += 1
-                    } else {
-                        self.edge_losses += 1
-                    }
-                    let kind = if sensed {
-                        EventKind::EdgeGained { u, v }
-                    } else if distance >= params.sensing_range {
-                        EventKind::EdgeLost {
-                            u,
-                            v,
-                            cause: LinkLoss::Range,
-                        }
-                    } else {
-                        EventKind::EdgeLost {
-                            u,
-                            v,
-                            cause: LinkLoss::Occlusion,
-                        }
-                    };
-                    self.events.push(Event {
-                        time: self.time,
-                        kind,
-                        detail: match kind {
-                            EventKind::EdgeLost { cause, .. } => cause.as_str().to_owned(),
-                            _ => String::new(),
-                        },
-                    });
+                    self.note_link_change(u, v, sensed, distance >= params.sensing_range);
                 }
                 self.sensed[k] = sensed;
                 if !sensed {
                     continue;
                 }
-                if self.link_dropped(u, v) {
+                let Some(range) = self.measure_range(u, v, distance) else {
                     continue;
-                }
-                // A failed exchange: this tick's measurement of the link is missing at both
-                // ends (the link is still there; no event).
-                if sensing.dropout > 0.0 && self.fault_rng.random::<f64>() < sensing.dropout {
-                    continue;
-                }
-                let mut range = distance + sensing.range_noise * self.normal();
-                if sensing.outliers.rate > 0.0
-                    && self.fault_rng.random::<f64>() < sensing.outliers.rate
-                {
-                    range += sensing.outliers.size;
-                }
-                let range = range.max(1e-3);
+                };
                 let (clearance, grad_u, grad_v) = match los {
                     Some(c) => (Some(c.distance), c.gradient_a, c.gradient_b),
                     None => (None, Vec3::zeros(), Vec3::zeros()),
@@ -329,6 +290,65 @@ impl World {
             m.links.sort_by_key(|l| l.partner);
         }
         out[special].relative_positions.sort_by_key(|r| r.0);
+        self.operator_inputs(&mut out, &positions);
+        self.positions = positions;
+        self.delay(out)
+    }
+
+    /// An edge gained or lost since the last tick: counted, and an event.
+    fn note_link_change(&mut self, u: usize, v: usize, sensed: bool, out_of_range: bool) {
+        if sensed {
+            self.edge_gains += 1
+        } else {
+            self.edge_losses += 1
+        }
+        let kind = if sensed {
+            EventKind::EdgeGained { u, v }
+        } else if out_of_range {
+            EventKind::EdgeLost {
+                u,
+                v,
+                cause: LinkLoss::Range,
+            }
+        } else {
+            EventKind::EdgeLost {
+                u,
+                v,
+                cause: LinkLoss::Occlusion,
+            }
+        };
+        self.events.push(Event {
+            time: self.time,
+            kind,
+            detail: match kind {
+                EventKind::EdgeLost { cause, .. } => cause.as_str().to_owned(),
+                _ => String::new(),
+            },
+        });
+    }
+
+    /// The range both ends of a sensed link measure this tick (noise, an outlier), or
+    /// `None` when the scripted faults or a dropout leave it out.
+    fn measure_range(&mut self, u: usize, v: usize, distance: f64) -> Option<f64> {
+        let sensing = self.scenario.sensing;
+        if self.link_dropped(u, v) {
+            return None;
+        }
+        // A failed exchange: this tick's measurement of the link is missing at both
+        // ends (the link is still there; no event).
+        if sensing.dropout > 0.0 && self.fault_rng.random::<f64>() < sensing.dropout {
+            return None;
+        }
+        let mut range = distance + sensing.range_noise * self.normal();
+        if sensing.outliers.rate > 0.0 && self.fault_rng.random::<f64>() < sensing.outliers.rate {
+            range += sensing.outliers.size;
+        }
+        Some(range.max(1e-3))
+    }
+
+    /// Each operator's input into its robot's measurements, with an event when one starts
+    /// or stops steering.
+    fn operator_inputs(&mut self, out: &mut [Measurements], positions: &[Vec3]) {
         for (k, op) in self.scenario.operators.iter().enumerate() {
             let input = operator_input(op, self.time, &positions[op.agent]);
             let on = input.norm() > OPERATOR_ON_SPEED;
@@ -347,8 +367,6 @@ impl World {
             }
             out[op.agent].operator_input = input;
         }
-        self.positions = positions;
-        self.delay(out)
     }
 
     /// `fault on` / `fault off` events as scripted faults begin and end (whoever carries

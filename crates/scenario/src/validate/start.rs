@@ -59,8 +59,58 @@ pub(super) fn start_checks(
 ) -> Result<StartReport, ConfigError> {
     let positions = scenario.start_positions();
     let params = &scenario.weights;
-    // A robot in or next to an obstacle has no weighted link at all; say so, not that
-    // the framework is not rigid.
+    check_clearances(scenario, &positions, obstacles)?;
+    let pairs = pair_weights(params, &positions, obstacles);
+    let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
+    let framework = weighted_framework(positions.clone(), &pairs)
+        .map_err(|e| ConfigError::invalid("agents.positions", "?", e.to_string()))?;
+    let spectrum = framework.spectrum();
+    let lambda7 = spectrum.lambda7();
+    let lambda8 = spectrum.lambda8().unwrap_or(f64::NAN);
+    let lambda_min = scenario.potential.lambda_min;
+    // Checked before rigidity, which implies it in 3-D: the more specific message first.
+    check_special(scenario, &positions, &pairs)?;
+    if !spectrum.is_infinitesimally_rigid() {
+        return Err(ConfigError::invalid(
+            "agents.positions",
+            format!("start with lambda7 = {lambda7:.4e}, {edges} edges"),
+            "the start is not infinitesimally rigid (Assumption III.4)",
+        ));
+    }
+    require(
+        lambda7 > lambda_min,
+        "agents.positions",
+        format!("start with lambda7 = {lambda7:.4}"),
+        &format!(
+            "lambda7 must exceed potential.lambda_min = {lambda_min} at the start (Assumption III.4)"
+        ),
+    )?;
+    let special = scenario.agents.special;
+    let t = null_space_basis(&positions, &positions[special]);
+    let gram = (t.transpose() * &t).symmetric_eigenvalues();
+    let report = StartReport {
+        lambda7,
+        lambda8,
+        lambda_max: spectrum.lambda_max(),
+        edges,
+        gram_min: gram.min(),
+        gram_max: gram.max(),
+    };
+    if scenario.estimator.mode != EstimatorMode::Oracle {
+        // The oracle runs no estimator: no gain condition and no estimator step to check.
+        check_gains(scenario, &report)?;
+    }
+    Ok(report)
+}
+
+/// A robot in or next to an obstacle has no weighted link at all; say so, not that the
+/// framework is not rigid.
+fn check_clearances(
+    scenario: &Scenario,
+    positions: &[Vec3],
+    obstacles: &dyn Obstacles,
+) -> Result<(), ConfigError> {
+    let params = &scenario.weights;
     for (i, p) in positions.iter().enumerate() {
         if let Some(c) = obstacles.point_clearance(p) {
             let name = obstacles
@@ -77,15 +127,15 @@ pub(super) fn start_checks(
             )?;
         }
     }
-    let pairs = pair_weights(params, &positions, obstacles);
-    let edges = pairs.iter().filter(|p| p.weight > 0.0).count();
-    let framework = weighted_framework(positions.clone(), &pairs)
-        .map_err(|e| ConfigError::invalid("agents.positions", "?", e.to_string()))?;
-    let spectrum = framework.spectrum();
-    let lambda7 = spectrum.lambda7();
-    let lambda8 = spectrum.lambda8().unwrap_or(f64::NAN);
-    let lambda_min = scenario.potential.lambda_min;
-    // Checked before rigidity, which implies it in 3-D: the more specific message first.
+    Ok(())
+}
+
+/// The special agent senses two non-collinear neighbours (it fixes the common frame).
+fn check_special(
+    scenario: &Scenario,
+    positions: &[Vec3],
+    pairs: &[rigidity::weights::PairWeight],
+) -> Result<(), ConfigError> {
     let special = scenario.agents.special;
     let sensed: Vec<Vec3> = pairs
         .iter()
@@ -105,45 +155,24 @@ pub(super) fn start_checks(
             "the special agent senses {} neighbours at the start; it needs two non-collinear ones",
             sensed.len()
         ),
-    )?;
+    )
+}
 
-    if !spectrum.is_infinitesimally_rigid() {
-        return Err(ConfigError::invalid(
-            "agents.positions",
-            format!("start with lambda7 = {lambda7:.4e}, {edges} edges"),
-            "the start is not infinitesimally rigid (Assumption III.4)",
-        ));
-    }
-    require(
-        lambda7 > lambda_min,
-        "agents.positions",
-        format!("start with lambda7 = {lambda7:.4}"),
-        &format!(
-            "lambda7 must exceed potential.lambda_min = {lambda_min} at the start (Assumption III.4)"
-        ),
-    )?;
-
-    let t = null_space_basis(&positions, &positions[special]);
-    let gram = (t.transpose() * &t).symmetric_eigenvalues();
-    let gram_min = gram.min();
-    let gram_max = gram.max();
+/// The estimator's gains against the start: the convergence conditions, the consensus
+/// faster than the power iteration, the explicit step stable with margin.
+fn check_gains(scenario: &Scenario, report: &StartReport) -> Result<(), ConfigError> {
+    let StartReport {
+        lambda7,
+        lambda_max,
+        gram_min,
+        gram_max,
+        ..
+    } = *report;
     let gains = scenario.estimator.gains();
     let mode = scenario.estimator.mode;
     let table = format!("estimator.{}", mode.as_str());
     let k2l = gains.k2 * lambda7;
     let dt = 1.0 / scenario.rates.agent_hz;
-    let report = StartReport {
-        lambda7,
-        lambda8,
-        lambda_max: spectrum.lambda_max(),
-        edges,
-        gram_min,
-        gram_max,
-    };
-    if mode == EstimatorMode::Oracle {
-        // No estimator runs: no gain condition and no estimator step to check.
-        return Ok(report);
-    }
     match mode {
         EstimatorMode::Projected | EstimatorMode::Oracle => {
             require(
@@ -193,7 +222,7 @@ pub(super) fn start_checks(
     };
     // With momentum β the k2 term's step is (1 − β)·k2 (docs/design/estimation.md); the
     // heavy-ball step's own edge, 2(1 + β), is not used as margin.
-    let stiffness = k1_stiffness.max((1.0 - gains.momentum) * gains.k2 * spectrum.lambda_max());
+    let stiffness = k1_stiffness.max((1.0 - gains.momentum) * gains.k2 * lambda_max);
     // 2 is the stability edge at the start; λmax and μmax grow as the team spreads, so a
     // start at 1.8 diverges seconds later (seen with the paper's gains at 1 ms).
     require(
@@ -209,9 +238,7 @@ pub(super) fn start_checks(
                 "1"
             },
             stiffness * dt,
-            spectrum.lambda_max()
+            lambda_max
         ),
-    )?;
-
-    Ok(report)
+    )
 }
