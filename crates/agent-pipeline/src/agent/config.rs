@@ -1,0 +1,103 @@
+use super::*;
+
+/// What one agent needs to know of the scenario: its identity, the team size, and the
+/// parameters. No positions, no world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentConfig {
+    pub id: usize,
+    pub n: usize,
+    pub special: usize,
+    pub weights: WeightParams,
+    pub potential: PotentialParams,
+    pub mode: EstimatorMode,
+    pub gains: EigenGains,
+    pub position_gain: f64,
+    pub anchor_gain: f64,
+    /// `estimator.range_gate`, `estimator.link_hold` ([`crate::link_filter`]).
+    pub range_gate: f64,
+    pub link_hold: f64,
+    pub consensus: Consensus,
+    pub controller: Controller,
+    /// Whether an operator steers this robot (its own configuration, not a measurement).
+    pub steered: bool,
+    /// How many robots operators steer (the scenario's, known to every agent).
+    pub operators: usize,
+    /// The largest operator `max_speed` of the scenario, m/s: the bound of the
+    /// operators' mean input that team steering adds to a follower's command.
+    pub operator_speed: f64,
+}
+
+impl AgentConfig {
+    pub fn from_scenario(scenario: &Scenario, id: usize) -> Self {
+        Self {
+            id,
+            n: scenario.n(),
+            special: scenario.agents.special,
+            weights: scenario.weights,
+            potential: scenario.potential,
+            mode: scenario.estimator.mode,
+            gains: scenario.estimator.gains(),
+            position_gain: scenario.estimator.position_gain,
+            anchor_gain: scenario.estimator.anchor_gain,
+            range_gate: scenario.estimator.effective_range_gate(&scenario.sensing),
+            link_hold: scenario.estimator.link_hold,
+            consensus: scenario.consensus,
+            controller: scenario.controller,
+            steered: scenario.operators.iter().any(|op| op.agent == id),
+            operators: scenario.operators.len(),
+            operator_speed: scenario
+                .operators
+                .iter()
+                .map(|op| op.max_speed)
+                .fold(0.0, f64::max),
+        }
+    }
+
+    /// `λb = λmin + barrier_margin`, where the barrier law holds μ̂.
+    pub fn barrier_level(&self) -> f64 {
+        self.potential.lambda_min + self.controller.barrier_margin
+    }
+
+    /// `β_i / α`, this robot's share of the rate at which the team may lower μ towards λb
+    /// (the safety filter's level condition): the operated robots share it, the others
+    /// never lower μ.
+    ///
+    /// With team steering every robot carries an intent: the operated robots share half
+    /// the rate, the others the other half.
+    pub fn level_share(&self) -> f64 {
+        let k = self.operators;
+        match self.controller.steering {
+            _ if k == 0 => 0.0,
+            Steering::Individual if self.steered => 1.0 / k as f64,
+            Steering::Individual => 0.0,
+            Steering::Team if self.steered => 0.5 / k as f64,
+            Steering::Team if self.n > k => 0.5 / (self.n - k) as f64,
+            Steering::Team => 0.0,
+        }
+    }
+
+    /// The safety filter's `ℓ_stop`: `controller.clearance_stop`, or the middle of the
+    /// collision band when that is 0.
+    pub fn clearance_stop(&self) -> f64 {
+        let c = self.controller.clearance_stop;
+        if c > 0.0 {
+            c
+        } else {
+            0.5 * (self.weights.min_clearance + self.weights.safe_clearance)
+        }
+    }
+
+    /// `m_i`, this robot's share of the barrier law's correction: `controller.operator_share`
+    /// for an operator-steered robot, 1 for the others.
+    pub fn barrier_share(&self) -> f64 {
+        if self.steered {
+            self.controller.operator_share
+        } else {
+            1.0
+        }
+    }
+
+    pub fn is_special(&self) -> bool {
+        self.id == self.special
+    }
+}
