@@ -3,6 +3,10 @@
 //! from an error to an exit status. Each binary flattens the structs it needs
 //! (`#[command(flatten)]`), so a flag means the same everywhere.
 
+mod agent;
+
+pub use agent::run_agent;
+
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;

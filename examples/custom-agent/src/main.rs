@@ -5,17 +5,16 @@
 //!
 //! All a controller has to provide is [`AgentStep`]: its state to broadcast and one
 //! `step` from this tick's measurements and the neighbours' broadcasts of the previous
-//! tick to a velocity command. Everything else (iceoryx2 ports, boot handshake, lockstep
-//! or realtime pacing, shutdown) is [`wire::serve`].
+//! tick to a velocity command. Everything else (flags, iceoryx2 ports, boot handshake,
+//! lockstep or realtime pacing, shutdown, cleanup) is [`cli_args::run_agent`], the one
+//! entry every agent process goes through.
 
 use std::process::ExitCode;
 
-use anyhow::Result;
 use clap::Parser;
 use cli_args::AgentArgs;
 use messages::{AgentOutput, AgentState, AgentStep, Measurements};
 use scenario::Scenario;
-use wire::{AgentPorts, AgentRun};
 
 /// Keeps every sensed range near `rest_length`: each neighbour pulls or pushes along the
 /// direction between the two position estimates, with gain `stiffness`. The position
@@ -92,29 +91,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse().agent;
-    args.log.init();
-    cli_args::exit(&format!("custom-agent {}", args.id), run(&args).map(|()| 0))
-}
-
-fn run(args: &AgentArgs) -> Result<()> {
-    let scenario = Scenario::load(&args.config, &[])?;
-    args.check_id(scenario.n())?;
-    let stop = cli_args::stop_flag()?;
-    let run = args.run(scenario.n())?;
-    let ports = AgentPorts::open(&run, args.id, scenario.n())?;
-    let mut agent = SpringAgent::new(&scenario, args.id);
-    wire::serve(
-        &run,
-        &ports,
-        &mut agent,
-        AgentRun {
-            mode: args.mode.into(),
-            dt: 1.0 / scenario.rates.agent_hz,
-            rate_hz: args.rate_hz(scenario.rates.agent_hz)?,
-            config_hash: scenario.config_hash(),
-            startup_timeout: args.startup_timeout()?,
-        },
-        &stop,
-    )?;
-    Ok(())
+    cli_args::run_agent("custom-agent", &args, |scenario, id| {
+        Ok(SpringAgent::new(scenario, id))
+    })
 }
