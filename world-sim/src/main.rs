@@ -12,8 +12,9 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use clap::Parser;
 use cli_args::{LiveArgs, LogArgs, RunArgs, ScenarioOverrides};
-use rundir::{ExitReason, Recorder};
+use rundir::ExitReason;
 use sim::DriveOptions;
+use sim::Recorder;
 use wire::{Run, TruthMsg, WorldPorts};
 use world::World;
 

@@ -3,6 +3,10 @@
 //! to its neighbours ([`AgentState`]). The world produces the first, the pipeline both,
 //! the wire converts them to fixed-capacity messages. Vectors are world-aligned, SI units.
 
+/// What happens during a run (links gained and lost, agents dying and rejoining, ...):
+/// the world records them, the run directory holds them.
+pub mod events;
+
 /// A 3-vector in the world-aligned frame (the same type as `rigidity::Vec3`).
 pub type Vec3 = nalgebra::Vector3<f64>;
 

@@ -1,10 +1,10 @@
 use std::path::{Path, PathBuf};
 
+use messages::events::{Event, EventKind};
 use rigidity::Vec3;
 use rundir::metrics::{Estimate, InstantFigures, InstantInput, instant_figures};
 use rundir::schema;
 use scenario::Scenario;
-use world::{Event, EventKind};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {

@@ -246,7 +246,7 @@ fn figures(out: &mut String, dir: &Path) -> Result<(), ReportError> {
 }
 
 /// The run's events, the first [`MAX_EVENTS`] as a table.
-fn events(out: &mut String, events: &[world::Event]) {
+fn events(out: &mut String, events: &[messages::events::Event]) {
     out.push_str("<h2 id=\"events\">Events</h2>\n");
     if events.is_empty() {
         out.push_str("<p>No events.</p>\n");

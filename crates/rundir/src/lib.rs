@@ -1,22 +1,21 @@
 //! The run directory, in one place: what each file holds ([`schema`]), the figures and
 //! how they are computed ([`metrics`], [`Summary`]), `meta.json` ([`Meta`]), and the
-//! [`Recorder`] that writes them all on a writer thread. The in-process driver and
-//! world-sim record through it; `swarm report` reads back with the same schema and
-//! recomputes the summary with the same formulas.
+//! writers of its tables and of `run.mcap` ([`table`], [`mcap_log`]). The recorder that
+//! fills them during a run (`sim::Recorder`) reads the world; this crate does not, so
+//! `swarm report`, which reads the files back with the same schema and recomputes the
+//! summary with the same formulas, links no physics.
 
-mod mcap_log;
-mod meta;
+pub mod mcap_log;
+pub mod meta;
 pub mod metrics;
-mod recorder;
 pub mod schema;
 mod summary;
-mod table;
+pub mod table;
 
 use std::path::{Path, PathBuf};
 
 pub use mcap_log::{ChannelSchema, LiveSink, MCAP_CHANNELS, SCENE_TOPIC, channel_schemas};
 pub use meta::{ExitReason, Meta, RunEnd, RunMode, default_run_dir, utc_iso, utc_stamp};
-pub use recorder::Recorder;
 pub use summary::{
     BridgeLinkStats, ESTIMATE_DIVERGED_REL, EXIT_RUN_UNSOUND, Failure, MessageStats, RunCounts,
     Summary, join_failures, mean, percentile,
@@ -72,7 +71,7 @@ pub fn claim_run_dir(dir: &Path, force: bool) -> Result<(), RunDirError> {
 }
 
 impl RunDirError {
-    pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
+    pub fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Self + '_ {
         move |source| Self::Io {
             path: path.to_owned(),
             source,

@@ -396,21 +396,26 @@ const ORANGE: Color = Color {
     a: 1.0,
 };
 
+/// What the scene shows of one operator: the robot it steers, its velocity input now and
+/// the waypoint it steers towards, if any.
+#[derive(Debug, Clone, Copy)]
+pub struct OperatorMark {
+    pub agent: usize,
+    pub input: rigidity::Vec3,
+    pub target: Option<rigidity::Vec3>,
+}
+
 /// The operators' inputs: an arrow from each steered robot along its operator's velocity
 /// input (2 s of it), and a cube at the waypoint the operator steers towards.
 fn operator_entity(
     time: f64,
-    scenario: &scenario::Scenario,
+    operators_now: &[OperatorMark],
     positions: &[rigidity::Vec3],
 ) -> SceneEntity {
     let mut operators = entity(time, "operators");
-    for op in scenario
-        .operators
-        .iter()
-        .filter(|o| o.agent < positions.len())
-    {
+    for op in operators_now.iter().filter(|o| o.agent < positions.len()) {
         let at = &positions[op.agent];
-        let input = world::operator_input(op, time, at);
+        let input = op.input;
         if input.norm() > 1e-6 {
             operators.arrows.push(ArrowPrimitive {
                 pose: Some(Pose {
@@ -424,7 +429,7 @@ fn operator_entity(
                 color: Some(ORANGE),
             });
         }
-        if let Some(target) = world::operator_target(op, time) {
+        if let Some(target) = op.target {
             operators.cubes.push(CubePrimitive {
                 pose: pose(v3(&target)),
                 size: Some(Vector3 {
@@ -446,6 +451,7 @@ pub fn scene(
     scenario: &scenario::Scenario,
     positions: &[rigidity::Vec3],
     links: &[(usize, usize, f64)],
+    operators: &[OperatorMark],
 ) -> SceneUpdate {
     let world = &scenario.world;
     let d = 2.0 * world.robot_radius;
@@ -539,7 +545,7 @@ pub fn scene(
             robots,
             obstacles,
             links_entity,
-            operator_entity(time, scenario, positions),
+            operator_entity(time, operators, positions),
         ],
     }
 }

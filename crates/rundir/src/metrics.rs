@@ -245,8 +245,8 @@ pub const SMALL_GAP_SHARE: f64 = 0.05;
 /// agents whose process is alive (a death ends it, a rejoin starts it again) and whose
 /// robot is not held at hover longer than their team mates take to count them gone
 /// ([`messages::MEMBER_TIMEOUT_S`]). The recorder and `swarm report` both use it.
-pub fn live_team(events: &[world::Event], n: usize, time: f64) -> Vec<bool> {
-    use world::EventKind;
+pub fn live_team(events: &[messages::events::Event], n: usize, time: f64) -> Vec<bool> {
+    use messages::events::EventKind;
     let mut alive = vec![true; n];
     let mut held: Vec<Option<f64>> = vec![None; n];
     for e in events.iter().filter(|e| e.time < time) {

@@ -1,5 +1,5 @@
+use messages::events::{Event, EventKind, LinkLoss};
 use serde::{Deserialize, Serialize};
-use world::{Event, EventKind, LinkLoss};
 
 use crate::ExitReason;
 use crate::metrics::AccumulatedFigures;

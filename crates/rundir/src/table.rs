@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::RunDirError;
 
-pub(crate) struct Table {
+pub struct Table {
     path: PathBuf,
     writer: csv::Writer<BufWriter<File>>,
 }

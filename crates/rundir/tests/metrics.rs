@@ -143,8 +143,8 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
 /// membership timeout (a CPU blip) and leaves after it until its commands are back.
 #[test]
 fn the_live_team_follows_deaths_rejoins_and_long_holds() {
+    use messages::events::{Event, EventKind};
     use rundir::metrics::live_team;
-    use world::{Event, EventKind};
     let event = |time: f64, kind: EventKind| Event {
         time,
         kind,

@@ -5,7 +5,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use agent_pipeline::{AgentState, Measurements};
-use rundir::{ExitReason, Recorder, RunDirError};
+use rundir::{ExitReason, RunDirError};
+
+use crate::Recorder;
 use world::World;
 
 use crate::team::{Exchange, Team, TeamError};

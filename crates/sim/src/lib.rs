@@ -5,6 +5,7 @@
 pub mod batch;
 pub mod check;
 mod drive;
+mod recorder;
 mod team;
 
 use std::path::Path;
@@ -12,11 +13,12 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use rundir::{ExitReason, Recorder, RunDirError, Summary};
+use rundir::{ExitReason, RunDirError, Summary};
 use scenario::{ConfigError, Scenario, StartReport, start_report};
 use world::{ObstacleMap, World};
 
 pub use drive::{DriveError, DriveOptions, OnAgentDeath, all_finite, drive};
+pub use recorder::Recorder;
 pub use team::{Exchange, InProcessTeam, OracleTeam, Stall, Team, TeamError};
 
 #[derive(Debug, thiserror::Error)]

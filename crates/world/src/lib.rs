@@ -4,13 +4,12 @@
 
 mod broad_phase;
 mod closest;
-mod events;
 mod obstacles;
 mod quadrotor;
 mod world;
 
 pub use broad_phase::PairDistances;
-pub use events::{Event, EventKind, LinkLoss};
+pub use messages::events::{Event, EventKind, LinkLoss};
 pub use obstacles::ObstacleMap;
 pub use quadrotor::{QuadrotorState, hover_state, rk4_step};
 pub use world::{Collision, World, operator_input, operator_target, pair_index};

@@ -9,9 +9,9 @@ use rigidity::weights::{Clearances, PairWeight, PointClearance, pair_weights_fro
 use scenario::{Operator, Scenario};
 
 use crate::broad_phase::PairDistances;
-use crate::events::{Event, EventKind, LinkLoss};
 use crate::quadrotor::{max_tilt_tan, rk4_step_with_tilt};
 use crate::{ObstacleMap, QuadrotorState, hover_state};
+use messages::events::{Event, EventKind, LinkLoss};
 
 /// Index of pair `u < v` in the lexicographic list of the complete graph on `n` agents.
 pub fn pair_index(u: usize, v: usize, n: usize) -> usize {

@@ -1,6 +1,7 @@
 //! The recorder: samples the truth against the agents' estimates at the log rate and
-//! writes the run directory on a writer thread. Used by the in-process driver and by
-//! world-sim alike, through the one drive loop.
+//! writes the run directory (the formats of crate `rundir`) on a writer thread. Used by
+//! the in-process driver and by world-sim alike, through the one drive loop; it reads the
+//! world, so it lives here and not in `rundir`, which `swarm report` reads with.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -12,18 +13,17 @@ use rigidity::weights::{Clearances, PairWeight, pair_weights_from, weighted_fram
 use scenario::Scenario;
 use world::{Event, EventKind, World};
 
-use crate::mcap_log::{
-    AgentMsg, AgentsMsg, EventMsg, LiveSink, McapLog, PairMsg, RigidityMsg, RobotMsg, TruthMsg,
-    WeightsMsg, scene,
+use rundir::mcap_log::{
+    AgentMsg, AgentsMsg, EventMsg, LiveSink, McapLog, OperatorMark, PairMsg, RigidityMsg, RobotMsg,
+    TruthMsg, WeightsMsg, scene,
 };
-use crate::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
-use crate::schema::{
+use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
+use rundir::schema::{
     AGENTS_CSV, CONFIG_TOML, EVENT_COLUMNS, EVENTS_CSV, META_JSON, RIGIDITY_CSV, SUMMARY_JSON,
     TRUTH_CSV, WEIGHT_COLUMNS, WEIGHTS_CSV, agents_header, rigidity_header, truth_header,
 };
-use crate::summary::{MessageStats, RunCounts};
-use crate::table::Table;
-use crate::{ExitReason, Meta, RunDirError, Summary, meta};
+use rundir::table::Table;
+use rundir::{ExitReason, MessageStats, Meta, RunCounts, RunDirError, Summary, meta};
 
 mod front;
 pub use front::*;
@@ -270,8 +270,19 @@ impl Files {
         if self.samples.is_multiple_of(every) {
             let links: Vec<(usize, usize, f64)> =
                 s.pairs.iter().map(|&(u, v, w, _)| (u, v, w)).collect();
-            self.mcap
-                .write_scene(time, &scene(time, &self.scenario, &s.positions, &links))?;
+            let operators: Vec<OperatorMark> = self
+                .scenario
+                .operators
+                .iter()
+                .filter(|op| op.agent < s.positions.len())
+                .map(|op| OperatorMark {
+                    agent: op.agent,
+                    input: world::operator_input(op, time, &s.positions[op.agent]),
+                    target: world::operator_target(op, time),
+                })
+                .collect();
+            let scene = scene(time, &self.scenario, &s.positions, &links, &operators);
+            self.mcap.write_scene(time, &scene)?;
         }
         Ok(())
     }

@@ -34,7 +34,7 @@ impl Recorder {
     pub fn create(
         scenario: &Scenario,
         dir: &Path,
-        mode: crate::RunMode,
+        mode: rundir::RunMode,
         run_id: Option<&str>,
         live: Option<Arc<dyn LiveSink>>,
     ) -> Result<Self, RunDirError> {
@@ -133,7 +133,7 @@ impl Recorder {
             by_id[s.id] = Some(*s);
         }
         self.collect_events(world);
-        let live = crate::metrics::live_team(&self.events, n, world.time());
+        let live = rundir::metrics::live_team(&self.events, n, world.time());
         self.note_team_counts(world.time(), &by_id, &live);
         self.note_holds(world.time(), &by_id, &live);
         let snapshot = Snapshot {
@@ -315,7 +315,7 @@ impl Recorder {
         missed_ticks: u64,
     ) -> Result<(), RunDirError> {
         self.collect_events(world);
-        // The live team follows from the events ([`crate::metrics::live_team`]).
+        // The live team follows from the events ([`rundir::metrics::live_team`]).
         self.events.push(if held {
             Event {
                 time: world.time(),
