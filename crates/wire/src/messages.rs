@@ -1,3 +1,4 @@
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::*;
 use messages::Vec3;
 use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
@@ -68,7 +69,7 @@ fn vec3(a: &[f64; 3]) -> Vec3 {
     Vec3::new(a[0], a[1], a[2])
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 pub struct WireLink {
     pub partner: u32,
@@ -79,7 +80,7 @@ pub struct WireLink {
     pub los_gradient: [f64; 3],
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 pub struct WireOffset {
     pub partner: u32,
@@ -88,7 +89,7 @@ pub struct WireOffset {
 }
 
 /// `agent/<i>/sense`: what agent i measures at one tick.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("rigidswarm::SenseMsg")]
 pub struct SenseMsg {
@@ -200,7 +201,7 @@ impl SenseMsg {
 }
 
 /// On `agents/state`: what agent `id` broadcasts after a step.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("rigidswarm::StateMsg")]
 pub struct StateMsg {
@@ -299,7 +300,7 @@ impl StateMsg {
 }
 
 /// `agent/<i>/cmd`: agent i's velocity command for one tick.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("rigidswarm::CmdMsg")]
 pub struct CmdMsg {
@@ -335,7 +336,7 @@ impl CmdMsg {
 }
 
 /// `world/truth`: ground truth, for recorders only.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("rigidswarm::TruthMsg")]
 pub struct TruthMsg {
@@ -397,35 +398,22 @@ impl Malformed {
     }
 }
 
-/// A wire message as the bytes it is made of, for carrying it off the host (the bridge).
-///
-/// # Safety
-/// Implemented only for `#[repr(C)]` types made of `u32`, `i64`, `u64` and `f64` fields
-/// and arrays of them, with every `u32` paired so that no padding byte exists (the
-/// explicit `_pad` fields), for which every bit pattern is a valid value.
-pub unsafe trait Plain: Copy + 'static {
+/// A wire message as the bytes it is made of, for carrying it off the host (the bridge):
+/// every `Pod` type, whose derive checks at compile time that it has no padding byte and
+/// that every bit pattern is a value.
+pub trait Plain: Pod {
     /// The message's bytes (native byte order: both ends of a bridge must share it).
     fn as_bytes(&self) -> &[u8] {
-        // SAFETY: no padding (trait contract), so every byte is initialised.
-        unsafe {
-            core::slice::from_raw_parts((self as *const Self).cast::<u8>(), size_of::<Self>())
-        }
+        bytemuck::bytes_of(self)
     }
 
     /// The message of exactly `size_of::<Self>()` bytes; `None` for any other length.
     fn from_bytes(bytes: &[u8]) -> Option<Self> {
-        (bytes.len() == size_of::<Self>())
-            // SAFETY: the length is checked, and every bit pattern is a value (trait
-            // contract); the read is unaligned.
-            .then(|| unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast::<Self>()) })
+        bytemuck::try_pod_read_unaligned(bytes).ok()
     }
 }
 
-// SAFETY: each is #[repr(C)] of u32 (in pairs), i64, u64 and f64 fields and arrays of them.
-unsafe impl Plain for SenseMsg {}
-unsafe impl Plain for StateMsg {}
-unsafe impl Plain for CmdMsg {}
-unsafe impl Plain for BridgeStatsMsg {}
+impl<T: Pod> Plain for T {}
 
 /// Longest host name a [`BridgeLinkWire`] carries, bytes.
 pub const BRIDGE_NAME_LEN: usize = 32;
@@ -433,7 +421,7 @@ pub const BRIDGE_NAME_LEN: usize = 32;
 pub const MAX_BRIDGE_LINKS: usize = 16;
 
 /// One direction of a bridge link: what the receiving bridge counted.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 pub struct BridgeLinkWire {
     /// Sending and receiving host names, UTF-8, zero-padded.
@@ -485,7 +473,7 @@ impl BridgeLinkWire {
 
 /// `bridge/stats`: the bridge on world-sim's host → world-sim, for `summary.json`: every
 /// link direction of the run's bridges.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("rigidswarm::BridgeStatsMsg")]
 pub struct BridgeStatsMsg {

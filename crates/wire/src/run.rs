@@ -416,8 +416,9 @@ pub fn remove_dead_nodes(config: &Config) -> Result<usize, WireError> {
 pub fn close_run(config: &Config, prefix: &str) -> Result<Vec<PathBuf>, WireError> {
     remove_dead_nodes(config)?;
     if list_nodes(config)?.is_empty() {
-        // Safety: no node of this run's domain (its own prefix) exists any more, so no
-        // process uses the segment.
+        // iceoryx2 0.10 keeps this segment by design and has no public call that removes
+        // it; the one it has sits in its `testing` module. Safety: no node of this run's
+        // domain (its own prefix) exists any more, so no process uses the segment.
         unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(config) }
             .map_err(ipc("remove the run's management segment"))?;
     }
