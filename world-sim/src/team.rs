@@ -10,7 +10,7 @@ use anyhow::{Result, anyhow, bail};
 use messages::{AgentState, Measurements};
 use rigidity::Vec3;
 use rundir::{MessageStats, percentile};
-use sim::{Exchange, Stall, Team, TeamError};
+use sim::{Exchange, Stall, Team, TeamChanges, TeamError};
 use wire::{
     AgentLinkPorts, BOOT_TICK, CmdMsg, End, Mode, Run, SenseMsg, StateMsg, WireError, WorldPorts,
 };
@@ -109,7 +109,8 @@ pub struct IpcTeam {
     links: Vec<Link>,
     mode: Mode,
     commands: Vec<Vec3>,
-    deaths: Vec<usize>,
+    /// Deaths, rejoins and stalls for the drive loop, since it last asked.
+    changes: TeamChanges,
     last_liveness: Instant,
     // Realtime: the wall clock of tick 0, wake-ups and message counts.
     period: Duration,
@@ -120,12 +121,10 @@ pub struct IpcTeam {
     late: u64,
     /// Realtime: missed ticks after which a robot is held ([`HOLD_AFTER`]).
     hold_after_ticks: u64,
-    stalls: Vec<Stall>,
     /// The scenario's scripted faults (when a dead agent's restart is due) and the
     /// run's config hash (a restarted agent must agree with it).
     faults: Vec<scenario::Fault>,
     config_hash: u64,
-    rejoins: Vec<usize>,
     /// Simulated time of the tick being exchanged.
     time: f64,
     /// A run across hosts: the latest link figures of this host's bridge.
@@ -177,7 +176,7 @@ impl IpcTeam {
             run,
             ports,
             mode,
-            deaths: Vec::new(),
+            changes: TeamChanges::default(),
             last_liveness: Instant::now(),
             period: Duration::from_secs_f64(1.0 / agent_hz),
             start: None,
@@ -186,10 +185,8 @@ impl IpcTeam {
             dropped: 0,
             late: 0,
             hold_after_ticks: ((HOLD_AFTER.as_secs_f64() * agent_hz).ceil() as u64).max(2),
-            stalls: Vec::new(),
             faults,
             config_hash,
-            rejoins: Vec::new(),
             time: 0.0,
             bridge_links: Vec::new(),
             bridges: Vec::new(),
@@ -382,7 +379,7 @@ impl IpcTeam {
                 link.missed = 0;
                 if link.held {
                     link.held = false;
-                    self.stalls.push(Stall {
+                    self.changes.stalls.push(Stall {
                         agent,
                         held: false,
                         missed_ticks: 0,
@@ -392,7 +389,7 @@ impl IpcTeam {
                 link.missed += 1;
                 if !link.held && link.missed >= self.hold_after_ticks {
                     link.held = true;
-                    self.stalls.push(Stall {
+                    self.changes.stalls.push(Stall {
                         agent,
                         held: true,
                         missed_ticks: link.missed,
@@ -443,16 +440,8 @@ impl Team for IpcTeam {
         .map_err(team_error)
     }
 
-    fn take_deaths(&mut self) -> Vec<usize> {
-        std::mem::take(&mut self.deaths)
-    }
-
-    fn take_rejoins(&mut self) -> Vec<usize> {
-        std::mem::take(&mut self.rejoins)
-    }
-
-    fn take_stalls(&mut self) -> Vec<Stall> {
-        std::mem::take(&mut self.stalls)
+    fn take_changes(&mut self) -> TeamChanges {
+        std::mem::take(&mut self.changes)
     }
 
     fn message_stats(&self) -> Option<MessageStats> {

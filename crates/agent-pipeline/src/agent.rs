@@ -74,22 +74,11 @@ impl Agent {
             config.steered,
         );
         let mut state = AgentState {
-            id: config.id,
-            tick: 0,
             position: position_guess,
             eigenvector: eigenvector_guess,
             eigenvector8: eigenvector8_guess,
             consensus_z: z,
-            consensus_w: [0.0; CHANNELS],
-            lambda7_hat: 0.0,
-            lambda8_hat: 0.0,
-            lambda7_bound: f64::NAN,
-            collision_factor: 1.0,
-            edge_energy: [0.0; 2],
-            anchors: [None; MAX_ANCHORS],
-            heard: messages::boot_heard(config.n),
-            joined: true,
-            holding: false,
+            ..AgentState::blank(config.id, config.n)
         };
         state.lambda7_hat = lambda7_hat(&config.gains, &state.consensus_z);
         state.lambda8_hat = lambda8_hat(&config.gains, &state.consensus_z);

@@ -86,7 +86,8 @@ pub fn drive(
         }
         let (exchanged, measurements) = exchange(world, team, k, options.stop)?;
         world.recycle(measurements);
-        for stall in team.take_stalls() {
+        let changes = team.take_changes();
+        for stall in changes.stalls {
             recorder.commands_stalled(world, stall.agent, stall.held, stall.missed_ticks)?;
             if stall.held {
                 tracing::warn!(
@@ -103,7 +104,7 @@ pub fn drive(
                 );
             }
         }
-        for agent in team.take_deaths() {
+        for agent in changes.deaths {
             recorder.agent_died(world, agent)?;
             tracing::warn!("agent {agent} died at t = {:.3} s", world.time());
             if options.on_agent_death == OnAgentDeath::Stop {
@@ -113,7 +114,7 @@ pub fn drive(
                 };
             }
         }
-        for agent in team.take_rejoins() {
+        for agent in changes.rejoins {
             recorder.agent_rejoined(world, agent)?;
             tracing::warn!("agent {agent} rejoined at t = {:.3} s", world.time());
         }

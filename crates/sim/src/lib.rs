@@ -19,7 +19,7 @@ use world::{ObstacleMap, World};
 
 pub use drive::{DriveError, DriveOptions, OnAgentDeath, all_finite, drive};
 pub use recorder::Recorder;
-pub use team::{Exchange, InProcessTeam, OracleTeam, Stall, Team, TeamError};
+pub use team::{Exchange, InProcessTeam, OracleTeam, Stall, Team, TeamChanges, TeamError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {

@@ -36,6 +36,15 @@ pub struct Stall {
 #[error("{0}")]
 pub struct TeamError(pub String);
 
+/// What a team noticed during its exchanges, for the drive loop to record.
+#[derive(Debug, Default)]
+pub struct TeamChanges {
+    /// Agents whose commands stopped (held at hover) or came back.
+    pub stalls: Vec<Stall>,
+    pub deaths: Vec<usize>,
+    pub rejoins: Vec<usize>,
+}
+
 /// The agents of a run, however they run: in this process, or as processes over IPC.
 /// The drive loop hands each tick's measurements over and applies the commands; the
 /// team never sees the world.
@@ -55,21 +64,12 @@ pub trait Team {
     /// The truth before a tick's exchange. Only the oracle baseline reads it; every real
     /// team ignores it (agents never see truth).
     fn observe_truth(&mut self, _world: &World) {}
-    /// Agents whose process died since the last call.
-    fn take_deaths(&mut self) -> Vec<usize> {
-        Vec::new()
+    /// What the team noticed since the last call (stalls and recoveries, deaths,
+    /// rejoins), each once; none by default.
+    fn take_changes(&mut self) -> TeamChanges {
+        TeamChanges::default()
     }
-    /// Agents that (re)joined the run in flight since the last call (a new process of a
-    /// dead agent).
-    fn take_rejoins(&mut self) -> Vec<usize> {
-        Vec::new()
-    }
-    /// Agents whose commands stalled or resumed since the last call (realtime
-    /// multi-process teams only).
-    fn take_stalls(&mut self) -> Vec<Stall> {
-        Vec::new()
-    }
-    /// Message figures for `summary.json` (multi-process teams).
+
     fn message_stats(&self) -> Option<MessageStats> {
         None
     }
@@ -95,9 +95,7 @@ pub struct InProcessTeam {
     /// Per agent: when its current stall began, and whether its robot is held.
     stalled_since: Vec<Option<f64>>,
     held: Vec<bool>,
-    deaths: Vec<usize>,
-    rejoins: Vec<usize>,
-    stalls: Vec<Stall>,
+    changes: TeamChanges,
 }
 
 impl InProcessTeam {
@@ -115,9 +113,7 @@ impl InProcessTeam {
             dead: vec![false; n],
             stalled_since: vec![None; n],
             held: vec![false; n],
-            deaths: Vec::new(),
-            rejoins: Vec::new(),
-            stalls: Vec::new(),
+            changes: TeamChanges::default(),
         }
     }
 
@@ -184,7 +180,7 @@ impl Team for InProcessTeam {
             let down = self.faults.as_slice().agent_down(i, time);
             if !self.dead[i] && down {
                 self.dead[i] = true;
-                self.deaths.push(i);
+                self.changes.deaths.push(i);
                 self.latest[i] = None;
             } else if self.dead[i] && !down {
                 // A new process: nothing of the old one survives.
@@ -192,7 +188,7 @@ impl Team for InProcessTeam {
                 fresh.join_in_flight();
                 self.agents[i] = fresh;
                 self.dead[i] = false;
-                self.rejoins.push(i);
+                self.changes.rejoins.push(i);
             }
             if self.dead[i] {
                 self.commands[i] = Vec3::zeros();
@@ -203,7 +199,7 @@ impl Team for InProcessTeam {
                 if !self.held[i] && time - since >= messages::HOLD_AFTER_S - 1e-9 {
                     self.held[i] = true;
                     self.commands[i] = Vec3::zeros();
-                    self.stalls.push(Stall {
+                    self.changes.stalls.push(Stall {
                         agent: i,
                         held: true,
                         missed_ticks: ((time - since) / self.dt).round() as u64,
@@ -213,7 +209,7 @@ impl Team for InProcessTeam {
             }
             self.stalled_since[i] = None;
             if std::mem::take(&mut self.held[i]) {
-                self.stalls.push(Stall {
+                self.changes.stalls.push(Stall {
                     agent: i,
                     held: false,
                     missed_ticks: 0,
@@ -240,16 +236,8 @@ impl Team for InProcessTeam {
         Ok(Exchange::Commands)
     }
 
-    fn take_deaths(&mut self) -> Vec<usize> {
-        std::mem::take(&mut self.deaths)
-    }
-
-    fn take_rejoins(&mut self) -> Vec<usize> {
-        std::mem::take(&mut self.rejoins)
-    }
-
-    fn take_stalls(&mut self) -> Vec<Stall> {
-        std::mem::take(&mut self.stalls)
+    fn take_changes(&mut self) -> TeamChanges {
+        std::mem::take(&mut self.changes)
     }
 }
 

@@ -62,7 +62,7 @@ impl IpcTeam {
                 link.rebooted = false;
                 link.pid = None;
                 link.rejoin_pending = true;
-                self.rejoins.push(i);
+                self.changes.rejoins.push(i);
             }
         }
         Ok(())
@@ -264,7 +264,7 @@ impl IpcTeam {
                         }
                     );
                 }
-                self.deaths.push(i);
+                self.changes.deaths.push(i);
                 any = true;
             }
         }
