@@ -128,7 +128,7 @@ def test_a_framework_swarm_refuses_raises_value_error_with_its_message(swarm, fr
 
 
 def test_nan_positions_raise_value_error_naming_the_position():
-    with pytest.raises(ValueError, match=r"positions\[1\] = \[1.0, 0.0, NaN\]"):
+    with pytest.raises(ValueError, match=r"positions\[1\] = \[1.0, 0.0, NaN\]: coordinates must be finite"):
         rigidswarm.rigidity([[0, 0, 0], [1, 0, float("nan")], [0, 1, 0], [0, 0, 1]])
     with pytest.raises(ValueError, match="params"):
         rigidswarm.rigidity(np.eye(3) * 3, params={"sensing_rang": 3.0})

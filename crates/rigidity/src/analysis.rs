@@ -53,7 +53,9 @@ pub struct FrameworkReport {
 pub enum AnalysisError {
     #[error("{n} positions: at most {MAX_AGENTS} agents (the decomposition grows as n^3)")]
     TooMany { n: usize },
-    #[error("positions[{index}] = {position:?}: coordinates must be within ±{MAX_COORDINATE} m")]
+    #[error(
+        "positions[{index}] = {position:?}: coordinates must be finite and within ±{MAX_COORDINATE} m"
+    )]
     TooFar { index: usize, position: [f64; 3] },
     #[error("give weights or params, not both")]
     WeightsAndParams,

@@ -89,7 +89,7 @@ fn bad_inputs_exit_2_with_one_clear_line() {
     // Numbers whose squares overflow used to give status 0 with null eigenvalues.
     assert_refused(
         r#"{"positions": [[1e200,0,0],[0,1,0],[0,0,1],[1,1,1]]}"#,
-        "positions[0] = [1e200, 0.0, 0.0]: coordinates must be within",
+        "positions[0] = [1e200, 0.0, 0.0]: coordinates must be finite and within",
     );
     assert_refused(
         &format!(r#"{{"positions": {TETRA}, "weights": [1e308,1e308,1e308,1e308,1e308,1e308]}}"#),
