@@ -181,7 +181,12 @@ impl Scenario {
         dict.set_item("edges", report.edges)?;
         dict.set_item("gram_min", report.gram_min)?;
         dict.set_item("gram_max", report.gram_max)?;
-        dict.set_item("warnings", scenario.warnings())?;
+        let warnings: Vec<&str> = lines
+            .iter()
+            .filter(|(label, _)| *label == "warning")
+            .map(|(_, text)| text.as_str())
+            .collect();
+        dict.set_item("warnings", warnings)?;
         dict.set_item(
             "lines",
             lines

@@ -1,7 +1,6 @@
 """Shared fixtures: the repository, the `swarm` binary the Python package is checked
 against, and a way to run it."""
 
-import os
 import pathlib
 import subprocess
 
@@ -52,5 +51,3 @@ def swarm_error(stderr: str) -> str:
 def default_config() -> pathlib.Path:
     return DEFAULT_CONFIG
 
-
-os.environ.setdefault("RUST_LOG", "warn")

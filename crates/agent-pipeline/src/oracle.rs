@@ -154,7 +154,8 @@ pub fn oracle_outputs(
         })
         .collect();
     let z = exact_averages(configs, measurements, n);
-    let v2_bar = z[6];
+    // The unit eigenvector's normalisation, as in the averages.
+    let v2_bar = 1.0 / (3.0 * n as f64);
     let states = truth_states(configs, measurements, &truthful, positions, &truth, &z);
     let state_refs: Vec<&AgentState> = states.iter().collect();
     let neighbours: Vec<_> = configs
