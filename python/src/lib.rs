@@ -454,27 +454,9 @@ fn batch_one(scenario: &scenario::Scenario, dir: &Path, stop: &AtomicBool) -> Ba
     if let Err(e) = sim::check_start(scenario) {
         return row(sim::batch::RunStatus::Error, None, Some(message(e)));
     }
-    let result = sim::run(
-        scenario,
-        &sim::RunOptions {
-            out_dir: dir,
-            progress: false,
-            stop,
-            live: None,
-            pace: None,
-        },
-    );
-    match sim::batch::summary_of(result, dir) {
-        Some(summary) => row(
-            sim::batch::RunStatus::of(&summary),
-            serde_json::to_string(&summary).ok(),
-            None,
-        ),
-        None => row(
-            sim::batch::RunStatus::Error,
-            None,
-            Some("the run wrote no summary".to_owned()),
-        ),
+    match sim::batch::run_one(scenario, dir, stop) {
+        Ok((status, summary)) => row(status, serde_json::to_string(&summary).ok(), None),
+        Err(e) => row(sim::batch::RunStatus::Error, None, Some(e)),
     }
 }
 

@@ -8,8 +8,6 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use rundir::{RunEnd, Summary};
 use serde::{Deserialize, Serialize};
 
-use crate::SimError;
-
 /// How one run of a batch ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -60,14 +58,33 @@ impl std::fmt::Display for RunStatus {
     }
 }
 
-/// The summary a run left, also when it failed (a diverged run writes its summary too).
-pub fn summary_of(result: Result<Summary, SimError>, dir: &Path) -> Option<Summary> {
-    match result {
+/// One run of a batch: `scenario` (checked) in `dir`, quietly, until it ends or `stop`
+/// is raised. Its status and summary (a diverged run writes its summary too), or why it
+/// left none.
+pub fn run_one(
+    scenario: &scenario::Scenario,
+    dir: &Path,
+    stop: &AtomicBool,
+) -> Result<(RunStatus, Summary), String> {
+    let result = crate::run(
+        scenario,
+        &crate::RunOptions {
+            out_dir: dir,
+            progress: false,
+            stop,
+            live: None,
+            pace: None,
+        },
+    );
+    let summary = match result {
         Ok(s) => Some(s),
         Err(_) => std::fs::read_to_string(dir.join(rundir::schema::SUMMARY_JSON))
             .ok()
             .and_then(|t| serde_json::from_str::<Summary>(&t).ok()),
-    }
+    };
+    summary
+        .map(|s| (RunStatus::of(&s), s))
+        .ok_or_else(|| "the run wrote no summary".to_owned())
 }
 
 /// Runs `run(k)` for every k in `0..count`, in order, `jobs` at a time, until `stop` is

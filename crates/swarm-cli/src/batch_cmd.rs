@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use cli_args::ScenarioOverrides;
 use serde_json::{Map, Value, json};
-use sim::batch::{RunStatus, summary_of};
+use sim::batch::RunStatus;
 
 #[derive(Args)]
 #[command(
@@ -310,20 +310,10 @@ fn run_one(
         Err(e) => return error_row(e.to_string()),
     };
     let dir = out.join("runs").join(format!("seed-{seed}"));
-    let result = sim::run(
-        &scenario,
-        &sim::RunOptions {
-            out_dir: &dir,
-            progress: false,
-            stop,
-            live: None,
-            pace: None,
-        },
-    );
-    let Some(summary) = summary_of(result, &dir) else {
-        return error_row("the run wrote no summary".to_owned());
+    let (status, summary) = match sim::batch::run_one(&scenario, &dir, stop) {
+        Ok(ended) => ended,
+        Err(e) => return error_row(e),
     };
-    let status = RunStatus::of(&summary);
     if status == RunStatus::Sound && !args.keep_runs {
         let _ = std::fs::remove_dir_all(&dir);
     }

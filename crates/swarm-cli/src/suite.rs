@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
 use crate::batch_cmd::{claim_batch_dir, create_csv, run_parallel};
-use sim::batch::{RunStatus, summary_of};
+use sim::batch::RunStatus;
 
 pub const SUITE_CSV: &str = "suite.csv";
 pub const SUITE_SUMMARY: &str = "suite_summary.json";
@@ -200,26 +200,19 @@ fn run_one(
     keep_runs: bool,
 ) -> SuiteRow {
     let dir = out.join("runs").join(name);
-    let result = sim::run(
-        scenario,
-        &sim::RunOptions {
-            out_dir: &dir,
-            progress: false,
-            stop,
-            live: None,
-            pace: None,
-        },
-    );
     let mut row = blank_row(name, scenario, RunStatus::Error);
-    let Some(summary) = summary_of(result, &dir) else {
-        row.error = Some("the run wrote no summary".to_owned());
-        return row;
+    let (status, summary) = match sim::batch::run_one(scenario, &dir, stop) {
+        Ok(ended) => ended,
+        Err(e) => {
+            row.error = Some(e);
+            return row;
+        }
     };
     // The page links each run's report: the run's figures and page are written here.
     if report::report(&dir).is_ok() {
         row.report = Some(format!("runs/{name}/{}", report::REPORT_HTML));
     }
-    row.status = RunStatus::of(&summary);
+    row.status = status;
     row.failures = summary.failures.clone();
     row.lambda7_min = summary.lambda7_min;
     row.lambda7_min_over_min = summary.lambda7_min / summary.lambda_min;
