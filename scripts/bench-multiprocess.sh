@@ -11,7 +11,7 @@ set -eu
 root=$(cd "$(dirname "$0")/.." && pwd)
 config=${1:-$root/configs/paper-six-quadrotors.toml}
 cd "$root"
-cargo build --release --quiet -p agents -p world-sim -p swarm-cli
+cargo build --release --quiet -p agent -p world-sim -p swarm-cli
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 field() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }

@@ -10,7 +10,7 @@
 set -euo pipefail
 
 root=$(cd "$(dirname "$0")/.." && pwd)
-packages=(-p swarm-cli -p agents -p world-sim)
+packages=(-p swarm-cli -p agent -p world-sim)
 for arg in "$@"; do
   # A run across hosts needs the bridge (Zenoh: a longer first build).
   case "$arg" in --bridge-listen* | --bridge-connect*) packages+=(-p bridge) ;; esac

@@ -38,7 +38,7 @@ pub fn serial() -> MutexGuard<'static, ()> {
                 "-p",
                 "custom-agent",
                 "-p",
-                "agents",
+                "agent",
                 "-p",
                 "world-sim",
                 "-p",
@@ -254,17 +254,7 @@ pub fn run_config_in_process(config: &Path, overrides: &[&str], out: &Path) -> r
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let (scenario, _) = sim::load_checked(config, &overrides).unwrap();
     let stop = std::sync::atomic::AtomicBool::new(false);
-    sim::run(
-        &scenario,
-        &sim::RunOptions {
-            out_dir: out,
-            progress: false,
-            stop: &stop,
-            live: None,
-            pace: None,
-        },
-    )
-    .unwrap()
+    sim::run(&scenario, &sim::RunOptions::quiet(out, &stop)).unwrap()
 }
 
 /// The files are byte for byte the same in the multi-process and the in-process run.
@@ -317,4 +307,53 @@ pub fn exe_name(pid: i32) -> String {
         .unwrap_or_default()
         .trim()
         .to_owned()
+}
+
+/// `swarm report` reads a run directory back (every file a run writes, its own tools can
+/// read).
+pub fn report_reads(dir: &Path) {
+    let out = Command::new(root().join("target/release/swarm"))
+        .arg("report")
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert!(
+        matches!(out.status.code(), Some(0) | Some(5)),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Sends `sig` to agent 3 a little into a run (60 s unless `flags` set `--duration`).
+pub fn signal_agent_mid_run(
+    sig: &str,
+    flags: &[&str],
+    run_id: &str,
+) -> (Launch, Instant, i32, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("signalled");
+    // A 60 s run unless the flags say otherwise.
+    let mut args = if flags.contains(&"--duration") {
+        Vec::new()
+    } else {
+        vec!["--duration", "60"]
+    };
+    args.extend_from_slice(flags);
+    let launch = Launch::start(run_id, &out, &args);
+    let (_, agents) = launch.pids();
+    launch
+        .wait_line("launch: run", Duration::from_secs(30))
+        .unwrap();
+    thread::sleep(Duration::from_millis(1500));
+    let victim = agents[3];
+    signal(victim, sig);
+    (launch, Instant::now(), victim, dir)
+}
+
+/// Kills agent 3 with SIGKILL a little into the run.
+pub fn kill_agent_mid_run(
+    flags: &[&str],
+    run_id: &str,
+) -> (Launch, Instant, i32, tempfile::TempDir) {
+    signal_agent_mid_run("-KILL", flags, run_id)
 }

@@ -122,14 +122,7 @@ fn the_counter_finds_a_long_function_and_ignores_braces_in_strings() {
 fn no_source_file_over_600_lines_and_no_function_over_120() {
     let root = root();
     let mut files = Vec::new();
-    for dir in [
-        "crates",
-        "agents",
-        "world-sim",
-        "examples",
-        "python/src",
-        "tests/src",
-    ] {
+    for dir in ["crates", "examples", "python/src", "tests/src"] {
         sources(&root.join(dir), &mut files);
     }
     assert!(files.len() > 50, "{} sources found", files.len());

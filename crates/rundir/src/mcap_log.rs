@@ -229,7 +229,9 @@ fn nanos(time: f64) -> u64 {
     (time.max(0.0) * 1e9).round() as u64
 }
 
-// The messages, typed (serialising them is several times cheaper than JSON value trees).
+// The records, one type per channel of `run.mcap` (`…Record`, apart from the `…Msg` types
+// that go over the wire), typed: serialising them is several times cheaper than JSON value
+// trees.
 
 #[derive(Serialize, Clone, Copy)]
 pub struct V3 {
@@ -249,7 +251,7 @@ impl From<&rigidity::Vec3> for V3 {
 }
 
 #[derive(Serialize)]
-pub struct RigidityMsg<'a> {
+pub struct RigidityRecord<'a> {
     pub t: f64,
     pub lambda7: f64,
     pub lambda8: f64,
@@ -262,7 +264,7 @@ pub struct RigidityMsg<'a> {
 }
 
 #[derive(Serialize)]
-pub struct RobotMsg {
+pub struct RobotRecord {
     pub id: usize,
     pub reference: V3,
     pub position: V3,
@@ -270,13 +272,13 @@ pub struct RobotMsg {
 }
 
 #[derive(Serialize)]
-pub struct TruthMsg<'a> {
+pub struct TruthRecord<'a> {
     pub t: f64,
-    pub robots: &'a [RobotMsg],
+    pub robots: &'a [RobotRecord],
 }
 
 #[derive(Serialize)]
-pub struct AgentMsg {
+pub struct AgentRecord {
     pub id: usize,
     pub position_hat: V3,
     pub eigenvector_hat: V3,
@@ -285,13 +287,13 @@ pub struct AgentMsg {
 }
 
 #[derive(Serialize)]
-pub struct AgentsMsg<'a> {
+pub struct AgentsRecord<'a> {
     pub t: f64,
-    pub agents: &'a [AgentMsg],
+    pub agents: &'a [AgentRecord],
 }
 
 #[derive(Serialize)]
-pub struct PairMsg {
+pub struct PairRecord {
     pub u: usize,
     pub v: usize,
     pub w: f64,
@@ -302,13 +304,13 @@ pub struct PairMsg {
 }
 
 #[derive(Serialize)]
-pub struct WeightsMsg<'a> {
+pub struct WeightsRecord<'a> {
     pub t: f64,
-    pub pairs: &'a [PairMsg],
+    pub pairs: &'a [PairRecord],
 }
 
 #[derive(Serialize)]
-pub struct EventMsg<'a> {
+pub struct EventRecord<'a> {
     pub t: f64,
     pub event: &'a str,
     pub subject: &'a str,

@@ -102,6 +102,20 @@ pub struct RunOptions<'a> {
     pub pace: Option<f64>,
 }
 
+impl<'a> RunOptions<'a> {
+    /// A run into `out_dir` with no progress bar, no live view and no pacing (a batch, a
+    /// test, a binding): only `stop` ends it early.
+    pub fn quiet(out_dir: &'a Path, stop: &'a AtomicBool) -> Self {
+        Self {
+            out_dir,
+            progress: false,
+            stop,
+            live: None,
+            pace: None,
+        }
+    }
+}
+
 /// Runs a checked scenario in this process to its end (or until `stop`), writing the
 /// run directory.
 pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<Summary, SimError> {

@@ -14,8 +14,8 @@ use scenario::Scenario;
 use world::{Event, EventKind, World};
 
 use rundir::mcap_log::{
-    AgentMsg, AgentsMsg, EventMsg, LiveSink, McapLog, OperatorMark, PairMsg, RigidityMsg, RobotMsg,
-    TruthMsg, WeightsMsg, scene,
+    AgentRecord, AgentsRecord, EventRecord, LiveSink, McapLog, OperatorMark, PairRecord,
+    RigidityRecord, RobotRecord, TruthRecord, WeightsRecord, scene,
 };
 use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
 use rundir::schema::{
@@ -190,7 +190,7 @@ impl Files {
         self.mcap.write(
             "/rigidity",
             time,
-            &RigidityMsg {
+            &RigidityRecord {
                 t: time,
                 lambda7,
                 lambda8,
@@ -202,8 +202,8 @@ impl Files {
                 lambda8_hat: hats8,
             },
         )?;
-        let robots: Vec<RobotMsg> = (0..s.positions.len())
-            .map(|i| RobotMsg {
+        let robots: Vec<RobotRecord> = (0..s.positions.len())
+            .map(|i| RobotRecord {
                 id: i,
                 reference: (&s.references[i]).into(),
                 position: (&s.positions[i]).into(),
@@ -213,18 +213,18 @@ impl Files {
         self.mcap.write(
             "/truth",
             time,
-            &TruthMsg {
+            &TruthRecord {
                 t: time,
                 robots: &robots,
             },
         )?;
-        let agents: Vec<AgentMsg> = s
+        let agents: Vec<AgentRecord> = s
             .agents
             .iter()
             .enumerate()
             .filter_map(|(i, a)| {
                 let (st, c) = a.as_ref()?;
-                Some(AgentMsg {
+                Some(AgentRecord {
                     id: i,
                     position_hat: (&st.position).into(),
                     eigenvector_hat: (&st.eigenvector).into(),
@@ -236,16 +236,16 @@ impl Files {
         self.mcap.write(
             "/agents",
             time,
-            &AgentsMsg {
+            &AgentsRecord {
                 t: time,
                 agents: &agents,
             },
         )?;
-        let pairs: Vec<PairMsg> = s
+        let pairs: Vec<PairRecord> = s
             .pairs
             .iter()
             .map(
-                |&(u, v, w, [alpha, beta, gamma_range, gamma_los])| PairMsg {
+                |&(u, v, w, [alpha, beta, gamma_range, gamma_los])| PairRecord {
                     u,
                     v,
                     w,
@@ -259,7 +259,7 @@ impl Files {
         self.mcap.write(
             "/weights",
             time,
-            &WeightsMsg {
+            &WeightsRecord {
                 t: time,
                 pairs: &pairs,
             },
@@ -307,7 +307,7 @@ impl Files {
             self.mcap.write(
                 "/events",
                 e.time,
-                &EventMsg {
+                &EventRecord {
                     t: e.time,
                     event: e.kind.name(),
                     subject: &subject,

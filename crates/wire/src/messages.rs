@@ -1,12 +1,10 @@
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::*;
 use messages::Vec3;
-use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, Measurements};
+use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, MAX_TEAM, Measurements};
 
-/// Largest team a run supports (fixed capacities of the messages).
-pub const MAX_AGENTS: usize = messages::MAX_TEAM;
 /// Largest number of sensed partners one agent's message carries.
-pub const MAX_NEIGHBOURS: usize = MAX_AGENTS - 1;
+pub const MAX_NEIGHBOURS: usize = MAX_TEAM - 1;
 /// The tick of the state every agent broadcasts before the first step.
 pub const BOOT_TICK: i64 = -1;
 
@@ -22,12 +20,11 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// The mode of its code on the wire (`mode as u32`).
     pub fn from_code(code: u32) -> Option<Self> {
-        match code {
-            0 => Some(Self::Lockstep),
-            1 => Some(Self::Realtime),
-            _ => None,
-        }
+        [Self::Lockstep, Self::Realtime]
+            .into_iter()
+            .find(|mode| *mode as u32 == code)
     }
 
     pub fn as_str(self) -> &'static str {
@@ -51,13 +48,11 @@ pub enum End {
 }
 
 impl End {
+    /// The reason of its code on the wire (`end as u32`).
     pub fn from_code(code: u32) -> Option<Self> {
-        match code {
-            1 => Some(Self::RunEnded),
-            2 => Some(Self::ConfigMismatch),
-            3 => Some(Self::ModeMismatch),
-            _ => None,
-        }
+        [Self::RunEnded, Self::ConfigMismatch, Self::ModeMismatch]
+            .into_iter()
+            .find(|end| *end as u32 == code)
     }
 }
 
@@ -225,7 +220,7 @@ pub struct StateMsg {
     pub collision_factor: f64,
     pub edge_energy: [f64; 2],
     pub anchors: [WireOffset; MAX_ANCHORS],
-    pub heard: [f64; MAX_AGENTS],
+    pub heard: [f64; MAX_TEAM],
 }
 
 impl StateMsg {
@@ -265,7 +260,7 @@ impl StateMsg {
     /// team member's (a bridge can carry any bytes of the right size).
     pub fn check(&self) -> Result<(), Malformed> {
         Malformed::count("state", "anchor_count", self.anchor_count, MAX_ANCHORS)?;
-        Malformed::count("state", "id", self.id, MAX_AGENTS - 1)
+        Malformed::count("state", "id", self.id, MAX_TEAM - 1)
     }
 
     /// The state (an anchor count beyond the array is cut to it: [`StateMsg::check`] says
@@ -344,8 +339,8 @@ pub struct TruthMsg {
     pub time: f64,
     pub count: u32,
     pub _pad: u32,
-    pub positions: [[f64; 3]; MAX_AGENTS],
-    pub references: [[f64; 3]; MAX_AGENTS],
+    pub positions: [[f64; 3]; MAX_TEAM],
+    pub references: [[f64; 3]; MAX_TEAM],
 }
 
 impl TruthMsg {
@@ -353,10 +348,10 @@ impl TruthMsg {
         let mut msg = Self {
             tick,
             time,
-            count: positions.len().min(MAX_AGENTS) as u32,
+            count: positions.len().min(MAX_TEAM) as u32,
             _pad: 0,
-            positions: [[0.0; 3]; MAX_AGENTS],
-            references: [[0.0; 3]; MAX_AGENTS],
+            positions: [[0.0; 3]; MAX_TEAM],
+            references: [[0.0; 3]; MAX_TEAM],
         };
         for (slot, p) in msg.positions.iter_mut().zip(positions) {
             *slot = arr(p);

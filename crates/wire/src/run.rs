@@ -5,7 +5,8 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
-use crate::{BridgeStatsMsg, CmdMsg, MAX_AGENTS, SenseMsg, StateMsg, TruthMsg};
+use crate::{BridgeStatsMsg, CmdMsg, SenseMsg, StateMsg, TruthMsg};
+use messages::MAX_TEAM;
 
 /// The iceoryx2 configuration every process of a run uses, shipped with the project
 /// (so no process looks for one on the machine and warns when there is none). Each run
@@ -31,7 +32,7 @@ pub enum WireError {
     RunId(String),
     #[error("domain {0:?}: use 1 to {MAX_DOMAIN_LEN} characters from [A-Za-z0-9-]")]
     Domain(String),
-    #[error("{agents} agents: this runtime supports at most {MAX_AGENTS}")]
+    #[error("{agents} agents: this runtime supports at most {MAX_TEAM}")]
     TooManyAgents { agents: usize },
     #[error("iceoryx2: {what}: {detail}")]
     Ipc { what: String, detail: String },
@@ -140,7 +141,7 @@ impl Run {
         if let Some(domain) = domain.filter(|d| !valid_name(d, MAX_DOMAIN_LEN)) {
             return Err(WireError::Domain(domain.to_owned()));
         }
-        if agents > MAX_AGENTS {
+        if agents > MAX_TEAM {
             return Err(WireError::TooManyAgents { agents });
         }
         let mut run = Self {
@@ -320,7 +321,7 @@ impl Run {
             .max_notifiers(self.agents + 2)
             .max_listeners(2)
             .max_nodes(self.agents + 3)
-            .event_id_max_value(MAX_AGENTS + 1)
+            .event_id_max_value(MAX_TEAM + 1)
             .open_or_create()
             .map_err(ipc("world/wake"))
     }

@@ -45,7 +45,7 @@ impl Programs {
         for path in needed {
             if !path.is_file() {
                 return Err(cli_args::BadInput(format!(
-                    "{} not found (build it with `cargo build --release -p world-sim -p agents`, or pass --bin-dir / --agent-bin)",
+                    "{} not found (build it with `cargo build --release -p world-sim -p agent`, or pass --bin-dir / --agent-bin)",
                     path.display()
                 ))
                 .into());

@@ -177,10 +177,13 @@ impl IpcTeam {
             let Ok(nodes) = wire::list_nodes(self.run.config()) else {
                 return;
             };
-            if !nodes
-                .iter()
-                .any(|n| n.alive && n.name.starts_with("agent-"))
-            {
+            if !nodes.iter().any(|n| {
+                n.alive
+                    && matches!(
+                        wire::NodeRole::parse(&n.name),
+                        Some(wire::NodeRole::Agent(_))
+                    )
+            }) {
                 return;
             }
             let _ = wire::wait(&self.ports.listener, Duration::from_millis(20));

@@ -2,7 +2,7 @@
 //! resolved scenario, the recorder, the world, the agent processes as an [`IpcTeam`], and
 //! the one drive loop ([`sim::drive`]) that `swarm sim` runs too.
 
-mod team;
+mod ipc_team;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -18,7 +18,7 @@ use sim::Recorder;
 use wire::{Run, TruthMsg, WorldPorts};
 use world::World;
 
-use crate::team::IpcTeam;
+use crate::ipc_team::IpcTeam;
 
 #[derive(Parser)]
 #[command(
