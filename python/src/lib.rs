@@ -351,16 +351,7 @@ fn simulate(
     let flag = stop.clone();
     let dir = out.clone();
     let result = run_interruptible(py, stop, move || {
-        let run = sim::run(
-            &checked,
-            &sim::RunOptions {
-                out_dir: &dir,
-                progress: false,
-                stop: &flag,
-                live: None,
-                pace: None,
-            },
-        );
+        let run = sim::run(&checked, &sim::RunOptions::quiet(&dir, &flag));
         if run.is_ok() && report {
             // As `swarm sim`: a page that cannot be drawn does not fail the run.
             let _ = report::report(&dir);

@@ -23,17 +23,7 @@ fn good_run() -> &'static Path {
         let (scenario, _) =
             sim::load_checked(Path::new(CONFIG), &["duration=3".to_owned()]).unwrap();
         let stop = AtomicBool::new(false);
-        sim::run(
-            &scenario,
-            &sim::RunOptions {
-                out_dir: &run,
-                progress: false,
-                stop: &stop,
-                live: None,
-                pace: None,
-            },
-        )
-        .unwrap();
+        sim::run(&scenario, &sim::RunOptions::quiet(&run, &stop)).unwrap();
         (dir, run)
     })
     .1

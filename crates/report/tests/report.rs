@@ -23,17 +23,7 @@ fn run(dir: &Path) -> rundir::Summary {
     ];
     let (scenario, _) = sim::load_checked(Path::new(CONFIG), &overrides).unwrap();
     let stop = AtomicBool::new(false);
-    sim::run(
-        &scenario,
-        &sim::RunOptions {
-            out_dir: dir,
-            progress: false,
-            stop: &stop,
-            live: None,
-            pace: None,
-        },
-    )
-    .unwrap()
+    sim::run(&scenario, &sim::RunOptions::quiet(dir, &stop)).unwrap()
 }
 
 #[test]
@@ -437,7 +427,7 @@ fn report_refuses_a_malformed_summary_or_meta_naming_the_file() {
     report::report(dir.path()).expect("whole again");
 }
 
-/// An infinity anywhere (which used to hang the plots' axis ranges at 100 % CPU), a time
+/// An infinity anywhere (it would hang the plots' axis ranges at 100 % CPU), a time
 /// that is NaN, negative or not increasing: refused, naming the file, the row and the
 /// column.
 #[test]
@@ -482,13 +472,7 @@ fn weights_csv_lists_the_sensed_pairs_and_fig9_of_twelve_robots_is_a_heat_map() 
     let overrides = ["duration=4".to_owned()];
     let (scenario, _) = sim::load_checked(Path::new(config), &overrides).unwrap();
     let stop = AtomicBool::new(false);
-    let options = sim::RunOptions {
-        out_dir: dir.path(),
-        progress: false,
-        stop: &stop,
-        live: None,
-        pace: None,
-    };
+    let options = sim::RunOptions::quiet(dir.path(), &stop);
     sim::run(&scenario, &options).unwrap();
     let n = scenario.n();
     let range = scenario.weights.sensing_range;

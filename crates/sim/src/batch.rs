@@ -66,16 +66,7 @@ pub fn run_one(
     dir: &Path,
     stop: &AtomicBool,
 ) -> Result<(RunStatus, Summary), String> {
-    let result = crate::run(
-        scenario,
-        &crate::RunOptions {
-            out_dir: dir,
-            progress: false,
-            stop,
-            live: None,
-            pace: None,
-        },
-    );
+    let result = crate::run(scenario, &crate::RunOptions::quiet(dir, stop));
     let summary = match result {
         Ok(s) => Some(s),
         Err(_) => std::fs::read_to_string(dir.join(rundir::schema::SUMMARY_JSON))

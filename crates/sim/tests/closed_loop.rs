@@ -29,17 +29,7 @@ fn run_config(file: &str, overrides: &[&str], dir: &Path) -> Summary {
 /// `stopped`: the stop flag is set before the first tick (as after an early Ctrl-C).
 fn run_scenario(scenario: &scenario::Scenario, dir: &Path, stopped: bool) -> Summary {
     let stop = AtomicBool::new(stopped);
-    sim::run(
-        scenario,
-        &RunOptions {
-            out_dir: dir,
-            progress: false,
-            stop: &stop,
-            live: None,
-            pace: None,
-        },
-    )
-    .unwrap()
+    sim::run(scenario, &RunOptions::quiet(dir, &stop)).unwrap()
 }
 
 #[track_caller]

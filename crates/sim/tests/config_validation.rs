@@ -267,7 +267,7 @@ fn a_safe_potential_needs_its_safe_level_above_lambda_min() {
 
 #[test]
 fn a_start_inside_or_next_to_an_obstacle_names_the_obstacle() {
-    // This used to be reported as "not infinitesimally rigid".
+    // Named as a collision with the obstacle, not as "not infinitesimally rigid".
     refused(
         &["world.cylinders=[{center=[2.5,-1.0],radius=0.3,z_min=0.0,z_max=8.0}]"],
         &[
@@ -284,7 +284,7 @@ fn a_start_inside_or_next_to_an_obstacle_names_the_obstacle() {
 
 #[test]
 fn rates_beyond_the_cap_are_refused() {
-    // 1e12 Hz used to pass and then hold the run in one tick, deaf to Ctrl-C.
+    // 1e12 Hz would hold the run in one tick, deaf to Ctrl-C.
     refused(
         &[
             "rates.physics_hz=1e12",

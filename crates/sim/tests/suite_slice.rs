@@ -17,17 +17,8 @@ fn run(spec: &Spec, overrides: &[&str]) -> rundir::Summary {
     sim::check_start(&scenario).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let stop = std::sync::atomic::AtomicBool::new(false);
-    sim::run(
-        &scenario,
-        &sim::RunOptions {
-            out_dir: dir.path(),
-            progress: false,
-            stop: &stop,
-            live: None,
-            pace: None,
-        },
-    )
-    .unwrap_or_else(|e| panic!("{}: {e}", generated.name))
+    sim::run(&scenario, &sim::RunOptions::quiet(dir.path(), &stop))
+        .unwrap_or_else(|e| panic!("{}: {e}", generated.name))
 }
 
 fn spec(family: Family, room: Room, motion: Motion, n: usize, seed: u64) -> Spec {

@@ -40,62 +40,69 @@ fn assert_refused(input: &str, needle: &str) {
 
 #[test]
 fn bad_inputs_exit_2_with_one_clear_line() {
-    assert_refused(
-        r#"{"positions": [[0,0,0],[1,0,0]]}"#,
-        "needs at least 3 agents for lambda7 to exist, got 2",
-    );
-    assert_refused(
-        r#"{"positions": [[0,0,0],[1,0,0],[0,1,NaN]]}"#,
-        "invalid framework JSON",
-    );
-    assert_refused(
-        r#"{"positions": [[0,0,0],[1,0,0],[0,1,1e999]]}"#,
-        "number out of range",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[0,4]]}}"#),
-        "edge 1 (0, 4): agent index 4 is out of range for 4 agents",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[2,2]]}}"#),
-        "edge 1 (2, 2) is a self-loop",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,0]]}}"#),
-        "edge 1 (1, 0) duplicates edge 0",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,2]], "weights": [1, -0.5]}}"#),
-        "weight of edge 1 is -0.5",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,2]], "weights": [1]}}"#),
-        "1 weights given for 2 edges",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "edges": [[0,-1]]}}"#),
-        "invalid value: integer `-1`",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "weight": [1]}}"#),
-        "unknown field `weight`",
-    );
-    assert_refused(
-        r#"{"positions": [[0,0,0],[1,0,0],[0,1]]}"#,
-        "expected an array of length 3",
-    );
-    assert_refused(r#"{"positions": [[0,0,0],"#, "EOF while parsing");
-    assert_refused("", "EOF while parsing");
-    // Numbers whose squares overflow used to give status 0 with null eigenvalues.
-    assert_refused(
-        r#"{"positions": [[1e200,0,0],[0,1,0],[0,0,1],[1,1,1]]}"#,
-        "positions[0] = [1e200, 0.0, 0.0]: coordinates must be finite and within",
-    );
-    assert_refused(
-        &format!(r#"{{"positions": {TETRA}, "weights": [1e308,1e308,1e308,1e308,1e308,1e308]}}"#),
-        "the weighted rigidity matrix overflows",
-    );
-    // n = 2000 used to decompose for minutes without a word.
+    let cases: Vec<(String, &str)> = vec![
+        (
+            r#"{"positions": [[0,0,0],[1,0,0]]}"#.to_owned(),
+            "needs at least 3 agents for lambda7 to exist, got 2",
+        ),
+        (
+            r#"{"positions": [[0,0,0],[1,0,0],[0,1,NaN]]}"#.to_owned(),
+            "invalid framework JSON",
+        ),
+        (
+            r#"{"positions": [[0,0,0],[1,0,0],[0,1,1e999]]}"#.to_owned(),
+            "number out of range",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[0,4]]}}"#),
+            "edge 1 (0, 4): agent index 4 is out of range for 4 agents",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[2,2]]}}"#),
+            "edge 1 (2, 2) is a self-loop",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,0]]}}"#),
+            "edge 1 (1, 0) duplicates edge 0",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,2]], "weights": [1, -0.5]}}"#),
+            "weight of edge 1 is -0.5",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "edges": [[0,1],[1,2]], "weights": [1]}}"#),
+            "1 weights given for 2 edges",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "edges": [[0,-1]]}}"#),
+            "invalid value: integer `-1`",
+        ),
+        (
+            format!(r#"{{"positions": {TETRA}, "weight": [1]}}"#),
+            "unknown field `weight`",
+        ),
+        (
+            r#"{"positions": [[0,0,0],[1,0,0],[0,1]]}"#.to_owned(),
+            "expected an array of length 3",
+        ),
+        (r#"{"positions": [[0,0,0],"#.to_owned(), "EOF while parsing"),
+        ("".to_owned(), "EOF while parsing"),
+        // Numbers whose squares overflow are refused, not answered with null eigenvalues.
+        (
+            r#"{"positions": [[1e200,0,0],[0,1,0],[0,0,1],[1,1,1]]}"#.to_owned(),
+            "positions[0] = [1e200, 0.0, 0.0]: coordinates must be finite and within",
+        ),
+        (
+            format!(
+                r#"{{"positions": {TETRA}, "weights": [1e308,1e308,1e308,1e308,1e308,1e308]}}"#
+            ),
+            "the weighted rigidity matrix overflows",
+        ),
+    ];
+    for (input, needle) in &cases {
+        assert_refused(input, needle);
+    }
+    // A team too large is refused at once, not decomposed for minutes without a word.
     let many: Vec<String> = (0..401)
         .map(|i| format!("[{i},{},{}]", i * i % 7, i % 3))
         .collect();

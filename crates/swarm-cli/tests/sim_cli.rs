@@ -14,14 +14,35 @@ fn swarm(args: &[&str]) -> std::process::Output {
         .expect("spawn swarm")
 }
 
-#[test]
-fn check_prints_the_start_figures() {
-    let out = swarm(&["check", CONFIG]);
+/// `swarm ARGS --out OUT`.
+fn swarm_out(args: &[&str], out: &std::path::Path) -> std::process::Output {
+    swarm(&[args, &["--out", out.to_str().unwrap()]].concat())
+}
+
+/// Fails the test with swarm's stderr unless it exited 0.
+fn assert_succeeded(out: &std::process::Output) {
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// Fails the test unless swarm exited with `code` and its stderr says `needle`.
+fn assert_exit(out: &std::process::Output, code: i32, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "{stderr}");
+    assert!(stderr.contains(needle), "{needle:?} not in {stderr}");
+}
+
+fn read_json(path: impl AsRef<std::path::Path>) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn check_prints_the_start_figures() {
+    let out = swarm(&["check", CONFIG]);
+    assert_succeeded(&out);
     let text = String::from_utf8_lossy(&out.stdout);
     for key in ["start lambda7", "start lambda8", "start edges"] {
         assert!(text.contains(key), "{key} missing from {text}");
@@ -55,37 +76,20 @@ fn check_refuses_the_math_md_gain_failure_naming_key_and_value() {
 #[test]
 fn check_refuses_unknown_keys_and_bad_files() {
     let out = swarm(&["check", CONFIG, "--set", "estimator.k9=1"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("estimator.k9"));
+    assert_exit(&out, 2, "estimator.k9");
     let out = swarm(&["check", "/nonexistent.toml"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read /nonexistent.toml"));
+    assert_exit(&out, 2, "cannot read /nonexistent.toml");
 }
 
 #[test]
 fn sim_writes_the_run_directory_and_a_human_summary() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("run");
-    let out = swarm(&[
-        "sim",
-        CONFIG,
-        "--duration",
-        "4",
-        "--seed",
-        "3",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = swarm_out(&["sim", CONFIG, "--duration", "4", "--seed", "3"], &out_dir);
+    assert_succeeded(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("completed: 4 s simulated"), "{stdout}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
-            .unwrap();
+    let summary = read_json(out_dir.join("summary.json"));
     assert_eq!(summary["seed"], 3);
     assert_eq!(summary["duration_s"], 4.0);
     for key in [
@@ -147,16 +151,9 @@ fn report_rebuilds_plots_and_refuses_a_bad_directory() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     assert!(
-        swarm(&[
-            "sim",
-            CONFIG,
-            "--duration",
-            "3",
-            "--out",
-            run.to_str().unwrap()
-        ])
-        .status
-        .success()
+        swarm_out(&["sim", CONFIG, "--duration", "3",], &run)
+            .status
+            .success()
     );
     for name in [
         "fig8_lambda7.png",
@@ -171,11 +168,7 @@ fn report_rebuilds_plots_and_refuses_a_bad_directory() {
         );
     }
     let out = swarm(&["report", run.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     assert!(run.join("summary_recomputed.json").is_file());
     assert!(String::from_utf8_lossy(&out.stdout).contains("lambda7 min"));
     let empty = dir.path().join("empty");
@@ -196,11 +189,14 @@ fn report_rebuilds_plots_and_refuses_a_bad_directory() {
 fn output_to_a_closed_pipe_or_a_full_disk_is_an_error_not_a_panic() {
     let (reader, writer) = std::io::pipe().expect("pipe");
     drop(reader);
-    let closed = Command::new(env!("CARGO_BIN_EXE_swarm"))
-        .args(["check", CONFIG])
-        .stdout(writer)
-        .output()
-        .expect("spawn swarm");
+    let check_into = |stdout: std::process::Stdio| {
+        Command::new(env!("CARGO_BIN_EXE_swarm"))
+            .args(["check", CONFIG])
+            .stdout(stdout)
+            .output()
+            .expect("spawn swarm")
+    };
+    let closed = check_into(writer.into());
     let stderr = String::from_utf8_lossy(&closed.stderr);
     assert_eq!(closed.status.code(), Some(0), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
@@ -209,11 +205,7 @@ fn output_to_a_closed_pipe_or_a_full_disk_is_an_error_not_a_panic() {
         .write(true)
         .open("/dev/full")
         .expect("/dev/full");
-    let out = Command::new(env!("CARGO_BIN_EXE_swarm"))
-        .args(["check", CONFIG])
-        .stdout(full)
-        .output()
-        .expect("spawn swarm");
+    let out = check_into(full.into());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
@@ -264,15 +256,7 @@ fn an_existing_out_directory_is_refused_unless_forced_and_a_run_directory() {
     let other = dir.path().join("photos");
     std::fs::create_dir(&other).unwrap();
     std::fs::write(other.join("holiday.jpg"), "not a run").unwrap();
-    let out = swarm(&[
-        "sim",
-        CONFIG,
-        "--duration",
-        "3",
-        "--force",
-        "--out",
-        other.to_str().unwrap(),
-    ]);
+    let out = swarm_out(&["sim", CONFIG, "--duration", "3", "--force"], &other);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("not a run directory"), "{stderr}");
@@ -306,14 +290,12 @@ fn a_run_that_loses_rigidity_exits_5_and_says_so() {
         stderr.contains("FAILED") && stderr.contains("RIGIDITY LOST"),
         "{stderr}"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(run.join("summary.json"));
     assert_eq!(summary["failures"], serde_json::json!(["rigidity_lost"]));
     assert!(summary["lambda7_min"].as_f64().unwrap() < 7.5);
 
     let out = swarm(&["report", run.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(5));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("RIGIDITY LOST"));
+    assert_exit(&out, 5, "RIGIDITY LOST");
 }
 
 /// A run killed with SIGKILL leaves no summary, but its events and CSVs are on disk as
@@ -348,13 +330,8 @@ fn a_sigkilled_run_is_reported_from_what_it_wrote() {
     assert!(!run.join("summary.json").exists());
 
     let out = swarm(&["report", run.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_succeeded(&out);
+    let summary = read_json(run.join("summary.json"));
     assert_eq!(summary["completed"], false);
     assert!(
         summary["exit_reason"]
@@ -374,25 +351,22 @@ fn a_sigkilled_run_is_reported_from_what_it_wrote() {
 fn batch_writes_a_row_per_seed_an_aggregate_and_keeps_unsound_runs() {
     let dir = tempfile::tempdir().unwrap();
     let sound = dir.path().join("sound");
-    let out = swarm(&[
-        "batch",
-        CONFIG,
-        "--seeds",
-        "1..3",
-        "--jobs",
-        "2",
-        "--duration",
-        "4",
-        "--set",
-        "sensing.range_noise=0.02",
-        "--out",
-        sound.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = swarm_out(
+        &[
+            "batch",
+            CONFIG,
+            "--seeds",
+            "1..3",
+            "--jobs",
+            "2",
+            "--duration",
+            "4",
+            "--set",
+            "sensing.range_noise=0.02",
+        ],
+        &sound,
     );
+    assert_succeeded(&out);
     let table = std::fs::read_to_string(sound.join("batch.csv")).unwrap();
     let mut lines = table.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -406,9 +380,7 @@ fn batch_writes_a_row_per_seed_an_aggregate_and_keeps_unsound_runs() {
         rows.iter()
             .all(|r| r[1] == "sound" && r.len() == header.len())
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sound.join("batch_summary.json")).unwrap())
-            .unwrap();
+    let summary = read_json(sound.join("batch_summary.json"));
     assert_eq!(summary["runs"], 3);
     assert_eq!(summary["sound"], 3);
     let lambda7: Vec<f64> = rows
@@ -426,29 +398,28 @@ fn batch_writes_a_row_per_seed_an_aggregate_and_keeps_unsound_runs() {
     // A potential too weak to hold the team: every seed loses rigidity.
     let weak = dir.path().join("weak");
     let open_field = CONFIG.replace("paper-six-quadrotors", "open-field");
-    let out = swarm(&[
-        "batch",
-        &open_field,
-        "--seeds",
-        "4,5",
-        "--duration",
-        "30",
-        "--set",
-        "controller.law=gradient",
-        "--set",
-        "potential.gain=0.01",
-        "--out",
-        weak.to_str().unwrap(),
-    ]);
+    let out = swarm_out(
+        &[
+            "batch",
+            &open_field,
+            "--seeds",
+            "4,5",
+            "--duration",
+            "30",
+            "--set",
+            "controller.law=gradient",
+            "--set",
+            "potential.gain=0.01",
+        ],
+        &weak,
+    );
     assert_eq!(
         out.status.code(),
         Some(5),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(weak.join("batch_summary.json")).unwrap())
-            .unwrap();
+    let summary = read_json(weak.join("batch_summary.json"));
     assert_eq!(summary["unsound"], 2);
     assert_eq!(summary["failures_by_kind"]["rigidity_lost"], 2);
     assert_eq!(summary["unsound_seeds"], serde_json::json!([4, 5]));
@@ -560,23 +531,13 @@ fn a_kill_and_restart_gives_a_meaningful_relative_error_that_report_reads() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("kill-restart");
     let faults = r#"faults=[{kind="kill",agent=3,at=4.0},{kind="restart",agent=3,at=6.0}]"#;
-    let out = swarm(&[
-        "sim",
-        CONFIG,
-        "--duration",
-        "12",
-        "--set",
-        faults,
-        "--out",
-        run.to_str().unwrap(),
-    ]);
+    let out = swarm_out(&["sim", CONFIG, "--duration", "12", "--set", faults], &run);
     assert!(
         matches!(out.status.code(), Some(0) | Some(5)),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(run.join("summary.json"));
     let rel = summary["e_lambda_rel_mean"].as_f64().unwrap();
     assert!(rel < 0.05, "e_lambda rel mean {rel}");
     let report = swarm(&["report", run.to_str().unwrap()]);

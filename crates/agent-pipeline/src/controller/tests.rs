@@ -344,6 +344,41 @@ fn agent_weights<'a>(
 }
 
 /// The soft minimum of the two lowest eigenvalues, centralized, at `positions`.
+/// λ7, λ8, their eigenvectors (per robot) and every agent's broadcast of them: what the
+/// agents hold when the estimation is exact.
+struct Truth {
+    l7: f64,
+    l8: f64,
+    v: Vec<Vec3>,
+    u: Vec<Vec3>,
+    broadcasts: Vec<AgentState>,
+}
+
+fn truth(positions: &[Vec3]) -> Truth {
+    let (_, spectrum) = centralized(positions);
+    let v = spectrum.rigidity_eigenvector_blocks();
+    let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
+    Truth {
+        l7: spectrum.lambda7(),
+        l8: spectrum.lambda8().unwrap(),
+        broadcasts: truth_broadcasts_with(positions, &v, &u),
+        v,
+        u,
+    }
+}
+
+/// Agent i's controlled level and its gradient from the truth and its measurements.
+fn level_of(cfg: &AgentConfig, t: &Truth, i: usize, m: &Measurements) -> (f64, Vec3) {
+    let n = t.v.len();
+    let (nbs, weights) = agent_weights(i, &t.broadcasts, m);
+    let unit = 1.0 / (3.0 * n as f64);
+    let g7 = lambda7_gradient(n, &t.v[i], unit, &nbs, &weights);
+    let g8 = eigenvalue_gradient(n, &t.u[i], unit, &nbs, &weights, |s| {
+        (s.eigenvector8, s.edge_energy[1])
+    });
+    controlled_level(cfg, (t.l7, g7), Some((t.l8, g8)))
+}
+
 fn soft_min(positions: &[Vec3], width: f64) -> f64 {
     let (_, spectrum) = centralized(positions);
     let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
@@ -370,11 +405,8 @@ fn soft_min_rate(positions: &[Vec3], commands: &[Vec3], width: f64) -> f64 {
 fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
     let positions: Vec<Vec3> = placement()[..6].to_vec();
     let n = positions.len();
-    let (_, spectrum) = centralized(&positions);
-    let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
-    let v = spectrum.rigidity_eigenvector_blocks();
-    let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
-    let broadcasts = truth_broadcasts_with(&positions, &v, &u);
+    let truth = truth(&positions);
+    let broadcasts = &truth.broadcasts;
     let width = 2.0;
     let mu = soft_min(&positions, width);
     let operator = [Vec3::new(0.3, -0.2, 0.1), Vec3::new(-0.1, 0.25, 0.0)];
@@ -387,22 +419,16 @@ fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
         cfg.controller.safety_filter = false;
         cfg.potential.lambda_min = lambda_min;
         cfg.potential.lambda_safe = mu + 1.0;
-        let mut levels = Vec::new();
-        let mut ms = Vec::new();
-        for i in 0..n {
-            let mut m = measurements(&positions, i, 3.0);
-            if i < 2 {
-                m.operator_input = operator[i];
-            }
-            let (nbs, weights) = agent_weights(i, &broadcasts, &m);
-            let unit = 1.0 / (3.0 * n as f64);
-            let g7 = lambda7_gradient(n, &v[i], unit, &nbs, &weights);
-            let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| {
-                (s.eigenvector8, s.edge_energy[1])
-            });
-            levels.push(controlled_level(&cfg, (l7, g7), Some((l8, g8))));
-            ms.push(m);
-        }
+        let ms: Vec<Measurements> = (0..n)
+            .map(|i| {
+                let mut m = measurements(&positions, i, 3.0);
+                if let Some(input) = operator.get(i) {
+                    m.operator_input = *input;
+                }
+                m
+            })
+            .collect();
+        let levels: Vec<(f64, Vec3)> = (0..n).map(|i| level_of(&cfg, &truth, i, &ms[i])).collect();
         assert!((levels[0].0 - mu).abs() < 1e-9, "{} vs {mu}", levels[0].0);
         let team = TeamSums {
             gradient_sq: levels.iter().map(|(_, g)| g.norm_squared()).sum(),
@@ -418,7 +444,7 @@ fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
             .zip(&ms)
             .enumerate()
             .map(|(i, ((level, g), m))| {
-                let nbs = agent_weights(i, &broadcasts, m).0;
+                let nbs = agent_weights(i, broadcasts, m).0;
                 command(&cfg, *level, g, &team, m, &nbs, &m.operator_input)
             })
             .collect();
@@ -455,14 +481,10 @@ fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
 fn filtered_commands_never_lower_the_level_faster_than_the_filter_allows() {
     let positions = placement();
     let n = positions.len();
-    let (_, spectrum) = centralized(&positions);
-    let (l7, l8) = (spectrum.lambda7(), spectrum.lambda8().unwrap());
-    let v = spectrum.rigidity_eigenvector_blocks();
-    let u = rigidity::to_blocks(&spectrum.eigenvectors().column(7).into_owned());
-    let broadcasts = truth_broadcasts_with(&positions, &v, &u);
+    let truth = truth(&positions);
+    let broadcasts = &truth.broadcasts;
     let width = 0.5;
     let mu = soft_min(&positions, width);
-    let unit = 1.0 / (3.0 * n as f64);
     for gap in [0.05, 0.5] {
         let mut cfg = config(0, n);
         cfg.controller.law = ControlLaw::Barrier;
@@ -473,15 +495,7 @@ fn filtered_commands_never_lower_the_level_faster_than_the_filter_allows() {
         cfg.potential.lambda_safe = mu + 1.0;
         cfg.operators = 2;
         let levels: Vec<(f64, Vec3)> = (0..n)
-            .map(|i| {
-                let m = measurements(&positions, i, 3.0);
-                let (nbs, weights) = agent_weights(i, &broadcasts, &m);
-                let g7 = lambda7_gradient(n, &v[i], unit, &nbs, &weights);
-                let g8 = eigenvalue_gradient(n, &u[i], unit, &nbs, &weights, |s| {
-                    (s.eigenvector8, s.edge_energy[1])
-                });
-                controlled_level(&cfg, (l7, g7), Some((l8, g8)))
-            })
+            .map(|i| level_of(&cfg, &truth, i, &measurements(&positions, i, 3.0)))
             .collect();
         let ms: Vec<Measurements> = (0..n)
             .map(|i| {
@@ -506,7 +520,7 @@ fn filtered_commands_never_lower_the_level_faster_than_the_filter_allows() {
             let mut cfg_i = cfg.clone();
             cfg_i.id = i;
             cfg_i.steered = i == 0 || i == 6;
-            let (nbs, _) = agent_weights(i, &broadcasts, &ms[i]);
+            let (nbs, _) = agent_weights(i, broadcasts, &ms[i]);
             let (level, g) = levels[i];
             let c = command(
                 &cfg_i,
@@ -541,7 +555,7 @@ fn filtered_commands_never_lower_the_level_faster_than_the_filter_allows() {
         open.controller.safety_filter = false;
         let unfiltered: f64 = (0..n)
             .map(|i| {
-                let (nbs, _) = agent_weights(i, &broadcasts, &ms[i]);
+                let (nbs, _) = agent_weights(i, broadcasts, &ms[i]);
                 let mut c = open.clone();
                 c.id = i;
                 c.steered = i == 0 || i == 6;
