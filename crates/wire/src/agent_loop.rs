@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use messages::{AgentState, AgentStep};
 
 use crate::ports::AgentPorts;
-use crate::run::{WireError, ipc, wait};
+use crate::run::{WireError, ipc_error, wait};
 use crate::{BOOT_TICK, CmdMsg, End, Mode, SenseMsg, StateMsg};
 
 /// How this agent takes part in the run.
@@ -105,7 +105,12 @@ impl Session<'_> {
     /// any id outside the team left out).
     fn drain_states(&mut self) -> Result<(), WireError> {
         let own = self.ports.id;
-        while let Some(sample) = self.ports.states.receive().map_err(ipc("receive state"))? {
+        while let Some(sample) = self
+            .ports
+            .states
+            .receive()
+            .map_err(ipc_error("receive state"))?
+        {
             if let Err(e) = sample.check() {
                 self.refuse(&e);
                 continue;
@@ -147,7 +152,12 @@ impl Session<'_> {
     }
 
     fn next_sense(&mut self) -> Result<Option<SenseMsg>, WireError> {
-        while let Some(sample) = self.ports.sense.receive().map_err(ipc("receive sense"))? {
+        while let Some(sample) = self
+            .ports
+            .sense
+            .receive()
+            .map_err(ipc_error("receive sense"))?
+        {
             match sample.check() {
                 Ok(()) => return Ok(Some(*sample)),
                 Err(e) => self.refuse(&e),

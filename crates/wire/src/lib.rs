@@ -14,9 +14,11 @@ mod messages;
 mod ports;
 mod role;
 mod run;
+mod world_side;
 
 pub use agent_loop::{AgentExit, AgentRun, serve};
 pub use messages::*;
 pub use ports::{AgentLinkPorts, AgentPorts, WorldPorts};
 pub use role::{BRIDGE_IN_SUFFIX, NodeRole};
 pub use run::*;
+pub use world_side::{AgentLink, refusal};

@@ -7,7 +7,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
-use crate::run::{Ipc, Run, WireError, ipc};
+use crate::run::{Ipc, Run, WireError, ipc_error};
 use crate::{BridgeStatsMsg, CmdMsg, SenseMsg, StateMsg, TruthMsg};
 
 /// World-sim's side of one agent.
@@ -42,39 +42,39 @@ impl WorldPorts {
                     .sense(&node, i)?
                     .publisher_builder()
                     .create()
-                    .map_err(ipc(format!("sense publisher {i}")))?,
+                    .map_err(ipc_error(format!("sense publisher {i}")))?,
                 cmd: run
                     .cmd(&node, i)?
                     .subscriber_builder()
                     .create()
-                    .map_err(ipc(format!("cmd subscriber {i}")))?,
+                    .map_err(ipc_error(format!("cmd subscriber {i}")))?,
                 wake: run
                     .agent_wake(&node, i)?
                     .notifier_builder()
                     .create()
-                    .map_err(ipc(format!("wake notifier {i}")))?,
+                    .map_err(ipc_error(format!("wake notifier {i}")))?,
             });
         }
         let states = run
             .states(&node)?
             .subscriber_builder()
             .create()
-            .map_err(ipc("state subscriber"))?;
+            .map_err(ipc_error("state subscriber"))?;
         let listener = run
             .world_wake(&node)?
             .listener_builder()
             .create()
-            .map_err(ipc("world listener"))?;
+            .map_err(ipc_error("world listener"))?;
         let truth = run
             .truth(&node)?
             .publisher_builder()
             .create()
-            .map_err(ipc("truth publisher"))?;
+            .map_err(ipc_error("truth publisher"))?;
         let bridge_stats = run
             .bridge_stats(&node)?
             .subscriber_builder()
             .create()
-            .map_err(ipc("bridge stats subscriber"))?;
+            .map_err(ipc_error("bridge stats subscriber"))?;
         Ok(Self {
             agents,
             states,
@@ -109,31 +109,31 @@ impl AgentPorts {
             .sense(&node, id)?
             .subscriber_builder()
             .create()
-            .map_err(ipc("sense subscriber"))?;
+            .map_err(ipc_error("sense subscriber"))?;
         let cmd = run
             .cmd(&node, id)?
             .publisher_builder()
             .create()
-            .map_err(ipc("cmd publisher"))?;
+            .map_err(ipc_error("cmd publisher"))?;
         let service = run.states(&node)?;
         let state = service
             .publisher_builder()
             .create()
-            .map_err(ipc("state publisher"))?;
+            .map_err(ipc_error("state publisher"))?;
         let states = service
             .subscriber_builder()
             .create()
-            .map_err(ipc("state subscriber"))?;
+            .map_err(ipc_error("state subscriber"))?;
         let wake = run
             .agent_wake(&node, id)?
             .listener_builder()
             .create()
-            .map_err(ipc("wake listener"))?;
+            .map_err(ipc_error("wake listener"))?;
         let world = run
             .world_wake(&node)?
             .notifier_builder()
             .create()
-            .map_err(ipc("world notifier"))?;
+            .map_err(ipc_error("world notifier"))?;
         Ok(Self {
             id,
             n,
@@ -149,10 +149,10 @@ impl AgentPorts {
 
     /// Publishes this agent's command and tells world-sim.
     pub fn send_command(&self, msg: CmdMsg) -> Result<(), WireError> {
-        self.cmd.send_copy(msg).map_err(ipc("send cmd"))?;
+        self.cmd.send_copy(msg).map_err(ipc_error("send cmd"))?;
         self.world
             .notify_with_custom_event_id(EventId::new(self.id))
-            .map_err(ipc("notify world"))?;
+            .map_err(ipc_error("notify world"))?;
         Ok(())
     }
 
@@ -160,6 +160,6 @@ impl AgentPorts {
         self.state
             .send_copy(msg)
             .map(|_| ())
-            .map_err(ipc("send state"))
+            .map_err(ipc_error("send state"))
     }
 }

@@ -69,7 +69,8 @@ impl WireError {
     }
 }
 
-pub(crate) fn ipc<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> WireError {
+/// Maps an iceoryx2 error to [`WireError::Ipc`], saying what failed.
+pub fn ipc_error<E: core::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> WireError {
     let what = what.into();
     move |e| WireError::Ipc {
         what,
@@ -115,9 +116,9 @@ pub fn default_run_id() -> String {
 /// The shipped configuration with `prefix` as `global.prefix`.
 pub fn config_with_prefix(prefix: &str) -> Result<Config, WireError> {
     let mut config: Config =
-        toml::from_str(ICEORYX2_CONFIG).map_err(ipc("configs/iceoryx2.toml"))?;
+        toml::from_str(ICEORYX2_CONFIG).map_err(ipc_error("configs/iceoryx2.toml"))?;
     config.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(ipc(format!("prefix {prefix}")))?;
+        FileName::new(prefix.as_bytes()).map_err(ipc_error(format!("prefix {prefix}")))?;
     Ok(config)
 }
 
@@ -191,20 +192,20 @@ impl Run {
     /// Then no file of the run is writable by other users ([`restrict_run_files`]).
     pub fn node(&self, role: &crate::NodeRole) -> Result<Node<Ipc>, WireError> {
         let name = role.to_string();
-        let node_name = NodeName::new(&name).map_err(ipc(format!("node name {name}")))?;
+        let node_name = NodeName::new(&name).map_err(ipc_error(format!("node name {name}")))?;
         let node = NodeBuilder::new()
             .config(&self.config)
             .name(&node_name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
-            .map_err(ipc(format!("create node {name}")))?;
+            .map_err(ipc_error(format!("create node {name}")))?;
         restrict_run_files(&self.config, &self.prefix())?;
         Ok(node)
     }
 
     fn name(&self, topic: &str) -> Result<ServiceName, WireError> {
         let full = format!("rigidswarm/{}/{topic}", self.id);
-        ServiceName::new(&full).map_err(ipc(format!("service name {full}")))
+        ServiceName::new(&full).map_err(ipc_error(format!("service name {full}")))
     }
 
     // QoS, in one place. Every process opens every service with these numbers; a
@@ -226,7 +227,7 @@ impl Run {
             .subscriber_max_buffer_size(qos.buffer)
             .history_size(0)
             .open_or_create()
-            .map_err(ipc(topic))
+            .map_err(ipc_error(topic))
     }
 
     /// `agent/<i>/sense`: world-sim → agent i.
@@ -311,7 +312,7 @@ impl Run {
             .max_listeners(2)
             .max_nodes(4)
             .open_or_create()
-            .map_err(ipc(topic))
+            .map_err(ipc_error(topic))
     }
 
     /// `world/wake`: agents tell world-sim that a command is out (event id = agent id).
@@ -323,7 +324,7 @@ impl Run {
             .max_nodes(self.agents + 3)
             .event_id_max_value(MAX_TEAM + 1)
             .open_or_create()
-            .map_err(ipc("world/wake"))
+            .map_err(ipc_error("world/wake"))
     }
 }
 
@@ -386,7 +387,7 @@ pub fn list_nodes(config: &Config) -> Result<Vec<NodeInfo>, WireError> {
         });
         CallbackProgression::Continue
     })
-    .map_err(ipc("list nodes"))?;
+    .map_err(ipc_error("list nodes"))?;
     Ok(nodes)
 }
 
@@ -401,7 +402,7 @@ pub fn remove_dead_nodes(config: &Config) -> Result<usize, WireError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(ipc("list nodes"))?;
+    .map_err(ipc_error("list nodes"))?;
     let mut removed = 0;
     for view in dead {
         if view.try_remove_stale_resources().is_ok() {
@@ -421,7 +422,7 @@ pub fn close_run(config: &Config, prefix: &str) -> Result<Vec<PathBuf>, WireErro
         // it; the one it has sits in its `testing` module. Safety: no node of this run's
         // domain (its own prefix) exists any more, so no process uses the segment.
         unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(config) }
-            .map_err(ipc("remove the run's management segment"))?;
+            .map_err(ipc_error("remove the run's management segment"))?;
     }
     Ok(leftover_files(config, prefix))
 }
@@ -455,7 +456,7 @@ pub fn restrict_run_files(config: &Config, prefix: &str) -> Result<(), WireError
         let mode = meta.permissions().mode();
         if mode & 0o022 != 0 {
             std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & !0o022))
-                .map_err(ipc(format!("restrict {}", path.display())))?;
+                .map_err(ipc_error(format!("restrict {}", path.display())))?;
         }
     }
     Ok(())

@@ -1,7 +1,9 @@
 //! The team as world-sim sees it over iceoryx2: one [`Team`] for both time models. In
 //! lockstep, tick k's measurements go out and world-sim waits (event-driven) for every
 //! live agent's command for k; in realtime, tick k goes out at its wall-clock time and the
-//! latest commands are applied, counting the dropped and late ones.
+//! latest commands are applied, counting the dropped and late ones. The protocol's messages
+//! and world-sim's view of each agent ([`wire::AgentLink`], [`wire::refusal`]) are wire's,
+//! beside the agent's half; this is the pacing and the bookkeeping of the drive loop.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -11,9 +13,7 @@ use messages::{AgentState, Measurements};
 use rigidity::Vec3;
 use rundir::{MessageStats, percentile};
 use sim::{Exchange, Stall, Team, TeamChanges, TeamError};
-use wire::{
-    AgentLinkPorts, BOOT_TICK, CmdMsg, End, Mode, Run, SenseMsg, StateMsg, WireError, WorldPorts,
-};
+use wire::{AgentLink, BOOT_TICK, End, Mode, Run, SenseMsg, WireError, WorldPorts};
 
 mod membership;
 
@@ -35,69 +35,6 @@ const COMMAND_GRACE: f64 = 0.9;
 /// Realtime: [`messages::HOLD_AFTER_S`].
 const HOLD_AFTER: Duration = Duration::from_millis((messages::HOLD_AFTER_S * 1000.0) as u64);
 
-/// One agent as world-sim sees it.
-struct Link {
-    ports: AgentLinkPorts,
-    alive: bool,
-    /// Latest command and the tick it answers.
-    command: Vec3,
-    command_tick: i64,
-    /// The latest "ready" of the handshake: its mode and config hash.
-    ready: Option<CmdMsg>,
-    /// Latest state broadcast.
-    latest: Option<StateMsg>,
-    /// Realtime: consecutive ticks without a new command, and whether the robot is held.
-    missed: u64,
-    held: bool,
-    /// When it died (simulated time of the tick that noticed), while dead.
-    died_at: Option<f64>,
-    /// A "ready" came after the run began: a new process has the id (the old one died,
-    /// perhaps before the liveness check saw it).
-    rebooted: bool,
-    /// The process id of its node, once seen: another process under its name is a
-    /// restart (the old one died).
-    pid: Option<i32>,
-    /// Admitted into the run under way: its measurements say so until its first command
-    /// (whichever of them it reads first).
-    rejoin_pending: bool,
-    /// Realtime: a newer command came during the tick being exchanged.
-    fresh: bool,
-}
-
-impl Link {
-    /// Reads every new command; returns whether a newer command came.
-    fn drain(&mut self) -> Result<bool, WireError> {
-        let mut newer = false;
-        while let Some(sample) = self
-            .ports
-            .cmd
-            .receive()
-            .map_err(wire_error("receive cmd"))?
-        {
-            if sample.tick == BOOT_TICK {
-                self.ready = Some(*sample);
-                self.rebooted |= self.command_tick >= 0;
-            }
-            if sample.tick >= 0 {
-                self.rejoin_pending = false;
-            }
-            if sample.tick > self.command_tick {
-                self.command = sample.velocity();
-                self.command_tick = sample.tick;
-                newer = true;
-            }
-        }
-        Ok(newer)
-    }
-}
-
-fn wire_error<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> WireError {
-    move |e| WireError::Ipc {
-        what: what.to_owned(),
-        detail: format!("{e:?}"),
-    }
-}
-
 fn team_error(e: WireError) -> TeamError {
     TeamError(e.to_string())
 }
@@ -106,7 +43,7 @@ fn team_error(e: WireError) -> TeamError {
 pub struct IpcTeam {
     run: Run,
     ports: WorldPorts,
-    links: Vec<Link>,
+    links: Vec<AgentLink>,
     mode: Mode,
     commands: Vec<Vec3>,
     /// Deaths, rejoins and stalls for the drive loop, since it last asked.
@@ -154,21 +91,7 @@ impl IpcTeam {
     ) -> Self {
         let links = std::mem::take(&mut ports.agents)
             .into_iter()
-            .map(|p| Link {
-                ports: p,
-                alive: true,
-                command: Vec3::zeros(),
-                command_tick: i64::MIN,
-                ready: None,
-                latest: None,
-                missed: 0,
-                held: false,
-                died_at: None,
-                rebooted: false,
-                pid: None,
-                rejoin_pending: false,
-                fresh: false,
-            })
+            .map(AgentLink::new)
             .collect::<Vec<_>>();
         Self {
             commands: vec![Vec3::zeros(); links.len()],
@@ -201,7 +124,7 @@ impl IpcTeam {
             .ports
             .states
             .receive()
-            .map_err(wire_error("receive state"))?
+            .map_err(wire::ipc_error("receive state"))?
         {
             // A malformed state (a bridge can carry any bytes of the right size) is
             // refused and counted with the dropped messages.
@@ -229,12 +152,12 @@ impl IpcTeam {
                 link.ports
                     .sense
                     .send_copy(msg)
-                    .map_err(wire_error("send sense"))?;
+                    .map_err(wire::ipc_error("send sense"))?;
                 if notify {
                     link.ports
                         .wake
                         .notify()
-                        .map_err(wire_error("notify agent"))?;
+                        .map_err(wire::ipc_error("notify agent"))?;
                 }
             }
         }

@@ -23,19 +23,12 @@ impl IpcTeam {
                 let link = &mut self.links[i];
                 link.drain()?;
                 if let Some(ready) = link.ready {
-                    if ready.config_hash == self.config_hash
-                        && Mode::from_code(ready.mode) == Some(self.mode)
-                    {
+                    let Some((reason, why)) = wire::refusal(&ready, self.config_hash, self.mode)
+                    else {
                         break;
-                    }
-                    let _ = link
-                        .ports
-                        .sense
-                        .send_copy(SenseMsg::end(BOOT_TICK, End::ConfigMismatch));
-                    let _ = link.ports.wake.notify();
-                    tracing::warn!(
-                        "a restarted agent {i} disagrees with the run's config or mode: refused"
-                    );
+                    };
+                    link.end(BOOT_TICK, reason);
+                    tracing::warn!("a restarted agent {i} {why}: refused");
                     link.ready = None;
                 }
                 let due = scripted.is_some() && self.mode == Mode::Lockstep;
@@ -53,15 +46,7 @@ impl IpcTeam {
             }
             let link = &mut self.links[i];
             if link.ready.is_some() && link.died_at.is_some_and(f64::is_finite) {
-                link.alive = true;
-                link.died_at = None;
-                link.command = Vec3::zeros();
-                link.command_tick = BOOT_TICK;
-                link.missed = 0;
-                link.held = false;
-                link.rebooted = false;
-                link.pid = None;
-                link.rejoin_pending = true;
+                link.readmit();
                 self.changes.rejoins.push(i);
             }
         }
@@ -80,29 +65,9 @@ impl IpcTeam {
             self.drain_states()?;
             for (i, link) in self.links.iter().enumerate() {
                 let Some(ready) = link.ready else { continue };
-                let refusal = if ready.config_hash != config_hash {
-                    Some((
-                        End::ConfigMismatch,
-                        format!(
-                            "agent {i} loaded a different config (hash {:016x}, the run's is {config_hash:016x}): start every process with the run directory's config.toml",
-                            ready.config_hash
-                        ),
-                    ))
-                } else if Mode::from_code(ready.mode) != Some(self.mode) {
-                    Some((
-                        End::ModeMismatch,
-                        format!(
-                            "agent {i} runs in another mode ({}), world-sim in {}",
-                            Mode::from_code(ready.mode).map_or("unknown", Mode::as_str),
-                            self.mode.as_str()
-                        ),
-                    ))
-                } else {
-                    None
-                };
-                if let Some((reason, message)) = refusal {
-                    let _ = link.ports.sense.send_copy(SenseMsg::end(BOOT_TICK, reason));
-                    let _ = link.ports.wake.notify();
+                if let Some((reason, why)) = wire::refusal(&ready, config_hash, self.mode) {
+                    let message = format!("agent {i} {why}");
+                    link.end(BOOT_TICK, reason);
                     self.shutdown(BOOT_TICK);
                     self.wait_for_agents_to_leave(Duration::from_secs(2));
                     return Err(anyhow!(cli_args::BadInput(message)));
@@ -193,11 +158,7 @@ impl IpcTeam {
     /// Tells every live agent that the run is over.
     pub fn shutdown(&self, tick: i64) {
         for link in self.links.iter().filter(|l| l.alive) {
-            let _ = link
-                .ports
-                .sense
-                .send_copy(SenseMsg::end(tick, End::RunEnded));
-            let _ = link.ports.wake.notify();
+            link.end(tick, End::RunEnded);
         }
     }
 
@@ -283,7 +244,7 @@ impl IpcTeam {
             .ports
             .bridge_stats
             .receive()
-            .map_err(wire_error("receive bridge stats"))?
+            .map_err(wire::ipc_error("receive bridge stats"))?
         {
             self.bridge_links = sample
                 .links()
