@@ -14,6 +14,17 @@ fn swarm(args: &[&str]) -> std::process::Output {
         .expect("spawn swarm")
 }
 
+/// The paper's law with a potential too weak to hold the team against the operators:
+/// rigidity is lost in the open field within 30 s.
+const WEAK_POTENTIAL: [&str; 6] = [
+    "--duration",
+    "30",
+    "--set",
+    "controller.law=gradient",
+    "--set",
+    "potential.gain=0.01",
+];
+
 /// `swarm ARGS --out OUT`.
 fn swarm_out(args: &[&str], out: &std::path::Path) -> std::process::Output {
     swarm(&[args, &["--out", out.to_str().unwrap()]].concat())
@@ -272,18 +283,7 @@ fn a_run_that_loses_rigidity_exits_5_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("weak");
     let open_field = CONFIG.replace("paper-six-quadrotors", "open-field");
-    let out = swarm(&[
-        "sim",
-        &open_field,
-        "--out",
-        run.to_str().unwrap(),
-        "--duration",
-        "30",
-        "--set",
-        "controller.law=gradient",
-        "--set",
-        "potential.gain=0.01",
-    ]);
+    let out = swarm_out(&[&["sim", &open_field][..], &WEAK_POTENTIAL].concat(), &run);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(5), "{stderr}");
     assert!(
@@ -400,17 +400,10 @@ fn batch_writes_a_row_per_seed_an_aggregate_and_keeps_unsound_runs() {
     let open_field = CONFIG.replace("paper-six-quadrotors", "open-field");
     let out = swarm_out(
         &[
-            "batch",
-            &open_field,
-            "--seeds",
-            "4,5",
-            "--duration",
-            "30",
-            "--set",
-            "controller.law=gradient",
-            "--set",
-            "potential.gain=0.01",
-        ],
+            &["batch", &open_field, "--seeds", "4,5"][..],
+            &WEAK_POTENTIAL,
+        ]
+        .concat(),
         &weak,
     );
     assert_eq!(
