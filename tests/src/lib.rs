@@ -28,21 +28,18 @@ pub fn config() -> PathBuf {
 pub fn serial() -> MutexGuard<'static, ()> {
     let guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     BUILT.get_or_init(|| {
+        // The whole workspace with its test targets: the same features, so the same
+        // compiled crates, as the `cargo test --release --workspace` that runs these tests.
+        // Building only the five binaries' packages resolves other features and compiles
+        // half the dependency graph again (zenoh, iceoryx2, parry: minutes on two cores).
         let mut child = Command::new(env!("CARGO"))
             .args([
                 "build",
                 "--release",
                 "--quiet",
-                "-p",
-                "swarm-cli",
-                "-p",
-                "custom-agent",
-                "-p",
-                "agent",
-                "-p",
-                "world-sim",
-                "-p",
-                "bridge",
+                "--workspace",
+                "--bins",
+                "--tests",
             ])
             .current_dir(root())
             .spawn()
