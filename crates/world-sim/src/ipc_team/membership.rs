@@ -142,13 +142,10 @@ impl IpcTeam {
             let Ok(nodes) = wire::list_nodes(self.run.config()) else {
                 return;
             };
-            if !nodes.iter().any(|n| {
-                n.alive
-                    && matches!(
-                        wire::NodeRole::parse(&n.name),
-                        Some(wire::NodeRole::Agent(_))
-                    )
-            }) {
+            if !nodes
+                .iter()
+                .any(|n| n.alive && matches!(n.role(), Some(wire::NodeRole::Agent(_))))
+            {
                 return;
             }
             let _ = wire::wait(&self.ports.listener, Duration::from_millis(20));
