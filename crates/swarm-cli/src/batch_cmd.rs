@@ -47,13 +47,8 @@ pub struct BatchArgs {
     jobs: Option<usize>,
     #[command(flatten)]
     scenario: ScenarioOverrides,
-    /// Batch directory; default runs/<scenario>-batch-<UTC timestamp>/.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Replace an earlier batch in an existing non-empty --out (refused without it, and
-    /// refused for a directory that is not a batch directory).
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    output: crate::sim_cmd::OutputArgs,
     /// Keep the run directory of every run, not only of those that were not sound.
     #[arg(long)]
     keep_runs: bool,
@@ -116,8 +111,8 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
             dir: &args.config,
             overrides: args.scenario.assignments(),
             jobs: args.jobs,
-            out: args.out.clone(),
-            force: args.force,
+            out: args.output.out.clone(),
+            force: args.output.force,
             keep_runs: args.keep_runs,
         });
     }
@@ -132,11 +127,11 @@ pub fn run(args: &BatchArgs) -> Result<u8> {
     if jobs == 0 {
         bail!("--jobs 0: at least one run at a time");
     }
-    let out = match &args.out {
+    let out = match &args.output.out {
         Some(dir) => dir.clone(),
         None => rundir::default_run_dir(&format!("{}-batch", scenario.name), None),
     };
-    claim_batch_dir(&out, args.force)?;
+    claim_batch_dir(&out, args.output.force)?;
     let stop = cli_args::stop_flag()?;
     eprintln!(
         "swarm batch: {} over {} seeds ({}), {} at a time, directory {}",

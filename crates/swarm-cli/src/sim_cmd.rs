@@ -42,13 +42,8 @@ pub struct SimArgs {
     config: PathBuf,
     #[command(flatten)]
     scenario: ScenarioOverrides,
-    /// Run directory; default runs/<scenario>-<UTC timestamp>/.
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Replace an earlier run in an existing non-empty --out (refused without it, and
-    /// refused for a directory that is not a run directory).
-    #[arg(long)]
-    force: bool,
+    #[command(flatten)]
+    output: OutputArgs,
     #[command(flatten)]
     live: cli_args::LiveArgs,
     /// With --live: simulated seconds per wall-clock second (1 = real time, so that the
@@ -56,6 +51,19 @@ pub struct SimArgs {
     /// on it.
     #[arg(long, value_name = "X", default_value_t = 1.0, requires = "live")]
     live_speed: f64,
+}
+
+/// Where a command writes: `swarm sim`'s run directory, `swarm batch`'s batch directory.
+#[derive(Args, Debug)]
+pub struct OutputArgs {
+    /// Directory to write; default runs/<scenario>-<UTC timestamp>/ for a run,
+    /// runs/<scenario>-batch-<UTC timestamp>/ for a batch.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Replace an earlier run (batch) in an existing non-empty --out (refused without it,
+    /// and refused for a directory that is not a run (batch) directory).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn check(args: &CheckArgs) -> Result<()> {
@@ -69,11 +77,11 @@ pub fn check(args: &CheckArgs) -> Result<()> {
 
 pub fn run(args: &SimArgs) -> Result<u8> {
     let (scenario, report) = sim::load_checked(&args.config, &args.scenario.assignments())?;
-    let out = match &args.out {
+    let out = match &args.output.out {
         Some(dir) => dir.clone(),
         None => rundir::default_run_dir(&scenario.name, None),
     };
-    rundir::claim_run_dir(&out, args.force)?;
+    rundir::claim_run_dir(&out, args.output.force)?;
     let stop = cli_args::stop_flag()?;
     eprintln!(
         "swarm sim: {} ({} agents, {} estimator, {} s, seed {}), start lambda7 {:.3}, run directory {}",
