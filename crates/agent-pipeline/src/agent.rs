@@ -1,4 +1,7 @@
-use messages::{AgentOutput, AgentState, AgentStep, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
+use messages::{
+    AgentOutput, AgentState, AgentStep, CHANNELS, Estimates, MAX_ANCHORS, Measurements, StepInputs,
+    Vec3,
+};
 use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
 use scenario::{Consensus, Controller, EigenGains, EstimatorMode, Scenario, Steering};
@@ -77,11 +80,14 @@ impl Agent {
             position: position_guess,
             eigenvector: eigenvector_guess,
             eigenvector8: eigenvector8_guess,
-            consensus_z: z,
+            estimates: Estimates {
+                consensus_z: z,
+                ..Estimates::BOOT
+            },
             ..AgentState::blank(config.id, config.n)
         };
-        state.lambda7_hat = lambda7_hat(&config.gains, &state.consensus_z);
-        state.lambda8_hat = lambda8_hat(&config.gains, &state.consensus_z);
+        state.estimates.lambda7_hat = lambda7_hat(&config.gains, &state.estimates.consensus_z);
+        state.estimates.lambda8_hat = lambda8_hat(&config.gains, &state.estimates.consensus_z);
         let counted = config.n;
         Self {
             links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
@@ -252,12 +258,14 @@ impl Agent {
                 state.position = boot.position;
                 state.eigenvector = boot.eigenvector;
                 state.eigenvector8 = boot.eigenvector8;
-                state.consensus_z = boot.consensus_z;
-                state.consensus_w = [0.0; CHANNELS];
+                state.estimates.consensus_z = boot.consensus_z;
+                state.estimates.consensus_w = [0.0; CHANNELS];
                 state.heard = boot.heard;
                 state.joined = true;
-                state.lambda7_hat = lambda7_hat(&self.config.gains, &state.consensus_z);
-                state.lambda8_hat = lambda8_hat(&self.config.gains, &state.consensus_z);
+                state.estimates.lambda7_hat =
+                    lambda7_hat(&self.config.gains, &state.estimates.consensus_z);
+                state.estimates.lambda8_hat =
+                    lambda8_hat(&self.config.gains, &state.estimates.consensus_z);
                 self.joining = None;
                 self.counted = state.live_count(measurements.time, self.config.n);
                 self.hold_until = measurements.time + self.config.controller.settle_time;
@@ -288,7 +296,9 @@ impl Agent {
         // A team that did not restore rigidity within the timeout is taken to be unable to:
         // it holds position rather than chase a gradient that leads nowhere, until λ̂7 is
         // above λmin again or the team changes.
-        if self.state.lambda7_hat > cfg.potential.lambda_min || time < cfg.controller.warmup {
+        if self.state.estimates.lambda7_hat > cfg.potential.lambda_min
+            || time < cfg.controller.warmup
+        {
             self.low_since = None;
         } else {
             self.low_since.get_or_insert(time);
@@ -320,7 +330,7 @@ impl Agent {
                 .iter()
                 .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i)),
         );
-        let z = &own.consensus_z;
+        let z = &own.estimates.consensus_z;
         let averages = Averages {
             z,
             gram: gram_factor(cfg.mode, z),
@@ -342,11 +352,12 @@ impl Agent {
                 u2_bar(z),
                 neighbours,
                 &weights,
-                |s| (s.eigenvector8, s.edge_energy[1]),
+                |s| (s.eigenvector8, s.estimates.edge_energy[1]),
             );
-            (own.lambda8_hat, gradient8)
+            (own.estimates.lambda8_hat, gradient8)
         });
-        let (level, gradient) = controlled_level(cfg, (own.lambda7_hat, gradient7), lambda8);
+        let (level, gradient) =
+            controlled_level(cfg, (own.estimates.lambda7_hat, gradient7), lambda8);
         let team = TeamSums::from_consensus(n_live, z);
         let intent = intent(cfg, z, &measurements.operator_input);
         let command = if holding {
@@ -405,26 +416,26 @@ impl Agent {
         next.eigenvector8 += rates.eigenvector8.increment(&cfg.gains, dt, momentum8);
         let (dz, dw) = &rates.consensus;
         for k in 0..channels(cfg.mode) {
-            next.consensus_z[k] += dt * dz[k];
-            next.consensus_w[k] += dt * dw[k];
+            next.estimates.consensus_z[k] += dt * dz[k];
+            next.estimates.consensus_w[k] += dt * dw[k];
         }
-        let previous_hat = next.lambda7_hat;
-        next.lambda7_hat = lambda7_hat(&cfg.gains, &next.consensus_z);
-        next.lambda8_hat = lambda8_hat(&cfg.gains, &next.consensus_z);
+        let previous_hat = next.estimates.lambda7_hat;
+        next.estimates.lambda7_hat = lambda7_hat(&cfg.gains, &next.estimates.consensus_z);
+        next.estimates.lambda8_hat = lambda8_hat(&cfg.gains, &next.estimates.consensus_z);
         // λ̂7's rate, low-passed over the consensus lag (the certificate's lag term).
-        let rate = (next.lambda7_hat - previous_hat) / dt;
+        let rate = (next.estimates.lambda7_hat - previous_hat) / dt;
         let lag = certificate_lag(cfg);
         if rate.is_finite() {
             self.lambda7_rate += (dt / (lag + dt)) * (rate - self.lambda7_rate);
         }
-        next.lambda7_bound = lambda7_bound(
-            &next.consensus_z,
-            gram_factor(cfg.mode, &next.consensus_z).as_ref(),
-            [next.lambda7_hat, next.lambda8_hat],
+        next.estimates.lambda7_bound = lambda7_bound(
+            &next.estimates.consensus_z,
+            gram_factor(cfg.mode, &next.estimates.consensus_z).as_ref(),
+            [next.estimates.lambda7_hat, next.estimates.lambda8_hat],
             self.lambda7_rate.abs() * lag,
         );
-        next.collision_factor = rates.collision_factor;
-        next.edge_energy = rates.energy;
+        next.estimates.collision_factor = rates.collision_factor;
+        next.estimates.edge_energy = rates.energy;
     }
 }
 
@@ -464,13 +475,8 @@ impl AgentStep for Agent {
         Agent::state(self)
     }
 
-    fn step(
-        &mut self,
-        dt: f64,
-        measurements: &Measurements,
-        broadcasts: &[AgentState],
-    ) -> AgentOutput {
-        Agent::step(self, dt, measurements, broadcasts)
+    fn step(&mut self, inputs: StepInputs<'_>) -> AgentOutput {
+        Agent::step(self, inputs.dt, inputs.measurements, inputs.broadcasts)
     }
 
     fn join_in_flight(&mut self) {
@@ -488,10 +494,10 @@ enum Checked {
 /// Whether every number of a neighbour's broadcast that the step reads is finite.
 pub fn usable(s: &AgentState) -> bool {
     s.is_finite()
-        & s.collision_factor.is_finite()
-        & messages::all_finite(&s.edge_energy)
-        & messages::all_finite(&s.consensus_z)
-        & messages::all_finite(&s.consensus_w)
+        & s.estimates.collision_factor.is_finite()
+        & messages::all_finite(&s.estimates.edge_energy)
+        & messages::all_finite(&s.estimates.consensus_z)
+        & messages::all_finite(&s.estimates.consensus_w)
         && s.anchors
             .iter()
             .flatten()

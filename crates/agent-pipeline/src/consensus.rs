@@ -162,10 +162,13 @@ pub(crate) fn consensus_rates(
         c.k_i,
         channels(cfg.mode),
         &inputs,
-        &own.consensus_z,
-        &own.consensus_w,
-        neighbours
-            .iter()
-            .map(|nb| (&nb.state.consensus_z, &nb.state.consensus_w)),
+        &own.estimates.consensus_z,
+        &own.estimates.consensus_w,
+        neighbours.iter().map(|nb| {
+            (
+                &nb.state.estimates.consensus_z,
+                &nb.state.estimates.consensus_w,
+            )
+        }),
     )
 }

@@ -49,7 +49,7 @@ pub(crate) fn edge_weight(
         }
         None => (1.0, Vec3::zeros()),
     };
-    let c_j = nb.state.collision_factor;
+    let c_j = nb.state.estimates.collision_factor;
     // c_j contains the factor s(ℓ_ij) too; its derivative w.r.t. p_i is c_j / s · s'.
     let (s_ij, ds_ij) = nb.proximity;
     let grad_c_j = if s_ij > 1e-12 {
@@ -75,7 +75,7 @@ pub(crate) fn lambda7_gradient(
     weights: &[(f64, Vec3)],
 ) -> Vec3 {
     eigenvalue_gradient(n, eigenvector, v2_bar, neighbours, weights, |s| {
-        (s.eigenvector, s.edge_energy[0])
+        (s.eigenvector, s.estimates.edge_energy[0])
     })
 }
 

@@ -30,7 +30,7 @@ pub use agent::{Agent, AgentConfig, usable};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};
 pub use membership::MIN_BOOT_NEIGHBOURS;
 pub use messages::{
-    AgentOutput, AgentState, AgentStep, LinkMeasurement, MAX_ANCHORS, Measurements,
+    AgentOutput, AgentState, AgentStep, LinkMeasurement, MAX_ANCHORS, Measurements, StepInputs,
 };
 pub use oracle::oracle_outputs;
 

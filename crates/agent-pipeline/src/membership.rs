@@ -167,7 +167,7 @@ impl Joiner {
         };
         let mut consensus_z = [0.0; CHANNELS];
         for (s, _) in &pairs {
-            for (z, zj) in consensus_z.iter_mut().zip(&s.consensus_z) {
+            for (z, zj) in consensus_z.iter_mut().zip(&s.estimates.consensus_z) {
                 *z += zj / count;
             }
         }

@@ -93,14 +93,16 @@ fn truth_states(
         position: positions[i] - origin,
         eigenvector: truth.v[i],
         eigenvector8: truth.u[i],
-        consensus_z: *z,
-        consensus_w: [0.0; CHANNELS],
-        lambda7_hat: truth.lambda7,
-        lambda8_hat: truth.lambda8,
-        // Truth: no error to bound.
-        lambda7_bound: 0.0,
-        collision_factor: c,
-        edge_energy: energy,
+        estimates: messages::Estimates {
+            consensus_z: *z,
+            consensus_w: [0.0; CHANNELS],
+            lambda7_hat: truth.lambda7,
+            lambda8_hat: truth.lambda8,
+            // Truth: no error to bound.
+            lambda7_bound: 0.0,
+            collision_factor: c,
+            edge_energy: energy,
+        },
         anchors: [None; MAX_ANCHORS],
         heard: messages::boot_heard(messages::MAX_TEAM),
         joined: true,
@@ -178,7 +180,7 @@ pub fn oracle_outputs(
                 Some((
                     truth.lambda8,
                     eigenvalue_gradient(n, &u[i], v2_bar, nbs, weights, |s| {
-                        (s.eigenvector8, s.edge_energy[1])
+                        (s.eigenvector8, s.estimates.edge_energy[1])
                     }),
                 )),
             )

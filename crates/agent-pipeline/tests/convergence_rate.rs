@@ -254,11 +254,11 @@ fn run(n: usize, family: Family) -> Run {
         let t = (tick + 1) as f64 * dt;
         if t >= 0.5 {
             for s in &states {
-                let error = (s.lambda7_hat - lambda7).abs();
+                let error = (s.estimates.lambda7_hat - lambda7).abs();
                 certified.0 += 1;
-                certified.1 += usize::from(error <= s.lambda7_bound);
+                certified.1 += usize::from(error <= s.estimates.lambda7_bound);
                 if error > 1e-9 * lambda7 {
-                    looseness.push(s.lambda7_bound / error);
+                    looseness.push(s.estimates.lambda7_bound / error);
                 }
             }
         }

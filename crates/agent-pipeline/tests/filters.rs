@@ -298,7 +298,7 @@ fn check_lambda8_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
         &eigen_guesses(),
         seconds,
     );
-    let hats: Vec<f64> = states.iter().map(|s| s.lambda8_hat).collect();
+    let hats: Vec<f64> = states.iter().map(|s| s.estimates.lambda8_hat).collect();
     let estimate: Vec<Vec3> = states.iter().map(|s| s.eigenvector8).collect();
     check_eigenpair(
         scenario, "lambda8", lambda8, &hats, &estimate, &u, tolerance,
@@ -324,7 +324,7 @@ fn check_eigen_estimate(scenario: &Scenario, seconds: f64, tolerance: f64) {
         &eigen_guesses(),
         seconds,
     );
-    let hats: Vec<f64> = states.iter().map(|s| s.lambda7_hat).collect();
+    let hats: Vec<f64> = states.iter().map(|s| s.estimates.lambda7_hat).collect();
     let estimate: Vec<Vec3> = states.iter().map(|s| s.eigenvector).collect();
     check_eigenpair(
         scenario, "lambda7", lambda7, &hats, &estimate, &v, tolerance,
@@ -362,10 +362,10 @@ fn paper_gain_condition_failure_of_math_md_is_reproduced() {
     );
     for s in &states {
         assert!(
-            (s.lambda7_hat - wrong).abs() / wrong < 2e-3,
+            (s.estimates.lambda7_hat - wrong).abs() / wrong < 2e-3,
             "agent {}: {} should sit at k1*mu_min/k2 = {wrong}, not lambda7 = {lambda7}",
             s.id,
-            s.lambda7_hat
+            s.estimates.lambda7_hat
         );
     }
 }

@@ -89,19 +89,20 @@ fn broadcast(base: AgentState) -> impl Strategy<Value = AgentState> {
             s.tick = tick;
             s.position = position;
             s.eigenvector = eigenvector;
-            s.lambda7_hat = lambda7_hat;
-            s.consensus_z[0] = z;
+            s.estimates.lambda7_hat = lambda7_hat;
+            s.estimates.consensus_z[0] = z;
             s
         })
 }
 
 fn finite(s: &AgentState) -> bool {
     s.is_finite()
-        && s.consensus_z
+        && s.estimates
+            .consensus_z
             .iter()
-            .chain(&s.consensus_w)
+            .chain(&s.estimates.consensus_w)
             .all(|x| x.is_finite())
-        && s.collision_factor.is_finite()
+        && s.estimates.collision_factor.is_finite()
 }
 
 proptest! {

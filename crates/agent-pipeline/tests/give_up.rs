@@ -86,7 +86,7 @@ fn run(scenario: &Scenario, seconds: f64) -> Trace {
         }
         if time >= WARMUP_S
             && trace.all_low_at.is_none()
-            && states.iter().all(|s| s.lambda7_hat <= lambda_min)
+            && states.iter().all(|s| s.estimates.lambda7_hat <= lambda_min)
         {
             trace.all_low_at = Some(time);
         }

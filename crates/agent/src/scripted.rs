@@ -2,7 +2,7 @@
 //! kind `stall` and `kill`), carried out by the process itself at the simulated time of
 //! its measurements, so that multi-process runs replay them as `swarm sim` does.
 
-use messages::{AgentOutput, AgentState, AgentStep, Measurements};
+use messages::{AgentOutput, AgentState, AgentStep, StepInputs};
 use scenario::Fault;
 
 /// An agent that freezes (`stall`) or dies by SIGKILL (`kill`) when its script says.
@@ -50,13 +50,8 @@ impl<A: AgentStep> AgentStep for Scripted<A> {
         self.inner.state()
     }
 
-    fn step(
-        &mut self,
-        dt: f64,
-        measurements: &Measurements,
-        broadcasts: &[AgentState],
-    ) -> AgentOutput {
-        let time = measurements.time;
+    fn step(&mut self, inputs: StepInputs<'_>) -> AgentOutput {
+        let time = inputs.measurements.time;
         let started = *self.started.get_or_insert(time);
         if self.kill_at.iter().any(|&at| time >= at && at >= started) {
             tracing::warn!("scripted fault: killing this agent (SIGKILL) at t = {time:.3} s");
@@ -74,7 +69,7 @@ impl<A: AgentStep> AgentStep for Scripted<A> {
             );
             std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
         }
-        self.inner.step(dt, measurements, broadcasts)
+        self.inner.step(inputs)
     }
 
     fn join_in_flight(&mut self) {

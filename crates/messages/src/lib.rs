@@ -74,19 +74,13 @@ pub const MODEL_ERROR: usize = 34;
 /// The special agent anchors two neighbours (ι, κ).
 pub const MAX_ANCHORS: usize = 2;
 
-/// What an agent broadcasts to its neighbours after each step.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AgentState {
-    pub id: usize,
-    /// The tick this state was computed at (neighbours use it at tick + 1).
-    pub tick: u64,
-    /// `p̂_i`: estimated position relative to the common origin.
-    pub position: Vec3,
-    /// `v̂_i`: this agent's block of the rigidity eigenvector estimate.
-    pub eigenvector: Vec3,
-    /// `û_i`: this agent's block of the estimate of λ8's eigenvector (a second power
-    /// iteration, deflated by v̂).
-    pub eigenvector8: Vec3,
+/// The numbers of an agent's broadcast that its neighbours' consensus and power iterations
+/// read: the PI consensus state, the spectrum estimates and the collision terms. Plain
+/// `f64`s in `repr(C)`, so the wire carries the block as it is.
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct Estimates {
+    /// `(z_i, w_i)` of the PI average consensus, one entry per channel.
     pub consensus_z: [f64; CHANNELS],
     pub consensus_w: [f64; CHANNELS],
     /// `λ̂7_i` (Corollary V.4).
@@ -103,6 +97,37 @@ pub struct AgentState {
     /// weights carries `c_i`, so a neighbour k whose distance enters `c_i` moves all of
     /// them; with `E_i` it has the exact gradient instead of the 1-hop part alone.
     pub edge_energy: [f64; 2],
+}
+
+impl Estimates {
+    /// Every estimate zero, no certificate, no collision penalty.
+    pub const BOOT: Self = Self {
+        consensus_z: [0.0; CHANNELS],
+        consensus_w: [0.0; CHANNELS],
+        lambda7_hat: 0.0,
+        lambda8_hat: 0.0,
+        lambda7_bound: f64::NAN,
+        collision_factor: 1.0,
+        edge_energy: [0.0; 2],
+    };
+}
+
+/// What an agent broadcasts to its neighbours after each step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentState {
+    pub id: usize,
+    /// The tick this state was computed at (neighbours use it at tick + 1).
+    pub tick: u64,
+    /// `p̂_i`: estimated position relative to the common origin.
+    pub position: Vec3,
+    /// `v̂_i`: this agent's block of the rigidity eigenvector estimate.
+    pub eigenvector: Vec3,
+    /// `û_i`: this agent's block of the estimate of λ8's eigenvector (a second power
+    /// iteration, deflated by v̂).
+    pub eigenvector8: Vec3,
+    /// The consensus variables and the estimates they carry (one block, as the wire
+    /// carries it).
+    pub estimates: Estimates,
     /// Special agent only: `(ι, m_ι)`, `(κ, m_κ)` with `m = p − p_ic` measured.
     pub anchors: [Option<(usize, Vec3)>; MAX_ANCHORS],
     /// Membership without a centre: per robot id, the simulated time of the newest
@@ -128,13 +153,7 @@ impl AgentState {
             position: Vec3::zeros(),
             eigenvector: Vec3::zeros(),
             eigenvector8: Vec3::zeros(),
-            consensus_z: [0.0; CHANNELS],
-            consensus_w: [0.0; CHANNELS],
-            lambda7_hat: 0.0,
-            lambda8_hat: 0.0,
-            lambda7_bound: f64::NAN,
-            collision_factor: 1.0,
-            edge_energy: [0.0; 2],
+            estimates: Estimates::BOOT,
             anchors: [None; MAX_ANCHORS],
             heard: boot_heard(n),
             joined: true,
@@ -147,7 +166,7 @@ impl AgentState {
         all_finite(self.position.as_slice())
             & all_finite(self.eigenvector.as_slice())
             & all_finite(self.eigenvector8.as_slice())
-            & all_finite(&[self.lambda7_hat, self.lambda8_hat])
+            & all_finite(&[self.estimates.lambda7_hat, self.estimates.lambda8_hat])
     }
 
     /// The robots this agent counts alive at simulated time `time` among ids `0..n`
@@ -237,24 +256,74 @@ pub struct Measurements {
     pub operator_input: Vec3,
 }
 
+/// What one tick gives an agent.
+#[derive(Debug, Clone, Copy)]
+pub struct StepInputs<'a> {
+    /// The tick's length, seconds.
+    pub dt: f64,
+    /// This agent's measurements of the tick.
+    pub measurements: &'a Measurements,
+    /// The states the agent holds of others (the previous tick's); they may be any
+    /// agents' (only sensed partners' are to be read).
+    pub broadcasts: &'a [AgentState],
+}
+
 /// An agent's algorithm as every runtime drives it: a pure step from this tick's
 /// measurements and the neighbours' broadcasts of the previous tick to a command and the
 /// state to broadcast. The pipeline's `Agent` is one; a researcher's controller is another.
 pub trait AgentStep {
     /// The state to broadcast now (before the first step: the boot state).
     fn state(&self) -> &AgentState;
-    /// One tick of `dt` seconds; `broadcasts` may hold any agents' states (only sensed
-    /// partners' are to be read).
-    fn step(
-        &mut self,
-        dt: f64,
-        measurements: &Measurements,
-        broadcasts: &[AgentState],
-    ) -> AgentOutput;
+    /// One tick: this tick's measurements and the broadcasts it holds to a command and
+    /// the state to broadcast.
+    fn step(&mut self, inputs: StepInputs<'_>) -> AgentOutput;
     /// Called once, before the first step, on an agent (re)started into a run already
     /// under way: it has no boot state its neighbours share and should take its
     /// estimates from them. The default does nothing (the boot guesses stand).
     fn join_in_flight(&mut self) {}
+}
+
+// What a team (the agents, in this process or as processes over IPC) tells the drive
+// loop of one tick's exchange: one vocabulary for both runtimes.
+
+/// How one tick's exchange with the team ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exchange {
+    /// Every live agent's command for the tick is in.
+    Commands,
+    /// The stop flag was raised while waiting.
+    Stopped,
+    /// Lockstep: a live agent sent no command for the tick within the stall timeout.
+    Stalled { agent: usize, waited_s: f64 },
+}
+
+/// An agent whose commands stopped coming (it is alive but silent) or came back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stall {
+    pub agent: usize,
+    /// `true`: its robot is now held at hover; `false`: its commands are back.
+    pub held: bool,
+    /// Ticks without a new command when the hold began (0 on resuming).
+    pub missed_ticks: u64,
+}
+
+/// What a team noticed during its exchanges, for the drive loop to record.
+#[derive(Debug, Default)]
+pub struct TeamChanges {
+    /// Agents whose commands stopped (held at hover) or came back.
+    pub stalls: Vec<Stall>,
+    pub deaths: Vec<usize>,
+    pub rejoins: Vec<usize>,
+}
+
+/// What one tick gives the team.
+#[derive(Debug, Clone, Copy)]
+pub struct TickInputs<'a> {
+    pub tick: u64,
+    /// `measurements[i]`: agent i's.
+    pub measurements: &'a [Measurements],
+    /// Raised (Ctrl-C) to give up a wait for the agents.
+    pub stop: &'a std::sync::atomic::AtomicBool,
 }
 
 #[cfg(test)]

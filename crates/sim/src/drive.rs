@@ -10,7 +10,7 @@ use rundir::{ExitReason, RunDirError};
 use crate::Recorder;
 use world::World;
 
-use crate::team::{Exchange, Team, TeamError};
+use crate::team::{Exchange, Team, TeamError, TickInputs};
 
 /// What to do when an agent process dies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -152,5 +152,10 @@ pub fn exchange(
 ) -> Result<(Exchange, Vec<Measurements>), TeamError> {
     team.observe_truth(world);
     let measurements = world.sense();
-    Ok((team.exchange(tick, &measurements, stop)?, measurements))
+    let inputs = TickInputs {
+        tick,
+        measurements: &measurements,
+        stop,
+    };
+    Ok((team.exchange(inputs)?, measurements))
 }

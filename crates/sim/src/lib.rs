@@ -19,7 +19,9 @@ use world::{ObstacleMap, World};
 
 pub use drive::{DriveError, DriveOptions, OnAgentDeath, all_finite, drive};
 pub use recorder::Recorder;
-pub use team::{Exchange, InProcessTeam, OracleTeam, Stall, Team, TeamChanges, TeamError};
+pub use team::{
+    Exchange, InProcessTeam, OracleTeam, Stall, Team, TeamChanges, TeamError, TickInputs,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {

@@ -103,12 +103,12 @@ impl Files {
         let hats: Vec<Option<f64>> = s
             .agents
             .iter()
-            .map(|a| a.map(|(st, _)| st.lambda7_hat))
+            .map(|a| a.map(|(st, _)| st.estimates.lambda7_hat))
             .collect();
         let hats8: Vec<Option<f64>> = s
             .agents
             .iter()
-            .map(|a| a.map(|(st, _)| st.lambda8_hat))
+            .map(|a| a.map(|(st, _)| st.estimates.lambda8_hat))
             .collect();
         self.write_csv(s, &hats, &hats8)?;
         self.write_mcap(s, &hats, &hats8)?;
@@ -145,7 +145,7 @@ impl Files {
         self.row.extend(
             s.agents
                 .iter()
-                .map(|a| a.map_or(f64::NAN, |(st, _)| st.lambda7_bound)),
+                .map(|a| a.map_or(f64::NAN, |(st, _)| st.estimates.lambda7_bound)),
         );
         self.rigidity.numbers(&t, &self.row)?;
 
@@ -161,8 +161,18 @@ impl Files {
             match a {
                 Some((st, c)) => {
                     let (p, v) = (st.position, st.eigenvector);
-                    self.row
-                        .extend([p.x, p.y, p.z, v.x, v.y, v.z, st.lambda7_hat, c.x, c.y, c.z]);
+                    self.row.extend([
+                        p.x,
+                        p.y,
+                        p.z,
+                        v.x,
+                        v.y,
+                        v.z,
+                        st.estimates.lambda7_hat,
+                        c.x,
+                        c.y,
+                        c.z,
+                    ]);
                 }
                 None => self.row.extend([f64::NAN; 10]),
             }
@@ -228,7 +238,7 @@ impl Files {
                     id: i,
                     position_hat: (&st.position).into(),
                     eigenvector_hat: (&st.eigenvector).into(),
-                    lambda7_hat: st.lambda7_hat,
+                    lambda7_hat: st.estimates.lambda7_hat,
                     command: c.into(),
                 })
             })
@@ -386,9 +396,9 @@ impl Files {
             .map(|i| {
                 state(i).filter(|s| s.joined).map(|s| Estimate {
                     position: s.position,
-                    lambda7_hat: s.lambda7_hat,
-                    lambda8_hat: s.lambda8_hat,
-                    lambda7_bound: s.lambda7_bound,
+                    lambda7_hat: s.estimates.lambda7_hat,
+                    lambda8_hat: s.estimates.lambda8_hat,
+                    lambda7_bound: s.estimates.lambda7_bound,
                 })
             })
             .collect();

@@ -1,49 +1,19 @@
 //! The team as the drive loop sees it, and the in-process team: every agent's `step`
 //! called directly, on its measurements of tick k and the broadcasts of tick k − 1.
 
-use std::sync::atomic::AtomicBool;
-
-use agent_pipeline::{Agent, AgentConfig, AgentState, Measurements, boot_agent};
+use agent_pipeline::{Agent, AgentConfig, AgentState, boot_agent};
 use rigidity::Vec3;
 use rigidity::weights::Clearances;
 use rundir::MessageStats;
 use scenario::{Fault, FaultScript, Scenario};
+
+pub use messages::{Exchange, Stall, TeamChanges, TickInputs};
 use world::World;
-
-/// How one tick's exchange with the team ended.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Exchange {
-    /// Every live agent's command for the tick is in.
-    Commands,
-    /// The stop flag was raised while waiting.
-    Stopped,
-    /// Lockstep: a live agent sent no command for the tick within the stall timeout.
-    Stalled { agent: usize, waited_s: f64 },
-}
-
-/// An agent whose commands stopped coming (it is alive but silent) or came back.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Stall {
-    pub agent: usize,
-    /// `true`: its robot is now held at hover; `false`: its commands are back.
-    pub held: bool,
-    /// Ticks without a new command when the hold began (0 on resuming).
-    pub missed_ticks: u64,
-}
 
 /// Why a team could not exchange a tick (an IPC failure, for a multi-process team).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct TeamError(pub String);
-
-/// What a team noticed during its exchanges, for the drive loop to record.
-#[derive(Debug, Default)]
-pub struct TeamChanges {
-    /// Agents whose commands stopped (held at hover) or came back.
-    pub stalls: Vec<Stall>,
-    pub deaths: Vec<usize>,
-    pub rejoins: Vec<usize>,
-}
 
 /// The agents of a run, however they run: in this process, or as processes over IPC.
 /// The drive loop hands each tick's measurements over and applies the commands; the
@@ -53,14 +23,9 @@ pub trait Team {
     fn broadcasts(&self) -> Vec<AgentState>;
     /// The commands of the last exchange, by agent id (zero for a dead agent).
     fn commands(&self) -> &[Vec3];
-    /// Tick `tick`: every live agent gets its measurements (`measurements[i]` for agent
-    /// i), steps, and its command is collected.
-    fn exchange(
-        &mut self,
-        tick: u64,
-        measurements: &[Measurements],
-        stop: &AtomicBool,
-    ) -> Result<Exchange, TeamError>;
+    /// One tick: every live agent gets its measurements, steps, and its command is
+    /// collected.
+    fn exchange(&mut self, inputs: TickInputs<'_>) -> Result<Exchange, TeamError>;
     /// The truth before a tick's exchange. Only the oracle baseline reads it; every real
     /// team ignores it (agents never see truth).
     fn observe_truth(&mut self, _world: &World) {}
@@ -142,12 +107,8 @@ impl Team for InProcessTeam {
         &self.commands
     }
 
-    fn exchange(
-        &mut self,
-        _tick: u64,
-        measurements: &[Measurements],
-        _stop: &AtomicBool,
-    ) -> Result<Exchange, TeamError> {
+    fn exchange(&mut self, inputs: TickInputs<'_>) -> Result<Exchange, TeamError> {
+        let measurements = inputs.measurements;
         let time = measurements.first().map_or(0.0, |m| m.time);
         // What the agents hold of each other: the broadcasts of the previous tick, a
         // stalled agent's frozen one until it is too old (then a filtered copy).
@@ -281,12 +242,8 @@ impl Team for OracleTeam {
         self.clearances = world.clearances();
     }
 
-    fn exchange(
-        &mut self,
-        _tick: u64,
-        measurements: &[Measurements],
-        _stop: &AtomicBool,
-    ) -> Result<Exchange, TeamError> {
+    fn exchange(&mut self, inputs: TickInputs<'_>) -> Result<Exchange, TeamError> {
+        let measurements = inputs.measurements;
         if self.positions.len() != measurements.len() {
             return Err(TeamError(
                 "the oracle team was not shown the truth".to_owned(),

@@ -69,9 +69,12 @@ fn sample_state() -> AgentState {
         tick: 7,
         position: Vec3::new(1.0, 2.0, 3.0),
         eigenvector: Vec3::new(0.1, 0.2, 0.3),
-        consensus_z: [0.5; CHANNELS],
-        consensus_w: [0.25; CHANNELS],
-        lambda7_hat: 12.0,
+        estimates: messages::Estimates {
+            consensus_z: [0.5; CHANNELS],
+            consensus_w: [0.25; CHANNELS],
+            lambda7_hat: 12.0,
+            ..messages::Estimates::BOOT
+        },
         ..AgentState::blank(1, messages::MAX_TEAM)
     }
 }

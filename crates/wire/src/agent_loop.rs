@@ -6,7 +6,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use messages::{AgentState, AgentStep};
+use messages::{AgentState, AgentStep, StepInputs};
 
 use crate::ports::AgentPorts;
 use crate::run::{WireError, ipc_error, wait};
@@ -320,7 +320,11 @@ fn lockstep(
                 .filter_map(|h| h.at(previous).map(StateMsg::to_state))
                 .collect();
             let was_holding = agent.state().holding;
-            let out = agent.step(session.run.dt, &msg.to_measurements(), &states);
+            let out = agent.step(StepInputs {
+                dt: session.run.dt,
+                measurements: &msg.to_measurements(),
+                broadcasts: &states,
+            });
             say_hold(session.ports.id, was_holding, &out.state);
             session.publish(&out.state, msg.tick, &out.command)?;
         }
@@ -332,11 +336,15 @@ fn say_hold(id: usize, was_holding: bool, state: &AgentState) {
     if state.holding && !was_holding {
         tracing::warn!(
             id,
-            lambda7_hat = state.lambda7_hat,
+            lambda7_hat = state.estimates.lambda7_hat,
             "rigidity not restored within controller.recovery_timeout: holding position"
         );
     } else if was_holding && !state.holding {
-        tracing::warn!(id, lambda7_hat = state.lambda7_hat, "moving again");
+        tracing::warn!(
+            id,
+            lambda7_hat = state.estimates.lambda7_hat,
+            "moving again"
+        );
     }
 }
 
@@ -390,7 +398,11 @@ fn realtime(
             session.drain_states()?;
             let states = fresh_states(&session.histories, latest.tick, max_age_ticks);
             let was_holding = agent.state().holding;
-            let out = agent.step(1.0 / rate, &latest.to_measurements(), &states);
+            let out = agent.step(StepInputs {
+                dt: 1.0 / rate,
+                measurements: &latest.to_measurements(),
+                broadcasts: &states,
+            });
             say_hold(session.ports.id, was_holding, &out.state);
             session.publish(&out.state, latest.tick, &out.command)?;
             stepped_tick = latest.tick;
@@ -409,8 +421,11 @@ mod tests {
     fn state(id: usize) -> AgentState {
         AgentState {
             position: Vec3::new(id as f64, 0.0, 0.0),
-            lambda7_hat: 1.0,
-            lambda8_hat: 2.0,
+            estimates: messages::Estimates {
+                lambda7_hat: 1.0,
+                lambda8_hat: 2.0,
+                ..messages::Estimates::BOOT
+            },
             ..AgentState::blank(id, messages::MAX_TEAM)
         }
     }

@@ -15,6 +15,7 @@ mod ports;
 mod role;
 mod run;
 mod world_side;
+mod world_team;
 
 pub use agent_loop::{AgentExit, AgentRun, serve};
 pub use messages::*;
@@ -22,3 +23,4 @@ pub use ports::{AgentLinkPorts, AgentPorts, WorldPorts};
 pub use role::{BRIDGE_IN_SUFFIX, NodeRole};
 pub use run::*;
 pub use world_side::{AgentLink, refusal};
+pub use world_team::{RestartScript, WorldTeam};

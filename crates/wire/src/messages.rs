@@ -1,7 +1,7 @@
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::*;
 use messages::Vec3;
-use messages::{AgentState, CHANNELS, LinkMeasurement, MAX_ANCHORS, MAX_TEAM, Measurements};
+use messages::{AgentState, Estimates, LinkMeasurement, MAX_ANCHORS, MAX_TEAM, Measurements};
 
 /// Largest number of sensed partners one agent's message carries.
 pub const MAX_NEIGHBOURS: usize = MAX_TEAM - 1;
@@ -196,9 +196,8 @@ impl SenseMsg {
 }
 
 /// On `agents/state`: what agent `id` broadcasts after a step.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 #[repr(C)]
-#[type_name("rigidswarm::StateMsg")]
 pub struct StateMsg {
     pub id: u32,
     pub anchor_count: u32,
@@ -209,18 +208,20 @@ pub struct StateMsg {
     pub holding: u32,
     /// The tick the state was computed at; [`BOOT_TICK`] before the first step.
     pub tick: i64,
-    pub position: [f64; 3],
-    pub eigenvector: [f64; 3],
-    pub eigenvector8: [f64; 3],
-    pub consensus_z: [f64; CHANNELS],
-    pub consensus_w: [f64; CHANNELS],
-    pub lambda7_hat: f64,
-    pub lambda8_hat: f64,
-    pub lambda7_bound: f64,
-    pub collision_factor: f64,
-    pub edge_energy: [f64; 2],
+    /// `p̂_i`, `v̂_i`, `û_i` ([`AgentState::position`], `eigenvector`, `eigenvector8`).
+    pub vectors: [[f64; 3]; 3],
+    pub estimates: Estimates,
     pub anchors: [WireOffset; MAX_ANCHORS],
     pub heard: [f64; MAX_TEAM],
+}
+
+// SAFETY: the derive of Pod proves the layout self-contained (numbers only, no padding,
+// no pointers), the same in every process of one build; `messages::Estimates` is Pod but
+// not iceoryx2's, so the derive of ZeroCopySend cannot see through it.
+unsafe impl ZeroCopySend for StateMsg {
+    unsafe fn type_name() -> &'static str {
+        "rigidswarm::StateMsg"
+    }
 }
 
 impl StateMsg {
@@ -241,16 +242,8 @@ impl StateMsg {
             joined: u32::from(s.joined),
             holding: u32::from(s.holding),
             tick,
-            position: arr(&s.position),
-            eigenvector: arr(&s.eigenvector),
-            eigenvector8: arr(&s.eigenvector8),
-            consensus_z: s.consensus_z,
-            consensus_w: s.consensus_w,
-            lambda7_hat: s.lambda7_hat,
-            lambda8_hat: s.lambda8_hat,
-            lambda7_bound: s.lambda7_bound,
-            collision_factor: s.collision_factor,
-            edge_energy: s.edge_energy,
+            vectors: [&s.position, &s.eigenvector, &s.eigenvector8].map(arr),
+            estimates: s.estimates,
             anchors,
             heard: s.heard,
         }
@@ -273,19 +266,14 @@ impl StateMsg {
         {
             *slot = Some((a.partner as usize, vec3(&a.offset)));
         }
+        let [position, eigenvector, eigenvector8] = self.vectors.map(|v| vec3(&v));
         AgentState {
             id: self.id as usize,
             tick: self.tick.max(0) as u64,
-            position: vec3(&self.position),
-            eigenvector: vec3(&self.eigenvector),
-            eigenvector8: vec3(&self.eigenvector8),
-            consensus_z: self.consensus_z,
-            consensus_w: self.consensus_w,
-            lambda7_hat: self.lambda7_hat,
-            lambda8_hat: self.lambda8_hat,
-            lambda7_bound: self.lambda7_bound,
-            collision_factor: self.collision_factor,
-            edge_energy: self.edge_energy,
+            position,
+            eigenvector,
+            eigenvector8,
+            estimates: self.estimates,
             anchors,
             heard: self.heard,
             joined: self.joined == 1,

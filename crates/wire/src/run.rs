@@ -56,6 +56,12 @@ pub enum WireError {
         "run id {run:?} is in use: {node} is running (pid {pid}); choose another --run-id, or end that run first"
     )]
     InUse { run: String, node: String, pid: i32 },
+    /// World-sim's boot: an agent disagrees with the run (its config or its mode).
+    #[error("{0}")]
+    AgentRefused(String),
+    /// World-sim's boot: the agents did not all boot, or a bridge they need is gone.
+    #[error("{0}")]
+    Boot(String),
 }
 
 impl WireError {
@@ -64,7 +70,7 @@ impl WireError {
     pub fn is_bad_input(&self) -> bool {
         !matches!(
             self,
-            Self::Ipc { .. } | Self::WorldGone | Self::WorldNeverStarted { .. }
+            Self::Ipc { .. } | Self::WorldGone | Self::WorldNeverStarted { .. } | Self::Boot(_)
         )
     }
 }
@@ -414,17 +420,42 @@ pub fn remove_dead_nodes(config: &Config) -> Result<usize, WireError> {
 
 /// Ends a run's iceoryx2 domain once its processes are gone: removes the resources of
 /// dead nodes and then, when no node of the run is left at all, the domain's persistent
-/// node-counter segment (which iceoryx2 keeps by design). Returns the files still left.
+/// node-counter segment. Returns the files still left.
 pub fn close_run(config: &Config, prefix: &str) -> Result<Vec<PathBuf>, WireError> {
     remove_dead_nodes(config)?;
     if list_nodes(config)?.is_empty() {
-        // iceoryx2 0.10 keeps this segment by design and has no public call that removes
-        // it; the one it has sits in its `testing` module. Safety: no node of this run's
-        // domain (its own prefix) exists any more, so no process uses the segment.
-        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Ipc>(config) }
-            .map_err(ipc_error("remove the run's management segment"))?;
+        remove_management_segment(config, prefix)?;
     }
     Ok(leftover_files(config, prefix))
+}
+
+/// iceoryx2 keeps a domain's node counter (a segment named by the configuration's
+/// `global.node.global_mgmt_suffix`) for as long as the domain may be used, and has no
+/// public call that removes it. A run's domain is its own (its prefix), so once no node
+/// of it exists nothing uses the segment any more: its file (one this user owns) goes.
+fn remove_management_segment(config: &Config, prefix: &str) -> Result<(), WireError> {
+    use std::os::unix::fs::MetadataExt;
+    let suffix = config.global.node.global_mgmt_suffix.to_string();
+    // Safety: getuid has no preconditions and cannot fail.
+    let uid = unsafe { libc::getuid() };
+    for path in leftover_files(config, prefix) {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        let owned_file = std::fs::symlink_metadata(&path)
+            .is_ok_and(|m| m.file_type().is_file() && m.uid() == uid);
+        if owned_file && name.is_some_and(|n| n.ends_with(&suffix)) {
+            match std::fs::remove_file(&path) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(WireError::Ipc {
+                        what: format!("remove the run's management segment {}", path.display()),
+                        detail: e.to_string(),
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Takes group and other write access off every file of the run (`prefix`) this user

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use cli_args::AgentArgs;
-use messages::{AgentOutput, AgentState, AgentStep, Measurements};
+use messages::{AgentOutput, AgentState, AgentStep, StepInputs};
 use scenario::Scenario;
 
 /// Keeps every sensed range near `rest_length`: each neighbour pulls or pushes along the
@@ -50,7 +50,12 @@ impl AgentStep for SpringAgent {
         &self.state
     }
 
-    fn step(&mut self, dt: f64, m: &Measurements, broadcasts: &[AgentState]) -> AgentOutput {
+    fn step(&mut self, inputs: StepInputs<'_>) -> AgentOutput {
+        let StepInputs {
+            dt,
+            measurements: m,
+            broadcasts,
+        } = inputs;
         let mut command = m.operator_input;
         if m.time >= self.warmup {
             for link in &m.links {

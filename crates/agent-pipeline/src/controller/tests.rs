@@ -139,13 +139,10 @@ fn state(id: usize, position: Vec3, eigenvector: Vec3, c: f64) -> AgentState {
         position,
         eigenvector,
         eigenvector8: Vec3::zeros(),
-        consensus_z: [0.0; messages::CHANNELS],
-        consensus_w: [0.0; messages::CHANNELS],
-        lambda7_hat: 0.0,
-        lambda8_hat: 0.0,
-        lambda7_bound: f64::NAN,
-        collision_factor: c,
-        edge_energy: [0.0; 2],
+        estimates: messages::Estimates {
+            collision_factor: c,
+            ..messages::Estimates::BOOT
+        },
         anchors: [None; MAX_ANCHORS],
         heard: messages::boot_heard(messages::MAX_TEAM),
         joined: true,
@@ -179,7 +176,7 @@ fn truth_broadcasts_with(
         })
         .collect();
     for (s, c) in states.iter_mut().zip(&factors) {
-        s.collision_factor = *c;
+        s.estimates.collision_factor = *c;
     }
     let energies: Vec<[f64; 2]> = (0..n)
         .map(|j| {
@@ -189,7 +186,7 @@ fn truth_broadcasts_with(
         })
         .collect();
     for (s, e) in states.iter_mut().zip(energies) {
-        s.edge_energy = e;
+        s.estimates.edge_energy = e;
     }
     states
 }
@@ -215,7 +212,7 @@ fn agent_weights_and_their_gradient_equal_the_centralized_ones() {
         let m = measurements(&positions, i, 3.0);
         let nbs = sensed_neighbours(i, own, &params, &m, &refs);
         let (c_i, grad_c_i) = collision_factor(&params, &nbs, &m);
-        assert!((c_i - own.collision_factor).abs() < 1e-15);
+        assert!((c_i - own.estimates.collision_factor).abs() < 1e-15);
         for nb in &nbs {
             let j = nb.state.id;
             let (w, dw) = edge_weight(&params, nb, c_i, &grad_c_i);
@@ -374,7 +371,7 @@ fn level_of(cfg: &AgentConfig, t: &Truth, i: usize, m: &Measurements) -> (f64, V
     let unit = 1.0 / (3.0 * n as f64);
     let g7 = lambda7_gradient(n, &t.v[i], unit, &nbs, &weights);
     let g8 = eigenvalue_gradient(n, &t.u[i], unit, &nbs, &weights, |s| {
-        (s.eigenvector8, s.edge_energy[1])
+        (s.eigenvector8, s.estimates.edge_energy[1])
     });
     controlled_level(cfg, (t.l7, g7), Some((t.l8, g8)))
 }

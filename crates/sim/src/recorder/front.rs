@@ -170,13 +170,16 @@ impl Recorder {
                     EventKind::HoldingPosition { agent },
                     format!(
                         "lambda7_hat {:.4}: rigidity not restored within controller.recovery_timeout; the team is taken to be unable to, holding position",
-                        state.lambda7_hat
+                        state.estimates.lambda7_hat
                     ),
                 )
             } else {
                 (
                     EventKind::HoldReleased { agent },
-                    format!("lambda7_hat {:.4}: moving again", state.lambda7_hat),
+                    format!(
+                        "lambda7_hat {:.4}: moving again",
+                        state.estimates.lambda7_hat
+                    ),
                 )
             };
             self.events.push(Event { time, kind, detail });

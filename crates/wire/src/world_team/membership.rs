@@ -2,18 +2,17 @@
 
 use super::*;
 
-impl IpcTeam {
+impl WorldTeam {
     /// Admits new processes of dead agents that said "ready" with this run's config and
     /// mode: at once, or at their scripted restart. In lockstep a due scripted restart
     /// is waited for (bounded), so that the run replays as `swarm sim` does.
     pub(super) fn admit_rejoins(&mut self, stop: &AtomicBool) -> Result<(), WireError> {
-        use scenario::FaultScript;
         let time = self.time;
         for i in 0..self.links.len() {
             let Some(died_at) = self.links[i].died_at else {
                 continue;
             };
-            let scripted = self.faults.as_slice().restart_after(i, died_at);
+            let scripted = (self.restarts)(i, died_at);
             if scripted.is_some_and(|at| time < at - 1e-9) {
                 // Not due yet: its new process waits, ready, for its time.
                 continue;
@@ -23,7 +22,7 @@ impl IpcTeam {
                 let link = &mut self.links[i];
                 link.drain()?;
                 if let Some(ready) = link.ready {
-                    let Some((reason, why)) = wire::refusal(&ready, self.config_hash, self.mode)
+                    let Some((reason, why)) = crate::refusal(&ready, self.config_hash, self.mode)
                     else {
                         break;
                     };
@@ -42,7 +41,7 @@ impl IpcTeam {
                     }
                     break;
                 }
-                wire::wait(&self.ports.listener, Duration::from_millis(20))?;
+                crate::wait(&self.ports.listener, Duration::from_millis(20))?;
             }
             let link = &mut self.links[i];
             if link.ready.is_some() && link.died_at.is_some_and(f64::is_finite) {
@@ -55,8 +54,13 @@ impl IpcTeam {
 
     /// Waits until every agent has broadcast its boot state and said "ready" with this
     /// run's mode and config hash. An agent that disagrees is refused (told why) and the
-    /// whole run with it.
-    pub fn boot(&mut self, config_hash: u64, timeout: Duration, stop: &AtomicBool) -> Result<()> {
+    /// whole run with it ([`WireError::AgentRefused`]).
+    pub fn boot(
+        &mut self,
+        config_hash: u64,
+        timeout: Duration,
+        stop: &AtomicBool,
+    ) -> Result<(), WireError> {
         let deadline = Instant::now() + timeout;
         loop {
             for link in &mut self.links {
@@ -65,12 +69,12 @@ impl IpcTeam {
             self.drain_states()?;
             for (i, link) in self.links.iter().enumerate() {
                 let Some(ready) = link.ready else { continue };
-                if let Some((reason, why)) = wire::refusal(&ready, config_hash, self.mode) {
+                if let Some((reason, why)) = crate::refusal(&ready, config_hash, self.mode) {
                     let message = format!("agent {i} {why}");
                     link.end(BOOT_TICK, reason);
                     self.shutdown(BOOT_TICK);
                     self.wait_for_agents_to_leave(Duration::from_secs(2));
-                    return Err(anyhow!(cli_args::BadInput(message)));
+                    return Err(WireError::AgentRefused(message));
                 }
             }
             if self
@@ -87,7 +91,7 @@ impl IpcTeam {
                 return Ok(());
             }
             // A bridge killed as the run starts must still be named as the cause.
-            let nodes = wire::list_nodes(self.run.config())?;
+            let nodes = crate::list_nodes(self.run.config())?;
             self.note_processes(&nodes, true);
             if let Some((bridge, pid)) = self
                 .bridges
@@ -99,7 +103,7 @@ impl IpcTeam {
                 );
                 self.shutdown(BOOT_TICK);
                 self.wait_for_agents_to_leave(Duration::from_secs(2));
-                bail!("{message}");
+                return Err(WireError::Boot(message));
             }
             if Instant::now() > deadline {
                 let unseen: Vec<usize> = (0..self.links.len())
@@ -109,7 +113,7 @@ impl IpcTeam {
                     .filter(|&i| self.links[i].latest.is_some() && self.links[i].ready.is_none())
                     .collect();
                 // A run across hosts: the others' processes come through a bridge.
-                let bridged = wire::list_nodes(self.run.config())?
+                let bridged = crate::list_nodes(self.run.config())?
                     .iter()
                     .any(|n| n.alive && n.role().is_some_and(|r| r.is_bridge()));
                 self.shutdown(BOOT_TICK);
@@ -128,9 +132,9 @@ impl IpcTeam {
                         if unseen.is_empty() { "" } else { ";" }
                     );
                 }
-                bail!("{reason}");
+                return Err(WireError::Boot(reason));
             }
-            wire::wait(&self.ports.listener, Duration::from_millis(100))?;
+            crate::wait(&self.ports.listener, Duration::from_millis(100))?;
         }
     }
 
@@ -139,16 +143,16 @@ impl IpcTeam {
     pub fn wait_for_agents_to_leave(&self, timeout: Duration) {
         let deadline = Instant::now() + timeout;
         while Instant::now() < deadline {
-            let Ok(nodes) = wire::list_nodes(self.run.config()) else {
+            let Ok(nodes) = crate::list_nodes(self.run.config()) else {
                 return;
             };
             if !nodes
                 .iter()
-                .any(|n| n.alive && matches!(n.role(), Some(wire::NodeRole::Agent(_))))
+                .any(|n| n.alive && matches!(n.role(), Some(crate::NodeRole::Agent(_))))
             {
                 return;
             }
-            let _ = wire::wait(&self.ports.listener, Duration::from_millis(20));
+            let _ = crate::wait(&self.ports.listener, Duration::from_millis(20));
         }
     }
 
@@ -162,7 +166,7 @@ impl IpcTeam {
     /// Remembers this host's bridges and the process of every live agent not yet known
     /// (`booting`: the current one, as a process restarted before the run began is no
     /// death): what names a death later, also one right at the start of the run.
-    pub(super) fn note_processes(&mut self, nodes: &[wire::NodeInfo], booting: bool) {
+    pub(super) fn note_processes(&mut self, nodes: &[crate::NodeInfo], booting: bool) {
         for node in nodes
             .iter()
             .filter(|n| n.alive && n.role().is_some_and(|r| r.is_bridge()))
@@ -177,7 +181,7 @@ impl IpcTeam {
             if link.alive && (link.pid.is_none() || booting) {
                 let current = nodes
                     .iter()
-                    .find(|node| node.alive && node.role() == Some(wire::NodeRole::Agent(i)))
+                    .find(|node| node.alive && node.role() == Some(crate::NodeRole::Agent(i)))
                     .and_then(|n| n.pid);
                 // While booting, a process that is gone keeps its pid: it names the death.
                 link.pid = current.or(if booting { link.pid } else { None });
@@ -187,17 +191,17 @@ impl IpcTeam {
 
     /// Marks agents whose process is gone (node dead or absent, or a new process with
     /// its id said "ready"); their stale resources are removed through iceoryx2.
-    /// `booting`: the last check of the boot ([`IpcTeam::note_processes`]).
+    /// `booting`: the last check of the boot ([`WorldTeam::note_processes`]).
     pub(super) fn check_liveness(&mut self, booting: bool) -> Result<(), WireError> {
         self.last_liveness = Instant::now();
-        let nodes = wire::list_nodes(self.run.config())?;
+        let nodes = crate::list_nodes(self.run.config())?;
         self.read_bridge_stats()?;
         self.note_processes(&nodes, booting);
         let mut any = false;
         for (i, link) in self.links.iter_mut().enumerate() {
             let node = nodes.iter().find(|node| {
                 node.alive
-                    && node.role() == Some(wire::NodeRole::Agent(i))
+                    && node.role() == Some(crate::NodeRole::Agent(i))
                     && (link.pid.is_none() || node.pid == link.pid)
             });
             let gone = node.is_none();
@@ -230,7 +234,7 @@ impl IpcTeam {
             }
         }
         if any {
-            wire::remove_dead_nodes(self.run.config())?;
+            crate::remove_dead_nodes(self.run.config())?;
         }
         Ok(())
     }
@@ -241,21 +245,9 @@ impl IpcTeam {
             .ports
             .bridge_stats
             .receive()
-            .map_err(wire::ipc_error("receive bridge stats"))?
+            .map_err(crate::ipc_error("receive bridge stats"))?
         {
-            self.bridge_links = sample
-                .links()
-                .iter()
-                .map(|l| rundir::BridgeLinkStats {
-                    from: l.from_name(),
-                    to: l.to_name(),
-                    messages: l.messages,
-                    lost: l.lost,
-                    latency_p50_us: l.latency_p50_us,
-                    latency_p99_us: l.latency_p99_us,
-                    latency_max_us: l.latency_max_us,
-                })
-                .collect();
+            self.bridge_links = sample.links().to_vec();
         }
         Ok(())
     }
