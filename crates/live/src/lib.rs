@@ -3,12 +3,17 @@
 //! WebSocket protocol (the `foxglove` crate's server), on the same channels with the same
 //! schemas and bytes — so a live run and a recorded one look the same in Foxglove.
 //!
+//! Clients offering either the spec's `foxglove.websocket.v1` or the crate's
+//! `foxglove.sdk.v1` / `foxglove.sdk.v1.1` connect ([`front_door`]).
+//!
 //! The server runs on its own one-thread tokio runtime; publishing is a non-blocking hand-off
 //! from the recorder's writer thread, and a client that cannot keep up loses messages, never
 //! the run its pace.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
+
+pub mod front_door;
 
 use foxglove::websocket::Capability;
 use foxglove::{
@@ -55,15 +60,27 @@ impl LiveView {
                 .map_err(|e| serve(e.to_string()))?;
             channels.insert(c.topic, channel);
         }
+        // The user's address is the front door's; the crate's server sits behind it on
+        // loopback.
+        let front = std::net::TcpListener::bind((host, port)).map_err(|e| serve(e.to_string()))?;
+        let port = front.local_addr().map_err(|e| serve(e.to_string()))?.port();
+        front
+            .set_nonblocking(true)
+            .map_err(|e| serve(e.to_string()))?;
         let server = WebSocketServer::new()
             .name(format!("rigidswarm {run}"))
-            .bind(host, port)
+            .bind("127.0.0.1", 0)
             .capabilities([Capability::Time])
             .context(&context)
             .tokio_runtime(runtime.handle())
             .start_blocking()
             .map_err(|e| serve(e.to_string()))?;
-        let port = server.port();
+        let upstream = std::net::SocketAddr::from(([127, 0, 0, 1], server.port()));
+        let front = {
+            let _entered = runtime.enter();
+            tokio::net::TcpListener::from_std(front).map_err(|e| serve(e.to_string()))?
+        };
+        runtime.spawn(front_door::serve(front, upstream));
         Ok(Self {
             channels,
             server: Some(server),

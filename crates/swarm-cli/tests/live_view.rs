@@ -1,6 +1,8 @@
-//! `swarm sim --live`: a WebSocket client speaking the Foxglove protocol (v1) connects,
+//! `swarm sim --live`: a WebSocket client speaking the Foxglove protocol connects,
 //! subscribes to the scene and to λ7, and receives them with plausible content while the
-//! run goes; what it received is byte for byte what the run wrote to `run.mcap`.
+//! run goes; what it received is byte for byte what the run wrote to `run.mcap`. Clients
+//! of the published spec (`foxglove.websocket.v1`) and of the `foxglove` crate
+//! (`foxglove.sdk.v1`) both connect.
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
@@ -28,7 +30,8 @@ impl Drop for Child {
     }
 }
 
-fn connect(url: &str) -> WebSocket<TcpStream> {
+/// Connects offering only `subprotocol`, which the server must accept.
+fn connect(url: &str, subprotocol: &str) -> WebSocket<TcpStream> {
     let addr = url.trim_start_matches("ws://");
     let stream = TcpStream::connect(addr).expect("the live view accepts connections");
     stream
@@ -37,13 +40,33 @@ fn connect(url: &str) -> WebSocket<TcpStream> {
     let mut request = url.into_client_request().unwrap();
     request
         .headers_mut()
-        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        .insert("Sec-WebSocket-Protocol", subprotocol.parse().unwrap());
     let (socket, response) = tungstenite::client(request, stream).expect("handshake");
-    assert_eq!(
-        response.headers()["Sec-WebSocket-Protocol"],
-        "foxglove.sdk.v1"
-    );
+    assert_eq!(response.headers()["Sec-WebSocket-Protocol"], subprotocol);
     socket
+}
+
+/// `serverInfo` first, then every channel of `run.mcap` advertised, by channel id.
+fn advertised(socket: &mut WebSocket<TcpStream>) -> BTreeMap<u64, Value> {
+    let mut channels: BTreeMap<u64, Value> = BTreeMap::new();
+    let mut first = true;
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while channels.len() < rundir::MCAP_CHANNELS.len() {
+        assert!(Instant::now() < deadline, "advertised {channels:?}");
+        if let Message::Text(text) = socket.read().unwrap() {
+            let message: Value = serde_json::from_str(&text).unwrap();
+            if first {
+                assert_eq!(message["op"], "serverInfo", "{message}");
+                first = false;
+            }
+            if message["op"] == "advertise" {
+                for c in message["channels"].as_array().unwrap() {
+                    channels.insert(c["id"].as_u64().unwrap(), c.clone());
+                }
+            }
+        }
+    }
+    channels
 }
 
 #[test]
@@ -82,22 +105,21 @@ fn live_view_serves_the_scene_and_lambda7_as_the_run_goes() {
             break rest.split_whitespace().next().unwrap().to_owned();
         }
     };
-    let mut socket = connect(&url);
+    // The crate's own subprotocol, and the spec's (which the rest of the test speaks).
+    let mut sdk = connect(&url, "foxglove.sdk.v1");
+    let sdk_channels = advertised(&mut sdk);
+    let _ = sdk.close(None);
+    let mut socket = connect(&url, "foxglove.websocket.v1");
 
     // serverInfo, then the channels advertised with run.mcap's schemas.
-    let mut channels: BTreeMap<u64, Value> = BTreeMap::new();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while channels.len() < rundir::MCAP_CHANNELS.len() {
-        assert!(Instant::now() < deadline, "advertised {channels:?}");
-        if let Message::Text(text) = socket.read().unwrap() {
-            let message: Value = serde_json::from_str(&text).unwrap();
-            if message["op"] == "advertise" {
-                for c in message["channels"].as_array().unwrap() {
-                    channels.insert(c["id"].as_u64().unwrap(), c.clone());
-                }
-            }
-        }
-    }
+    let channels = advertised(&mut socket);
+    assert_eq!(
+        sdk_channels
+            .values()
+            .map(|c| &c["topic"])
+            .collect::<Vec<_>>(),
+        channels.values().map(|c| &c["topic"]).collect::<Vec<_>>()
+    );
     let schemas = rundir::channel_schemas();
     for c in channels.values() {
         let own = schemas
