@@ -359,7 +359,7 @@ impl Agent {
         let (level, gradient) =
             controlled_level(cfg, (own.estimates.lambda7_hat, gradient7), lambda8);
         let team = TeamSums::from_consensus(n_live, z);
-        let intent = intent(cfg, z, &measurements.operator_input);
+        let intent = intent(cfg, z, measurements);
         let command = if holding {
             Vec3::zeros()
         } else {

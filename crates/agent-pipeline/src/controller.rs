@@ -189,17 +189,47 @@ impl TeamSums {
 /// The velocity robot i is asked for: its operator's input; with team steering, for a
 /// robot nobody steers, the operators' mean input `ξ̄ = avg(ξ*) / avg(o)` from the
 /// consensus (channels [`STEER`] and [`OPERATED`]), bounded by the operators' speed, and
-/// nothing until the consensus has heard of half an operator.
-pub(crate) fn intent(cfg: &AgentConfig, z: &[f64; CHANNELS], operator_input: &Vec3) -> Vec3 {
+/// nothing until the consensus has heard of half an operator; less its part into a near
+/// obstacle ([`clear_of_obstacles`]).
+pub(crate) fn intent(cfg: &AgentConfig, z: &[f64; CHANNELS], measurements: &Measurements) -> Vec3 {
     if cfg.steered || cfg.controller.steering == Steering::Individual {
-        return *operator_input;
+        return measurements.operator_input;
     }
     let operated = z[OPERATED];
     if operated * cfg.n as f64 <= 0.5 {
         return Vec3::zeros();
     }
     let mean = Vec3::new(z[STEER], z[STEER + 1], z[STEER + 2]) / operated;
-    saturate(mean, cfg.operator_speed)
+    clear_of_obstacles(
+        cfg,
+        saturate(mean, cfg.operator_speed),
+        measurements.obstacle_clearance,
+    )
+}
+
+/// A follower's share of the team intent without what would press it into an obstacle
+/// (or the floor): the component along the obstacle's inward normal, scaled by `s²`, the
+/// square of the clearance factor `s` that fades the robot's links in the collision band
+/// (1 above ℓ_safe, 0 at ℓ_min). Nobody asked for this robot to go there, and what it
+/// would cost is its links' weights, which the rigidity term then has to win back: held
+/// against each other the two pulse. With `s²` the intent's pull is gone before the
+/// weights are, so the robot settles where the rigidity term holds it. Only a component
+/// towards the obstacle is taken away, so no safety condition is weakened.
+pub(crate) fn clear_of_obstacles(
+    cfg: &AgentConfig,
+    intent: Vec3,
+    obstacle_clearance: Option<(f64, Vec3)>,
+) -> Vec3 {
+    let Some((clearance, normal)) = obstacle_clearance else {
+        return intent;
+    };
+    let norm_sq = normal.norm_squared();
+    let along = intent.dot(&normal);
+    if along >= 0.0 || norm_sq < 1e-18 {
+        return intent;
+    }
+    let keep = cfg.weights.clearance_factor(clearance).0.powi(2);
+    intent - (1.0 - keep) * along / norm_sq * normal
 }
 
 /// Below this `Ŝ` ((λ/m)²) the gradient carries no usable direction: the barrier law

@@ -189,7 +189,7 @@ pub fn oracle_outputs(
     let intents: Vec<Vec3> = configs
         .iter()
         .zip(&truthful)
-        .map(|(cfg, m)| intent(cfg, &z, &m.operator_input))
+        .map(|(cfg, m)| intent(cfg, &z, m))
         .collect();
     // The sums the agents' consensus estimates, exact.
     let team = TeamSums {

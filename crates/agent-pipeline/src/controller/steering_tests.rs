@@ -28,6 +28,14 @@ fn config(steered: bool, steering: Steering) -> AgentConfig {
     cfg
 }
 
+/// What a robot measures with `operator_input` and no obstacle near.
+fn with_input(operator_input: Vec3) -> Measurements {
+    Measurements {
+        operator_input,
+        ..Measurements::default()
+    }
+}
+
 /// The team averages of the steering channels, as the consensus converges to them.
 fn averages(inputs: &[(Vec3, bool)]) -> [f64; CHANNELS] {
     let mut z = [0.0; CHANNELS];
@@ -54,17 +62,29 @@ fn a_follower_takes_the_operators_mean_input_and_an_operator_its_own() {
     let b = Vec3::new(0.1, 0.2, 0.0);
     let none = (Vec3::zeros(), false);
     let z = averages(&[(a, true), (b, true), none, none, none]);
-    let follower = intent(&config(false, Steering::Team), &z, &Vec3::zeros());
+    let follower = intent(
+        &config(false, Steering::Team),
+        &z,
+        &with_input(Vec3::zeros()),
+    );
     assert!((follower - (a + b) / 2.0).norm() < 1e-12, "{follower}");
     // An operated robot keeps its own operator's input.
-    let own = intent(&config(true, Steering::Team), &z, &a);
+    let own = intent(&config(true, Steering::Team), &z, &with_input(a));
     assert_eq!(own, a);
     // The paper's steering: a follower has no intent.
-    let paper = intent(&config(false, Steering::Individual), &z, &Vec3::zeros());
+    let paper = intent(
+        &config(false, Steering::Individual),
+        &z,
+        &with_input(Vec3::zeros()),
+    );
     assert_eq!(paper, Vec3::zeros());
     // Opposite operators (a split) cancel out.
     let z = averages(&[(a, true), (-a, true), none, none, none]);
-    let split = intent(&config(false, Steering::Team), &z, &Vec3::zeros());
+    let split = intent(
+        &config(false, Steering::Team),
+        &z,
+        &with_input(Vec3::zeros()),
+    );
     assert!(split.norm() < 1e-12);
 }
 
@@ -74,12 +94,20 @@ fn the_mean_input_is_bounded_and_waits_for_an_operator() {
     let mut z = [0.0; CHANNELS];
     z[OPERATED] = 0.4;
     z[STEER] = 2.0;
-    let v = intent(&config(false, Steering::Team), &z, &Vec3::zeros());
+    let v = intent(
+        &config(false, Steering::Team),
+        &z,
+        &with_input(Vec3::zeros()),
+    );
     assert!((v.norm() - 0.4).abs() < 1e-12, "{v}");
     // Less than half an operator heard of (n = 5: avg(o) ≤ 0.1): nothing.
     z[OPERATED] = 0.09;
     assert_eq!(
-        intent(&config(false, Steering::Team), &z, &Vec3::zeros()),
+        intent(
+            &config(false, Steering::Team),
+            &z,
+            &with_input(Vec3::zeros())
+        ),
         Vec3::zeros()
     );
 }
@@ -92,4 +120,57 @@ fn the_level_rate_is_shared_out_whole() {
             + 3.0 * config(false, steering).level_share();
         assert!((total - 1.0).abs() < 1e-12, "{steering:?}: {total}");
     }
+}
+
+/// A follower's intent loses only its part into a near obstacle: as the square of the
+/// clearance factor, whole above ℓ_safe, none at ℓ_min; what is along the obstacle or away
+/// from it stays, and an operator's own input is never touched.
+#[test]
+fn a_followers_intent_does_not_press_it_into_an_obstacle() {
+    let cfg = config(false, Steering::Team);
+    let (min, safe) = (cfg.weights.min_clearance, cfg.weights.safe_clearance);
+    // The floor below: the clearance grows upwards (a gradient of length 2, to check
+    // that the normal's length does not matter).
+    let up = Vec3::new(0.0, 0.0, 2.0);
+    let down_east = Vec3::new(0.2, 0.0, -0.3);
+    let near = |clearance: f64, v: Vec3| clear_of_obstacles(&cfg, v, Some((clearance, up)));
+    assert_eq!(near(safe + 0.1, down_east), down_east);
+    assert_eq!(near(safe, down_east), down_east);
+    assert!((near(min, down_east) - Vec3::new(0.2, 0.0, 0.0)).norm() < 1e-15);
+    assert!((near(min - 0.5, down_east) - Vec3::new(0.2, 0.0, 0.0)).norm() < 1e-15);
+    let mut previous = 0.0;
+    for k in 0..=20 {
+        let clearance = min + (safe - min) * k as f64 / 20.0;
+        let v = near(clearance, down_east);
+        let s = cfg.weights.clearance_factor(clearance).0;
+        assert!(
+            (v.z - s * s * down_east.z).abs() < 1e-12,
+            "{clearance}: {v}"
+        );
+        assert_eq!(v.x, down_east.x);
+        assert!(
+            v.z <= previous + 1e-15,
+            "more of the intent kept further out"
+        );
+        previous = v.z;
+    }
+    // Away from the obstacle, or without one: as it was.
+    let up_west = Vec3::new(-0.2, 0.1, 0.3);
+    assert_eq!(near(min, up_west), up_west);
+    assert_eq!(clear_of_obstacles(&cfg, down_east, None), down_east);
+    // Through intent(): a follower near the floor, and an operator, who keeps its input.
+    let none = (Vec3::zeros(), false);
+    let z = averages(&[(down_east, true), (down_east, true), none, none, none]);
+    let at_floor = |input: Vec3| Measurements {
+        operator_input: input,
+        obstacle_clearance: Some((min, up)),
+        ..Measurements::default()
+    };
+    let follower = intent(&cfg, &z, &at_floor(Vec3::zeros()));
+    assert!(
+        (follower - Vec3::new(0.2, 0.0, 0.0)).norm() < 1e-12,
+        "{follower}"
+    );
+    let operator = intent(&config(true, Steering::Team), &z, &at_floor(down_east));
+    assert_eq!(operator, down_east);
 }
