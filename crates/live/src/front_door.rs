@@ -88,11 +88,16 @@ async fn read_head(stream: &mut TcpStream) -> io::Result<(String, Vec<u8>)> {
     }
 }
 
+/// A head line's name and value where it is a `Sec-WebSocket-Protocol` header.
+fn protocol_header(line: &str) -> Option<(&str, &str)> {
+    line.split_once(':')
+        .filter(|(name, _)| name.trim().eq_ignore_ascii_case("sec-websocket-protocol"))
+}
+
 /// The subprotocols a head's `Sec-WebSocket-Protocol` lines name, in order.
 fn subprotocols(head: &str) -> impl Iterator<Item = &str> {
     head.split("\r\n")
-        .filter_map(|line| line.split_once(':'))
-        .filter(|(name, _)| name.trim().eq_ignore_ascii_case("sec-websocket-protocol"))
+        .filter_map(protocol_header)
         .flat_map(|(_, value)| value.split(','))
         .map(str::trim)
 }
@@ -108,11 +113,8 @@ pub fn offers_only_spec(request: &str) -> bool {
 /// other line as it was.
 pub fn rename_subprotocol(head: &str, from: &str, to: &str) -> String {
     head.split("\r\n")
-        .map(|line| match line.split_once(':') {
-            Some((name, value))
-                if name.trim().eq_ignore_ascii_case("sec-websocket-protocol")
-                    && value.split(',').any(|p| p.trim() == from) =>
-            {
+        .map(|line| match protocol_header(line) {
+            Some((name, value)) if value.split(',').any(|p| p.trim() == from) => {
                 let value: Vec<&str> = value
                     .split(',')
                     .map(str::trim)

@@ -436,26 +436,40 @@ pub fn close_run(config: &Config, prefix: &str) -> Result<Vec<PathBuf>, WireErro
 fn remove_management_segment(config: &Config, prefix: &str) -> Result<(), WireError> {
     use std::os::unix::fs::MetadataExt;
     let suffix = config.global.node.global_mgmt_suffix.to_string();
-    // Safety: getuid has no preconditions and cannot fail.
-    let uid = unsafe { libc::getuid() };
-    for path in leftover_files(config, prefix) {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-        let owned_file = std::fs::symlink_metadata(&path)
-            .is_ok_and(|m| m.file_type().is_file() && m.uid() == uid);
-        if owned_file && name.is_some_and(|n| n.ends_with(&suffix)) {
+    let uid = this_user();
+    for (path, meta) in run_files(config, prefix) {
+        let named = path
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().ends_with(&suffix));
+        if named && meta.uid() == uid {
             match std::fs::remove_file(&path) {
-                Ok(()) => {}
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(e) => {
-                    return Err(WireError::Ipc {
-                        what: format!("remove the run's management segment {}", path.display()),
-                        detail: e.to_string(),
-                    });
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(ipc_error(format!(
+                        "remove the run's management segment {}",
+                        path.display()
+                    ))(e));
                 }
+                _ => {}
             }
         }
     }
     Ok(())
+}
+
+/// The regular files of a run (`prefix`) that are still there, with their metadata (a
+/// file removed meanwhile, by a node that ended, is left out).
+fn run_files(config: &Config, prefix: &str) -> impl Iterator<Item = (PathBuf, std::fs::Metadata)> {
+    leftover_files(config, prefix)
+        .into_iter()
+        .filter_map(|path| {
+            let meta = std::fs::symlink_metadata(&path).ok()?;
+            meta.file_type().is_file().then_some((path, meta))
+        })
+}
+
+fn this_user() -> u32 {
+    // Safety: getuid has no preconditions and cannot fail.
+    unsafe { libc::getuid() }
 }
 
 /// Takes group and other write access off every file of the run (`prefix`) this user
@@ -465,16 +479,8 @@ fn remove_management_segment(config: &Config, prefix: &str) -> Result<(), WireEr
 /// the run that another user owns is refused: it was not made by this run.
 pub fn restrict_run_files(config: &Config, prefix: &str) -> Result<(), WireError> {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
-    // Safety: getuid has no preconditions and cannot fail.
-    let uid = unsafe { libc::getuid() };
-    for path in leftover_files(config, prefix) {
-        // A file removed meanwhile (a node that ended) needs nothing.
-        let Ok(meta) = std::fs::symlink_metadata(&path) else {
-            continue;
-        };
-        if !meta.file_type().is_file() {
-            continue;
-        }
+    let uid = this_user();
+    for (path, meta) in run_files(config, prefix) {
         if meta.uid() != uid {
             return Err(WireError::Ipc {
                 what: format!("{}", path.display()),
