@@ -124,10 +124,10 @@ impl Scenario {
         duration: Option<f64>,
     ) -> PyResult<Self> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(&path).map_err(|source| {
+        let text = std::fs::read_to_string(&path).map_err(|cause| {
             value_error(scenario::ConfigError::Read {
                 path: origin.clone(),
-                source,
+                cause,
             })
         })?;
         Self::parse(text, origin, assignments(set)?, seed, duration)

@@ -23,11 +23,10 @@ use std::path::Path;
 /// Why a scenario was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
+    /// The I/O error is in the message and not also a `source`: a printed chain would
+    /// say it twice.
+    #[error("cannot read {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
     #[error("{path}: {message}")]
     Parse { path: String, message: String },
     #[error("--set {assignment}: {message}")]
@@ -58,9 +57,9 @@ impl Scenario {
     /// Reads, overrides (`KEY=VALUE` with dotted keys), parses and validates a scenario.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
             path: name.clone(),
-            source,
+            cause,
         })?;
         Self::from_toml_str(&text, &name, overrides)
     }

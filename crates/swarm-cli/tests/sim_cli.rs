@@ -90,6 +90,9 @@ fn check_refuses_unknown_keys_and_bad_files() {
     assert_exit(&out, 2, "estimator.k9");
     let out = swarm(&["check", "/nonexistent.toml"]);
     assert_exit(&out, 2, "cannot read /nonexistent.toml");
+    // The reason once, not again as the error's source.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.matches("os error").count(), 1, "{stderr}");
 }
 
 #[test]
