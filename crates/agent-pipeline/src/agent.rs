@@ -10,8 +10,8 @@ use smallvec::SmallVec;
 use crate::anchors::AnchorChoice;
 use crate::consensus::{channels, consensus_inputs, consensus_rates};
 use crate::controller::{
-    NORM_FLOOR, TeamSums, collision_factor, command, controlled_level, edge_energy, edge_weight,
-    eigenvalue_gradient, intent, lambda7_gradient,
+    NORM_FLOOR, TeamSums, Trusted, collision_factor, controlled_level, distrusting_command,
+    edge_energy, edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
     Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
@@ -21,6 +21,7 @@ use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
 use crate::neighbours::{Neighbour, Neighbours, fill_sensed_neighbours};
 use crate::position::position_rate;
+use crate::trust::Trust;
 
 mod config;
 pub use config::*;
@@ -48,6 +49,8 @@ pub struct Agent {
     /// `dλ̂7/dt`, low-passed over the consensus lag: how far λ7 moved while the
     /// certificate's averages caught up ([`certificate_lag`]).
     lambda7_rate: f64,
+    /// Whether the warm-up has ended, and the certificate the barrier acts on.
+    trust: Trust,
 }
 
 /// How long the certificate's consensus averages lag the team's sums, s: twice the
@@ -100,6 +103,7 @@ impl Agent {
             low_since: None,
             momentum: [Vec3::zeros(); 2],
             lambda7_rate: 0.0,
+            trust: Trust::new(),
         }
     }
 
@@ -227,6 +231,14 @@ impl Agent {
         let n_live = messages::alive_in(&self.state.heard, measurements.time, cfg.n)
             .count()
             .max(1);
+        let estimates = &self.state.estimates;
+        self.trust.observe(
+            cfg,
+            measurements.time,
+            dt,
+            estimates.lambda7_bound,
+            estimates.lambda7_hat,
+        );
         let (holding, gave_up) = self.holding(n_live, measurements.time);
         let rates = self.rates(n_live, holding, measurements, &neighbours);
         let anchors = if self.config.is_special() {
@@ -296,9 +308,7 @@ impl Agent {
         // A team that did not restore rigidity within the timeout is taken to be unable to:
         // it holds position rather than chase a gradient that leads nowhere, until λ̂7 is
         // above λmin again or the team changes.
-        if self.state.estimates.lambda7_hat > cfg.potential.lambda_min
-            || time < cfg.controller.warmup
-        {
+        if self.state.estimates.lambda7_hat > cfg.potential.lambda_min || !self.trust.warmed_up() {
             self.low_since = None;
         } else {
             self.low_since.get_or_insert(time);
@@ -360,12 +370,17 @@ impl Agent {
             controlled_level(cfg, (own.estimates.lambda7_hat, gradient7), lambda8);
         let team = TeamSums::from_consensus(n_live, z);
         let intent = intent(cfg, z, measurements);
-        let command = if holding {
+        let command = if holding || !self.trust.warmed_up() {
             Vec3::zeros()
         } else {
-            command(
-                cfg,
+            // Never more trusted than the certificate allows.
+            let trusted = Trusted {
                 level,
+                distrust: self.trust.excess(cfg),
+            };
+            distrusting_command(
+                cfg,
+                trusted,
                 &gradient,
                 &team,
                 measurements,

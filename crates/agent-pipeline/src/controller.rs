@@ -239,15 +239,20 @@ const GRADIENT_SQ_FLOOR: f64 = 1e-6;
 /// The rate `u` (λ units per second) at which the barrier law asks the team's own motion
 /// to move the controlled level μ: the recovery towards λsafe, or more where the
 /// operators' pull `ρ` would take μ towards the barrier level faster than `α (μ − λb)`.
+///
+/// `distrust` (≥ 0) is how far below `level` the barrier acts ([`crate::trust`]): the
+/// barrier term sees `level − distrust`, the recovery, which is not a safety condition,
+/// the level itself, so that an unsure estimate does not make the team move more.
 pub(crate) fn barrier_rate_demand(
     controller: &scenario::Controller,
     potential: &rigidity::PotentialParams,
     level: f64,
+    distrust: f64,
     operator_rate: f64,
 ) -> f64 {
     let recovery = controller.recovery_rate * (potential.lambda_safe - level).max(0.0);
     let barrier_level = potential.lambda_min + controller.barrier_margin;
-    let barrier = -controller.barrier_rate * (level - barrier_level) - operator_rate;
+    let barrier = -controller.barrier_rate * (level - distrust - barrier_level) - operator_rate;
     recovery.max(barrier)
 }
 
@@ -268,6 +273,40 @@ pub(crate) fn command(
     neighbours: &[Neighbour],
     intent: &Vec3,
 ) -> Vec3 {
+    let trusted = Trusted {
+        level,
+        distrust: 0.0,
+    };
+    distrusting_command(
+        cfg,
+        trusted,
+        gradient,
+        team,
+        measurements,
+        neighbours,
+        intent,
+    )
+}
+
+/// The controlled level and how far below it the safety conditions act.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Trusted {
+    pub level: f64,
+    /// [`crate::trust::Trust::excess`]: the barrier term, the safety filter's level
+    /// condition and the fade of the operator's input see `level − distrust`.
+    pub distrust: f64,
+}
+
+/// [`command`] for an agent that trusts its level only down to `distrust` below it.
+pub(crate) fn distrusting_command(
+    cfg: &AgentConfig,
+    Trusted { level, distrust }: Trusted,
+    gradient: &Vec3,
+    team: &TeamSums,
+    measurements: &Measurements,
+    neighbours: &[Neighbour],
+    intent: &Vec3,
+) -> Vec3 {
     let controller = &cfg.controller;
     if measurements.time < controller.warmup {
         return Vec3::zeros();
@@ -275,15 +314,29 @@ pub(crate) fn command(
     let own = match controller.law {
         ControlLaw::Gradient => -cfg.potential.derivative(level) * gradient,
         ControlLaw::Barrier if team.gradient_sq > GRADIENT_SQ_FLOOR => {
-            let demand = barrier_rate_demand(controller, &cfg.potential, level, team.operator_rate);
+            let demand = barrier_rate_demand(
+                controller,
+                &cfg.potential,
+                level,
+                distrust,
+                team.operator_rate,
+            );
             demand * cfg.barrier_share() / team.gradient_sq * gradient
         }
         ControlLaw::Barrier => Vec3::zeros(),
     };
     let filtered = controller.law == ControlLaw::Barrier && controller.safety_filter;
     let wanted = if filtered {
-        let intent = crate::safety::intent_scale(cfg, level) * intent;
-        crate::safety::filter(cfg, own + intent, level, gradient, neighbours, measurements)
+        let safe_level = level - distrust;
+        let intent = crate::safety::intent_scale(cfg, safe_level) * intent;
+        crate::safety::filter(
+            cfg,
+            own + intent,
+            safe_level,
+            gradient,
+            neighbours,
+            measurements,
+        )
     } else {
         own + intent
     };

@@ -25,6 +25,7 @@ mod neighbours;
 mod oracle;
 mod position;
 mod safety;
+mod trust;
 
 pub use agent::{Agent, AgentConfig, usable};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};

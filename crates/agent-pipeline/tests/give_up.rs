@@ -20,6 +20,8 @@ duration = 20.0
 special = 0
 [controller]
 warmup = {WARMUP_S}
+# The timeout counts from the end of the warm-up: a fixed one here.
+warmup_tolerance = 0
 recovery_timeout = {recovery_timeout}
 "#,
         positions = common::OCTAHEDRON

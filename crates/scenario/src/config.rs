@@ -245,8 +245,20 @@ pub struct Controller {
     pub steering: Steering,
     /// Commands are held at zero for this long so the estimators settle first, seconds.
     pub warmup: f64,
+    /// After `warmup`, each robot goes on holding still until its certificate bounds its
+    /// λ̂7's error within this share of λ̂7 (`AgentState::lambda7_bound`), or until
+    /// `warmup_cap`; 0 = the warm-up ends at `warmup` whatever the estimate.
+    pub warmup_tolerance: f64,
+    /// The longest warm-up, s (`warmup` if that is longer): a robot whose estimate is not
+    /// certified by then starts anyway.
+    pub warmup_cap: f64,
     /// `"barrier"` (default) or `"gradient"` (the paper's eq. 34).
     pub law: ControlLaw,
+    /// Barrier law: where the certificate bounds λ̂7's error by more than
+    /// `barrier_margin`, the robot acts on λ̂7 lowered by the excess (at most another
+    /// `barrier_margin`), so that it never trusts its estimate more than the certificate
+    /// allows. Off: the margin alone.
+    pub certified_margin: bool,
     /// Barrier law: `α`, the fastest the team lets λ7 fall towards the barrier level,
     /// as a rate: `dλ7/dt ≥ −α (λ7 − λb)`, 1/s.
     pub barrier_rate: f64,
@@ -293,13 +305,23 @@ pub struct Controller {
     pub filter_rate: f64,
 }
 
+impl Controller {
+    /// When the warm-up ends at the latest, s.
+    pub fn warmup_end_cap(&self) -> f64 {
+        self.warmup.max(self.warmup_cap)
+    }
+}
+
 impl Default for Controller {
     fn default() -> Self {
         Self {
             max_speed: 1.0,
             steering: Steering::Individual,
             warmup: 2.0,
+            warmup_tolerance: 0.05,
+            warmup_cap: 10.0,
             law: ControlLaw::Barrier,
+            certified_margin: true,
             barrier_rate: 1.0,
             barrier_margin: 1.5,
             recovery_rate: 0.3,

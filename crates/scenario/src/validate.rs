@@ -315,6 +315,11 @@ impl Scenario {
             self.controller.warmup,
             "must be shorter than duration",
         )?;
+        non_negative(
+            "controller.warmup_tolerance",
+            self.controller.warmup_tolerance,
+        )?;
+        non_negative("controller.warmup_cap", self.controller.warmup_cap)?;
         let c = &self.controller;
         if c.law == ControlLaw::Barrier {
             positive("controller.barrier_rate", c.barrier_rate)?;

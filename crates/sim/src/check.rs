@@ -66,6 +66,7 @@ pub fn check_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static s
         }
     }
     lines.extend(levels_line(scenario));
+    lines.push(("warm-up", warmup_line(scenario, report)));
     if !scenario.faults.is_empty() {
         let script: Vec<String> = scenario
             .faults
@@ -93,6 +94,37 @@ pub fn check_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static s
         format!("{:.4} .. {:.4}", report.gram_min, report.gram_max),
     ));
     lines
+}
+
+/// How long the robots hold still at the start, and when the certificate is expected to
+/// end that: from a start error of about λ̂7 itself to a certificate (2–4× the error)
+/// within the tolerance, at half the derived rate `k2 (λ8 − λ7)` (the consensus in the
+/// loop costs 20–80 % of it: docs/design/estimation.md).
+fn warmup_line(scenario: &Scenario, report: &StartReport) -> String {
+    let c = &scenario.controller;
+    let cap = c.warmup_end_cap();
+    if c.warmup_tolerance == 0.0 || cap <= c.warmup {
+        return format!("commands held at zero for {} s", c.warmup);
+    }
+    let g = &scenario.estimator.projected;
+    let rate = 0.5 * g.k2 * (report.lambda8 - report.lambda7);
+    let expected = if scenario.estimator.mode == scenario::EstimatorMode::Paper
+        || !(rate.is_finite() && rate > 0.0)
+    {
+        String::new()
+    } else {
+        let t = (3.0 / c.warmup_tolerance).ln().max(0.0) / rate;
+        format!(
+            "; expected after ~{:.1} s (the error from ~100 % to a third of the tolerance at half of k2 (lambda8 - lambda7) = {rate:.2} 1/s){}",
+            t.clamp(c.warmup, cap),
+            if t > cap { ", so the cap ends it" } else { "" }
+        )
+    };
+    format!(
+        "commands held at zero for at least {} s, then until each robot's certificate bounds its lambda7_hat error within {} % of lambda7_hat, at most {cap} s{expected}",
+        c.warmup,
+        100.0 * c.warmup_tolerance,
+    )
 }
 
 /// A rough wall time of the in-process run, from the benchmarks' scaling (six robots

@@ -66,6 +66,34 @@ fn check_prints_the_start_figures() {
 }
 
 #[test]
+fn check_says_when_the_warm_up_ends() {
+    let out = swarm(&["check", CONFIG]);
+    assert_succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("warm-up"))
+        .unwrap_or_else(|| panic!("no warm-up line in {text}"));
+    assert!(
+        line.contains("at least 2 s")
+            && line.contains("within 5 % of lambda7_hat")
+            && line.contains("at most 10 s")
+            && line.contains("expected after"),
+        "{line}"
+    );
+    let out = swarm(&["check", CONFIG, "--set", "controller.warmup_tolerance=0"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("warm-up        commands held at zero for 2 s\n"),
+        "{text}"
+    );
+    let out = swarm(&["check", CONFIG, "--set", "controller.warmup_tolerance=-0.1"]);
+    assert_exit(&out, 2, "controller.warmup_tolerance = -0.1");
+    let out = swarm(&["check", CONFIG, "--set", "controller.warmup_cap=nan"]);
+    assert_exit(&out, 2, "controller.warmup_cap");
+}
+
+#[test]
 fn check_refuses_the_math_md_gain_failure_naming_key_and_value() {
     let out = swarm(&[
         "check",

@@ -435,7 +435,8 @@ fn barrier_commands_move_the_soft_minimum_at_the_designed_rate() {
                 .map(|((_, g), m)| g.dot(&m.operator_input))
                 .sum(),
         };
-        let demand = barrier_rate_demand(&cfg.controller, &cfg.potential, mu, team.operator_rate);
+        let demand =
+            barrier_rate_demand(&cfg.controller, &cfg.potential, mu, 0.0, team.operator_rate);
         let commands: Vec<Vec3> = levels
             .iter()
             .zip(&ms)
@@ -579,4 +580,32 @@ fn filtered_commands_never_lower_the_level_faster_than_the_filter_allows() {
             "gap {gap}: d mu/dt {finite_difference} vs the gradients' {rate}"
         );
     }
+}
+
+#[test]
+fn distrust_lowers_the_level_the_barrier_sees_and_not_the_recovery() {
+    let mut cfg = config(0, 6);
+    cfg.controller.law = ControlLaw::Barrier;
+    let (c, p) = (&cfg.controller, &cfg.potential);
+    let barrier_level = p.lambda_min + c.barrier_margin;
+    let recovery = |level: f64| c.recovery_rate * (p.lambda_safe - level).max(0.0);
+    for level in [
+        barrier_level + 0.05,
+        barrier_level + 0.4,
+        p.lambda_safe + 1.0,
+    ] {
+        for distrust in [0.0, 0.2, 0.5] {
+            let demand = barrier_rate_demand(c, p, level, distrust, 0.0);
+            let barrier = c.barrier_rate * (barrier_level - (level - distrust));
+            // The barrier term as if the level were `distrust` lower; the recovery on the
+            // level itself, so distrust never asks for more than the barrier does.
+            assert_eq!(demand, recovery(level).max(barrier), "{level} {distrust}");
+            assert!(demand >= barrier_rate_demand(c, p, level, 0.0, 0.0));
+        }
+    }
+    // Above λsafe and far above λb the distrusted barrier is inactive: no demand at all.
+    assert_eq!(
+        barrier_rate_demand(c, p, p.lambda_safe + 1.0, 0.5, 0.0),
+        0.0
+    );
 }
