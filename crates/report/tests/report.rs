@@ -289,10 +289,18 @@ fn report_html_is_one_self_contained_page_with_every_figure() {
         assert!(!page.contains(outside), "the page loads {outside}…");
     }
     assert!(page.contains("class=\"verdict sound\""));
-    assert!(page.contains(&format!(
-        "<tr><th>lambda7_min</th><td>{:.3}</td></tr>",
+    // The summary's figures at four significant figures: within half a unit of the fourth.
+    let cell = "<tr><th>lambda7_min</th><td>";
+    let start = page.find(cell).expect("lambda7_min on the page") + cell.len();
+    let shown: f64 = page[start..start + page[start..].find('<').unwrap()]
+        .parse()
+        .unwrap();
+    let unit = 10f64.powf(live.lambda7_min.abs().log10().floor() - 3.0);
+    assert!(
+        (shown - live.lambda7_min).abs() <= 0.5 * unit + 1e-12,
+        "lambda7_min {shown} on the page, {} in the run",
         live.lambda7_min
-    )));
+    );
     assert!(page.contains("<tr><th>scenario</th><td>paper-six-quadrotors</td></tr>"));
     // The scenario as written, escaped where TOML has HTML's characters.
     let config = std::fs::read_to_string(dir.path().join("config.toml")).unwrap();
