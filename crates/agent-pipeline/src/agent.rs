@@ -10,8 +10,8 @@ use smallvec::SmallVec;
 use crate::anchors::AnchorChoice;
 use crate::consensus::{channels, consensus_inputs, consensus_rates};
 use crate::controller::{
-    NORM_FLOOR, TeamSums, Trusted, collision_factor, controlled_level, distrusting_command,
-    edge_energy, edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
+    NORM_FLOOR, TeamSums, Trusted, collision_factor, command, controlled_level, edge_energy,
+    edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
     Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
@@ -378,7 +378,7 @@ impl Agent {
                 level,
                 distrust: self.trust.excess(cfg),
             };
-            distrusting_command(
+            command(
                 cfg,
                 trusted,
                 &gradient,

@@ -256,39 +256,8 @@ pub(crate) fn barrier_rate_demand(
     recovery.max(barrier)
 }
 
-/// `ξ_i`, saturated at `max_speed`, zero during the warm-up, for the controlled `level`
-/// and agent i's block `gradient` of its gradient ([`controlled_level`]): the paper's
-/// `−V'(λ̂7_i) ĝ_i + ξ*_i` (`law = "gradient"`) or the barrier law's
-/// `ξ*_i + u m_i ĝ_i / Ŝ`, under which the team moves μ at `Σ_i ĝ_i·ξ_i = u + ρ̂`.
-///
-/// With `controller.safety_filter` (barrier law only) the sum is filtered through the
-/// robot's own safety conditions first ([`crate::safety`]), the operator's input faded
-/// out below λb.
-pub(crate) fn command(
-    cfg: &AgentConfig,
-    level: f64,
-    gradient: &Vec3,
-    team: &TeamSums,
-    measurements: &Measurements,
-    neighbours: &[Neighbour],
-    intent: &Vec3,
-) -> Vec3 {
-    let trusted = Trusted {
-        level,
-        distrust: 0.0,
-    };
-    distrusting_command(
-        cfg,
-        trusted,
-        gradient,
-        team,
-        measurements,
-        neighbours,
-        intent,
-    )
-}
-
-/// The controlled level and how far below it the safety conditions act.
+/// The controlled level and how far below it the safety conditions act: a bare level is
+/// trusted whole.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Trusted {
     pub level: f64,
@@ -297,16 +266,34 @@ pub(crate) struct Trusted {
     pub distrust: f64,
 }
 
-/// [`command`] for an agent that trusts its level only down to `distrust` below it.
-pub(crate) fn distrusting_command(
+impl From<f64> for Trusted {
+    fn from(level: f64) -> Self {
+        Self {
+            level,
+            distrust: 0.0,
+        }
+    }
+}
+
+/// `ξ_i`, saturated at `max_speed`, zero during the warm-up, for the controlled `level`
+/// and agent i's block `gradient` of its gradient ([`controlled_level`]): the paper's
+/// `−V'(λ̂7_i) ĝ_i + ξ*_i` (`law = "gradient"`) or the barrier law's
+/// `ξ*_i + u m_i ĝ_i / Ŝ`, under which the team moves μ at `Σ_i ĝ_i·ξ_i = u + ρ̂`.
+///
+/// With `controller.safety_filter` (barrier law only) the sum is filtered through the
+/// robot's own safety conditions first ([`crate::safety`]), the operator's input faded
+/// out below λb; a [`Trusted`] level's distrust lowers what those conditions and the
+/// barrier term see.
+pub(crate) fn command(
     cfg: &AgentConfig,
-    Trusted { level, distrust }: Trusted,
+    level: impl Into<Trusted>,
     gradient: &Vec3,
     team: &TeamSums,
     measurements: &Measurements,
     neighbours: &[Neighbour],
     intent: &Vec3,
 ) -> Vec3 {
+    let Trusted { level, distrust } = level.into();
     let controller = &cfg.controller;
     if measurements.time < controller.warmup {
         return Vec3::zeros();
