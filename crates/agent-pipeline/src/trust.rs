@@ -19,16 +19,16 @@ const FALL_TIME: f64 = 1.0;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Trust {
     warmed_up: bool,
-    /// The certificate, smoothed: rises over [`RISE_TIME`], falls over [`FALL_TIME`].
-    /// `None` before the first step.
-    certificate: Option<f64>,
+    /// The certificate, smoothed once the warm-up has ended: rises over [`RISE_TIME`],
+    /// falls over [`FALL_TIME`].
+    certificate: f64,
 }
 
 impl Trust {
     pub const fn new() -> Self {
         Self {
             warmed_up: false,
-            certificate: None,
+            certificate: 0.0,
         }
     }
 
@@ -38,21 +38,22 @@ impl Trust {
     /// tolerance of 0: at `warmup`), or at the cap, and stays ended.
     pub fn observe(&mut self, cfg: &AgentConfig, time: f64, dt: f64, bound: f64, lambda7_hat: f64) {
         let c = &cfg.controller;
-        // Smoothed from the end of the warm-up: the start's transient is not carried over.
-        let smoothed = match self.certificate {
-            None => bound,
-            Some(_) if !self.warmed_up => bound,
-            Some(b) => {
-                let tau = if bound > b { RISE_TIME } else { FALL_TIME };
-                b + dt / (tau + dt) * (bound - b)
-            }
+        // Smoothed from the end of the warm-up, so that the start's transient is not
+        // carried over; restarted from the bound after a non-finite one, which would
+        // otherwise stay infinite.
+        let b = self.certificate;
+        let smoothed = if !self.warmed_up || !b.is_finite() {
+            bound
+        } else {
+            let tau = if bound > b { RISE_TIME } else { FALL_TIME };
+            b + dt / (tau + dt) * (bound - b)
         };
         // A non-finite bound (an estimate that has not started) is not trusted at all.
-        self.certificate = Some(if smoothed.is_finite() {
+        self.certificate = if smoothed.is_finite() {
             smoothed
         } else {
             f64::INFINITY
-        });
+        };
         if !self.warmed_up && time >= c.warmup {
             // Against λmin where λ̂7 is below it: a team that is not rigid (λ7 = 0) has an
             // estimate that can be good, but no relative error.
@@ -76,8 +77,7 @@ impl Trust {
         if c.law != ControlLaw::Barrier || !c.certified_margin {
             return 0.0;
         }
-        let certificate = self.certificate.unwrap_or(0.0);
-        (certificate - c.barrier_margin).clamp(0.0, c.barrier_margin)
+        (self.certificate - c.barrier_margin).clamp(0.0, c.barrier_margin)
     }
 }
 
