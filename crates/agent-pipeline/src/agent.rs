@@ -228,9 +228,14 @@ impl Agent {
             neighbours.iter().map(|nb| &nb.state.heard),
         );
         // The team size of every normalisation: the robots this agent knows alive.
-        let n_live = messages::alive_in(&self.state.heard, measurements.time, cfg.n)
-            .count()
-            .max(1);
+        let n_live = messages::alive_in(
+            &self.state.heard,
+            measurements.time,
+            cfg.n,
+            cfg.member_timeout,
+        )
+        .count()
+        .max(1);
         let estimates = &self.state.estimates;
         self.trust.observe(
             cfg,
@@ -279,7 +284,8 @@ impl Agent {
                 state.estimates.lambda8_hat =
                     lambda8_hat(&self.config.gains, &state.estimates.consensus_z);
                 self.joining = None;
-                self.counted = state.live_count(measurements.time, self.config.n);
+                self.counted =
+                    state.live_count(measurements.time, self.config.n, self.config.member_timeout);
                 self.hold_until = measurements.time + self.config.controller.settle_time;
                 self.low_since = None;
                 self.momentum = [Vec3::zeros(); 2];

@@ -299,8 +299,12 @@ mod tests {
         };
         // At t = 3: robots 0 and 1 within the timeout (0.15 s), 3 (2.5 s ago) gone.
         let s = state(merged);
-        assert_eq!(s.alive(3.0, 4).collect::<Vec<_>>(), [0, 1]);
-        assert_eq!(s.live_count(3.0, 4), 2);
+        assert_eq!(
+            s.alive(3.0, 4, messages::MEMBER_TIMEOUT_S)
+                .collect::<Vec<_>>(),
+            [0, 1]
+        );
+        assert_eq!(s.live_count(3.0, 4, messages::MEMBER_TIMEOUT_S), 2);
     }
 
     /// Against the exact point: four or more non-coplanar anchors give it back from noisy

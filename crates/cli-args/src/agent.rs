@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use messages::AgentStep;
+use messages::channel::Channelled;
 use scenario::Scenario;
 use wire::{AgentExit, AgentPorts, AgentRun, NodeRole};
 
@@ -20,7 +21,7 @@ use crate::AgentArgs;
 /// 0 when world-sim ended the run or on SIGINT/SIGTERM, else as [`crate::exit`] maps it.
 pub fn run_agent<S, F>(program: &str, args: &AgentArgs, make: F) -> ExitCode
 where
-    S: AgentStep,
+    S: AgentStep + 'static,
     F: FnOnce(&Scenario, usize) -> Result<S>,
 {
     args.log.init();
@@ -32,7 +33,7 @@ where
 
 fn serve_agent<S, F>(program: &str, args: &AgentArgs, make: F) -> Result<()>
 where
-    S: AgentStep,
+    S: AgentStep + 'static,
     F: FnOnce(&Scenario, usize) -> Result<S>,
 {
     let scenario = Scenario::load(&args.config, &[])?;
@@ -45,11 +46,17 @@ where
     wire::ensure_unused(run.config(), &args.run_id, Some(&NodeRole::Agent(args.id)))?;
     let result = (|| -> Result<()> {
         let ports = AgentPorts::open(&run, args.id, n)?;
-        let mut agent = make(&scenario, args.id)?;
+        let agent = make(&scenario, args.id)?;
+        // `[comms]`: this process applies the radio to what it receives, as `swarm sim`
+        // applies it to each agent.
+        let mut agent: Box<dyn AgentStep> = match scenario.receiver(args.id) {
+            Some(receiver) => Box::new(Channelled::new(agent, receiver)),
+            None => Box::new(agent),
+        };
         let exit = wire::serve(
             &run,
             &ports,
-            &mut agent,
+            agent.as_mut(),
             AgentRun {
                 mode: args.mode.into(),
                 dt: 1.0 / scenario.rates.agent_hz,

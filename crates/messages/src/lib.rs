@@ -5,6 +5,7 @@
 
 /// What happens during a run (links gained and lost, agents dying and rejoining, ...):
 /// the world records them, the run directory holds them.
+pub mod channel;
 pub mod events;
 
 /// A 3-vector in the world-aligned frame (the same type as `rigidity::Vec3`).
@@ -18,6 +19,11 @@ pub const HOLD_AFTER_S: f64 = 0.05;
 /// Seconds after which a neighbour's broadcast is too old to use (a stalled or dead
 /// neighbour's frozen estimates are left out of the step).
 pub const STATE_MAX_AGE_S: f64 = 0.1;
+
+/// Bytes of one agent's state broadcast as the wire carries it (`wire::StateMsg`, which
+/// checks this at compile time): every team size sends the same, its arrays being sized
+/// for [`MAX_TEAM`].
+pub const STATE_MESSAGE_BYTES: usize = 1280;
 
 /// Largest team a run supports: the fixed capacity of every per-robot array that crosses
 /// between processes.
@@ -169,15 +175,15 @@ impl AgentState {
             & all_finite(&[self.estimates.lambda7_hat, self.estimates.lambda8_hat])
     }
 
-    /// The robots this agent counts alive at simulated time `time` among ids `0..n`
-    /// ([`alive_in`] of its heartbeats).
-    pub fn alive(&self, time: f64, n: usize) -> impl Iterator<Item = usize> + '_ {
-        alive_in(&self.heard, time, n)
+    /// The robots this agent counts alive at simulated time `time` among ids `0..n`, heard
+    /// of within `timeout` s ([`alive_in`] of its heartbeats).
+    pub fn alive(&self, time: f64, n: usize, timeout: f64) -> impl Iterator<Item = usize> + '_ {
+        alive_in(&self.heard, time, n, timeout)
     }
 
     /// How many robots this agent counts alive at `time` (at least itself).
-    pub fn live_count(&self, time: f64, n: usize) -> usize {
-        self.alive(time, n).count().max(1)
+    pub fn live_count(&self, time: f64, n: usize, timeout: f64) -> usize {
+        self.alive(time, n, timeout).count().max(1)
     }
 }
 
@@ -203,9 +209,15 @@ pub fn all_finite(xs: &[f64]) -> bool {
 }
 
 /// The robots among ids `0..n` that heartbeats `heard` count alive at `time`: those
-/// heard of within [`MEMBER_TIMEOUT_S`].
-pub fn alive_in(heard: &[f64; MAX_TEAM], time: f64, n: usize) -> impl Iterator<Item = usize> + '_ {
-    (0..n.min(MAX_TEAM)).filter(move |&k| heard[k] >= 0.0 && time - heard[k] <= MEMBER_TIMEOUT_S)
+/// heard of within `timeout` s ([`MEMBER_TIMEOUT_S`] on the ideal channel; the scenario
+/// derives a longer one for a radio that delays and loses).
+pub fn alive_in(
+    heard: &[f64; MAX_TEAM],
+    time: f64,
+    n: usize,
+    timeout: f64,
+) -> impl Iterator<Item = usize> + '_ {
+    (0..n.min(MAX_TEAM)).filter(move |&k| heard[k] >= 0.0 && time - heard[k] <= timeout)
 }
 
 /// The heartbeats of a team booted together at t = 0: every configured robot counts as

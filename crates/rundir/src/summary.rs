@@ -121,6 +121,15 @@ pub struct Summary {
     /// The longest dip of `recoveries`, seconds (0 without any).
     #[serde(default)]
     pub recovery_longest_s: f64,
+    /// The bytes of one state broadcast on the wire (every team size: fixed capacity).
+    #[serde(default)]
+    pub state_message_bytes: u64,
+    /// What one robot sends: `state_message_bytes` times the broadcast rate, B/s.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub comms_bytes_per_robot_per_s: f64,
+    /// The run's `[comms]` table; absent on the ideal channel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comms: Option<scenario::Comms>,
     /// Only for multi-process runs.
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub messages: Option<MessageStats>,
@@ -492,6 +501,11 @@ impl Summary {
             recoveries: recoveries(&f.below_min, &c.team_changes, f.ends_below_min),
             recovery_longest_s: 0.0,
             failures: Vec::new(),
+            state_message_bytes: messages::STATE_MESSAGE_BYTES as u64,
+            comms_bytes_per_robot_per_s: scenario
+                .channel()
+                .bytes_per_s(messages::STATE_MESSAGE_BYTES),
+            comms: scenario.comms,
             messages,
         };
         summary.recovery_longest_s = summary

@@ -2,9 +2,11 @@ use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
 use serde::{Deserialize, Serialize};
 
+mod comms;
 mod estimation;
 mod world;
 
+pub use comms::*;
 pub use estimation::*;
 pub use world::*;
 
@@ -42,6 +44,9 @@ pub struct Scenario {
     pub quadrotor: Quadrotor,
     #[serde(default)]
     pub rates: Rates,
+    /// The radio between the agents; absent: the ideal channel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comms: Option<Comms>,
     /// Operator input profiles, one per operator-steered agent.
     #[serde(default)]
     pub operators: Vec<Operator>,

@@ -45,6 +45,13 @@ pub const PROJECTION_OVER_CONSENSUS: f64 = 0.75;
 pub const NORMALISATION_OVER_PROJECTION: f64 = 2.0;
 /// `k2·λmax·dt` of the derived power iteration (the check refuses 1.5).
 pub const POWER_STEP: f64 = 0.75;
+/// `k2·λmax·h` of the derived power iteration on a radio whose states are up to `h` old
+/// (a broadcast period plus delay and jitter): the stiff modes then see the neighbours' part
+/// of `𝓡̂ v̂` late, as `ẋ = −a x(t − τ)` does, stable while `a τ < π/2`; measured at the
+/// edge near 1.5 (the default scenario and a 12-robot lattice, docs/results/2026-12-22-radio.md),
+/// so 1.2 leaves a fifth of it. The momentum does not help there: it lowers the gain only of
+/// modes faster than an agent step, and a late state's modes are slower than that.
+pub const COUPLING_STEP: f64 = 1.2;
 /// Least `k1 / (k2·λ7)` (docs/design/math.md needs > 1).
 pub const CONVERGENCE_MARGIN: f64 = 1.25;
 /// Largest derived momentum `β`: the stiff modes ring at `√β` per step.
@@ -77,6 +84,10 @@ pub const DERIVED_KEYS: [&str; 9] = [
 pub struct Derivation {
     pub n: usize,
     pub dt: f64,
+    /// `h`, the step the power iteration's coupling sees: `dt` on the ideal channel, the
+    /// broadcast period plus delay and jitter on another
+    /// ([`messages::channel::Channel::coupling_step_s`]).
+    pub coupling_step: f64,
     /// Of the start framework weighted without obstacles.
     pub lambda7: f64,
     pub lambda_max: f64,
@@ -131,6 +142,8 @@ pub enum K2Rule {
     RoomToLambda8,
     /// With momentum at [`MAX_MOMENTUM`]: the step bound over `1 − β`.
     MomentumCap,
+    /// The radio's coupling bound `1.2 / (λmax h)`, no momentum.
+    CouplingBound,
 }
 
 impl K2Rule {
@@ -145,6 +158,9 @@ impl K2Rule {
                 "the margin over k1 with room for lambda7 to rise to the start's lambda8, the momentum keeping its step"
             }
             Self::MomentumCap => "its step bound with the largest momentum",
+            Self::CouplingBound => {
+                "the radio's coupling bound (states up to h old), without momentum"
+            }
         }
     }
 }
@@ -179,19 +195,24 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
     }
     let (lambda7, lambda_max) = (spectrum.lambda7(), spectrum.lambda_max());
     let lambda8 = spectrum.lambda8().unwrap_or(lambda7);
+    // The consensus is an average of the neighbours' states, whose own part steps at dt:
+    // held or late states slow it, never destabilise it. The power iteration's stiff
+    // modes are not averages: their step is the coupling's.
+    let coupling_step = scenario.channel().coupling_step_s().max(dt);
     let gamma = CONSENSUS_STEP / ((1.0 + n as f64) * dt);
     let k1 = PROJECTION_OVER_CONSENSUS * gamma;
     let PowerIteration {
         k2,
         momentum,
         set_by: k2_set_by,
-    } = power_iteration(k1, [lambda7, lambda8, lambda_max], dt);
+    } = power_iteration(k1, [lambda7, lambda8, lambda_max], dt, coupling_step);
     let range = scenario.weights.sensing_range;
     let position_gain =
         POSITION_STEP / ((2.0 * range * range * (n - 1) as f64 + ANCHOR_OVER_RANGE) * dt);
     Some(Derivation {
         n,
         dt,
+        coupling_step,
         lambda7,
         lambda_max,
         lambda8,
@@ -208,7 +229,9 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
     })
 }
 
-/// `(k2, β)` of the heavy-ball power iteration from the start's `[λ7, λ8, λmax]`. The
+/// `(k2, β)` of the heavy-ball power iteration from the start's `[λ7, λ8, λmax]`, the
+/// agent step `dt` and the coupling's step `h` (`dt` on the ideal channel; longer on a radio,
+/// which then sets `k2` by [`COUPLING_STEP`] without momentum). The
 /// plain iteration's `k2` is the smaller of the step bound and the convergence margin; the
 /// momentum raises it, at most to the margin over the larger of [`LAMBDA7_HEADROOM`] times
 /// λ7 and λ8 (past `k1 / k2` the estimate saturates there, below the truth; a weak start
@@ -217,8 +240,22 @@ pub fn power_iteration(
     k1: f64,
     [lambda7, lambda8, lambda_max]: [f64; 3],
     dt: f64,
+    coupling_step: f64,
 ) -> PowerIteration {
     let k2_margin = k1 / (CONVERGENCE_MARGIN * lambda7);
+    if coupling_step > dt {
+        let k2_coupled = COUPLING_STEP / (lambda_max * coupling_step);
+        let (k2, set_by) = if k2_margin <= k2_coupled {
+            (k2_margin, K2Rule::ConvergenceMargin)
+        } else {
+            (k2_coupled, K2Rule::CouplingBound)
+        };
+        return PowerIteration {
+            k2,
+            momentum: 0.0,
+            set_by,
+        };
+    }
     let k2_step = POWER_STEP / (lambda_max * dt);
     let room = (LAMBDA7_HEADROOM * lambda7).max(lambda8);
     let k2_room = k1 / (CONVERGENCE_MARGIN * room);
@@ -269,9 +306,14 @@ pub(crate) fn apply(scenario: &mut Scenario, given: impl Fn(&str) -> bool) {
     set("estimator.projected.k3", &mut e.projected.k3);
     set("estimator.projected.momentum", &mut e.projected.momentum);
     if given("estimator.projected.k2") && !given("estimator.projected.momentum") {
-        // The momentum a given k2 needs for the derived step share, not the derived k2's.
+        // The momentum a given k2 needs for the derived step share, not the derived k2's
+        // (none on a radio: it would not lower the late states' gain).
         let k2_step = POWER_STEP / (d.lambda_max * d.dt);
-        e.projected.momentum = (1.0 - k2_step / e.projected.k2).clamp(0.0, MAX_MOMENTUM);
+        e.projected.momentum = if d.coupling_step > d.dt {
+            0.0
+        } else {
+            (1.0 - k2_step / e.projected.k2).clamp(0.0, MAX_MOMENTUM)
+        };
     }
 }
 

@@ -82,13 +82,101 @@ fn a_given_gain_is_kept_and_the_others_derived() {
     let s = load(&default_without_gains(), &["consensus.k_p=150"]).unwrap();
     close(s.consensus.k_p, 150.0);
     close(s.consensus.gamma, 200.0);
-    // The shipped config gives all of them: nothing is derived.
+    // The shipped config gives all of them but k2: only k2 is derived.
+    let shipped = load(&shipped(), &[]).unwrap();
+    assert_eq!(shipped.estimator.projected.k1, 150.0);
+    assert_eq!(shipped.consensus.gamma, 200.0);
+    let k2 = shipped.estimator.projected.k2;
+    assert!((k2 - 0.75 / (72.697 * 1e-3)).abs() < 1e-3, "k2 = {k2}");
+}
+
+fn shipped() -> String {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../configs/paper-six-quadrotors.toml"
     );
-    let shipped = load(&std::fs::read_to_string(path).unwrap(), &[]).unwrap();
-    assert_eq!(shipped.estimator.projected.k2, 10.0);
+    std::fs::read_to_string(path).unwrap()
+}
+
+const RADIO: [&str; 5] = [
+    "comms.rate_hz=100",
+    "comms.loss=0.1",
+    "comms.burst=3",
+    "comms.delay=0.02",
+    "comms.jitter=0.01",
+];
+
+/// On a radio whose states are up to h = 10 ms (period) + 20 ms (delay) + 10 ms (jitter)
+/// old, k2 = 1.2/(λmax·h) and no momentum; the consensus and the position estimator, whose
+/// neighbour terms are averages, keep their agent-step gains.
+#[test]
+fn over_a_radio_k2_is_set_by_the_coupling_bound_without_momentum() {
+    let ideal = load(&default_without_gains(), &[]).unwrap();
+    let radio = load(&default_without_gains(), &RADIO).unwrap();
+    let k2 = radio.estimator.projected.k2;
+    assert!((k2 - 1.2 / (72.697 * 0.04)).abs() < 1e-3, "k2 = {k2}");
+    assert_eq!(radio.estimator.projected.momentum, 0.0);
+    assert_eq!(radio.consensus, ideal.consensus);
+    assert_eq!(radio.estimator.position_gain, ideal.estimator.position_gain);
+    assert_eq!(radio.estimator.projected.k1, ideal.estimator.projected.k1);
+    // A [comms] table that changes nothing is the ideal channel: the same gains.
+    let same = load(
+        &default_without_gains(),
+        &["comms.loss=0", "comms.rate_hz=1000"],
+    )
+    .unwrap();
+    assert!(same.channel().is_ideal());
+    assert_eq!(same.estimator, ideal.estimator);
+    assert_eq!(same.member_timeout_s(), messages::MEMBER_TIMEOUT_S);
+    assert_eq!(same.state_max_age_s(), messages::STATE_MAX_AGE_S);
+}
+
+/// A given k2 that the radio's late states make unstable (k2·λmax·h ≥ 1.5) is refused,
+/// naming the key and the channel; lowered under the bound it is kept.
+#[test]
+fn a_given_k2_too_fast_for_the_radio_is_refused() {
+    let mut sets = RADIO.to_vec();
+    sets.push("estimator.projected.k2=10");
+    let start = |sets: &[&str]| {
+        let s = load(&shipped(), sets)?;
+        scenario::start_report(&s, &rigidity::weights::NoObstacles).map(|_| s)
+    };
+    let err = start(&sets).unwrap_err().to_string();
+    assert!(err.contains("estimator.projected.k2 = 10"), "{err}");
+    assert!(err.contains("too fast for the radio"), "{err}");
+    assert!(err.contains("h = 0.0400 s"), "{err}");
+    sets.pop();
+    sets.push("estimator.projected.k2=0.4");
+    let kept = start(&sets).unwrap();
+    assert_eq!(kept.estimator.projected.k2, 0.4);
+    assert_eq!(kept.estimator.projected.momentum, 0.0);
+}
+
+#[test]
+fn bad_comms_values_are_refused_naming_the_key() {
+    for (set, key) in [
+        ("comms.rate_hz=300", "comms.rate_hz = 300"),
+        ("comms.rate_hz=0", "comms.rate_hz = 0"),
+        ("comms.loss=1.0", "comms.loss = 1"),
+        ("comms.loss=-0.1", "comms.loss = -0.1"),
+        ("comms.burst=0.5", "comms.burst = 0.5"),
+        ("comms.delay=-0.01", "comms.delay = -0.01"),
+        ("comms.jitter=2", "comms.jitter = 2"),
+        ("comms.range=0", "comms.range = 0"),
+        ("comms.rate=100", "rate"),
+    ] {
+        let err = load(&shipped(), &[set]).unwrap_err().to_string();
+        assert!(err.contains(key), "{set}: {err}");
+    }
+    // Losses of 60 % come in runs of at least 1.5 messages on average.
+    let err = load(&shipped(), &["comms.loss=0.6"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("comms.burst = 1") && err.contains("1.500"),
+        "{err}"
+    );
+    assert!(load(&shipped(), &["comms.loss=0.6", "comms.burst=1.5"]).is_ok());
 }
 
 #[test]

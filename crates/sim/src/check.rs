@@ -67,6 +67,7 @@ pub fn check_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static s
     }
     lines.extend(levels_line(scenario));
     lines.push(("warm-up", warmup_line(scenario, report)));
+    lines.push(("comms", comms_line(scenario)));
     if !scenario.faults.is_empty() {
         let script: Vec<String> = scenario
             .faults
@@ -124,6 +125,32 @@ fn warmup_line(scenario: &Scenario, report: &StartReport) -> String {
         "commands held at zero for at least {} s, then until each robot's certificate bounds its lambda7_hat error within {} % of lambda7_hat, at most {cap} s{expected}",
         c.warmup,
         100.0 * c.warmup_tolerance,
+    )
+}
+
+/// The radio: what each robot sends, how often, and what the channel does to it.
+fn comms_line(scenario: &Scenario) -> String {
+    let bytes = messages::STATE_MESSAGE_BYTES;
+    let c = scenario.channel();
+    let kbit_s = 8.0 * c.bytes_per_s(bytes) / 1000.0;
+    if c.is_ideal() {
+        return format!(
+            "ideal: each robot's state ({bytes} B) reaches every sensed neighbour at the next agent step, {kbit_s:.0} kbit/s per robot"
+        );
+    }
+    let range = c.range.map_or(String::new(), |r| {
+        format!(", within {r} m of measured range")
+    });
+    format!(
+        "a state ({bytes} B) every {} agent steps ({:.4} s, {kbit_s:.0} kbit/s per robot), {} % lost in bursts of {} on each directed link, {} s delay + up to {} s jitter{range}; a neighbour's state ages out after {:.3} s, a team mate unheard of after {:.3} s",
+        c.period_steps,
+        c.period_s(),
+        100.0 * c.loss,
+        c.burst,
+        c.delay,
+        c.jitter,
+        scenario.state_max_age_s(),
+        scenario.member_timeout_s(),
     )
 }
 
@@ -219,9 +246,14 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
     if let Some(d) = derived {
         lines.push((
         "gains from",
-        format!("n = {}, dt = {} s, start without obstacles: lambda7 {:.3}, lambda_max {:.3}; k2 set by {}",
+        format!("n = {}, dt = {} s{}, start without obstacles: lambda7 {:.3}, lambda_max {:.3}; k2 set by {}",
             d.n,
             d.dt,
+            if d.coupling_step > d.dt {
+                format!(" (the power iteration's coupling h = {:.4} s through the radio)", d.coupling_step)
+            } else {
+                String::new()
+            },
             d.lambda7,
             d.lambda_max,
             d.k2_rule()
@@ -230,11 +262,19 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
     }
     lines.push((
         "time scales",
-        format!("consensus step (gamma + k_p n) dt = {:.2} (< 2), integral (k_i n dt)^2 / ((gamma + k_p n) dt) = {:.2} (< 1); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5); k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
+        format!("consensus step (gamma + k_p n) dt = {:.2} (< 2), integral (k_i n dt)^2 / ((gamma + k_p n) dt) = {:.2} (< 1); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5){}; k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
         scenario.consensus_step(),
         scenario.consensus_integral_step(),
         g.k1 / c.gamma,
         (1.0 - g.momentum) * g.k2 * report.lambda_max * dt,
+        {
+            let h = scenario.channel().coupling_step_s();
+            if h > dt {
+                format!(", through the radio k2 lambda_max h = {:.2} (< 1.5, h = {h:.4} s)", g.k2 * report.lambda_max * h)
+            } else {
+                String::new()
+            }
+        },
         g.k1 / (g.k2 * report.lambda7),
         g.k3 / (g.k2 * report.lambda7),
         scenario.position_step(),

@@ -2,6 +2,7 @@
 //! called directly, on its measurements of tick k and the broadcasts of tick k − 1.
 
 use agent_pipeline::{Agent, AgentConfig, AgentState, boot_agent};
+use messages::channel::Receiver;
 use rigidity::Vec3;
 use rigidity::weights::Clearances;
 use rundir::MessageStats;
@@ -49,6 +50,8 @@ pub trait Team {
 pub struct InProcessTeam {
     scenario: Scenario,
     agents: Vec<Agent>,
+    /// Per agent: its radio (`[comms]`); `None` on the ideal channel.
+    receivers: Vec<Option<Receiver>>,
     broadcasts: Vec<AgentState>,
     commands: Vec<Vec3>,
     dt: f64,
@@ -71,6 +74,7 @@ impl InProcessTeam {
             scenario: scenario.clone(),
             broadcasts: agents.iter().map(|a| *a.state()).collect(),
             latest: vec![Some(0.0); n],
+            receivers: (0..n).map(|id| scenario.receiver(id)).collect(),
             commands: vec![Vec3::zeros(); n],
             agents,
             dt: 1.0 / scenario.rates.agent_hz,
@@ -148,6 +152,7 @@ impl Team for InProcessTeam {
                 let mut fresh = boot_agent(&self.scenario, i);
                 fresh.join_in_flight();
                 self.agents[i] = fresh;
+                self.receivers[i] = self.scenario.receiver(i);
                 self.dead[i] = false;
                 self.changes.rejoins.push(i);
             }
@@ -176,7 +181,11 @@ impl Team for InProcessTeam {
                     missed_ticks: 0,
                 });
             }
-            self.commands[i] = self.agents[i].step_command_on_usable(self.dt, m, usable);
+            let held = match &mut self.receivers[i] {
+                Some(receiver) => receiver.receive(m.tick, m, usable),
+                None => usable,
+            };
+            self.commands[i] = self.agents[i].step_command_on_usable(self.dt, m, held);
             self.latest[i] = Some(time);
         }
         self.broadcasts = previous;

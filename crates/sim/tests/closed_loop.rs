@@ -768,3 +768,80 @@ fn every_gain_scaling_the_checks_accept_holds_rigidity_in_open_space() {
     );
     assert_eq!(held, 7);
 }
+
+/// The radio of the comms issue: a state every 10 ms, 10 % lost in bursts of 3, 20 ms
+/// delay with up to 10 ms jitter.
+const RADIO: [&str; 5] = [
+    "comms.rate_hz=100",
+    "comms.loss=0.1",
+    "comms.burst=3",
+    "comms.delay=0.02",
+    "comms.jitter=0.01",
+];
+
+/// Over that radio the default scenario (its k2 derived for the late states) and the
+/// 12-robot lattice hold rigidity without a collision and move smoothly; the estimate
+/// stays within a few per cent on six robots and bounded on twelve (measured 2.7 % and
+/// 12 %: docs/results/2026-12-22-radio.md), and the summary says what was sent.
+#[test]
+fn the_default_scenario_and_a_lattice_hold_over_a_lossy_delayed_radio() {
+    let dir = tempfile::tempdir().unwrap();
+    let six = run(&RADIO, &dir.path().join("six"));
+    assert_rigidity_held(&six);
+    assert!(six.failures.is_empty(), "{:?}", six.failures);
+    assert!(six.oscillation_median <= 0.05, "{}", six.oscillation_median);
+    assert!(six.e_lambda_rel_mean <= 0.04, "{}", six.e_lambda_rel_mean);
+    assert_eq!(
+        six.state_message_bytes,
+        messages::STATE_MESSAGE_BYTES as u64
+    );
+    assert_eq!(
+        six.comms_bytes_per_robot_per_s,
+        100.0 * messages::STATE_MESSAGE_BYTES as f64
+    );
+    assert_eq!(six.comms.unwrap().delay, 0.02);
+
+    let twelve = run_config("lattice-12.toml", &RADIO, &dir.path().join("twelve"));
+    assert!(
+        twelve.completed && twelve.failures.is_empty(),
+        "{:?}",
+        twelve.failures
+    );
+    assert!(
+        twelve.oscillation_median <= 0.05,
+        "{}",
+        twelve.oscillation_median
+    );
+    assert!(
+        twelve.e_lambda_rel_mean <= 0.2,
+        "{}",
+        twelve.e_lambda_rel_mean
+    );
+}
+
+/// A `[comms]` table that changes nothing is the ideal channel, bit for bit; losses alone,
+/// at every step, change the numbers (the channel acts) and cost the estimate little.
+#[test]
+fn an_ideal_comms_table_changes_nothing_and_losses_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_for = |name: &str, sets: &[&str]| {
+        let mut sets = sets.to_vec();
+        sets.push("duration=12");
+        let out = dir.path().join(name);
+        (
+            run(&sets, &out),
+            std::fs::read(out.join("rigidity.csv")).unwrap(),
+        )
+    };
+    let (_, plain) = run_for("plain", &[]);
+    let (_, ideal) = run_for("ideal", &["comms.loss=0", "comms.rate_hz=1000"]);
+    assert!(plain == ideal, "an ideal [comms] table changed the run");
+    let (lossy, lossy_csv) = run_for("lossy", &["comms.loss=0.3", "comms.burst=3"]);
+    assert!(plain != lossy_csv, "30 % losses changed nothing");
+    assert!(lossy.failures.is_empty(), "{:?}", lossy.failures);
+    assert!(
+        lossy.e_lambda_rel_mean <= 0.01,
+        "{}",
+        lossy.e_lambda_rel_mean
+    );
+}

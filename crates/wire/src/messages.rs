@@ -224,6 +224,11 @@ unsafe impl ZeroCopySend for StateMsg {
     }
 }
 
+const _: () = assert!(
+    std::mem::size_of::<StateMsg>() == messages::STATE_MESSAGE_BYTES,
+    "messages::STATE_MESSAGE_BYTES must be the size of StateMsg"
+);
+
 impl StateMsg {
     pub fn from_state(s: &AgentState, tick: i64) -> Self {
         let mut anchors = [WireOffset::default(); MAX_ANCHORS];

@@ -152,6 +152,49 @@ fn team_steering_in_lockstep_equals_swarm_sim_bit_for_bit() {
     assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
 }
 
+/// The radio of the comms issue (a state every 10 ms, 10 % lost in bursts of 3, 20 ms
+/// delay, 10 ms jitter) applied by every agent process to what it receives: six and twelve
+/// robots in lockstep give `swarm sim`'s numbers bit for bit.
+#[test]
+fn a_lossy_delayed_radio_in_lockstep_equals_swarm_sim_bit_for_bit() {
+    let _guard = serial();
+    let radio = [
+        "comms.rate_hz=100",
+        "comms.loss=0.1",
+        "comms.burst=3",
+        "comms.delay=0.02",
+        "comms.jitter=0.01",
+    ];
+    let flags: Vec<&str> = radio.iter().flat_map(|r| ["--set", *r]).collect();
+    let dir = tempfile::tempdir().unwrap();
+    for (config, n, seconds) in [
+        (root().join("configs/paper-six-quadrotors.toml"), 6, "6"),
+        (root().join("configs/lattice-12.toml"), 12, "3"),
+    ] {
+        let (multi, single) = (
+            dir.path().join(format!("multi-{n}")),
+            dir.path().join(format!("single-{n}")),
+        );
+        let mut args = flags.clone();
+        args.extend(["--duration", seconds]);
+        let mut launch = Launch::start_config(&config, &format!("t-radio-{n}"), &multi, &args);
+        assert_eq!(launch.pids().1.len(), n);
+        let status = launch.wait(Duration::from_secs(300));
+        assert!(status.success(), "{}", launch.output());
+        let mut overrides = radio.to_vec();
+        let duration = format!("duration={seconds}");
+        overrides.push(&duration);
+        run_config_in_process(&config, &overrides, &single);
+        assert_same_files(
+            &multi,
+            &single,
+            &["rigidity.csv", "truth.csv", "agents.csv"],
+            &format!("radio, {n} robots"),
+        );
+        assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+    }
+}
+
 /// `swarm launch` resolves the scenario once and every process loads it: each run flag
 /// reaches the agents too, so the run equals `swarm sim` with the same flags, bit for
 /// bit, in every time series.

@@ -25,6 +25,9 @@ pub struct AgentConfig {
     /// The largest operator `max_speed` of the scenario, m/s: the bound of the
     /// operators' mean input that team steering adds to a follower's command.
     pub operator_speed: f64,
+    /// Seconds without news of a robot after which this agent counts it gone
+    /// ([`scenario::Scenario::member_timeout_s`]: longer on a radio that delays and loses).
+    pub member_timeout: f64,
 }
 
 impl AgentConfig {
@@ -50,6 +53,7 @@ impl AgentConfig {
                 .iter()
                 .map(|op| op.max_speed)
                 .fold(0.0, f64::max),
+            member_timeout: scenario.member_timeout_s(),
         }
     }
 

@@ -100,6 +100,7 @@ fn config(id: usize, n: usize) -> AgentConfig {
         steered: false,
         operators: 0,
         operator_speed: 0.4,
+        member_timeout: messages::MEMBER_TIMEOUT_S,
     }
 }
 

@@ -45,6 +45,9 @@ fn sound() -> Summary {
         recoveries: Vec::new(),
         recovery_longest_s: 0.0,
         failures: Vec::new(),
+        state_message_bytes: 1280,
+        comms_bytes_per_robot_per_s: 1.28e6,
+        comms: None,
         messages: None,
     }
 }

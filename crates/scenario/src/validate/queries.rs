@@ -20,6 +20,16 @@ impl Scenario {
                  and 1.1 cm with an inner robot no operator steers: docs/reference/scenario.md, \"Teams beyond six\")"
             ));
         }
+        let channel = self.channel();
+        let h = channel.coupling_step_s();
+        if h > 1.0 / self.rates.agent_hz {
+            warnings.push(format!(
+                "comms: a neighbour's state is up to h = {h:.4} s old when read (a broadcast \
+                 period, the delay and its jitter); the power iteration's k2 must keep \
+                 k2*lambda_max*h < 1.5, so its estimate converges and follows the team more \
+                 slowly than on the ideal channel (docs/design/radio.md)"
+            ));
+        }
         warnings
     }
 

@@ -240,5 +240,21 @@ fn check_gains(scenario: &Scenario, report: &StartReport) -> Result<(), ConfigEr
             stiffness * dt,
             lambda_max
         ),
+    )?;
+    // Through the neighbours' states the k2 term's stiff modes see their neighbours up to
+    // h late (a broadcast period plus delay and jitter): a bound at h, at the measured edge.
+    let channel = scenario.channel();
+    let h = channel.coupling_step_s();
+    let coupled = gains.k2 * lambda_max * h;
+    require(
+        h <= dt || coupled < STEP_MARGIN,
+        format!("{table}.k2"),
+        gains.k2,
+        &format!(
+            "too fast for the radio: k2*lambda_max*h = {coupled:.2} must be < 1.5 (the momentum does not lower it), where h = {h:.4} s is the comms broadcast period {:.4} s plus delay {} s and jitter {} s (lambda_max = {lambda_max:.2}); leave k2 to \"auto\" (derived for the radio) or lower it",
+            channel.period_s(),
+            channel.delay,
+            channel.jitter,
+        ),
     )
 }

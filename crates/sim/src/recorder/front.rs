@@ -189,6 +189,7 @@ impl Recorder {
     /// A "team count" event for each live, joined agent whose membership count changed.
     fn note_team_counts(&mut self, time: f64, by_id: &[Option<AgentState>], live: &[bool]) {
         let n = by_id.len();
+        let timeout = self.scenario.member_timeout_s();
         for (agent, state) in by_id.iter().enumerate() {
             // A silent agent's frozen broadcast says nothing of the team now.
             let Some(state) = state.filter(|s| {
@@ -196,7 +197,7 @@ impl Recorder {
             }) else {
                 continue;
             };
-            let alive: Vec<usize> = state.alive(time, n).collect();
+            let alive: Vec<usize> = state.alive(time, n, timeout).collect();
             let count = alive.len().max(1);
             if count != self.counted[agent] {
                 self.counted[agent] = count;
