@@ -21,7 +21,7 @@ use crate::AgentArgs;
 /// 0 when world-sim ended the run or on SIGINT/SIGTERM, else as [`crate::exit`] maps it.
 pub fn run_agent<S, F>(program: &str, args: &AgentArgs, make: F) -> ExitCode
 where
-    S: AgentStep + 'static,
+    S: AgentStep,
     F: FnOnce(&Scenario, usize) -> Result<S>,
 {
     args.log.init();
@@ -33,7 +33,7 @@ where
 
 fn serve_agent<S, F>(program: &str, args: &AgentArgs, make: F) -> Result<()>
 where
-    S: AgentStep + 'static,
+    S: AgentStep,
     F: FnOnce(&Scenario, usize) -> Result<S>,
 {
     let scenario = Scenario::load(&args.config, &[])?;
@@ -46,17 +46,13 @@ where
     wire::ensure_unused(run.config(), &args.run_id, Some(&NodeRole::Agent(args.id)))?;
     let result = (|| -> Result<()> {
         let ports = AgentPorts::open(&run, args.id, n)?;
-        let agent = make(&scenario, args.id)?;
         // `[comms]`: this process applies the radio to what it receives, as `swarm sim`
         // applies it to each agent.
-        let mut agent: Box<dyn AgentStep> = match scenario.receiver(args.id) {
-            Some(receiver) => Box::new(Channelled::new(agent, receiver)),
-            None => Box::new(agent),
-        };
+        let mut agent = Channelled::new(make(&scenario, args.id)?, scenario.receiver(args.id));
         let exit = wire::serve(
             &run,
             &ports,
-            agent.as_mut(),
+            &mut agent,
             AgentRun {
                 mode: args.mode.into(),
                 dt: 1.0 / scenario.rates.agent_hz,

@@ -78,6 +78,12 @@ impl Channel {
         self.period_s() + self.delay + self.jitter
     }
 
+    /// Whether a neighbour's state can be older than one agent step when read (`h > dt`):
+    /// the power iteration's gain is then bound by `h` ([`Channel::coupling_step_s`]).
+    pub fn states_are_late(&self) -> bool {
+        self.coupling_step_s() > self.dt
+    }
+
     /// Bytes per second one robot sends with `message_bytes` per broadcast.
     pub fn bytes_per_s(&self, message_bytes: usize) -> f64 {
         message_bytes as f64 / self.period_s()
@@ -145,8 +151,9 @@ impl Receiver {
 
     /// The states this agent holds at `step`, given the broadcasts the runtime has for it
     /// (each sender's newest: computed at `step − 1` in lockstep, at any recent tick in
-    /// realtime, or an older one of a silent sender) and its measurements of the step. At step 0 the boot states pass as they are:
-    /// every agent boots from the same plan, nothing is sent.
+    /// realtime, or an older one of a silent sender) and its measurements of the step.
+    /// At step 0 the boot states pass as they are: every agent boots from the same plan,
+    /// nothing is sent.
     pub fn receive(
         &mut self,
         step: u64,
@@ -271,15 +278,16 @@ fn splitmix64(x: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// An agent behind its radio: every step's broadcasts go through its [`Receiver`] first.
-/// How an agent process applies `[comms]` to what it receives, whatever its algorithm.
+/// An agent behind its radio: every step's broadcasts go through its [`Receiver`] first
+/// (none on the ideal channel: they pass as they are). How an agent process applies
+/// `[comms]` to what it receives, whatever its algorithm.
 pub struct Channelled<A> {
     inner: A,
-    receiver: Receiver,
+    receiver: Option<Receiver>,
 }
 
 impl<A: AgentStep> Channelled<A> {
-    pub fn new(inner: A, receiver: Receiver) -> Self {
+    pub fn new(inner: A, receiver: Option<Receiver>) -> Self {
         Self { inner, receiver }
     }
 }
@@ -290,8 +298,11 @@ impl<A: AgentStep> AgentStep for Channelled<A> {
     }
 
     fn step(&mut self, inputs: StepInputs<'_>) -> AgentOutput {
+        let Some(receiver) = &mut self.receiver else {
+            return self.inner.step(inputs);
+        };
         let m = inputs.measurements;
-        let held = self.receiver.receive(m.tick, m, inputs.broadcasts);
+        let held = receiver.receive(m.tick, m, inputs.broadcasts);
         self.inner.step(StepInputs {
             broadcasts: held,
             ..inputs

@@ -268,8 +268,9 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
         g.k1 / c.gamma,
         (1.0 - g.momentum) * g.k2 * report.lambda_max * dt,
         {
-            let h = scenario.channel().coupling_step_s();
-            if h > dt {
+            let channel = scenario.channel();
+            if channel.states_are_late() {
+                let h = channel.coupling_step_s();
                 format!(", through the radio k2 lambda_max h = {:.2} (< 1.5, h = {h:.4} s)", g.k2 * report.lambda_max * h)
             } else {
                 String::new()

@@ -21,8 +21,8 @@ impl Scenario {
             ));
         }
         let channel = self.channel();
-        let h = channel.coupling_step_s();
-        if h > 1.0 / self.rates.agent_hz {
+        if channel.states_are_late() {
+            let h = channel.coupling_step_s();
             warnings.push(format!(
                 "comms: a neighbour's state is up to h = {h:.4} s old when read (a broadcast \
                  period, the delay and its jitter); the power iteration's k2 must keep \

@@ -247,7 +247,7 @@ fn check_gains(scenario: &Scenario, report: &StartReport) -> Result<(), ConfigEr
     let h = channel.coupling_step_s();
     let coupled = gains.k2 * lambda_max * h;
     require(
-        h <= dt || coupled < STEP_MARGIN,
+        !channel.states_are_late() || coupled < STEP_MARGIN,
         format!("{table}.k2"),
         gains.k2,
         &format!(
