@@ -18,5 +18,5 @@ def test_the_figure_8_example_runs_and_writes_its_figure(tmp_path):
         timeout=300,
     )
     assert done.returncode == 0, done.stderr
-    assert "λ7 min 8.791 against λmin 7.5" in done.stdout
+    assert "λ7 min 8.792 against λmin 7.5" in done.stdout
     assert out.stat().st_size > 20_000

@@ -41,19 +41,29 @@ fn monotonic_ns() -> i64 {
     ts.tv_sec * 1_000_000_000 + ts.tv_nsec
 }
 
+/// Microseconds of the monotonic clock, wrapped to what a state's `u32` tick carries.
+const STAMP_WRAP: i64 = u32::MAX as i64 - 1;
+
+fn stamp_us() -> i64 {
+    (monotonic_ns() / 1000) % STAMP_WRAP
+}
+
 /// Agent 1 in `domain`: a state (stamped) and a command for every measurement.
 fn echo(run_id: &str, domain: &str) {
     let run = Run::in_domain(run_id, Some(domain), TEAM).unwrap();
     let ports = AgentPorts::open(&run, AGENT, TEAM).unwrap();
-    let mut state = StateMsg::from_state(&messages::AgentState::blank(AGENT, TEAM), 0);
+    let codec = wire::StateCodec::ideal(TEAM, 1000.0);
+    let blank = messages::AgentState::blank(AGENT, TEAM);
     loop {
         wire::wait(&ports.wake, Duration::from_secs(10)).unwrap();
         while let Some(sense) = ports.sense.receive().unwrap() {
             if sense.end_reason().is_some() {
                 return;
             }
-            state.tick = monotonic_ns();
-            ports.send_state(state).unwrap();
+            // The stamp is the tick the compact state carries across the bridge.
+            ports
+                .send_state(StateMsg::from_state(&blank, stamp_us(), &codec))
+                .unwrap();
             ports
                 .send_command(wire::CmdMsg::new(
                     AGENT,
@@ -87,7 +97,7 @@ impl World {
         loop {
             while let Some(state) = self.ports.states.receive().unwrap() {
                 if state.id as usize == AGENT {
-                    state_us = Some((monotonic_ns() - state.tick) as f64 / 1000.0);
+                    state_us = Some((stamp_us() - state.tick).rem_euclid(STAMP_WRAP) as f64);
                 }
             }
             let mut answered = false;
@@ -99,7 +109,7 @@ impl World {
                 // The state went out before the command: it is in.
                 while let Some(state) = self.ports.states.receive().unwrap() {
                     if state.id as usize == AGENT {
-                        state_us = Some((monotonic_ns() - state.tick) as f64 / 1000.0);
+                        state_us = Some((stamp_us() - state.tick).rem_euclid(STAMP_WRAP) as f64);
                     }
                 }
                 return (state_us.expect("state before command"), half_trip);
@@ -171,6 +181,7 @@ fn start_bridges(
         let options = bridge::BridgeOptions {
             run: run(host),
             n: TEAM,
+            codec: wire::StateCodec::ideal(TEAM, 1000.0),
             host: host.to_owned(),
             agents,
             world_here,

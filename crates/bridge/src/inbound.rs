@@ -390,10 +390,8 @@ impl<'a> Receiver<'a> {
                 self.dropped.refuse(topic);
             }
             Topic::State(i) if !local_agent(i) => {
-                match StateMsg::from_bytes(body).map(|m| (m.check(), m)) {
-                    Some((Ok(()), msg))
-                        if msg.id as usize == i && from_holder(RunNode::Agent(i)) =>
-                    {
+                match StateMsg::from_payload(body, &options.codec) {
+                    Ok(msg) if msg.id as usize == i && from_holder(RunNode::Agent(i)) => {
                         ports.state.send_copy(msg).map_err(ipc("send state"))?;
                     }
                     _ => self.dropped.refuse(topic),

@@ -145,6 +145,9 @@ pub struct BridgeOptions {
     pub run: Run,
     /// Team size.
     pub n: usize,
+    /// How the run's states go on the wire: the bridge carries their compact payload and
+    /// refuses one that does not decode.
+    pub codec: wire::StateCodec,
     /// This host's name among the run's bridges (unique per run).
     pub host: String,
     /// The agents that run on this host.

@@ -187,6 +187,7 @@ fn run(args: &Args) -> Result<u8> {
     let options = bridge::BridgeOptions {
         run: run.clone(),
         n,
+        codec: scenario.state_codec(),
         host: host.clone(),
         agents,
         world_here: !args.no_world,

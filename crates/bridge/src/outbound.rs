@@ -147,7 +147,7 @@ pub(crate) fn send(
             // published itself. An agent's messages go out once its node is announced,
             // so that the other side holds its proxy before its first message.
             if announced.contains(&RunNode::Agent(id)) {
-                net.put(&Topic::State(id), sample.as_bytes())?;
+                net.put(&Topic::State(id), sample.compact_bytes())?;
             }
         }
         for (topic, body) in &due {

@@ -58,6 +58,7 @@ where
                 dt: 1.0 / scenario.rates.agent_hz,
                 rate_hz,
                 config_hash: scenario.config_hash(),
+                codec: scenario.state_codec(),
                 startup_timeout: args.startup_timeout()?,
             },
             &stop,

@@ -6,6 +6,7 @@
 /// What happens during a run (links gained and lost, agents dying and rejoining, ...):
 /// the world records them, the run directory holds them.
 pub mod channel;
+pub mod compact;
 pub mod events;
 
 /// A 3-vector in the world-aligned frame (the same type as `rigidity::Vec3`).
@@ -19,11 +20,6 @@ pub const HOLD_AFTER_S: f64 = 0.05;
 /// Seconds after which a neighbour's broadcast is too old to use (a stalled or dead
 /// neighbour's frozen estimates are left out of the step).
 pub const STATE_MAX_AGE_S: f64 = 0.1;
-
-/// Bytes of one agent's state broadcast as the wire carries it (`wire::StateMsg`, which
-/// checks this at compile time): every team size sends the same, its arrays being sized
-/// for [`MAX_TEAM`].
-pub const STATE_MESSAGE_BYTES: usize = 1280;
 
 /// Largest team a run supports: the fixed capacity of every per-robot array that crosses
 /// between processes.

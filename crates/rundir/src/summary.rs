@@ -121,7 +121,8 @@ pub struct Summary {
     /// The longest dip of `recoveries`, seconds (0 without any).
     #[serde(default)]
     pub recovery_longest_s: f64,
-    /// The bytes of one state broadcast on the wire (every team size: fixed capacity).
+    /// The bytes of the largest state broadcast of the run (the special agent's, with its
+    /// anchors), as the compact layout on the wire carries it.
     #[serde(default)]
     pub state_message_bytes: u64,
     /// What one robot sends: `state_message_bytes` times the broadcast rate, B/s.
@@ -501,10 +502,10 @@ impl Summary {
             recoveries: recoveries(&f.below_min, &c.team_changes, f.ends_below_min),
             recovery_longest_s: 0.0,
             failures: Vec::new(),
-            state_message_bytes: messages::STATE_MESSAGE_BYTES as u64,
+            state_message_bytes: scenario.state_message_bytes() as u64,
             comms_bytes_per_robot_per_s: scenario
                 .channel()
-                .bytes_per_s(messages::STATE_MESSAGE_BYTES),
+                .bytes_per_s(scenario.state_message_bytes()),
             comms: scenario.comms,
             messages,
         };

@@ -130,12 +130,13 @@ fn warmup_line(scenario: &Scenario, report: &StartReport) -> String {
 
 /// The radio: what each robot sends, how often, and what the channel does to it.
 fn comms_line(scenario: &Scenario) -> String {
-    let bytes = messages::STATE_MESSAGE_BYTES;
+    let bytes = scenario.state_message_bytes();
     let c = scenario.channel();
     let kbit_s = 8.0 * c.bytes_per_s(bytes) / 1000.0;
     if c.is_ideal() {
         return format!(
-            "ideal: each robot's state ({bytes} B) reaches every sensed neighbour at the next agent step, {kbit_s:.0} kbit/s per robot"
+            "ideal: each robot's state ({bytes} B) reaches every sensed neighbour at the next agent step, {kbit_s:.0} kbit/s per robot; a team mate unheard of after {:.3} s",
+            scenario.member_timeout_s(),
         );
     }
     let range = c.range.map_or(String::new(), |r| {

@@ -3,6 +3,7 @@
 
 use agent_pipeline::{Agent, AgentConfig, AgentState, boot_agent};
 use messages::channel::Receiver;
+use messages::compact::StateCodec;
 use rigidity::Vec3;
 use rigidity::weights::Clearances;
 use rundir::MessageStats;
@@ -49,6 +50,8 @@ pub trait Team {
 /// that joins in flight (boots from its neighbours' broadcasts of the previous tick).
 pub struct InProcessTeam {
     scenario: Scenario,
+    /// Every broadcast passes through the wire's encoding, as between processes.
+    codec: StateCodec,
     agents: Vec<Agent>,
     /// Per agent: its radio (`[comms]`); `None` on the ideal channel.
     receivers: Vec<Option<Receiver>>,
@@ -70,9 +73,14 @@ impl InProcessTeam {
     pub fn new(scenario: &Scenario) -> Self {
         let n = scenario.n();
         let agents: Vec<Agent> = (0..n).map(|id| boot_agent(scenario, id)).collect();
+        let codec = scenario.state_codec();
         Self {
             scenario: scenario.clone(),
-            broadcasts: agents.iter().map(|a| *a.state()).collect(),
+            broadcasts: agents
+                .iter()
+                .map(|a| codec.round_trip(a.state(), None))
+                .collect(),
+            codec,
             latest: vec![Some(0.0); n],
             receivers: (0..n).map(|id| scenario.receiver(id)).collect(),
             commands: vec![Vec3::zeros(); n],
@@ -125,7 +133,7 @@ impl Team for InProcessTeam {
                     .iter()
                     .zip(&self.latest)
                     .filter(|(_, t)| t.as_ref().is_some_and(fresh))
-                    .map(|(agent, _)| *agent.state()),
+                    .map(|(agent, _)| self.codec.sent(agent.state())),
             );
         }
         // Each broadcast checked once here, as a receiver would, for every agent that
@@ -192,7 +200,7 @@ impl Team for InProcessTeam {
         if self.broadcasts.len() == self.agents.len() && self.latest.iter().all(Option::is_some) {
             // Every agent live, as almost always: each state copied once, in place.
             for (broadcast, agent) in self.broadcasts.iter_mut().zip(&self.agents) {
-                *broadcast = *agent.state();
+                *broadcast = self.codec.sent(agent.state());
             }
         } else {
             self.broadcasts.clear();
@@ -200,7 +208,7 @@ impl Team for InProcessTeam {
                 self.agents
                     .iter()
                     .zip(&self.latest)
-                    .filter_map(|(agent, t)| t.map(|_| *agent.state())),
+                    .filter_map(|(agent, t)| t.map(|_| self.codec.sent(agent.state()))),
             );
         }
         Ok(Exchange::Commands)

@@ -64,6 +64,11 @@ impl Path {
     }
 }
 
+/// The layout of the default scenario's states (six robots, 1 kHz).
+fn codec() -> wire::StateCodec {
+    wire::StateCodec::ideal(6, 1000.0)
+}
+
 fn sample_state() -> AgentState {
     AgentState {
         tick: 7,
@@ -75,7 +80,7 @@ fn sample_state() -> AgentState {
             lambda7_hat: 12.0,
             ..messages::Estimates::BOOT
         },
-        ..AgentState::blank(1, messages::MAX_TEAM)
+        ..AgentState::blank(1, 6)
     }
 }
 
@@ -137,10 +142,12 @@ fn ends(path: Path, side: usize, run_id: &str) -> Ends {
 
 impl Ends {
     fn send(&self, mut msg: StateMsg) {
-        msg.id = self.side as u32;
         let msg = if self.convert {
-            StateMsg::from_state(&msg.to_state(), msg.tick)
+            let mut state = msg.to_state(&codec()).expect("a state of this bench");
+            state.id = self.side;
+            StateMsg::from_state(&state, msg.tick, &codec())
         } else {
+            msg.id = self.side as u32;
             msg
         };
         self.publisher.send_copy(msg).unwrap();
@@ -158,7 +165,7 @@ impl Ends {
                     continue;
                 }
                 if self.convert {
-                    std::hint::black_box(msg.to_state());
+                    std::hint::black_box(msg.to_state(&codec()).expect("a state of this bench"));
                 }
                 return msg;
             }
@@ -204,7 +211,7 @@ fn main() {
         pings.push(ends(path, 0, &id));
     }
     std::thread::sleep(Duration::from_millis(300));
-    let msg = StateMsg::from_state(&sample_state(), 1);
+    let msg = StateMsg::from_state(&sample_state(), 1, &codec());
     for _ in 0..ROUNDS {
         for (k, ping) in pings.iter().enumerate() {
             for _ in 0..PER_ROUND {

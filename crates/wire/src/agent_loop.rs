@@ -6,6 +6,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use messages::compact::StateCodec;
 use messages::{AgentState, AgentStep, StepInputs};
 
 use crate::ports::AgentPorts;
@@ -22,27 +23,34 @@ pub struct AgentRun {
     pub rate_hz: f64,
     /// Hash of the resolved config this agent loaded; world-sim refuses a mismatch.
     pub config_hash: u64,
+    /// How the run's states go on the wire ([`scenario`'s `state_codec`]).
+    pub codec: StateCodec,
     /// How long to wait for world-sim to start the run (its first measurements); `None`:
     /// for ever.
     pub startup_timeout: Option<Duration>,
 }
 
-/// The latest few states of one neighbour, so that the one of an exact tick can be found.
+/// The latest few states of one neighbour (decoded on arrival) with the tick each was
+/// sent at, so that the one of an exact tick can be found.
 #[derive(Default)]
-struct History(Vec<StateMsg>);
+struct History(Vec<(i64, AgentState)>);
 
 impl History {
-    fn push(&mut self, s: StateMsg) {
+    fn push(&mut self, tick: i64, s: AgentState) {
         if self.0.len() == 8 {
             self.0.remove(0);
         }
-        self.0.push(s);
+        self.0.push((tick, s));
     }
-    fn at(&self, tick: i64) -> Option<&StateMsg> {
-        self.0.iter().rev().find(|s| s.tick == tick)
+    fn at(&self, tick: i64) -> Option<&AgentState> {
+        self.0
+            .iter()
+            .rev()
+            .find(|(t, _)| *t == tick)
+            .map(|(_, s)| s)
     }
-    fn latest(&self) -> Option<&StateMsg> {
-        self.0.last()
+    fn latest(&self) -> Option<(i64, &AgentState)> {
+        self.0.last().map(|(t, s)| (*t, s))
     }
 }
 
@@ -76,7 +84,7 @@ struct Session<'a> {
     histories: Vec<History>,
     world_seen: bool,
     last_world_check: Instant,
-    /// Received messages refused as malformed ([`crate::Malformed`]).
+    /// Received messages refused as malformed.
     malformed: u64,
 }
 
@@ -111,15 +119,17 @@ impl Session<'_> {
             .receive()
             .map_err(ipc_error("receive state"))?
         {
-            if let Err(e) = sample.check() {
-                self.refuse(&e);
-                continue;
-            }
-            let sender = sample.id as usize;
-            if sender != own
-                && let Some(history) = self.histories.get_mut(sender)
+            let state = match sample.to_state(&self.run.codec) {
+                Ok(state) => state,
+                Err(e) => {
+                    self.refuse(&e);
+                    continue;
+                }
+            };
+            if state.id != own
+                && let Some(history) = self.histories.get_mut(state.id)
             {
-                history.push(*sample);
+                history.push(sample.tick, state);
             }
         }
         Ok(())
@@ -141,7 +151,8 @@ impl Session<'_> {
         tick: i64,
         command: &messages::Vec3,
     ) -> Result<(), WireError> {
-        self.ports.send_state(StateMsg::from_state(state, tick))?;
+        self.ports
+            .send_state(StateMsg::from_state(state, tick, &self.run.codec))?;
         self.ports.send_command(CmdMsg::new(
             self.ports.id,
             tick,
@@ -167,7 +178,7 @@ impl Session<'_> {
     }
 
     /// Counts a malformed message, saying so at the first and every thousandth.
-    fn refuse(&mut self, error: &crate::Malformed) {
+    fn refuse(&mut self, error: &dyn std::fmt::Display) {
         self.malformed += 1;
         if self.malformed % 1000 == 1 {
             tracing::warn!("{error}: refused ({} so far)", self.malformed);
@@ -191,8 +202,8 @@ fn fresh_states(histories: &[History], tick: i64, max_age_ticks: i64) -> Vec<Age
     histories
         .iter()
         .filter_map(|h| h.latest())
-        .filter(|s| s.tick >= tick.saturating_sub(max_age_ticks))
-        .map(StateMsg::to_state)
+        .filter(|(sent, _)| *sent >= tick.saturating_sub(max_age_ticks))
+        .map(|(_, s)| *s)
         .collect()
 }
 
@@ -241,12 +252,12 @@ pub fn serve(
         {
             return Err(WireError::WorldNeverStarted { timeout });
         }
-        ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK))?;
+        ports.send_state(StateMsg::from_state(agent.state(), BOOT_TICK, &run.codec))?;
         session.drain_states()?;
         joining |= !said_ready
             && session
                 .others()
-                .any(|h| h.latest().is_some_and(|s| s.tick >= 0));
+                .any(|h| h.latest().is_some_and(|(tick, _)| tick >= 0));
         if joining || said_ready || session.others().all(|h| h.at(BOOT_TICK).is_some()) {
             ports.send_command(CmdMsg::ready(ports.id, run.mode, run.config_hash))?;
             said_ready = true;
@@ -317,7 +328,7 @@ fn lockstep(
             let states: Vec<AgentState> = session
                 .histories
                 .iter()
-                .filter_map(|h| h.at(previous).map(StateMsg::to_state))
+                .filter_map(|h| h.at(previous).copied())
                 .collect();
             let was_holding = agent.state().holding;
             let out = agent.step(StepInputs {
@@ -437,17 +448,17 @@ mod tests {
     fn stale_neighbour_states_are_left_out() {
         let mut histories = vec![History::default(), History::default(), History::default()];
         for tick in 0..=1000 {
-            histories[0].push(StateMsg::from_state(&state(1), tick));
+            histories[0].push(tick, state(1));
         }
-        histories[1].push(StateMsg::from_state(&state(2), 900));
-        histories[2].push(StateMsg::from_state(&state(3), 899));
+        histories[1].push(900, state(2));
+        histories[2].push(899, state(3));
         let ids = |v: Vec<AgentState>| v.iter().map(|s| s.id).collect::<Vec<_>>();
         assert_eq!(ids(fresh_states(&histories, 1000, 100)), [1, 2]);
         assert_eq!(ids(fresh_states(&histories, 1000, 200)), [1, 2, 3]);
         // At boot every broadcast is the boot state: all fresh for the first measurements.
         let mut boot = vec![History::default(), History::default()];
         for (k, h) in boot.iter_mut().enumerate() {
-            h.push(StateMsg::from_state(&state(k), BOOT_TICK));
+            h.push(BOOT_TICK, state(k));
         }
         assert_eq!(ids(fresh_states(&boot, 0, 100)), [0, 1]);
     }

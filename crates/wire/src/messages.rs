@@ -1,7 +1,9 @@
 use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::*;
 use messages::Vec3;
-use messages::{AgentState, Estimates, LinkMeasurement, MAX_ANCHORS, MAX_TEAM, Measurements};
+pub use messages::compact::StateCodec;
+use messages::compact::{DecodeError, MAX_STATE_BYTES};
+use messages::{AgentState, LinkMeasurement, MAX_TEAM, Measurements};
 
 /// Largest number of sensed partners one agent's message carries.
 pub const MAX_NEIGHBOURS: usize = MAX_TEAM - 1;
@@ -195,95 +197,92 @@ impl SenseMsg {
     }
 }
 
-/// On `agents/state`: what agent `id` broadcasts after a step.
-#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+/// On `agents/state`: what agent `id` broadcasts after a step, as the radio would carry
+/// it ([`messages::compact`]: at most [`MAX_STATE_BYTES`] bytes in `payload`), behind the
+/// sender and tick the receivers sort by.
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable, ZeroCopySend)]
 #[repr(C)]
+#[type_name("rigidswarm::StateMsg")]
 pub struct StateMsg {
     pub id: u32,
-    pub anchor_count: u32,
-    /// 1 once the agent has booted its estimates ([`AgentState::joined`]).
-    pub joined: u32,
-    /// 1 while the agent holds position, unable to restore rigidity
-    /// ([`AgentState::holding`]).
-    pub holding: u32,
+    /// Bytes of `payload` in use.
+    pub len: u32,
     /// The tick the state was computed at; [`BOOT_TICK`] before the first step.
     pub tick: i64,
-    /// `p̂_i`, `v̂_i`, `û_i` ([`AgentState::position`], `eigenvector`, `eigenvector8`).
-    pub vectors: [[f64; 3]; 3],
-    pub estimates: Estimates,
-    pub anchors: [WireOffset; MAX_ANCHORS],
-    pub heard: [f64; MAX_TEAM],
+    pub payload: [u8; MAX_STATE_BYTES],
 }
 
-// SAFETY: the derive of Pod proves the layout self-contained (numbers only, no padding,
-// no pointers), the same in every process of one build; `messages::Estimates` is Pod but
-// not iceoryx2's, so the derive of ZeroCopySend cannot see through it.
-unsafe impl ZeroCopySend for StateMsg {
-    unsafe fn type_name() -> &'static str {
-        "rigidswarm::StateMsg"
-    }
+/// A state message that is not one of this run's.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StateError {
+    #[error("state message of {len} bytes, at most {MAX_STATE_BYTES}")]
+    TooLong { len: usize },
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    #[error(
+        "state message headed from robot {header} at tick {tick}, its payload says robot {payload} at tick {payload_tick}"
+    )]
+    Header {
+        header: u32,
+        tick: i64,
+        payload: usize,
+        payload_tick: i64,
+    },
 }
-
-const _: () = assert!(
-    std::mem::size_of::<StateMsg>() == messages::STATE_MESSAGE_BYTES,
-    "messages::STATE_MESSAGE_BYTES must be the size of StateMsg"
-);
 
 impl StateMsg {
-    pub fn from_state(s: &AgentState, tick: i64) -> Self {
-        let mut anchors = [WireOffset::default(); MAX_ANCHORS];
-        let mut anchor_count = 0;
-        for (slot, (id, offset)) in anchors.iter_mut().zip(s.anchors.iter().flatten()) {
-            *slot = WireOffset {
-                partner: *id as u32,
-                _pad: 0,
-                offset: arr(offset),
-            };
-            anchor_count += 1;
-        }
+    /// `s` encoded by `codec`, sent at `tick` ([`BOOT_TICK`]: the boot state).
+    pub fn from_state(s: &AgentState, tick: i64, codec: &StateCodec) -> Self {
+        let mut payload = [0; MAX_STATE_BYTES];
+        let len = codec.encode(s, u64::try_from(tick).ok(), &mut payload);
         Self {
             id: s.id as u32,
-            anchor_count,
-            joined: u32::from(s.joined),
-            holding: u32::from(s.holding),
+            len: len as u32,
             tick,
-            vectors: [&s.position, &s.eigenvector, &s.eigenvector8].map(arr),
-            estimates: s.estimates,
-            anchors,
-            heard: s.heard,
+            payload,
         }
     }
 
-    /// Refuses a state whose anchor count exceeds its array or whose sender id is not a
-    /// team member's (a bridge can carry any bytes of the right size).
-    pub fn check(&self) -> Result<(), Malformed> {
-        Malformed::count("state", "anchor_count", self.anchor_count, MAX_ANCHORS)?;
-        Malformed::count("state", "id", self.id, MAX_TEAM - 1)
+    /// The bytes a radio or the bridge carries.
+    pub fn compact_bytes(&self) -> &[u8] {
+        &self.payload[..(self.len as usize).min(MAX_STATE_BYTES)]
     }
 
-    /// The state (an anchor count beyond the array is cut to it: [`StateMsg::check`] says
-    /// whether the message is whole).
-    pub fn to_state(&self) -> AgentState {
-        let mut anchors = [None; MAX_ANCHORS];
-        for (slot, a) in anchors
-            .iter_mut()
-            .zip(&self.anchors[..(self.anchor_count as usize).min(MAX_ANCHORS)])
-        {
-            *slot = Some((a.partner as usize, vec3(&a.offset)));
+    /// The message of payload `bytes` (what the bridge carried), once they decode.
+    pub fn from_payload(bytes: &[u8], codec: &StateCodec) -> Result<Self, StateError> {
+        if bytes.len() > MAX_STATE_BYTES {
+            return Err(StateError::TooLong { len: bytes.len() });
         }
-        let [position, eigenvector, eigenvector8] = self.vectors.map(|v| vec3(&v));
-        AgentState {
-            id: self.id as usize,
-            tick: self.tick.max(0) as u64,
-            position,
-            eigenvector,
-            eigenvector8,
-            estimates: self.estimates,
-            anchors,
-            heard: self.heard,
-            joined: self.joined == 1,
-            holding: self.holding == 1,
+        let (state, tick) = codec.decode(bytes)?;
+        let mut payload = [0; MAX_STATE_BYTES];
+        payload[..bytes.len()].copy_from_slice(bytes);
+        Ok(Self {
+            id: state.id as u32,
+            len: bytes.len() as u32,
+            tick: tick.map_or(BOOT_TICK, |t| t as i64),
+            payload,
+        })
+    }
+
+    /// The state, once the payload decodes and agrees with the header (a bridge or a
+    /// stranger's process can publish any bytes of the right size).
+    pub fn to_state(&self, codec: &StateCodec) -> Result<AgentState, StateError> {
+        if self.len as usize > MAX_STATE_BYTES {
+            return Err(StateError::TooLong {
+                len: self.len as usize,
+            });
         }
+        let (state, tick) = codec.decode(self.compact_bytes())?;
+        let payload_tick = tick.map_or(BOOT_TICK, |t| t as i64);
+        if state.id as u32 != self.id || payload_tick != self.tick.max(BOOT_TICK) {
+            return Err(StateError::Header {
+                header: self.id,
+                tick: self.tick,
+                payload: state.id,
+                payload_tick,
+            });
+        }
+        Ok(state)
     }
 }
 

@@ -5,7 +5,7 @@
 
 use messages::Vec3;
 
-use crate::{AgentLinkPorts, BOOT_TICK, CmdMsg, End, Mode, SenseMsg, StateMsg, WireError};
+use crate::{AgentLinkPorts, BOOT_TICK, CmdMsg, End, Mode, SenseMsg, WireError};
 
 /// One agent as world-sim sees it.
 pub struct AgentLink {
@@ -16,8 +16,8 @@ pub struct AgentLink {
     pub command_tick: i64,
     /// The latest "ready" of the handshake: its mode and config hash.
     pub ready: Option<CmdMsg>,
-    /// Latest state broadcast.
-    pub latest: Option<StateMsg>,
+    /// Latest state broadcast, decoded.
+    pub latest: Option<messages::AgentState>,
     /// Realtime: consecutive ticks without a new command, and whether the robot is held.
     pub missed: u64,
     pub held: bool,

@@ -7,6 +7,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use messages::compact::StateCodec;
 use messages::{AgentState, Exchange, Measurements, Stall, TeamChanges, TickInputs, Vec3};
 
 use crate::{
@@ -56,6 +57,8 @@ pub struct WorldTeam {
     /// config hash (a restarted agent must agree with it).
     restarts: RestartScript,
     config_hash: u64,
+    /// How the agents' states go on the wire.
+    codec: StateCodec,
     /// Simulated time of the tick being exchanged.
     time: f64,
     /// A run across hosts: the latest link figures of this host's bridge.
@@ -85,6 +88,7 @@ impl WorldTeam {
         agent_hz: f64,
         restarts: RestartScript,
         config_hash: u64,
+        codec: StateCodec,
     ) -> Self {
         let links = std::mem::take(&mut ports.agents)
             .into_iter()
@@ -107,6 +111,7 @@ impl WorldTeam {
             hold_after_ticks: ((HOLD_AFTER.as_secs_f64() * agent_hz).ceil() as u64).max(2),
             restarts,
             config_hash,
+            codec,
             time: 0.0,
             bridge_links: Vec::new(),
             bridges: Vec::new(),
@@ -125,17 +130,16 @@ impl WorldTeam {
         {
             // A malformed state (a bridge can carry any bytes of the right size) is
             // refused and counted with the dropped messages.
-            if let Err(e) = sample.check() {
-                self.dropped += 1;
-                tracing::warn!("{e}: refused");
-                continue;
-            }
-            if let Some(link) = self
-                .links
-                .get_mut(sample.id as usize)
-                .filter(|l| l.died_at.is_none())
-            {
-                link.latest = Some(*sample);
+            let state = match sample.to_state(&self.codec) {
+                Ok(state) => state,
+                Err(e) => {
+                    self.dropped += 1;
+                    tracing::warn!("{e}: refused");
+                    continue;
+                }
+            };
+            if let Some(link) = self.links.get_mut(state.id).filter(|l| l.died_at.is_none()) {
+                link.latest = Some(state);
             }
         }
         Ok(())
@@ -336,10 +340,7 @@ impl WorldTeam {
 impl WorldTeam {
     /// The states the agents broadcast last (one per live agent).
     pub fn broadcasts(&self) -> Vec<AgentState> {
-        self.links
-            .iter()
-            .filter_map(|l| l.latest.map(|s| s.to_state()))
-            .collect()
+        self.links.iter().filter_map(|l| l.latest).collect()
     }
 
     /// The commands of the last exchange, by agent id (zero for a dead or held agent).

@@ -24,6 +24,7 @@ impl IpcTeam {
         agent_hz: f64,
         faults: Vec<scenario::Fault>,
         config_hash: u64,
+        codec: wire::StateCodec,
     ) -> Self {
         let restarts =
             Box::new(move |agent, died_at| faults.as_slice().restart_after(agent, died_at));
@@ -34,6 +35,7 @@ impl IpcTeam {
             agent_hz,
             restarts,
             config_hash,
+            codec,
         ))
     }
 

@@ -141,6 +141,7 @@ fn serve(
         scenario.rates.agent_hz,
         scenario.faults.clone(),
         scenario.config_hash(),
+        scenario.state_codec(),
     )
     .with_stall_timeout(stall_timeout(args.run.stall_timeout)?);
     team.boot(

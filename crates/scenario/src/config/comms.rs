@@ -1,5 +1,6 @@
 use super::*;
 use messages::channel::Channel;
+use messages::compact::{ChannelSet, StateCodec};
 
 /// The radio between the agents (`[comms]`): how often each broadcasts its state, and how
 /// the link between two robots loses and delays what it carries. Absent: the ideal
@@ -84,16 +85,65 @@ impl Scenario {
     }
 
     /// Seconds without news of a robot after which its team mates count it gone:
-    /// [`messages::MEMBER_TIMEOUT_S`] on the ideal channel; on another, plus a hop's
-    /// latency for every hop a heartbeat may need to cross the team (n − 1, the longest
-    /// path), so that a robot far away in a long team is not counted gone while it lives.
+    /// [`messages::MEMBER_TIMEOUT_S`], plus for every hop a heartbeat may need to cross the
+    /// team (n − 1, the longest path) what the hop adds beyond an agent step: on a radio
+    /// its latency, and where the team is larger than a message's heartbeat window the
+    /// broadcasts a heartbeat may wait for its turn ([`messages::compact`]). Where ages
+    /// go on the wire in units coarser than a step, each hop may round one unit older.
     pub fn member_timeout_s(&self) -> f64 {
+        self.membership().0
+    }
+
+    /// The encoding of every state message of the run.
+    pub fn state_codec(&self) -> StateCodec {
+        let (_, beat_unit_ticks) = self.membership();
+        StateCodec {
+            beat_unit_ticks,
+            ..self.codec_layout()
+        }
+    }
+
+    /// Bytes of the largest state message of the run (the special agent's, with its two
+    /// anchors).
+    pub fn state_message_bytes(&self) -> usize {
+        self.codec_layout().message_bytes(messages::MAX_ANCHORS)
+    }
+
+    /// The codec without its heartbeat unit, which the membership timeout decides.
+    fn codec_layout(&self) -> StateCodec {
+        StateCodec {
+            n: self.n(),
+            dt: 1.0 / self.rates.agent_hz,
+            period_steps: self.channel().period_steps,
+            beat_unit_ticks: 1,
+            channels: ChannelSet {
+                team_steering: self.controller.steering == Steering::Team,
+                projected: self.estimator.mode != EstimatorMode::Paper,
+            },
+        }
+    }
+
+    /// The membership timeout, s, and the agent steps per unit of a heartbeat age on the
+    /// wire: ages up to the timeout fit the age byte with room for the rounding.
+    fn membership(&self) -> (f64, u64) {
         let channel = self.channel();
-        if channel.is_ideal() {
-            messages::MEMBER_TIMEOUT_S
+        let layout = self.codec_layout();
+        let hops = self.n().saturating_sub(1) as f64;
+        let hop_latency = if channel.is_ideal() {
+            0.0
         } else {
-            let hops = self.n().saturating_sub(1) as f64;
-            messages::MEMBER_TIMEOUT_S + hops * channel.hop_latency_s()
+            channel.hop_latency_s()
+        };
+        let turn = (layout.heartbeat_cycle() - 1) as f64 * channel.period_s();
+        let timeout = messages::MEMBER_TIMEOUT_S + hops * (hop_latency + turn);
+        let ticks = (timeout / layout.dt).ceil();
+        // 190 units for the timeout leaves 64 for a unit's rounding at each of up to 63
+        // hops, all within the 254 ages below `UNHEARD`.
+        let unit = (ticks / 190.0).ceil().max(1.0) as u64;
+        if unit == 1 {
+            (timeout, 1)
+        } else {
+            (timeout + hops * unit as f64 * layout.dt, unit)
         }
     }
 }
