@@ -33,7 +33,8 @@
 //! (a dead robot cannot be kept alive by rounding round a cycle). When the team is larger
 //! than the window, each message carries the next `K` robots' ages (by broadcast slot):
 //! membership is a max-consensus, so a robot missing from one message is news deferred,
-//! never news lost; the scenario lengthens the membership timeout by the deferral.
+//! never news lost; the scenario lengthens the membership timeout by the deferral. The
+//! decoded state holds [`NOT_CARRIED`] for such a robot.
 
 use half::f16;
 
@@ -55,6 +56,11 @@ pub const MIN_HEARTBEATS: usize = 8;
 
 /// The heartbeat age that says "not heard of within the membership timeout, or never".
 pub const UNHEARD: u8 = u8::MAX;
+
+/// A decoded heartbeat of a robot outside the message's window: no news (NaN). The
+/// max-consensus and the alive test pass over it; a reader that keeps a sender's view
+/// (the recorder) keeps what it had.
+pub const NOT_CARRIED: f64 = f64::NAN;
 
 /// Bytes before the anchors: id, flags, window, tick, three vectors, two `f32` and
 /// four `f16` scalars.
@@ -326,7 +332,10 @@ impl StateCodec {
             estimates.consensus_z[c] = read();
             estimates.consensus_w[c] = read();
         }
+        // Robots of the team outside this message's window: not carried (NaN, which every
+        // comparison of the max-consensus passes over), unlike "unheard" (negative).
         let mut heard = [-1.0; MAX_TEAM];
+        heard[..n].fill(NOT_CARRIED);
         heard[id] = self.decode_age(r.u8(), reference);
         for j in 0..k {
             let robot = (first + j) % n;

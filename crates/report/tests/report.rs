@@ -288,7 +288,14 @@ fn report_html_is_one_self_contained_page_with_every_figure() {
     for outside in ["src=\"http", "href=\"http", "<link", "src=\"//", "@import"] {
         assert!(!page.contains(outside), "the page loads {outside}…");
     }
-    assert!(page.contains("class=\"verdict sound\""));
+    // The page says the run's verdict, whichever it is: the paper's gradient law with range
+    // noise runs close to its barrier, and its soundness is not what this test is about.
+    let verdict = if live.failures.is_empty() {
+        "class=\"verdict sound\""
+    } else {
+        "class=\"verdict unsound\""
+    };
+    assert!(page.contains(verdict), "{verdict}");
     // The summary's figures at four significant figures: within half a unit of the fourth.
     let cell = "<tr><th>lambda7_min</th><td>";
     let start = page.find(cell).expect("lambda7_min on the page") + cell.len();

@@ -70,10 +70,14 @@ pub fn drive(
         indicatif::ProgressBar::hidden()
     };
     let mut exit = ExitReason::Completed;
+    let windowed = recorder.heartbeats_windowed();
     for k in 0..ticks {
         if options.stop.load(Ordering::Relaxed) {
             exit = ExitReason::Stopped;
             break;
+        }
+        if windowed && k % log_every != 0 {
+            recorder.merge_heartbeats(&team.broadcasts());
         }
         if k % log_every == 0 {
             let states = team.broadcasts();

@@ -224,8 +224,12 @@ fn the_heartbeat_window_covers_the_team_within_its_cycle() {
                     }
                     let back = c.round_trip(&s, Some(tick));
                     for (robot, seen) in seen.iter_mut().enumerate() {
-                        *seen |= back.heard[robot] >= 0.0;
+                        let h = back.heard[robot];
+                        // Carried (and heard), or not carried at all: never "unheard".
+                        assert!(h >= 0.0 || h.is_nan(), "robot {robot}: {h}");
+                        *seen |= h >= 0.0;
                     }
+                    assert!(back.heard[n..].iter().all(|&h| h == -1.0));
                 }
                 assert!(
                     seen.iter().all(|&s| s),

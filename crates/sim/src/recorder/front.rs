@@ -23,6 +23,9 @@ pub struct Recorder {
     events_sent: usize,
     /// Per agent: how many robots it counted alive at the last logged instant.
     counted: Vec<usize>,
+    /// Per agent: the newest heartbeat of each robot its broadcasts carried (a message
+    /// carries a window of them in a large team: `messages::compact`).
+    heard: Vec<[f64; messages::MAX_TEAM]>,
     /// Per agent: whether its last broadcast said it holds position, unable to restore
     /// rigidity.
     holding: Vec<bool>,
@@ -106,6 +109,7 @@ impl Recorder {
             collisions_seen: 0,
             events_sent: 0,
             counted: vec![n; n],
+            heard: vec![messages::boot_heard(n); n],
             holding: vec![false; n],
         };
         recorder.write_meta()?;
@@ -186,6 +190,27 @@ impl Recorder {
         }
     }
 
+    /// Whether a message carries fewer heartbeats than the team has robots, so that the
+    /// agents' views of the team are to be pieced together from every tick's broadcasts
+    /// ([`Recorder::merge_heartbeats`]), not the logged instants' alone.
+    pub fn heartbeats_windowed(&self) -> bool {
+        self.scenario.state_codec().heartbeat_cycle() > 1
+    }
+
+    /// Takes each agent's carried heartbeats of `states` (its latest broadcasts) into
+    /// its view of the team.
+    pub fn merge_heartbeats(&mut self, states: &[AgentState]) {
+        for s in states {
+            if let Some(view) = self.heard.get_mut(s.id) {
+                for (seen, &sent) in view.iter_mut().zip(&s.heard) {
+                    if !sent.is_nan() {
+                        *seen = sent;
+                    }
+                }
+            }
+        }
+    }
+
     /// A "team count" event for each live, joined agent whose membership count changed.
     fn note_team_counts(&mut self, time: f64, by_id: &[Option<AgentState>], live: &[bool]) {
         let n = by_id.len();
@@ -197,7 +222,9 @@ impl Recorder {
             }) else {
                 continue;
             };
-            let alive: Vec<usize> = state.alive(time, n, timeout).collect();
+            self.merge_heartbeats(std::slice::from_ref(&state));
+            let alive: Vec<usize> =
+                messages::alive_in(&self.heard[agent], time, n, timeout).collect();
             let count = alive.len().max(1);
             if count != self.counted[agent] {
                 self.counted[agent] = count;
@@ -289,6 +316,9 @@ impl Recorder {
         // A new process of it starts knowing nothing: its first count is news.
         if let Some(counted) = self.counted.get_mut(agent) {
             *counted = 0;
+        }
+        if let Some(heard) = self.heard.get_mut(agent) {
+            *heard = [-1.0; messages::MAX_TEAM];
         }
         self.events.push(Event {
             time,
