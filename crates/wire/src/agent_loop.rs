@@ -23,7 +23,7 @@ pub struct AgentRun {
     pub rate_hz: f64,
     /// Hash of the resolved config this agent loaded; world-sim refuses a mismatch.
     pub config_hash: u64,
-    /// How the run's states go on the wire ([`scenario`'s `state_codec`]).
+    /// How the run's states go on the wire (the scenario's `state_codec()`).
     pub codec: StateCodec,
     /// How long to wait for world-sim to start the run (its first measurements); `None`:
     /// for ever.
