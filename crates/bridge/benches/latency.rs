@@ -52,7 +52,7 @@ fn stamp_us() -> i64 {
 fn echo(run_id: &str, domain: &str) {
     let run = Run::in_domain(run_id, Some(domain), TEAM).unwrap();
     let ports = AgentPorts::open(&run, AGENT, TEAM).unwrap();
-    let codec = wire::StateCodec::ideal(TEAM, 1000.0);
+    let codec = wire::StateCodec::ideal(TEAM, 1000.0, 6.0);
     let blank = messages::AgentState::blank(AGENT, TEAM);
     loop {
         wire::wait(&ports.wake, Duration::from_secs(10)).unwrap();
@@ -181,7 +181,7 @@ fn start_bridges(
         let options = bridge::BridgeOptions {
             run: run(host),
             n: TEAM,
-            codec: wire::StateCodec::ideal(TEAM, 1000.0),
+            codec: wire::StateCodec::ideal(TEAM, 1000.0, 6.0),
             host: host.to_owned(),
             agents,
             world_here,

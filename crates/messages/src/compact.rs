@@ -9,19 +9,23 @@
 //! |---|---|
 //! | 1 | sender id |
 //! | 1 | flags: bit 0 joined, bit 1 holding, bits 2–3 anchor count, bit 4 the team-steering channels carried, bit 5 the projected estimator's |
-//! | 1 | first robot id of the heartbeat window |
-//! | 1 | heartbeat window length `K` |
 //! | 4 | tick, `u32` (`u32::MAX`: the boot state) |
 //! | 36 | `p̂`, `v̂`, `û`: 9 × `f32` |
-//! | 8 | `λ̂7`, `λ̂8`: 2 × `f32` |
-//! | 8 | certificate bound, collision factor, edge energies: 4 × `f16` |
-//! | 13 per anchor | partner id `u8`, offset 3 × `f32` |
+//! | 4 | `λ̂7`, `f32` |
+//! | 10 | `λ̂8`, certificate bound, collision factor, edge energies: 5 × `f16` |
+//! | 7 per anchor | partner id `u8`, offset 3 × `i16` in units of [`StateCodec::anchor_unit_m`] |
 //! | 4 or 8 per channel | each carried consensus channel in ascending order: `z` then `w`, `f32` for the nine position channels ([`POSITION`]`..+9`, whose averages give the Gram matrix by a difference of second moments), `f16` for every other |
 //! | 1 | the sender's own heartbeat age |
 //! | `K` | heartbeat ages of robots `first, first + 1, … (mod n)` |
 //!
-//! Why these precisions: `f32` keeps positions, eigenvector blocks and the position
-//! moments to 1e-7 relative, far below range noise and the estimator's error. Every other
+//! `K` and `first` are not sent: both follow from the run's codec, the anchor count and
+//! the tick ([`StateCodec::heartbeat_window`]).
+//!
+//! Why these precisions: `f32` keeps positions, eigenvector blocks, λ̂7 and the position
+//! moments to 1e-7 relative, far below range noise and the estimator's error. λ̂8 and
+//! the certificate are only logged (no neighbour reads them), to 5e-4. An anchor offset
+//! is a measured relative position within sensing range: fixed point to a quarter of a
+//! millimetre at a 6 m range, below any range sensor's noise. Every other
 //! consensus channel is an average whose neighbours' values enter as differences through
 //! a filter that itself averages: `f16`'s 5e-4 relative rounding shifts the averages by
 //! that order, well under the 2 % the λ7 estimate is held to (measured in the docs'
@@ -41,13 +45,12 @@ use half::f16;
 use crate::{AgentState, CHANNELS, Estimates, MAX_ANCHORS, MAX_TEAM, POSITION, STEER, Vec3};
 
 /// The bytes a state message is held to: heartbeats fill what the other fields leave.
-/// Every estimator with individual steering fits at every team size; team steering's
-/// four more channels take the special agent's message (two anchors) past it, to
-/// [`MAX_STATE_BYTES`] at most.
+/// Every estimator and steering mode fits at every team size, with at least
+/// [`MIN_HEARTBEATS`] heartbeats.
 pub const STATE_BYTES_BUDGET: usize = 256;
 
-/// The most bytes a state message takes (the wire's fixed capacity).
-pub const MAX_STATE_BYTES: usize = 272;
+/// The most bytes a state message takes (the wire's fixed capacity): the budget.
+pub const MAX_STATE_BYTES: usize = STATE_BYTES_BUDGET;
 
 /// The fewest heartbeats a message carries besides the sender's own, even where the
 /// other fields leave less room within [`STATE_BYTES_BUDGET`]: fewer would defer
@@ -62,10 +65,15 @@ pub const UNHEARD: u8 = u8::MAX;
 /// (the recorder) keeps what it had.
 pub const NOT_CARRIED: f64 = f64::NAN;
 
-/// Bytes before the anchors: id, flags, window, tick, three vectors, two `f32` and
-/// four `f16` scalars.
-const HEAD_BYTES: usize = 4 + 4 + 36 + 8 + 8;
-const ANCHOR_BYTES: usize = 1 + 12;
+/// Bytes before the anchors: id, flags, tick, three vectors, one `f32` and five `f16`
+/// scalars.
+const HEAD_BYTES: usize = 2 + 4 + 36 + 4 + 10;
+const ANCHOR_BYTES: usize = 1 + 6;
+/// Largest anchor offset component, in units: beyond it an offset saturates.
+const ANCHOR_UNITS: f64 = i16::MAX as f64;
+/// The anchor unit covers this many sensing ranges: a measured offset past the range
+/// (a range outlier) saturates rather than wraps.
+const ANCHOR_SPAN_RANGES: f64 = 1.25;
 /// First channel past the ones every estimator uses; the team-steering ones follow.
 const BASE_CHANNELS: usize = STEER;
 const STEER_END: usize = POSITION;
@@ -131,10 +139,6 @@ pub enum DecodeError {
         got: ChannelSet,
         expected: ChannelSet,
     },
-    #[error(
-        "state message's heartbeat window (first {first}, length {len}) outside the team of {n}"
-    )]
-    Window { first: usize, len: usize, n: usize },
 }
 
 /// The run's encoding of states: what it carries depends on the team size, the agent
@@ -150,24 +154,47 @@ pub struct StateCodec {
     pub period_steps: u64,
     /// Agent steps per unit of a heartbeat age.
     pub beat_unit_ticks: u64,
+    /// Metres per unit of an anchor offset ([`StateCodec::anchor_unit_for`]).
+    pub anchor_unit_m: f64,
     pub channels: ChannelSet,
 }
 
 impl StateCodec {
-    /// The layout of a team of `n` stepping at `agent_hz` on the ideal channel with the
-    /// projected estimator and individual steering (the defaults), the membership timeout
-    /// within heartbeat ages of whole steps.
-    pub fn ideal(n: usize, agent_hz: f64) -> Self {
+    /// The layout of a team of `n` stepping at `agent_hz` and sensing to
+    /// `sensing_range_m` on the ideal channel with the projected estimator and individual
+    /// steering (the defaults), the membership timeout within heartbeat ages of whole
+    /// steps.
+    pub fn ideal(n: usize, agent_hz: f64, sensing_range_m: f64) -> Self {
         Self {
             n,
             dt: 1.0 / agent_hz,
             period_steps: 1,
             beat_unit_ticks: 1,
+            anchor_unit_m: Self::anchor_unit_for(sensing_range_m),
             channels: ChannelSet {
                 team_steering: false,
                 projected: true,
             },
         }
+    }
+
+    /// The anchor unit of a team sensing to `sensing_range_m`: 32 767 units span
+    /// 1.25 ranges (0.23 mm per unit at 6 m).
+    pub fn anchor_unit_for(sensing_range_m: f64) -> f64 {
+        ANCHOR_SPAN_RANGES * sensing_range_m / ANCHOR_UNITS
+    }
+
+    /// The heartbeat window of a message sent at `tick` (`None`: the boot state) with
+    /// `anchors` anchors: its first robot and its length `K`. Both follow from what the
+    /// message carries, so neither is sent.
+    pub fn heartbeat_window(&self, anchors: usize, tick: Option<u64>) -> (usize, usize) {
+        let k = self.heartbeats_per_message(anchors);
+        let n = self.n.min(MAX_TEAM);
+        let first = match tick {
+            Some(t) if k < n => ((t / self.period_steps.max(1)) as usize * k) % n,
+            _ => 0,
+        };
+        (first, k)
     }
 
     /// Heartbeats (besides the sender's own) a message with `anchors` anchors carries:
@@ -207,22 +234,15 @@ impl StateCodec {
         out: &mut [u8; MAX_STATE_BYTES],
     ) -> usize {
         let anchor_count = s.anchors.iter().flatten().count();
-        let k = self.heartbeats_per_message(anchor_count);
+        let (first, k) = self.heartbeat_window(anchor_count, tick);
         let n = self.n.min(MAX_TEAM);
         let reference = tick.unwrap_or(0);
-        let first = if k >= n {
-            0
-        } else {
-            ((reference / self.period_steps.max(1)) as usize * k) % n
-        };
         let mut w = Writer { out, at: 0 };
         w.u8(s.id as u8);
         w.u8(u8::from(s.joined)
             | (u8::from(s.holding) << 1)
             | ((anchor_count as u8) << 2)
             | self.channels.flags());
-        w.u8(first as u8);
-        w.u8(k as u8);
         w.bytes(
             &tick
                 .map_or(u32::MAX, |t| t.min(u64::from(u32::MAX - 1)) as u32)
@@ -235,8 +255,8 @@ impl StateCodec {
         }
         let e = &s.estimates;
         w.f32(e.lambda7_hat);
-        w.f32(e.lambda8_hat);
         for x in [
+            e.lambda8_hat,
             e.lambda7_bound,
             e.collision_factor,
             e.edge_energy[0],
@@ -247,7 +267,7 @@ impl StateCodec {
         for (partner, offset) in s.anchors.iter().flatten() {
             w.u8(*partner as u8);
             for x in offset.iter() {
-                w.f32(*x);
+                w.i16(*x / self.anchor_unit_m);
             }
         }
         for c in self.channels.channels() {
@@ -296,12 +316,7 @@ impl StateCodec {
                 expected: self.channels,
             });
         }
-        let first = usize::from(r.u8());
-        let k = usize::from(r.u8());
-        if first >= n.max(1) || k > n {
-            return Err(DecodeError::Window { first, len: k, n });
-        }
-        let expected = HEAD_BYTES + anchor_count * ANCHOR_BYTES + self.channels.bytes() + 1 + k;
+        let expected = self.message_bytes(anchor_count);
         if bytes.len() != expected {
             return Err(DecodeError::Length {
                 got: bytes.len(),
@@ -310,12 +325,13 @@ impl StateCodec {
         }
         let raw_tick = u32::from_le_bytes(r.array());
         let tick = (raw_tick != u32::MAX).then_some(u64::from(raw_tick));
+        let (first, k) = self.heartbeat_window(anchor_count, tick);
         let reference = tick.unwrap_or(0);
         let [position, eigenvector, eigenvector8] =
             [(); 3].map(|()| Vec3::new(r.f32(), r.f32(), r.f32()));
         let mut estimates = Estimates::BOOT;
         estimates.lambda7_hat = r.f32();
-        estimates.lambda8_hat = r.f32();
+        estimates.lambda8_hat = r.f16();
         estimates.lambda7_bound = r.f16();
         estimates.collision_factor = r.f16();
         estimates.edge_energy = [r.f16(), r.f16()];
@@ -325,7 +341,8 @@ impl StateCodec {
             if partner >= n {
                 return Err(DecodeError::AnchorPartner { partner, n });
             }
-            *slot = Some((partner, Vec3::new(r.f32(), r.f32(), r.f32())));
+            let [x, y, z] = [(); 3].map(|()| f64::from(r.i16()) * self.anchor_unit_m);
+            *slot = Some((partner, Vec3::new(x, y, z)));
         }
         for c in self.channels.channels() {
             let mut read = || if is_wide(c) { r.f32() } else { r.f16() };
@@ -419,6 +436,11 @@ impl Writer<'_> {
     fn f32(&mut self, x: f64) {
         self.bytes(&(x as f32).to_le_bytes());
     }
+    /// Rounded to the nearest unit, saturating.
+    fn i16(&mut self, units: f64) {
+        let units = units.round().clamp(-ANCHOR_UNITS, ANCHOR_UNITS);
+        self.bytes(&(units as i16).to_le_bytes());
+    }
     fn f16(&mut self, x: f64) {
         let max = f16::MAX.to_f64();
         self.bytes(&f16::from_f64(x.clamp(-max, max)).to_le_bytes());
@@ -445,6 +467,9 @@ impl Reader<'_> {
     }
     fn f16(&mut self) -> f64 {
         f16::from_le_bytes(self.array()).to_f64()
+    }
+    fn i16(&mut self) -> i16 {
+        i16::from_le_bytes(self.array())
     }
 }
 

@@ -781,10 +781,10 @@ const RADIO: [&str; 5] = [
 
 /// Over that radio the 12-robot lattice holds rigidity without a collision and moves
 /// smoothly, its estimate bounded. The default scenario (its k2 derived for the late
-/// states) does not hold its barrier on every seed: on seed 1 λ7 dips to 0.98 λmin (it
-/// held on 2 of seeds 1-6 with the kilobyte f64 state, 1 with the compact one:
-/// docs/results/2026-12-22-compact-state.md). It stays rigid, collision-free and smooth,
-/// its estimate within a few per cent, and the summary says what was sent.
+/// states) does not hold its barrier on every seed (on 3 of seeds 1-6, down to 0.54 λmin
+/// on seed 4: docs/results/2026-12-23-wire-256.md), so this asserts less than its
+/// barrier on seed 1: rigid, collision-free and smooth, λ7 within 10 % of λmin, its
+/// estimate within a few per cent, and the summary says what was sent.
 #[test]
 fn the_default_scenario_and_a_lattice_hold_over_a_lossy_delayed_radio() {
     let dir = tempfile::tempdir().unwrap();
@@ -807,10 +807,7 @@ fn the_default_scenario_and_a_lattice_hold_over_a_lossy_delayed_radio() {
     assert!(six.e_lambda_rel_mean <= 0.05, "{}", six.e_lambda_rel_mean);
     // The special agent's compact state: the projected estimator's 31 channels, two
     // anchors and every heartbeat of six robots.
-    assert_eq!(
-        six.state_message_bytes,
-        60 + 2 * 13 + 22 * 4 + 9 * 8 + 1 + 6
-    );
+    assert_eq!(six.state_message_bytes, 56 + 2 * 7 + 22 * 4 + 9 * 8 + 1 + 6);
     assert!(six.state_message_bytes <= 256);
     assert_eq!(
         six.comms_bytes_per_robot_per_s,

@@ -66,7 +66,7 @@ impl Path {
 
 /// The layout of the default scenario's states (six robots, 1 kHz).
 fn codec() -> wire::StateCodec {
-    wire::StateCodec::ideal(6, 1000.0)
+    wire::StateCodec::ideal(6, 1000.0, 6.0)
 }
 
 fn sample_state() -> AgentState {

@@ -26,7 +26,7 @@ fn a_count_beyond_the_array_is_refused_and_decodes_without_a_panic() {
 
 #[test]
 fn a_state_message_that_is_not_this_runs_is_refused_and_a_whole_one_comes_through() {
-    let codec = StateCodec::ideal(6, 1000.0);
+    let codec = StateCodec::ideal(6, 1000.0, 6.0);
     let mut state = AgentState::blank(4, 6);
     state.anchors[0] = Some((2, messages::Vec3::new(1.0, 2.0, 3.0)));
     let msg = StateMsg::from_state(&state, 77, &codec);
@@ -65,7 +65,7 @@ fn a_state_message_that_is_not_this_runs_is_refused_and_a_whole_one_comes_throug
     let short = &msg.compact_bytes()[..msg.len as usize - 2];
     let error = StateMsg::from_payload(short, &codec).unwrap_err();
     assert!(error.to_string().contains("bytes, expected"), "{error}");
-    let small = StateCodec::ideal(4, 1000.0);
+    let small = StateCodec::ideal(4, 1000.0, 6.0);
     let error = msg.to_state(&small).unwrap_err();
     assert!(
         error.to_string().contains("robot 4, outside the team of 4"),
@@ -100,7 +100,7 @@ proptest! {
             prop_assert_eq!(measurements.links.len(), sense.link_count as usize);
             prop_assert_eq!(measurements.relative_positions.len(), sense.relative_count as usize);
         }
-        let codec = StateCodec::ideal(6, 1000.0);
+        let codec = StateCodec::ideal(6, 1000.0, 6.0);
         let state = StateMsg::from_bytes(&state_bytes).expect("the size is right");
         if let Ok(decoded) = state.to_state(&codec) {
             prop_assert_eq!(decoded.id, state.id as usize);

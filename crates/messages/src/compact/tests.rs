@@ -28,6 +28,7 @@ fn codec(n: usize, channels: ChannelSet, beat_unit_ticks: u64) -> StateCodec {
         dt: 0.001,
         period_steps: 10,
         beat_unit_ticks,
+        anchor_unit_m: StateCodec::anchor_unit_for(6.0),
         channels,
     }
 }
@@ -56,16 +57,17 @@ fn state(id: usize, n: usize, anchors: usize) -> AgentState {
 }
 
 #[test]
-fn every_individually_steered_message_fits_the_budget_at_every_team_size() {
+fn every_message_fits_the_budget_at_every_team_size() {
     for set in SETS {
         for n in 3..=MAX_TEAM {
             for anchors in 0..=MAX_ANCHORS {
                 let c = codec(n, set, 1);
                 let bytes = c.message_bytes(anchors);
-                assert!(bytes <= MAX_STATE_BYTES, "{set:?}, n {n}: {bytes} B");
-                if !set.team_steering {
-                    assert!(bytes <= STATE_BYTES_BUDGET, "{set:?}, n {n}: {bytes} B");
-                }
+                assert!(bytes <= STATE_BYTES_BUDGET, "{set:?}, n {n}: {bytes} B");
+                assert!(
+                    c.heartbeats_per_message(anchors) >= MIN_HEARTBEATS.min(n),
+                    "{set:?}, n {n}: too few heartbeats"
+                );
                 // What encode writes is what the size says.
                 let mut out = [0; MAX_STATE_BYTES];
                 let written = c.encode(&state(0, n, anchors), Some(1234), &mut out);
@@ -110,12 +112,14 @@ fn a_state_comes_back_at_the_precision_of_its_fields() {
         for (a, b) in back.anchors.iter().zip(&s.anchors) {
             let ((pa, oa), (pb, ob)) = (a.unwrap(), b.unwrap());
             assert_eq!(pa, pb);
-            assert!((oa - ob).norm() < 1e-6);
+            for k in 0..3 {
+                assert!((oa[k] - ob[k]).abs() <= 0.5 * c.anchor_unit_m + 1e-12);
+            }
         }
         let (e, f) = (&back.estimates, &s.estimates);
         assert!(close(e.lambda7_hat, f.lambda7_hat, 1e-7));
-        assert!(close(e.lambda8_hat, f.lambda8_hat, 1e-7));
         for (a, b) in [
+            (e.lambda8_hat, f.lambda8_hat),
             (e.lambda7_bound, f.lambda7_bound),
             (e.collision_factor, f.collision_factor),
             (e.edge_energy[0], f.edge_energy[0]),
@@ -241,6 +245,27 @@ fn the_heartbeat_window_covers_the_team_within_its_cycle() {
 }
 
 #[test]
+fn an_anchor_offset_comes_back_to_its_unit_and_saturates_past_its_span() {
+    let c = codec(6, SETS[2], 1);
+    let unit = c.anchor_unit_m;
+    assert!((unit - 1.25 * 6.0 / 32767.0).abs() < 1e-15);
+    let mut s = state(0, 6, 2);
+    let exact = Vec3::new(1.0, -2.0, 0.5).map(|x| (x / unit).round() * unit);
+    s.anchors[0] = Some((1, exact));
+    s.anchors[1] = Some((2, Vec3::new(20.0, -20.0, 7.5)));
+    let back = c.round_trip(&s, Some(3));
+    assert_eq!(
+        back.anchors[0],
+        Some((1, exact)),
+        "whole units come back exact"
+    );
+    let (_, far) = back.anchors[1].unwrap();
+    let span = 32767.0 * unit;
+    assert_eq!((far.x, far.y), (span, -span));
+    assert!((far.z - 7.5).abs() <= 0.5 * unit);
+}
+
+#[test]
 fn an_out_of_range_number_saturates_instead_of_becoming_infinite() {
     let c = codec(6, SETS[2], 1);
     let mut s = state(0, 6, 0);
@@ -274,11 +299,12 @@ fn a_message_that_is_not_this_runs_is_refused_by_name() {
         paper.decode(&out[..len]),
         Err(DecodeError::Channels { .. })
     ));
+    // A flag claiming two anchors where one was sent: the length disagrees.
     let mut bad = out;
-    bad[2] = 9;
+    bad[1] = (bad[1] & !0b1100) | (2 << 2);
     assert!(matches!(
         c.decode(&bad[..len]),
-        Err(DecodeError::Window { first: 9, .. })
+        Err(DecodeError::Length { .. })
     ));
     assert!(
         DecodeError::Sender { id: 4, n: 4 }

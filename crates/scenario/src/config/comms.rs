@@ -116,6 +116,7 @@ impl Scenario {
             dt: 1.0 / self.rates.agent_hz,
             period_steps: self.channel().period_steps,
             beat_unit_ticks: 1,
+            anchor_unit_m: StateCodec::anchor_unit_for(self.weights.sensing_range),
             channels: ChannelSet {
                 team_steering: self.controller.steering == Steering::Team,
                 projected: self.estimator.mode != EstimatorMode::Paper,
