@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# What the compact state on the wire costs the estimate (docs/results/2026-12-22-compact-
-# state.md): the default scenario, configs/lattice-12.toml and configs/lattice-48.toml
-# on the ideal channel, the first two on the comms issue's radio over seeds 1-6, and a
-# generated suite (6, 8, 12, 20 and 48 robots, every motion, one seed), each run by this
-# checkout's `swarm` and, given BASE_SWARM (a `swarm` binary built from another commit,
-# e.g. the last with the kilobyte f64 state), by that one too, side by side.
+# What a layout of the state on the wire costs the estimate (docs/results/2026-12-22-
+# compact-state.md, 2026-12-23-wire-256.md): the default scenario, configs/lattice-12.toml
+# and configs/lattice-48.toml on the ideal channel, also with team steering, the first two
+# on the comms issue's radio over seeds 1-6, and a generated suite (6, 8, 12, 20 and 48
+# robots, every motion, one seed), each run by this checkout's `swarm` and, given
+# BASE_SWARM (a `swarm` binary built from another commit), by that one too, side by side.
 #
 #   scripts/compact-state.sh [OUT_DIR] [BASE_SWARM]
 #
-# OUT_DIR (default runs/compact-<UTC time>). About 8 min on 2 cores with a base.
+# OUT_DIR (default runs/compact-<UTC time>). About 9 min on 2 cores with a base.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/compact-$(date -u +%Y%m%dT%H%M%SZ)}
@@ -23,7 +23,7 @@ if [ -n "$base" ]; then
 fi
 jobs=()
 for config in paper-six-quadrotors lattice-12 lattice-48; do
-    jobs+=("$config ideal 1")
+    jobs+=("$config ideal 1" "$config team 1")
 done
 for config in paper-six-quadrotors lattice-12; do
     for seed in 1 2 3 4 5 6; do
@@ -35,6 +35,7 @@ run_one() { # binary config channel seed
     local args=()
     [ "$channel" = radio ] && args=(--set comms.rate_hz=100 --set comms.loss=0.1
         --set comms.burst=3 --set comms.delay=0.02 --set comms.jitter=0.01)
+    [ "$channel" = team ] && args=(--set 'controller.steering="team"')
     "$OUT/swarm-$bin" sim "configs/$config.toml" --seed "$seed" --force \
         --out "$OUT/runs/$bin/$config-$channel-s$seed" "${args[@]}" >/dev/null 2>&1 || true
 }
