@@ -62,6 +62,61 @@ pub struct LiveArgs {
     pub live: Option<LiveAddr>,
 }
 
+/// `--ros2 …`: the run's robots as ROS 2 topics over Zenoh, in rmw_zenoh's format (crate
+/// `ros2`).
+#[derive(Args, Debug, Clone)]
+pub struct Ros2Args {
+    /// Publish the run as ROS 2 topics the way ROS 2's Zenoh middleware (rmw_zenoh) does:
+    /// per robot /NS/robot_<i>/pose (true position), velocity_command and lambda7_hat;
+    /// /NS/lambda7, /NS/edges (markers for RViz), /tf, and /clock on simulated time. ROS 2
+    /// nodes with RMW_IMPLEMENTATION=rmw_zenoh_cpp see them through the router of
+    /// --ros2-router. Nothing of ROS is needed here; the run's numbers do not change.
+    #[arg(long)]
+    pub ros2: bool,
+    /// The ROS 2 distribution: jazzy (type hashes in the keys) or humble.
+    #[arg(long, value_name = "DISTRO", default_value = "jazzy", value_parser = ["jazzy", "humble"], requires = "ros2")]
+    pub ros2_distro: String,
+    /// The namespace of the run's topics (one ROS 2 name: letters, digits, '_').
+    #[arg(
+        long,
+        value_name = "NS",
+        default_value = "rigidswarm",
+        requires = "ros2"
+    )]
+    pub ros2_namespace: String,
+    /// The ROS domain id (ROS_DOMAIN_ID of the nodes that should see the run), 0-232.
+    #[arg(long, value_name = "ID", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=232), requires = "ros2")]
+    pub ros2_domain: u32,
+    /// The Zenoh router the ROS 2 nodes use (rmw_zenoh's default), any Zenoh endpoint.
+    #[arg(
+        long,
+        value_name = "ENDPOINT",
+        default_value = "tcp/localhost:7447",
+        requires = "ros2"
+    )]
+    pub ros2_router: String,
+}
+
+impl Ros2Args {
+    /// The flags as given, for a child process (world-sim from `swarm launch`).
+    pub fn to_args(&self) -> Vec<String> {
+        if !self.ros2 {
+            return Vec::new();
+        }
+        vec![
+            "--ros2".to_owned(),
+            "--ros2-distro".to_owned(),
+            self.ros2_distro.clone(),
+            "--ros2-namespace".to_owned(),
+            self.ros2_namespace.clone(),
+            "--ros2-domain".to_owned(),
+            self.ros2_domain.to_string(),
+            "--ros2-router".to_owned(),
+            self.ros2_router.clone(),
+        ]
+    }
+}
+
 /// `HOST:PORT` of `--live`, checked by clap (status 2) before anything starts.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LiveAddr {

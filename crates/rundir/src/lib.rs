@@ -14,7 +14,9 @@ pub mod table;
 
 use std::path::{Path, PathBuf};
 
-pub use mcap_log::{ChannelSchema, LiveSink, MCAP_CHANNELS, SCENE_TOPIC, channel_schemas};
+pub use mcap_log::{
+    ChannelSchema, LiveSink, MCAP_CHANNELS, SCENE_TOPIC, channel_schemas, combine_sinks,
+};
 pub use meta::{ExitReason, Meta, RunEnd, RunMode, default_run_dir, utc_iso, utc_stamp};
 pub use summary::{
     BridgeLinkStats, ESTIMATE_DIVERGED_REL, EXIT_RUN_UNSOUND, Failure, MessageStats, RunCounts,

@@ -128,6 +128,29 @@ pub trait LiveSink: Send + Sync {
     fn publish(&self, topic: &str, log_time_ns: u64, payload: &[u8]);
 }
 
+/// The sinks of `sinks` that are there as one: `None` if none is, the sink itself if one
+/// is, else a sink handing every message to each in turn.
+pub fn combine_sinks(
+    sinks: impl IntoIterator<Item = Option<Arc<dyn LiveSink>>>,
+) -> Option<Arc<dyn LiveSink>> {
+    let mut sinks: Vec<Arc<dyn LiveSink>> = sinks.into_iter().flatten().collect();
+    match sinks.len() {
+        0 => None,
+        1 => sinks.pop(),
+        _ => Some(Arc::new(Sinks(sinks))),
+    }
+}
+
+struct Sinks(Vec<Arc<dyn LiveSink>>);
+
+impl LiveSink for Sinks {
+    fn publish(&self, topic: &str, log_time_ns: u64, payload: &[u8]) {
+        for sink in &self.0 {
+            sink.publish(topic, log_time_ns, payload);
+        }
+    }
+}
+
 pub struct McapLog {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
