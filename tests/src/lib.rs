@@ -354,3 +354,11 @@ pub fn kill_agent_mid_run(
 ) -> (Launch, Instant, i32, tempfile::TempDir) {
     signal_agent_mid_run("-KILL", flags, run_id)
 }
+
+/// A TCP port of 127.0.0.1 nothing listens on (free when asked).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port on 127.0.0.1")
+}

@@ -53,6 +53,9 @@ pub struct LaunchArgs {
     /// `--live [ADDR]` is handed to world-sim, which serves the live view.
     #[command(flatten)]
     live: cli_args::LiveArgs,
+    /// `--ros2 …` is handed to world-sim, which publishes the run to ROS 2.
+    #[command(flatten)]
+    ros2: cli_args::Ros2Args,
     /// Start only these robots' agents (comma-separated ids, e.g. 0,1,2; default every
     /// robot). Another `swarm launch --no-world --agents …` under the same --run-id starts
     /// the others: two launchers split one run (world-sim waits for every agent).
@@ -62,7 +65,7 @@ pub struct LaunchArgs {
     /// which another launcher's world-sim serves and records; this launch ends when that
     /// world-sim ends the run. Give it the same CONFIG, --set, --seed and --duration (the
     /// handshake refuses a different resolved config). Writes no run directory.
-    #[arg(long, requires = "run_id", conflicts_with_all = ["out", "live", "force"])]
+    #[arg(long, requires = "run_id", conflicts_with_all = ["out", "live", "force", "ros2"])]
     no_world: bool,
     /// Also start `swarm-bridge` for this launch's share of the run, listening for the other
     /// hosts' bridges on this Zenoh endpoint (e.g. tcp/0.0.0.0:7447): a run across hosts

@@ -2,6 +2,7 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -51,6 +52,8 @@ pub struct SimArgs {
     /// on it.
     #[arg(long, value_name = "X", default_value_t = 1.0, requires = "live")]
     live_speed: f64,
+    #[command(flatten)]
+    ros2: cli_args::Ros2Args,
 }
 
 /// Where a command writes: `swarm sim`'s run directory, `swarm batch`'s batch directory.
@@ -104,13 +107,23 @@ pub fn run(args: &SimArgs) -> Result<u8> {
         .into());
     }
     let live = live::serve(args.live.address(), &scenario.name, "swarm sim")?;
+    let pace = (live.is_some() && args.live_speed > 0.0).then_some(args.live_speed);
+    // In one process the clock is simulated: stamps and /clock follow it.
+    let ros2 = ros2::serve(&args.ros2, scenario.n(), &[], true, "swarm sim").map_err(|e| {
+        if e.is_bad_input() {
+            cli_args::BadInput(e.to_string()).into()
+        } else {
+            anyhow::Error::from(e)
+        }
+    })?;
+    let live = rundir::combine_sinks([live, ros2.map(|p| p as Arc<dyn rundir::LiveSink>)]);
     let summary = sim::run(
         &scenario,
         &sim::RunOptions {
             out_dir: &out,
             progress: std::io::stderr().is_terminal(),
             stop: &stop,
-            pace: (live.is_some() && args.live_speed > 0.0).then_some(args.live_speed),
+            pace,
             live,
         },
     )?;

@@ -6,6 +6,7 @@ mod ipc_team;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -50,6 +51,8 @@ struct Args {
     cleanup: bool,
     #[command(flatten)]
     live: LiveArgs,
+    #[command(flatten)]
+    ros2: cli_args::Ros2Args,
     #[command(flatten)]
     log: LogArgs,
 }
@@ -134,6 +137,21 @@ fn serve(
         out.display()
     );
     let live = live::serve(args.live.address(), &scenario.name, "world-sim")?;
+    let operated: Vec<usize> = scenario.operators.iter().map(|op| op.agent).collect();
+    let ros2 = ros2::serve(
+        &args.ros2,
+        scenario.n(),
+        &operated,
+        mode == wire::Mode::Lockstep,
+        "world-sim",
+    )
+    .map_err(ros2_error)?;
+    // On the wall clock the operators may steer from ROS 2.
+    let ros2_operators = ros2
+        .as_ref()
+        .filter(|_| mode == wire::Mode::Realtime)
+        .map(|p| RosOperators(p.operator_inputs()));
+    let live = rundir::combine_sinks([live, ros2.map(|p| p as Arc<dyn rundir::LiveSink>)]);
     let mut team = IpcTeam::new(
         run.clone(),
         ports,
@@ -162,6 +180,9 @@ fn serve(
     };
     let mut recorder = Recorder::create(&scenario, &out, run_mode, Some(run_id), live)?;
     let mut world = World::new(&scenario);
+    if let Some(operators) = ros2_operators {
+        world.set_operator_inputs(Arc::new(operators));
+    }
     let outcome = sim::drive(
         &mut world,
         &mut recorder,
@@ -257,5 +278,23 @@ fn stall_timeout(seconds: f64) -> Result<Option<Duration>> {
         t => Err(
             cli_args::BadInput(format!("--stall-timeout {t}: must be finite and >= 0 s")).into(),
         ),
+    }
+}
+
+/// A flag's bad value is bad input (status 2); a router that cannot be reached is not.
+fn ros2_error(e: ros2::Ros2Error) -> anyhow::Error {
+    if e.is_bad_input() {
+        cli_args::BadInput(e.to_string()).into()
+    } else {
+        e.into()
+    }
+}
+
+/// The operators' `Twist`s received over ROS 2, as the world takes outside inputs.
+struct RosOperators(Arc<ros2::OperatorTwists>);
+
+impl world::OperatorInputs for RosOperators {
+    fn input(&self, agent: usize) -> Option<[f64; 3]> {
+        self.0.input(agent)
     }
 }

@@ -12,4 +12,4 @@ pub use broad_phase::PairDistances;
 pub use messages::events::{Event, EventKind, LinkLoss};
 pub use obstacles::ObstacleMap;
 pub use quadrotor::{QuadrotorState, hover_state, rk4_step};
-pub use world::{Collision, World, operator_input, operator_target, pair_index};
+pub use world::{Collision, OperatorInputs, World, operator_input, operator_target, pair_index};

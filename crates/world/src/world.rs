@@ -38,6 +38,13 @@ const WORLD_STREAM: u64 = 0x05EE_D0F0_A11D;
 /// turning faults on leaves the range noise of every other link as it was.
 const FAULT_STREAM: u64 = 0x0FA0_17ED_5EED;
 
+/// Operator inputs from outside the scenario (a person at a stick, through `--ros2`): an
+/// operated robot's `Some(velocity)` replaces its scripted input, bounded by the
+/// operator's `max_speed` like the script's.
+pub trait OperatorInputs: Send + Sync {
+    fn input(&self, agent: usize) -> Option<[f64; 3]>;
+}
+
 pub struct World {
     scenario: Scenario,
     obstacles: ObstacleMap,
@@ -74,6 +81,7 @@ pub struct World {
     pairs: PairDistances,
     events: Vec<Event>,
     operator_on: Vec<bool>,
+    external_operators: Option<std::sync::Arc<dyn OperatorInputs>>,
     /// Which of the scenario's scripted faults are in effect.
     fault_on: Vec<bool>,
 }
@@ -110,6 +118,7 @@ impl World {
             pairs: PairDistances::default(),
             events: Vec::new(),
             operator_on: vec![false; scenario.operators.len()],
+            external_operators: None,
             fault_on: vec![false; scenario.faults.len()],
             scenario: scenario.clone(),
         };
@@ -346,11 +355,33 @@ impl World {
         Some(range.max(1e-3))
     }
 
+    /// Operators' inputs from outside the scenario from now on (realtime runs only: they
+    /// follow the wall clock, not the run's).
+    pub fn set_operator_inputs(&mut self, inputs: std::sync::Arc<dyn OperatorInputs>) {
+        self.external_operators = Some(inputs);
+    }
+
     /// Each operator's input into its robot's measurements, with an event when one starts
     /// or stops steering.
     fn operator_inputs(&mut self, out: &mut [Measurements], positions: &[Vec3]) {
         for (k, op) in self.scenario.operators.iter().enumerate() {
-            let input = operator_input(op, self.time, &positions[op.agent]);
+            let external = self
+                .external_operators
+                .as_ref()
+                .and_then(|e| e.input(op.agent))
+                .map(|[x, y, z]| {
+                    let v = Vec3::new(x, y, z);
+                    let speed = v.norm();
+                    if speed.is_finite() && speed > op.max_speed {
+                        v * (op.max_speed / speed)
+                    } else if speed.is_finite() {
+                        v
+                    } else {
+                        Vec3::zeros()
+                    }
+                });
+            let input =
+                external.unwrap_or_else(|| operator_input(op, self.time, &positions[op.agent]));
             let on = input.norm() > OPERATOR_ON_SPEED;
             if on != self.operator_on[k] {
                 self.operator_on[k] = on;

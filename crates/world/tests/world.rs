@@ -435,3 +435,35 @@ fn latency_delivers_the_measurements_of_l_ticks_ago() {
         late.step(&[Vec3::zeros(); 3]);
     }
 }
+
+/// An outside operator input (`--ros2`'s stick) replaces the script of the robot it
+/// steers, bounded by the operator's max_speed, and leaves the other operators' scripts.
+#[test]
+fn an_outside_operator_input_replaces_the_script_within_its_max_speed() {
+    struct Stick;
+    impl world::OperatorInputs for Stick {
+        fn input(&self, agent: usize) -> Option<[f64; 3]> {
+            (agent == 0).then_some([-3.0, 4.0, 0.0])
+        }
+    }
+    let operators = r#"
+[[operators]]
+agent = 0
+max_speed = 0.5
+segments = [[0.0, 100.0, 0.2, 0.0, 0.0]]
+[[operators]]
+agent = 1
+max_speed = 0.5
+segments = [[0.0, 100.0, 0.0, 0.3, 0.0]]
+"#;
+    let scenario = two_robot_world([-2.0, 2.0, 3.0], [2.0, 2.0, 3.0], operators);
+    let mut scripted = World::new(&scenario);
+    let m = scripted.sense();
+    assert!((m[0].operator_input - Vec3::new(0.2, 0.0, 0.0)).norm() < 1e-12);
+    let mut steered = World::new(&scenario);
+    steered.set_operator_inputs(std::sync::Arc::new(Stick));
+    let m = steered.sense();
+    // (-3, 4) has speed 5: scaled to 0.5.
+    assert!((m[0].operator_input - Vec3::new(-0.3, 0.4, 0.0)).norm() < 1e-12);
+    assert!((m[1].operator_input - Vec3::new(0.0, 0.3, 0.0)).norm() < 1e-12);
+}

@@ -357,3 +357,43 @@ fn a_custom_agent_runs_on_the_same_ports() {
     }
     assert!(launch.leftovers().is_empty());
 }
+
+/// `--ros2` publishes what the recorder writes and takes nothing back: a lockstep run
+/// publishing to ROS 2 (here to a router that is not there, so that world-sim also goes
+/// through its wait for one) equals `swarm sim` without it, bit for bit.
+#[test]
+fn publishing_to_ros2_leaves_a_lockstep_run_bit_for_bit() {
+    let _guard = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("multi");
+    let router = format!("tcp/127.0.0.1:{}", free_port());
+    let mut launch = Launch::start(
+        "t-ros2",
+        &out,
+        &[
+            "--duration",
+            "5",
+            "--ros2",
+            "--ros2-distro",
+            "humble",
+            "--ros2-router",
+            &router,
+        ],
+    );
+    let status = launch.wait(Duration::from_secs(300));
+    assert!(status.success(), "{}", launch.output());
+    assert!(
+        launch.output().contains("ROS 2 (humble, domain 0)"),
+        "{}",
+        launch.output()
+    );
+    let single = dir.path().join("single");
+    run_in_process(&["duration=5"], &single);
+    assert_same_files(
+        &out,
+        &single,
+        &["rigidity.csv", "truth.csv", "agents.csv"],
+        "ros2",
+    );
+    assert!(launch.leftovers().is_empty(), "{:?}", launch.leftovers());
+}

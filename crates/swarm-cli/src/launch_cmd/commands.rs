@@ -134,6 +134,7 @@ impl Launcher<'_> {
         if let Some(addr) = &self.args.live.live {
             world_sim.arg("--live").arg(addr.to_string());
         }
+        world_sim.args(self.args.ros2.to_args());
         die_with(&mut world_sim, self.pid);
         world_sim
     }
