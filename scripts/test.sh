@@ -11,8 +11,11 @@ cargo test --release --workspace
 echo "== the Python package (at ${SECONDS} s)"
 venv=target/python-venv
 python3 -m venv "$venv"
-# PyRigi is the independent check of infinitesimal rigidity; matplotlib runs the example.
-"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest pandas matplotlib pyrigi
+# PyRigi is the independent check of infinitesimal rigidity; matplotlib runs the example;
+# eclipse-zenoh and rosbags receive and decode what --ros2 publishes (their own Zenoh, CDR
+# and ROS 2 type stores, not the runtime's).
+"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest pandas matplotlib pyrigi \
+    eclipse-zenoh rosbags
 # The tests import the installed package, never the source folder beside them.
 (cd python/tests && "../../$venv/bin/python" -m pytest -q -p no:cacheprovider .)
 echo "== tests done in ${SECONDS} s"

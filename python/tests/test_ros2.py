@@ -19,6 +19,7 @@ from conftest import DEFAULT_CONFIG, ROOT  # noqa: E402
 
 NS = "rigidswarm"
 JAZZY_POSE_HASH = "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8"
+JAZZY_TWIST_HASH = "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a"
 
 # The DDS type name in a key, and the ROS type rosbags decodes it as.
 TYPES = {
@@ -51,6 +52,8 @@ class Listener:
         self.samples = []
 
         def keep(sample):
+            if "/operator_cmd_vel/" in str(sample.key_expr):
+                return  # this session's own stick
             attachment = sample.attachment
             with self.lock:
                 self.samples.append(
@@ -72,6 +75,28 @@ class Listener:
         self.liveliness = self.session.liveliness().declare_subscriber(
             "@ros2_lv/0/**", token
         )
+
+    def steer(self, robot: int, twist_cdr: bytes, stop: threading.Event):
+        """Publishes `twist_cdr` on the robot's operator_cmd_vel at 20 Hz, as
+        teleop_twist_joy does, from 3 s after the first pose until `stop`."""
+        key = f"0/{NS}/robot_{robot}/operator_cmd_vel/geometry_msgs::msg::dds_::Twist_/{JAZZY_TWIST_HASH}"
+        publisher = self.session.declare_publisher(key)
+
+        def run():
+            while not stop.is_set():
+                with self.lock:
+                    started = any("/pose/" in k for k, _, _ in self.samples)
+                if started:
+                    break
+                time.sleep(0.05)
+            stop.wait(3.0)
+            while not stop.is_set():
+                publisher.put(twist_cdr)
+                time.sleep(0.05)
+
+        thread = threading.Thread(target=run, daemon=True)
+        thread.start()
+        return thread
 
     def close(self):
         self.session.close()
@@ -103,6 +128,16 @@ def truth_positions(run_dir):
     return robots
 
 
+def agent_column(run_dir, robot, quantity, t_from, t_to):
+    with open(run_dir / "agents.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [
+        float(r[f"agent{robot}_{quantity}"])
+        for r in rows
+        if t_from <= float(r["t_s"]) <= t_to and r[f"agent{robot}_{quantity}"] != ""
+    ]
+
+
 def run(swarm, *args, timeout=180):
     done = subprocess.run(
         [str(swarm), *map(str, args)], capture_output=True, text=True, timeout=timeout, cwd=ROOT
@@ -114,12 +149,22 @@ def run(swarm, *args, timeout=180):
 def test_a_realtime_run_is_a_ros2_graph_whose_poses_are_the_truth(swarm, tmp_path):
     port = free_port()
     listener = Listener(port)
+    jazzy = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
+    Twist, Vector3 = jazzy.types["geometry_msgs/msg/Twist"], jazzy.types["geometry_msgs/msg/Vector3"]
+    # Operator 0 flies east by its script; the stick says west.
+    west = Twist(linear=Vector3(x=-0.3, y=0.0, z=0.0), angular=Vector3(x=0.0, y=0.0, z=0.0))
+    west_cdr = bytes(jazzy.serialize_cdr(west, "geometry_msgs/msg/Twist"))
+    stop = threading.Event()
+    steering = [listener.steer(0, west_cdr, stop), listener.steer(3, west_cdr, stop)]
     try:
         out = tmp_path / "run"
-        run(
+        done = run(
             swarm, "launch", DEFAULT_CONFIG, "--mode", "realtime", "--duration", "10",
             "--out", out, "--ros2", "--ros2-router", f"tcp/127.0.0.1:{port}",
         )
+        stop.set()
+        for t in steering:
+            t.join(timeout=5)
         time.sleep(0.5)
         with listener.lock:
             samples = list(listener.samples)
@@ -163,10 +208,19 @@ def test_a_realtime_run_is_a_ros2_graph_whose_poses_are_the_truth(swarm, tmp_pat
         seqs.setdefault(key, []).append(int.from_bytes(attachment[:8], "little", signed=True))
     assert all(s == sorted(s) and s[0] >= 1 for s in seqs.values())
 
+    # Operator 0 follows the stick: west, bounded by its max_speed (0.4 m/s), where its
+    # script flies east; robot 3 has no operator, and its stick is refused.
+    command_x = agent_column(out, 0, "cmd_x_mps", 7.0, 9.9)
+    assert command_x and sum(command_x) / len(command_x) < -0.15, command_x[:5]
+    assert max(agent_column(out, 0, "cmd_x_mps", 0.5, 2.5)) > 0.0
+    assert "robot_3, which no operator steers: refused" in done.stderr, done.stderr[-2000:]
+
     # The graph: the node, and a publisher token for every topic.
     assert any(t.endswith(f"/NN/%/%{NS}/rigidswarm") for t in tokens), tokens
     published = {t.split("/")[9] for t in tokens if "/MP/" in t}
     assert {t.replace("/", "%") for t in expected} <= published
+    subscribed = {t.split("/")[9] for t in tokens if "/MS/" in t}
+    assert subscribed == {f"%{NS}%robot_{i}%operator_cmd_vel" for i in (0, 1)}, subscribed
 
 
 def test_humble_layout_and_sim_time_in_a_lockstep_run(swarm, tmp_path):
