@@ -47,6 +47,9 @@ class Listener:
         conf.insert_json5("mode", '"peer"')
         conf.insert_json5("listen/endpoints", f'["tcp/127.0.0.1:{port}"]')
         conf.insert_json5("scouting/multicast/enabled", "false")
+        # The wheel's shared-memory transport probes with a segment in /dev/shm that can
+        # outlive the session; over TCP to one peer it buys nothing.
+        conf.insert_json5("transport/shared_memory/enabled", "false")
         self.session = zenoh.open(conf)
         self.lock = threading.Lock()
         self.samples = []
