@@ -81,6 +81,7 @@ pub struct Ros2Args {
         long,
         value_name = "NS",
         default_value = "rigidswarm",
+        value_parser = ros2_name,
         requires = "ros2"
     )]
     pub ros2_namespace: String,
@@ -95,6 +96,21 @@ pub struct Ros2Args {
         requires = "ros2"
     )]
     pub ros2_router: String,
+}
+
+/// One ROS 2 name token: letters, digits and `_`, not starting with a digit.
+pub fn valid_ros2_name(name: &str) -> bool {
+    let mut chars = name.chars();
+    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+fn ros2_name(text: &str) -> Result<String, String> {
+    if valid_ros2_name(text) {
+        Ok(text.to_owned())
+    } else {
+        Err("a ROS 2 name: letters, digits and '_', not starting with a digit".to_owned())
+    }
 }
 
 impl Ros2Args {

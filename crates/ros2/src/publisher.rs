@@ -46,16 +46,6 @@ pub enum Ros2Error {
     Declare { what: String, reason: String },
 }
 
-impl Ros2Error {
-    /// A flag's value is wrong (the user's input), not the network.
-    pub fn is_bad_input(&self) -> bool {
-        matches!(
-            self,
-            Ros2Error::Namespace(_) | Ros2Error::Distro(_) | Ros2Error::Domain(_)
-        )
-    }
-}
-
 /// What `--ros2` was given.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Ros2Options {
@@ -76,13 +66,6 @@ impl Default for Ros2Options {
             router: "tcp/localhost:7447".to_owned(),
         }
     }
-}
-
-/// A namespace ROS 2 accepts as one token.
-pub fn valid_namespace(ns: &str) -> bool {
-    let mut chars = ns.chars();
-    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
 /// One publisher: its topic, type and QoS.
@@ -238,7 +221,7 @@ impl Ros2Publisher {
         operated: &[usize],
         sim_clock: bool,
     ) -> Result<Self, Ros2Error> {
-        if !valid_namespace(&options.namespace) {
+        if !cli_args::valid_ros2_name(&options.namespace) {
             return Err(Ros2Error::Namespace(options.namespace.clone()));
         }
         if options.domain > 232 {

@@ -109,13 +109,7 @@ pub fn run(args: &SimArgs) -> Result<u8> {
     let live = live::serve(args.live.address(), &scenario.name, "swarm sim")?;
     let pace = (live.is_some() && args.live_speed > 0.0).then_some(args.live_speed);
     // In one process the clock is simulated: stamps and /clock follow it.
-    let ros2 = ros2::serve(&args.ros2, scenario.n(), &[], true, "swarm sim").map_err(|e| {
-        if e.is_bad_input() {
-            cli_args::BadInput(e.to_string()).into()
-        } else {
-            anyhow::Error::from(e)
-        }
-    })?;
+    let ros2 = ros2::serve(&args.ros2, scenario.n(), &[], true, "swarm sim")?;
     let live = rundir::combine_sinks([live, ros2.map(|p| p as Arc<dyn rundir::LiveSink>)]);
     let summary = sim::run(
         &scenario,

@@ -144,8 +144,7 @@ fn serve(
         &operated,
         mode == wire::Mode::Lockstep,
         "world-sim",
-    )
-    .map_err(ros2_error)?;
+    )?;
     // On the wall clock the operators may steer from ROS 2.
     let ros2_operators = ros2
         .as_ref()
@@ -278,15 +277,6 @@ fn stall_timeout(seconds: f64) -> Result<Option<Duration>> {
         t => Err(
             cli_args::BadInput(format!("--stall-timeout {t}: must be finite and >= 0 s")).into(),
         ),
-    }
-}
-
-/// A flag's bad value is bad input (status 2); a router that cannot be reached is not.
-fn ros2_error(e: ros2::Ros2Error) -> anyhow::Error {
-    if e.is_bad_input() {
-        cli_args::BadInput(e.to_string()).into()
-    } else {
-        e.into()
     }
 }
 
