@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 use crate::names::{Node, Qos};
-use crate::publisher::{Ros2Error, Ros2Options};
+use crate::publisher::{Ros2Error, Ros2Options, declare_error, declare_token};
 use crate::types;
 
 /// A linear velocity received, and when.
@@ -69,22 +69,12 @@ pub(crate) fn subscribe(
     inputs: &Arc<OperatorTwists>,
     tokens: &mut Vec<zenoh::liveliness::LivelinessToken>,
 ) -> Result<zenoh::pubsub::Subscriber<()>, Ros2Error> {
-    let declare = |what: &str, e: zenoh::Error| Ros2Error::Declare {
-        what: what.to_owned(),
-        reason: e.to_string(),
-    };
     let ns = &options.namespace;
     for (k, &agent) in operated.iter().enumerate() {
         let topic = format!("/{ns}/robot_{agent}/operator_cmd_vel");
         let token =
             node.subscription_token(first_entity + k as u32, &topic, types::TWIST, Qos::DEFAULT);
-        tokens.push(
-            session
-                .liveliness()
-                .declare_token(token.clone())
-                .wait()
-                .map_err(|e| declare(&token, e))?,
-        );
+        tokens.push(declare_token(session, token)?);
     }
     let key = format!(
         "{}/{ns}/*/operator_cmd_vel/{}/*",
@@ -119,7 +109,7 @@ pub(crate) fn subscribe(
             }
         })
         .wait()
-        .map_err(|e| declare(&key, e))
+        .map_err(|e| declare_error(&key, e))
 }
 
 #[cfg(test)]

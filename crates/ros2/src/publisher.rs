@@ -57,17 +57,6 @@ pub struct Ros2Options {
     pub router: String,
 }
 
-impl Default for Ros2Options {
-    fn default() -> Self {
-        Self {
-            distro: Distro::Jazzy,
-            domain: 0,
-            namespace: "rigidswarm".to_owned(),
-            router: "tcp/localhost:7447".to_owned(),
-        }
-    }
-}
-
 /// One publisher: its topic, type and QoS.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicPlan {
@@ -76,39 +65,88 @@ pub struct TopicPlan {
     pub qos: Qos,
 }
 
+/// A topic of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Topic {
+    Pose(usize),
+    Command(usize),
+    Lambda7Hat(usize),
+    Lambda7,
+    Edges,
+    Tf,
+    Clock,
+}
+
+impl Topic {
+    /// Its publisher's place in [`topics`]: each robot's three, then the team's.
+    fn index(self, robots: usize) -> usize {
+        match self {
+            Topic::Pose(i) => 3 * i,
+            Topic::Command(i) => 3 * i + 1,
+            Topic::Lambda7Hat(i) => 3 * i + 2,
+            Topic::Lambda7 => 3 * robots,
+            Topic::Edges => 3 * robots + 1,
+            Topic::Tf => 3 * robots + 2,
+            Topic::Clock => 3 * robots + 3,
+        }
+    }
+
+    fn plan(self, ns: &str) -> TopicPlan {
+        let (topic, ty, qos) = match self {
+            Topic::Pose(i) => (
+                format!("/{ns}/robot_{i}/pose"),
+                types::POSE_STAMPED,
+                Qos::DEFAULT,
+            ),
+            Topic::Command(i) => (
+                format!("/{ns}/robot_{i}/velocity_command"),
+                types::TWIST_STAMPED,
+                Qos::DEFAULT,
+            ),
+            Topic::Lambda7Hat(i) => (
+                format!("/{ns}/robot_{i}/lambda7_hat"),
+                types::FLOAT64,
+                Qos::DEFAULT,
+            ),
+            Topic::Lambda7 => (format!("/{ns}/lambda7"), types::FLOAT64, Qos::DEFAULT),
+            Topic::Edges => (format!("/{ns}/edges"), types::MARKER_ARRAY, Qos::DEFAULT),
+            Topic::Tf => ("/tf".to_owned(), types::TF_MESSAGE, Qos::TF),
+            Topic::Clock => ("/clock".to_owned(), types::CLOCK, Qos::CLOCK),
+        };
+        TopicPlan { topic, ty, qos }
+    }
+}
+
+fn all_topics(robots: usize, sim_clock: bool) -> impl Iterator<Item = Topic> {
+    (0..robots)
+        .flat_map(|i| [Topic::Pose(i), Topic::Command(i), Topic::Lambda7Hat(i)])
+        .chain([Topic::Lambda7, Topic::Edges, Topic::Tf])
+        .chain(sim_clock.then_some(Topic::Clock))
+}
+
 /// The topics of a team of `robots` in namespace `ns`, in the order their publishers are
 /// declared (entity ids 1, 2, …; the node is 0).
 pub fn topics(ns: &str, robots: usize, sim_clock: bool) -> Vec<TopicPlan> {
-    let plan = |topic: String, ty, qos| TopicPlan { topic, ty, qos };
-    let mut out = Vec::new();
-    for i in 0..robots {
-        out.push(plan(
-            format!("/{ns}/robot_{i}/pose"),
-            types::POSE_STAMPED,
-            Qos::DEFAULT,
-        ));
-        out.push(plan(
-            format!("/{ns}/robot_{i}/velocity_command"),
-            types::TWIST_STAMPED,
-            Qos::DEFAULT,
-        ));
-        out.push(plan(
-            format!("/{ns}/robot_{i}/lambda7_hat"),
-            types::FLOAT64,
-            Qos::DEFAULT,
-        ));
+    all_topics(robots, sim_clock).map(|t| t.plan(ns)).collect()
+}
+
+/// A liveliness token of `session`, kept while the value lives.
+pub(crate) fn declare_token(
+    session: &zenoh::Session,
+    key: String,
+) -> Result<zenoh::liveliness::LivelinessToken, Ros2Error> {
+    session
+        .liveliness()
+        .declare_token(key.clone())
+        .wait()
+        .map_err(|e| declare_error(&key, e))
+}
+
+pub(crate) fn declare_error(what: &str, e: zenoh::Error) -> Ros2Error {
+    Ros2Error::Declare {
+        what: what.to_owned(),
+        reason: e.to_string(),
     }
-    out.push(plan(format!("/{ns}/lambda7"), types::FLOAT64, Qos::DEFAULT));
-    out.push(plan(
-        format!("/{ns}/edges"),
-        types::MARKER_ARRAY,
-        Qos::DEFAULT,
-    ));
-    out.push(plan("/tf".to_owned(), types::TF_MESSAGE, Qos::TF));
-    if sim_clock {
-        out.push(plan("/clock".to_owned(), types::CLOCK, Qos::CLOCK));
-    }
-    out
 }
 
 struct Publisher {
@@ -199,7 +237,6 @@ struct State {
 /// The sink: a Zenoh session, the node's and every publisher's liveliness tokens, and the
 /// publishers. Dropping it undeclares them, so the node leaves `ros2 node list`.
 pub struct Ros2Publisher {
-    node: Node,
     robots: usize,
     sim_clock: bool,
     namespace: String,
@@ -254,19 +291,7 @@ impl Ros2Publisher {
             namespace: format!("/{}", options.namespace),
             name: "rigidswarm".to_owned(),
         };
-        let declare = |what: &str, e: zenoh::Error| Ros2Error::Declare {
-            what: what.to_owned(),
-            reason: e.to_string(),
-        };
-        let mut tokens = Vec::new();
-        let token = node.node_token();
-        tokens.push(
-            session
-                .liveliness()
-                .declare_token(token.clone())
-                .wait()
-                .map_err(|e| declare(&token, e))?,
-        );
+        let mut tokens = vec![declare_token(&session, node.node_token())?];
         let zid = session.zid().to_le_bytes();
         let mut publishers = Vec::new();
         for (k, plan) in topics(&options.namespace, robots, sim_clock)
@@ -275,18 +300,12 @@ impl Ros2Publisher {
         {
             let entity = k as u32 + 1;
             let token = node.publisher_token(entity, &plan.topic, plan.ty, plan.qos);
-            tokens.push(
-                session
-                    .liveliness()
-                    .declare_token(token.clone())
-                    .wait()
-                    .map_err(|e| declare(&token, e))?,
-            );
+            tokens.push(declare_token(&session, token)?);
             let key = node.topic_key(&plan.topic, plan.ty);
             let inner = session
                 .declare_publisher(key.clone())
                 .wait()
-                .map_err(|e| declare(&key, e))?;
+                .map_err(|e| declare_error(&key, e))?;
             // Unique per publisher of the session.
             let mut gid = zid;
             for (g, b) in gid[12..].iter_mut().zip(entity.to_le_bytes()) {
@@ -316,7 +335,6 @@ impl Ros2Publisher {
         Ok(Self {
             operators,
             _subscriber: subscriber,
-            node,
             robots,
             sim_clock,
             namespace: options.namespace.clone(),
@@ -355,15 +373,6 @@ impl Ros2Publisher {
         self.operators.clone()
     }
 
-    /// The node the run appears as.
-    pub fn node(&self) -> &Node {
-        &self.node
-    }
-
-    pub fn session(&self) -> &zenoh::Session {
-        &self.session
-    }
-
     fn header(&self, state: &mut State, log_time_ns: u64, frame: &str) -> types::Header {
         let offset = *state.stamp_offset_ns.get_or_insert_with(|| {
             if self.sim_clock {
@@ -375,14 +384,14 @@ impl Ros2Publisher {
                 now - log_time_ns as i128
             }
         });
-        let ns = (log_time_ns as i128 + offset).max(0) as u128;
         types::Header {
-            stamp: types::Time {
-                sec: (ns / 1_000_000_000) as i32,
-                nanosec: (ns % 1_000_000_000) as u32,
-            },
+            stamp: types::Time::from_nanos(log_time_ns as i128 + offset),
             frame_id: frame.to_owned(),
         }
+    }
+
+    fn put(&self, state: &mut State, topic: Topic, payload: Vec<u8>) {
+        state.publishers[topic.index(self.robots)].put(payload);
     }
 
     fn publish_truth(&self, state: &mut State, log_time_ns: u64, truth: TruthIn) {
@@ -398,7 +407,7 @@ impl Ros2Publisher {
                     orientation: types::Quaternion::IDENTITY,
                 },
             };
-            state.publishers[3 * r.id].put(types::to_cdr(&pose));
+            self.put(state, Topic::Pose(r.id), types::to_cdr(&pose));
             transforms.push(types::TransformStamped {
                 header: header.clone(),
                 child_frame_id: format!("{}/robot_{}", self.namespace, r.id),
@@ -408,8 +417,11 @@ impl Ros2Publisher {
                 },
             });
         }
-        let tf = 3 * self.robots + 2;
-        state.publishers[tf].put(types::to_cdr(&types::TfMessage { transforms }));
+        self.put(
+            state,
+            Topic::Tf,
+            types::to_cdr(&types::TfMessage { transforms }),
+        );
     }
 
     fn publish_agents(&self, state: &mut State, log_time_ns: u64, agents: AgentsIn) {
@@ -423,25 +435,28 @@ impl Ros2Publisher {
                         angular: types::Vector3::default(),
                     },
                 };
-                state.publishers[3 * a.id + 1].put(types::to_cdr(&command));
+                self.put(state, Topic::Command(a.id), types::to_cdr(&command));
             }
             if let Some(hat) = a.lambda7_hat {
-                state.publishers[3 * a.id + 2].put(types::to_cdr(&types::Float64 { data: hat }));
+                self.put(
+                    state,
+                    Topic::Lambda7Hat(a.id),
+                    types::to_cdr(&types::Float64 { data: hat }),
+                );
             }
         }
     }
 
     fn publish_rigidity(&self, state: &mut State, log_time_ns: u64, rigidity: RigidityIn) {
         if let Some(lambda7) = rigidity.lambda7 {
-            let team = 3 * self.robots;
-            state.publishers[team].put(types::to_cdr(&types::Float64 { data: lambda7 }));
+            let data = types::to_cdr(&types::Float64 { data: lambda7 });
+            self.put(state, Topic::Lambda7, data);
         }
         if self.sim_clock {
             let clock = types::Clock {
                 clock: self.header(state, log_time_ns, "").stamp,
             };
-            let at = 3 * self.robots + 3;
-            state.publishers[at].put(types::to_cdr(&clock));
+            self.put(state, Topic::Clock, types::to_cdr(&clock));
         }
     }
 
@@ -512,8 +527,7 @@ impl Ros2Publisher {
                 colors: Vec::new(),
             },
         ];
-        let at = 3 * self.robots + 1;
-        state.publishers[at].put(types::marker_array_cdr(&markers));
+        self.put(state, Topic::Edges, types::marker_array_cdr(&markers));
     }
 }
 
@@ -524,28 +538,29 @@ impl rundir::LiveSink for Ros2Publisher {
         };
         let state = &mut *state;
         // A record that does not parse is the recorder's bug, not the run's: skip it.
+        fn parse<T: for<'de> Deserialize<'de>>(payload: &[u8]) -> Option<T> {
+            serde_json::from_slice(payload).ok()
+        }
         match topic {
-            "/truth" => {
-                if let Ok(truth) = serde_json::from_slice(payload) {
-                    self.publish_truth(state, log_time_ns, truth);
-                }
+            "/truth" => parse(payload).map(|r| self.publish_truth(state, log_time_ns, r)),
+            "/agents" => parse(payload).map(|r| self.publish_agents(state, log_time_ns, r)),
+            "/rigidity" => parse(payload).map(|r| self.publish_rigidity(state, log_time_ns, r)),
+            "/weights" => parse(payload).map(|r| self.publish_edges(state, log_time_ns, r)),
+            _ => None,
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_topic_is_published_at_its_place_in_the_declared_order() {
+        for (robots, sim_clock) in [(1, true), (4, false), (6, true)] {
+            for (k, topic) in all_topics(robots, sim_clock).enumerate() {
+                assert_eq!(topic.index(robots), k, "{topic:?}");
             }
-            "/agents" => {
-                if let Ok(agents) = serde_json::from_slice(payload) {
-                    self.publish_agents(state, log_time_ns, agents);
-                }
-            }
-            "/rigidity" => {
-                if let Ok(rigidity) = serde_json::from_slice(payload) {
-                    self.publish_rigidity(state, log_time_ns, rigidity);
-                }
-            }
-            "/weights" => {
-                if let Ok(weights) = serde_json::from_slice(payload) {
-                    self.publish_edges(state, log_time_ns, weights);
-                }
-            }
-            _ => {}
         }
     }
 }

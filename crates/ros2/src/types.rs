@@ -208,9 +208,9 @@ pub struct Time {
 }
 
 impl Time {
-    /// `seconds` (≥ 0) as ROS time, to the nanosecond.
-    pub fn from_seconds(seconds: f64) -> Self {
-        let ns = (seconds.max(0.0) * 1e9).round() as u64;
+    /// `ns` nanoseconds as ROS time; before 0 is 0.
+    pub fn from_nanos(ns: i128) -> Self {
+        let ns = ns.max(0) as u128;
         Self {
             sec: (ns / 1_000_000_000) as i32,
             nanosec: (ns % 1_000_000_000) as u32,
@@ -463,14 +463,14 @@ mod tests {
     }
 
     #[test]
-    fn seconds_become_ros_time() {
+    fn nanoseconds_become_ros_time() {
         assert_eq!(
-            Time::from_seconds(12.000_000_001),
+            Time::from_nanos(12_000_000_001),
             Time {
                 sec: 12,
                 nanosec: 1
             }
         );
-        assert_eq!(Time::from_seconds(-1.0), Time::default());
+        assert_eq!(Time::from_nanos(-1_000_000_000), Time::default());
     }
 }
