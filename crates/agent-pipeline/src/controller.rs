@@ -151,19 +151,28 @@ pub(crate) fn controlled_level(
     lambda8: Option<(f64, Vec3)>,
 ) -> (f64, Vec3) {
     match (cfg.controller.law, lambda8) {
-        (ControlLaw::Barrier, Some((lambda8, gradient8))) => {
-            let width = cfg.controller.cluster_width;
-            let (lambda7, gradient7) = lambda7;
-            let low = lambda7.min(lambda8);
-            // Shifted by the smaller one so that the exponentials cannot underflow.
-            let e7 = (-(lambda7 - low) / width).exp();
-            let e8 = (-(lambda8 - low) / width).exp();
-            let total = e7 + e8;
-            let mu = low - width * total.ln();
-            (mu, (e7 * gradient7 + e8 * gradient8) / total)
+        (ControlLaw::Barrier, Some(lambda8)) => {
+            soft_minimum(cfg.controller.cluster_width, &[lambda7, lambda8])
         }
         _ => lambda7,
     }
+}
+
+/// `μ = −δ ln Σ_k e^{−λ_k/δ}` over the eigenvalues given, with the gradient block
+/// `Σ_k w_k ∇λ_k` (softmax weights `w_k ∝ e^{−λ_k/δ}`): at most `δ ln K` below the lowest,
+/// and smooth wherever two of them cross. Where a further eigenvalue left out comes as
+/// close, its crossing with the last one taken is a kink again.
+pub(crate) fn soft_minimum(width: f64, terms: &[(f64, Vec3)]) -> (f64, Vec3) {
+    // Shifted by the lowest one so that the exponentials cannot underflow.
+    let low = terms.iter().map(|t| t.0).fold(f64::INFINITY, f64::min);
+    let mut total = 0.0;
+    let mut gradient = Vec3::zeros();
+    for &(lambda, g) in terms {
+        let e = (-(lambda - low) / width).exp();
+        total += e;
+        gradient += e * g;
+    }
+    (low - width * total.ln(), gradient / total)
 }
 
 /// What agent i knows, through the consensus, of two team sums the barrier law needs:

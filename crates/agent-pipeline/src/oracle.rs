@@ -10,9 +10,10 @@ use rigidity::weights::{Clearances, pair_weights_from, weighted_framework};
 use crate::AgentConfig;
 use crate::controller::{
     TeamSums, collision_factor, command, controlled_level, edge_energy, edge_weight,
-    eigenvalue_gradient, intent, lambda7_gradient,
+    eigenvalue_gradient, intent, lambda7_gradient, soft_minimum,
 };
 use crate::neighbours::sensed_neighbours;
+use scenario::ControlLaw;
 
 /// The true λ7, its unit eigenvector, λ8 and its eigenvector (per robot blocks).
 struct TrueSpectrum {
@@ -186,6 +187,19 @@ pub fn oracle_outputs(
             )
         })
         .collect();
+    let size = first.controller.cluster_size;
+    let levels = if first.controller.law == ControlLaw::Barrier && size > 2 {
+        cluster_levels(
+            first.controller.cluster_width,
+            size,
+            &first.weights,
+            positions,
+            clearances,
+        )
+        .unwrap_or(levels)
+    } else {
+        levels
+    };
     let intents: Vec<Vec3> = configs
         .iter()
         .zip(&truthful)
@@ -223,6 +237,48 @@ pub fn oracle_outputs(
         .collect()
 }
 
+/// Every robot's controlled level and its block of the gradient for a soft minimum over
+/// the `size` lowest non-trivial eigenvalues (`controller.cluster_size` > 2), centrally:
+/// each eigenvalue's gradient with the weights' own dependence on every position
+/// ([`rigidity::lambda7_gradient_weighted`], which holds for any simple eigenvalue and its
+/// unit eigenvector). None where the framework is not rigid or has too few eigenvalues.
+pub(crate) fn cluster_levels(
+    width: f64,
+    size: usize,
+    params: &rigidity::weights::WeightParams,
+    positions: &[Vec3],
+    clearances: &Clearances,
+) -> Option<Vec<(f64, Vec3)>> {
+    let pairs = pair_weights_from(params, positions, clearances, true);
+    let spectrum = weighted_framework(positions.to_vec(), &pairs)
+        .ok()?
+        .spectrum();
+    if !spectrum.is_infinitesimally_rigid() || spectrum.eigenvalues().len() < 6 + size {
+        return None;
+    }
+    let gradients: Vec<(f64, Vec<Vec3>)> = (6..6 + size)
+        .map(|k| {
+            let vector = to_blocks(&spectrum.eigenvectors().column(k).into_owned());
+            let lambda = spectrum.eigenvalues()[k];
+            (
+                lambda,
+                rigidity::lambda7_gradient_weighted(positions, &pairs, &vector),
+            )
+        })
+        .collect();
+    Some(
+        (0..positions.len())
+            .map(|i| {
+                let terms: Vec<(f64, Vec3)> = gradients
+                    .iter()
+                    .map(|(lambda, g)| (*lambda, g[i]))
+                    .collect();
+                soft_minimum(width, &terms)
+            })
+            .collect(),
+    )
+}
+
 /// Agent i's sensed neighbours and its `(W_ij, ∂W_ij/∂p_i)` from the truthful states.
 fn weights_of<'a>(
     cfg: &AgentConfig,
@@ -239,3 +295,6 @@ fn weights_of<'a>(
         .collect();
     (nbs, weights)
 }
+
+#[cfg(test)]
+mod tests;

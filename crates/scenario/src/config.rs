@@ -277,6 +277,11 @@ pub struct Controller {
     /// acts on both: the law holds the soft minimum `−δ ln(e^{−λ7/δ} + e^{−λ8/δ})`,
     /// which lies at most `δ ln 2` below λ7.
     pub cluster_width: f64,
+    /// Barrier law: how many of the lowest non-trivial eigenvalues (λ7, λ8, …) the soft
+    /// minimum takes. 2, λ7 and λ8, is what the agents estimate; 3 to 6 only with
+    /// `estimator.mode = "oracle"`, to measure what a law over a wider cluster does where
+    /// λ9 comes as close as λ8 (a symmetric team), before anyone estimates it.
+    pub cluster_size: usize,
     /// Barrier law: the share of the correction an operator-steered robot takes, against
     /// 1 for the others (in (0, 1]): below 1 the followers, not the operators, do most of
     /// the work of holding λ7, so that the team follows instead of holding its operators
@@ -331,6 +336,7 @@ impl Default for Controller {
             barrier_margin: 1.5,
             recovery_rate: 0.3,
             cluster_width: 0.5,
+            cluster_size: 2,
             operator_share: 1.0,
             settle_time: 0.5,
             recovery_timeout: 10.0,

@@ -336,6 +336,19 @@ fn barrier_law_gains_that_break_its_conditions_are_refused() {
         &["controller.clearance_stop=0.4"],
         &["controller.clearance_stop = 0.4", "two robot radii = 0.5 m"],
     );
+    // A soft minimum over more than λ7 and λ8 needs eigenvectors the agents do not
+    // estimate: the oracle only.
+    refused(
+        &["controller.cluster_size=3"],
+        &[
+            "controller.cluster_size = 3",
+            "must be 2 unless estimator.mode = \"oracle\"",
+        ],
+    );
+    refused(
+        &["controller.cluster_size=7", "estimator.mode=\"oracle\""],
+        &["controller.cluster_size = 7", "must be in 2..=6"],
+    );
     refused(
         &["controller.steering=\"crowd\""],
         &["controller.steering", "unknown variant `crowd`"],
