@@ -135,11 +135,11 @@ pub(crate) fn filter(
             });
         }
     }
-    // Obstacles: the floor of the collision band; the level condition keeps the robot's
-    // links (which fade with its clearance) above λb.
-    let obstacle_stop = cfg.weights.min_clearance;
+    // Obstacles (and the floor) stop a robot at `ℓ_stop` too, the middle of the collision
+    // band, before the steep end of its links' fade: held only by the level condition
+    // there, a robot driven at the floor bounced on its own lagging level.
     if let Some((clearance, normal)) = measurements.obstacle_clearance {
-        let bound = -rate * (clearance - obstacle_stop);
+        let bound = -rate * (clearance - stop);
         if bound > reach {
             half_spaces.push(HalfSpace { normal, bound });
         }
