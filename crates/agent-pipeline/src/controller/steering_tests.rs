@@ -174,3 +174,32 @@ fn a_followers_intent_does_not_press_it_into_an_obstacle() {
     let operator = intent(&config(true, Steering::Team), &z, &at_floor(down_east));
     assert_eq!(operator, down_east);
 }
+
+/// The obstacle condition stops a robot driven at the floor at ℓ_stop, the middle of the
+/// collision band, as it stops a pair: approaching at no more than `κ (o − ℓ_stop)`,
+/// still at ℓ_stop, pushed out below it.
+#[test]
+fn a_robot_driven_at_the_floor_is_stopped_at_the_middle_of_the_band() {
+    let cfg = config(true, Steering::Team);
+    let stop = cfg.clearance_stop();
+    let rate = cfg.controller.clearance_rate;
+    let up = Vec3::z();
+    let dive = Vec3::new(0.0, 0.0, -0.3);
+    // The level far above λb: only the obstacle condition can bind.
+    let level = cfg.barrier_level() + 100.0;
+    let filtered = |clearance: f64, target: Vec3| {
+        let m = Measurements {
+            obstacle_clearance: Some((clearance, up)),
+            ..Measurements::default()
+        };
+        crate::safety::filter(&cfg, target, level, &Vec3::zeros(), &[], &m)
+    };
+    assert_eq!(filtered(stop + 1.0, dive), dive, "far out: as asked");
+    let near = filtered(stop + 0.1, dive);
+    assert!((near.z + rate * 0.1).abs() < 1e-12, "{near}");
+    assert!(filtered(stop, dive).z.abs() < 1e-12);
+    let inside = filtered(stop - 0.1, Vec3::zeros());
+    assert!((inside.z - rate * 0.1).abs() < 1e-12, "{inside}");
+    // Between ℓ_min and ℓ_stop, where the weights fade steeply, no robot is let in.
+    assert!(stop > cfg.weights.min_clearance);
+}
