@@ -11,15 +11,6 @@ use std::time::{Duration, Instant};
 
 use multiprocess_tests::*;
 
-/// A free TCP port on the loopback interface, for a bridge to listen on.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// Two hosts on one machine: iceoryx2 domain `a` holds world-sim, agents 0–2 and the
 /// listening bridge; domain `b` agents 3–5 and the bridge that connects to it, over TCP
 /// on the loopback interface. Neither domain sees the other's shared memory.

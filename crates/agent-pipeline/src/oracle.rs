@@ -4,8 +4,9 @@
 //! law does apart from what estimation adds. Never run by an agent process.
 
 use messages::{AgentOutput, AgentState, CHANNELS, MAX_ANCHORS, Measurements, Vec3};
-use rigidity::to_blocks;
+use rigidity::weights::PairWeight;
 use rigidity::weights::{Clearances, pair_weights_from, weighted_framework};
+use rigidity::{Spectrum, to_blocks};
 
 use crate::AgentConfig;
 use crate::controller::{
@@ -15,38 +16,49 @@ use crate::controller::{
 use crate::neighbours::sensed_neighbours;
 use scenario::ControlLaw;
 
-/// The true λ7, its unit eigenvector, λ8 and its eigenvector (per robot blocks).
+/// The true λ7, its unit eigenvector, λ8 and its eigenvector (per robot blocks); with the
+/// pairs and the spectrum they came from where a wider cluster needs more of them.
 struct TrueSpectrum {
     lambda7: f64,
     v: Vec<Vec3>,
     lambda8: f64,
     u: Vec<Vec3>,
+    pairs: Vec<PairWeight>,
+    /// None where the framework is not rigid.
+    spectrum: Option<Spectrum>,
 }
 
 impl TrueSpectrum {
+    /// `gradients`: the pairs with their weights' gradients too (for [`cluster_levels`]).
     fn of(
         params: &rigidity::weights::WeightParams,
         positions: &[Vec3],
         clearances: &Clearances,
+        gradients: bool,
     ) -> Self {
         let n = positions.len();
-        let pairs = pair_weights_from(params, positions, clearances, false);
+        let pairs = pair_weights_from(params, positions, clearances, gradients);
         let spectrum = weighted_framework(positions.to_vec(), &pairs)
             .map(|f| f.spectrum())
-            .ok();
+            .ok()
+            .filter(Spectrum::is_infinitesimally_rigid);
         match &spectrum {
-            Some(s) if s.is_infinitesimally_rigid() => Self {
+            Some(s) => Self {
                 lambda7: s.lambda7(),
                 v: s.rigidity_eigenvector_blocks(),
                 lambda8: s.lambda8().unwrap_or(f64::INFINITY),
                 u: to_blocks(&s.eigenvectors().column(7).into_owned()),
+                pairs,
+                spectrum,
             },
             // Not rigid (or degenerate): no rigidity term, the operators alone move the team.
-            _ => Self {
+            None => Self {
                 lambda7: 0.0,
                 v: vec![Vec3::zeros(); n],
                 lambda8: 0.0,
                 u: vec![Vec3::zeros(); n],
+                pairs,
+                spectrum,
             },
         }
     }
@@ -144,7 +156,9 @@ pub fn oracle_outputs(
     let Some(first) = configs.first() else {
         return Vec::new();
     };
-    let truth = TrueSpectrum::of(&first.weights, positions, clearances);
+    let controller = &first.controller;
+    let cluster = controller.law == ControlLaw::Barrier && controller.cluster_size > 2;
+    let truth = TrueSpectrum::of(&first.weights, positions, clearances, cluster);
     let truthful: Vec<Measurements> = measurements
         .iter()
         .enumerate()
@@ -167,39 +181,39 @@ pub fn oracle_outputs(
         .map(|(i, cfg)| weights_of(cfg, i, &states[i], &truthful[i], &state_refs))
         .collect();
     let (v, u) = (&truth.v, &truth.u);
-    let levels: Vec<(f64, Vec3)> = configs
-        .iter()
-        .zip(&neighbours)
-        .enumerate()
-        .map(|(i, (cfg, (nbs, weights)))| {
-            controlled_level(
-                cfg,
-                (
-                    truth.lambda7,
-                    lambda7_gradient(n, &v[i], v2_bar, nbs, weights),
-                ),
-                Some((
-                    truth.lambda8,
-                    eigenvalue_gradient(n, &u[i], v2_bar, nbs, weights, |s| {
-                        (s.eigenvector8, s.estimates.edge_energy[1])
-                    }),
-                )),
+    let one_hop = || -> Vec<(f64, Vec3)> {
+        configs
+            .iter()
+            .zip(&neighbours)
+            .enumerate()
+            .map(|(i, (cfg, (nbs, weights)))| {
+                controlled_level(
+                    cfg,
+                    (
+                        truth.lambda7,
+                        lambda7_gradient(n, &v[i], v2_bar, nbs, weights),
+                    ),
+                    Some((
+                        truth.lambda8,
+                        eigenvalue_gradient(n, &u[i], v2_bar, nbs, weights, |s| {
+                            (s.eigenvector8, s.estimates.edge_energy[1])
+                        }),
+                    )),
+                )
+            })
+            .collect()
+    };
+    let levels = cluster
+        .then(|| {
+            cluster_levels(
+                controller.cluster_width,
+                controller.cluster_size,
+                positions,
+                &truth,
             )
         })
-        .collect();
-    let size = first.controller.cluster_size;
-    let levels = if first.controller.law == ControlLaw::Barrier && size > 2 {
-        cluster_levels(
-            first.controller.cluster_width,
-            size,
-            &first.weights,
-            positions,
-            clearances,
-        )
-        .unwrap_or(levels)
-    } else {
-        levels
-    };
+        .flatten()
+        .unwrap_or_else(one_hop);
     let intents: Vec<Vec3> = configs
         .iter()
         .zip(&truthful)
@@ -238,22 +252,19 @@ pub fn oracle_outputs(
 }
 
 /// Every robot's controlled level and its block of the gradient for a soft minimum over
-/// the `size` lowest non-trivial eigenvalues (`controller.cluster_size` > 2), centrally:
-/// each eigenvalue's gradient with the weights' own dependence on every position
-/// ([`rigidity::lambda7_gradient_weighted`], which holds for any simple eigenvalue and its
-/// unit eigenvector). None where the framework is not rigid or has too few eigenvalues.
-pub(crate) fn cluster_levels(
+/// the `size` lowest non-trivial eigenvalues (`controller.cluster_size` > 2), centrally
+/// from the true spectrum and its pairs (with their gradients): each eigenvalue's gradient
+/// with the weights' own dependence on every position ([`rigidity::lambda7_gradient_weighted`],
+/// which holds for any simple eigenvalue and its unit eigenvector). None where the
+/// framework is not rigid or has too few eigenvalues.
+fn cluster_levels(
     width: f64,
     size: usize,
-    params: &rigidity::weights::WeightParams,
     positions: &[Vec3],
-    clearances: &Clearances,
+    truth: &TrueSpectrum,
 ) -> Option<Vec<(f64, Vec3)>> {
-    let pairs = pair_weights_from(params, positions, clearances, true);
-    let spectrum = weighted_framework(positions.to_vec(), &pairs)
-        .ok()?
-        .spectrum();
-    if !spectrum.is_infinitesimally_rigid() || spectrum.eigenvalues().len() < 6 + size {
+    let spectrum = truth.spectrum.as_ref()?;
+    if spectrum.eigenvalues().len() < 6 + size {
         return None;
     }
     let gradients: Vec<(f64, Vec<Vec3>)> = (6..6 + size)
@@ -262,7 +273,7 @@ pub(crate) fn cluster_levels(
             let lambda = spectrum.eigenvalues()[k];
             (
                 lambda,
-                rigidity::lambda7_gradient_weighted(positions, &pairs, &vector),
+                rigidity::lambda7_gradient_weighted(positions, &truth.pairs, &vector),
             )
         })
         .collect();

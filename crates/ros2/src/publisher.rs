@@ -169,23 +169,6 @@ impl Publisher {
 }
 
 #[derive(Deserialize)]
-struct V3 {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-impl From<&V3> for types::Vector3 {
-    fn from(v: &V3) -> Self {
-        types::Vector3 {
-            x: v.x,
-            y: v.y,
-            z: v.z,
-        }
-    }
-}
-
-#[derive(Deserialize)]
 struct TruthIn {
     robots: Vec<RobotIn>,
 }
@@ -193,7 +176,7 @@ struct TruthIn {
 #[derive(Deserialize)]
 struct RobotIn {
     id: usize,
-    position: V3,
+    position: types::Vector3,
 }
 
 #[derive(Deserialize)]
@@ -206,7 +189,7 @@ struct AgentIn {
     id: usize,
     // null in the record when not a number.
     lambda7_hat: Option<f64>,
-    command: Option<V3>,
+    command: Option<types::Vector3>,
 }
 
 #[derive(Deserialize)]
@@ -398,7 +381,7 @@ impl Ros2Publisher {
         let header = self.header(state, log_time_ns, "world");
         let mut transforms = Vec::new();
         for r in truth.robots.iter().filter(|r| r.id < self.robots) {
-            let position = types::Vector3::from(&r.position);
+            let position = r.position;
             state.positions[r.id] = Some(position);
             let pose = types::PoseStamped {
                 header: header.clone(),
@@ -427,11 +410,11 @@ impl Ros2Publisher {
     fn publish_agents(&self, state: &mut State, log_time_ns: u64, agents: AgentsIn) {
         let header = self.header(state, log_time_ns, "world");
         for a in agents.agents.iter().filter(|a| a.id < self.robots) {
-            if let Some(c) = &a.command {
+            if let Some(c) = a.command {
                 let command = types::TwistStamped {
                     header: header.clone(),
                     twist: types::Twist {
-                        linear: c.into(),
+                        linear: c,
                         angular: types::Vector3::default(),
                     },
                 };

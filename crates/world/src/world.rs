@@ -369,17 +369,7 @@ impl World {
                 .external_operators
                 .as_ref()
                 .and_then(|e| e.input(op.agent))
-                .map(|[x, y, z]| {
-                    let v = Vec3::new(x, y, z);
-                    let speed = v.norm();
-                    if speed.is_finite() && speed > op.max_speed {
-                        v * (op.max_speed / speed)
-                    } else if speed.is_finite() {
-                        v
-                    } else {
-                        Vec3::zeros()
-                    }
-                });
+                .map(|[x, y, z]| within_max_speed(op, Vec3::new(x, y, z)));
             let input =
                 external.unwrap_or_else(|| operator_input(op, self.time, &positions[op.agent]));
             let on = input.norm() > OPERATOR_ON_SPEED;
@@ -573,9 +563,18 @@ pub fn operator_input(op: &Operator, time: f64, position: &Vec3) -> Vec3 {
     if let Some(target) = operator_target(op, time) {
         velocity += target - position;
     }
+    within_max_speed(op, velocity)
+}
+
+/// `velocity` clipped to the operator's `max_speed`; zero if it is not a number (an
+/// outside input can be anything).
+fn within_max_speed(op: &Operator, velocity: Vec3) -> Vec3 {
     let speed = velocity.norm();
-    if speed > op.max_speed {
-        velocity *= op.max_speed / speed;
+    if !speed.is_finite() {
+        Vec3::zeros()
+    } else if speed > op.max_speed {
+        velocity * (op.max_speed / speed)
+    } else {
+        velocity
     }
-    velocity
 }

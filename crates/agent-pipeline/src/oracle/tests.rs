@@ -45,7 +45,8 @@ fn cube(rng: &mut rand::rngs::StdRng, jitter: f64) -> Vec<Vec3> {
 fn levels(size: usize, positions: &[Vec3]) -> Vec<(f64, Vec3)> {
     let params = WeightParams::default();
     let clearances = Clearances::query(&params, positions, &Floor);
-    cluster_levels(0.5, size, &params, positions, &clearances).expect("a rigid lattice")
+    let truth = TrueSpectrum::of(&params, positions, &clearances, true);
+    cluster_levels(0.5, size, positions, &truth).expect("a rigid lattice")
 }
 
 #[test]
