@@ -7,7 +7,9 @@
 #
 # OUT_DIR (default runs/team-suite-<UTC time>) gets scenarios/ and team/. Earlier suite
 # directories given as LABEL=DIR (this script's team/ of another build, say) are tabled
-# beside it. About 10 min on 2 cores.
+# beside it. Then the open field: operators going east, no obstacles, every family at
+# 6, 12, 24 and 48 robots, two seeds (open-scenarios/, open/), and its follow ratios.
+# About 25 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/team-suite-$(date -u +%Y%m%dT%H%M%SZ)}
@@ -29,3 +31,19 @@ high = sorted((r["name"], r["oscillation_median"]) for r in rows if (r.get("osci
 print(f"- {sys.argv[1]}: {len(high)}: " + ", ".join(f"{n} {o:.3f}" for n, o in high))
 PY
 done | tee -a "$out/tables.md"
+
+echo
+"$swarm" generate --out "$out/open-scenarios" --sizes 6,12,24,48 --rooms none \
+    --motions east --full --seeds 2
+"$swarm" batch "$out/open-scenarios" --jobs "$(nproc)" --out "$out/open" --force \
+    --set controller.steering=team || true
+echo "Open field, operators east (follow ratio: lowest, median per size; sound):" | tee -a "$out/tables.md"
+python3 - "$out/open" <<'PY' | tee -a "$out/tables.md"
+import json, statistics, sys
+rows = json.load(open(f"{sys.argv[1]}/suite_summary.json"))["rows"]
+for n in sorted({r["n"] for r in rows}):
+    mine = [r for r in rows if r["n"] == n]
+    ratios = [r["follow_ratio"] for r in mine]
+    sound = sum(1 for r in mine if r["status"] == "sound")
+    print(f"- {n} robots: {min(ratios):.3f}, {statistics.median(ratios):.3f}; {sound}/{len(mine)} sound")
+PY

@@ -10,8 +10,8 @@ use smallvec::SmallVec;
 use crate::anchors::AnchorChoice;
 use crate::consensus::{channels, consensus_inputs, consensus_rates};
 use crate::controller::{
-    NORM_FLOOR, TeamSums, Trusted, collision_factor, command, controlled_level, edge_energy,
-    edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
+    NORM_FLOOR, TeamSums, Trusted, broadcast_intent, collision_factor, command, controlled_level,
+    edge_energy, edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
     Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
@@ -408,7 +408,7 @@ impl Agent {
             cfg,
             own,
             &gradient,
-            &measurements.operator_input,
+            &broadcast_intent(cfg, measurements),
             &intent,
             &v_rate.product,
             neighbours,

@@ -216,6 +216,35 @@ pub(crate) fn intent(cfg: &AgentConfig, z: &[f64; CHANNELS], measurements: &Meas
     )
 }
 
+/// What a steered robot tells the team it is asked for (the consensus input of channels
+/// [`STEER`]): with team steering, its operator's input less the part into a near obstacle
+/// (or the floor), faded out by ℓ_stop (`controller.clearance_stop`), where the safety
+/// filter stops the robot itself. An operator who presses its robot into the floor asks
+/// for a motion the robot cannot make; told of it, the followers would go on pressing
+/// towards the robot, against the rigidity term that holds the team, and the two pulse.
+/// Faded at the source, the team is asked for what the operated robots can do. The fade
+/// runs from ℓ_safe (whole) to ℓ_stop (none) with the smooth step of the weights, over
+/// the collision band if `clearance_stop` is set at or beyond ℓ_safe. With individual
+/// steering nobody reads the channel and it carries the input as it is.
+pub(crate) fn broadcast_intent(cfg: &AgentConfig, measurements: &Measurements) -> Vec3 {
+    let input = measurements.operator_input;
+    if !cfg.steered || cfg.controller.steering == Steering::Individual {
+        return input;
+    }
+    let Some((clearance, normal)) = measurements.obstacle_clearance else {
+        return input;
+    };
+    let stop = cfg.clearance_stop();
+    let safe = cfg.weights.safe_clearance;
+    let band = if safe > stop {
+        safe - stop
+    } else {
+        safe - cfg.weights.min_clearance
+    };
+    let keep = rigidity::smoothstep((clearance - stop) / band).0;
+    without_part_into(input, normal, keep)
+}
+
 /// A follower's share of the team intent without what would press it into an obstacle
 /// (or the floor): the component along the obstacle's inward normal, scaled by `s²`, the
 /// square of the clearance factor `s` that fades the robot's links in the collision band
@@ -232,13 +261,19 @@ pub(crate) fn clear_of_obstacles(
     let Some((clearance, normal)) = obstacle_clearance else {
         return intent;
     };
-    let norm_sq = normal.norm_squared();
-    let along = intent.dot(&normal);
-    if along >= 0.0 || norm_sq < 1e-18 {
-        return intent;
-    }
     let keep = cfg.weights.clearance_factor(clearance).0.powi(2);
-    intent - (1.0 - keep) * along / norm_sq * normal
+    without_part_into(intent, normal, keep)
+}
+
+/// `velocity` with its component against `normal` (an obstacle's outward clearance
+/// gradient, of any length) scaled by `keep`; a component away from it stays whole.
+fn without_part_into(velocity: Vec3, normal: Vec3, keep: f64) -> Vec3 {
+    let norm_sq = normal.norm_squared();
+    let along = velocity.dot(&normal);
+    if along >= 0.0 || norm_sq < 1e-18 {
+        return velocity;
+    }
+    velocity - (1.0 - keep) * along / norm_sq * normal
 }
 
 /// Below this `Ŝ` ((λ/m)²) the gradient carries no usable direction: the barrier law

@@ -10,8 +10,8 @@ use rigidity::{Spectrum, to_blocks};
 
 use crate::AgentConfig;
 use crate::controller::{
-    TeamSums, collision_factor, command, controlled_level, edge_energy, edge_weight,
-    eigenvalue_gradient, intent, lambda7_gradient, soft_minimum,
+    TeamSums, broadcast_intent, collision_factor, command, controlled_level, edge_energy,
+    edge_weight, eigenvalue_gradient, intent, lambda7_gradient, soft_minimum,
 };
 use crate::neighbours::sensed_neighbours;
 use scenario::ControlLaw;
@@ -78,8 +78,9 @@ fn exact_averages(
     z[messages::U_SQ] = 3.0 * v2_bar;
     for (cfg, m) in configs.iter().zip(measurements) {
         if cfg.steered {
+            let steer = broadcast_intent(cfg, m);
             for k in 0..3 {
-                z[messages::STEER + k] += m.operator_input[k] / n as f64;
+                z[messages::STEER + k] += steer[k] / n as f64;
             }
             z[messages::OPERATED] += 1.0 / n as f64;
         }

@@ -203,3 +203,66 @@ fn a_robot_driven_at_the_floor_is_stopped_at_the_middle_of_the_band() {
     // Between ℓ_min and ℓ_stop, where the weights fade steeply, no robot is let in.
     assert!(stop > cfg.weights.min_clearance);
 }
+
+/// An operator pressing its robot into the floor: the team hears of the part into the
+/// floor only as far as the robot itself can go (whole above ℓ_safe, none from ℓ_stop
+/// on, where the safety filter stops it) and of the rest as asked; with individual
+/// steering the channel carries the input as it is.
+#[test]
+fn an_operators_push_into_the_floor_is_not_passed_on_to_the_team() {
+    let cfg = config(true, Steering::Team);
+    let (stop, safe) = (cfg.clearance_stop(), cfg.weights.safe_clearance);
+    assert!(cfg.weights.min_clearance < stop && stop < safe);
+    let up = Vec3::new(0.0, 0.0, 2.0);
+    let down_east = Vec3::new(0.2, 0.0, -0.3);
+    let east = Vec3::new(0.2, 0.0, 0.0);
+    let at = |clearance: f64, input: Vec3| Measurements {
+        operator_input: input,
+        obstacle_clearance: Some((clearance, up)),
+        ..Measurements::default()
+    };
+    let told = |clearance: f64, input: Vec3| broadcast_intent(&cfg, &at(clearance, input));
+    assert_eq!(told(safe + 0.1, down_east), down_east);
+    assert_eq!(told(safe, down_east), down_east);
+    assert!((told(stop, down_east) - east).norm() < 1e-15);
+    assert!((told(stop - 0.2, down_east) - east).norm() < 1e-15);
+    let mut previous = 0.0;
+    for k in 0..=20 {
+        let clearance = stop + (safe - stop) * k as f64 / 20.0;
+        let v = told(clearance, down_east);
+        let keep = rigidity::smoothstep((clearance - stop) / (safe - stop)).0;
+        assert!((v.z - keep * down_east.z).abs() < 1e-12, "{clearance}: {v}");
+        assert_eq!(v.x, down_east.x);
+        assert!(v.z <= previous + 1e-15, "more passed on further in");
+        previous = v.z;
+    }
+    // Away from the floor, or without an obstacle near: as asked.
+    let up_west = Vec3::new(-0.2, 0.1, 0.3);
+    assert_eq!(told(stop, up_west), up_west);
+    assert_eq!(broadcast_intent(&cfg, &with_input(down_east)), down_east);
+    // The paper's steering: the input as it is.
+    let individual = config(true, Steering::Individual);
+    assert_eq!(
+        broadcast_intent(&individual, &at(stop, down_east)),
+        down_east
+    );
+    // What the followers then take: the operators at ℓ_stop, pressing down and east, move
+    // a follower far above the floor east only.
+    let none = (Vec3::zeros(), false);
+    let told_at_stop = told(stop, down_east);
+    let z = averages(&[(told_at_stop, true), (told_at_stop, true), none, none, none]);
+    let follower = intent(
+        &config(false, Steering::Team),
+        &z,
+        &with_input(Vec3::zeros()),
+    );
+    assert!((follower - east).norm() < 1e-12, "{follower}");
+    // A clearance_stop set beyond ℓ_safe fades over the collision band's width instead.
+    let mut wide = config(true, Steering::Team);
+    wide.controller.clearance_stop = safe + 0.5;
+    let band = safe - wide.weights.min_clearance;
+    let wide_told = |clearance: f64| broadcast_intent(&wide, &at(clearance, down_east));
+    assert!((wide_told(safe + 0.5) - east).norm() < 1e-15);
+    assert_eq!(wide_told(safe + 0.5 + band), down_east);
+    assert!(wide_told(safe + 0.5 + 0.5 * band).z.is_finite());
+}
