@@ -133,3 +133,16 @@ fn team_steering_carries_the_team_east_at_every_size() {
         }
     }
 }
+
+/// Team steering into the floor: the operators dive the lower layer of an 8-robot lattice
+/// under lamps into the floor, where the safety filter stops it. Told of the dive whole,
+/// the upper layer went on pressing down against the rigidity term and the team wandered
+/// at the barrier level (oscillation median 0.135); told only what the operated robots
+/// can do (`controller::broadcast_intent`), it comes to rest (0.018).
+#[test]
+fn team_steering_into_the_floor_comes_to_rest() {
+    let spec = spec(Family::Lattice, Room::Lamps, Motion::Dive, 8, 1);
+    let s = run(&spec, &["controller.steering=team"]);
+    assert_sound(&spec, &s, "team steering");
+    assert!(s.oscillation_median <= 0.03, "{}", s.oscillation_median);
+}
