@@ -2,7 +2,9 @@
 //! touching i as agent i estimates them, the normalised λ7 gradient estimate, the
 //! potential's gain and the speed saturation.
 
-use messages::{CHANNELS, GRADIENT_SQ, Measurements, OPERATED, OPERATOR_RATE, STEER, Vec3};
+use messages::{
+    CHANNELS, GRADIENT_SQ, LinkMeasurement, Measurements, OPERATED, OPERATOR_RATE, STEER, Vec3,
+};
 use rigidity::weights::{WeightParams, product_rule_of};
 use scenario::{ControlLaw, Steering};
 
@@ -199,7 +201,8 @@ impl TeamSums {
 /// robot nobody steers, the operators' mean input `ξ̄ = avg(ξ*) / avg(o)` from the
 /// consensus (channels [`STEER`] and [`OPERATED`]), bounded by the operators' speed, and
 /// nothing until the consensus has heard of half an operator; less its part into a near
-/// obstacle ([`clear_of_obstacles`]).
+/// obstacle ([`clear_of_obstacles`]) and into the lines of sight of its links
+/// ([`clear_of_sight_lines`]).
 pub(crate) fn intent(cfg: &AgentConfig, z: &[f64; CHANNELS], measurements: &Measurements) -> Vec3 {
     if cfg.steered || cfg.controller.steering == Steering::Individual {
         return measurements.operator_input;
@@ -209,11 +212,40 @@ pub(crate) fn intent(cfg: &AgentConfig, z: &[f64; CHANNELS], measurements: &Meas
         return Vec3::zeros();
     }
     let mean = Vec3::new(z[STEER], z[STEER + 1], z[STEER + 2]) / operated;
-    clear_of_obstacles(
+    let clear = clear_of_obstacles(
         cfg,
         saturate(mean, cfg.operator_speed),
         measurements.obstacle_clearance,
-    )
+    );
+    clear_of_sight_lines(cfg, clear, &measurements.links)
+}
+
+/// A follower's share of the team intent without what would carry the lines of sight of
+/// its links into an obstacle: for each link whose sight line is in the line-of-sight
+/// band, the component along that line's inward normal scaled by `s²`, `s` the link's
+/// line-of-sight factor (1 above the band, 0 at its `ℓ_min`), link by link in partner
+/// order. The team's intent moves both ends of a link alike, and for a segment and a
+/// convex obstacle the clearance's gradients at both ends lie along the same normal (at
+/// `(1 − t)` and `t` of it, `t` where on the segment the nearest point lies), so robot i's
+/// own `∂ℓ_ijo/∂p_i` tells the direction in which the team's motion closes the line on
+/// the obstacle. A follower carried that way would lower the link's weight, which the
+/// rigidity term and the level condition then win back: held against each other the two
+/// pulse, and the robot stays behind while the operators stretch the team. Only a
+/// component towards the obstacle is taken away, so no safety condition is weakened.
+pub(crate) fn clear_of_sight_lines(
+    cfg: &AgentConfig,
+    intent: Vec3,
+    links: &[LinkMeasurement],
+) -> Vec3 {
+    links
+        .iter()
+        .fold(intent, |v, link| match link.los_clearance {
+            Some(clearance) => {
+                let keep = cfg.weights.los_factor(clearance).0.powi(2);
+                without_part_into(v, link.los_gradient, keep)
+            }
+            None => v,
+        })
 }
 
 /// What a steered robot tells the team it is asked for (the consensus input of channels

@@ -146,3 +146,22 @@ fn team_steering_into_the_floor_comes_to_rest() {
     assert_sound(&spec, &s, "team steering");
     assert!(s.oscillation_median <= 0.03, "{}", s.oscillation_median);
 }
+
+/// Team steering past lamps: a 6-robot sphere going east, one follower with two links
+/// whose sight lines pass a lamp. Carried on by the team's intent it stayed behind,
+/// pulsing, while the operators stretched the team to the sensing range, and the lagging
+/// estimate let λ7 through λmin (0.885 λmin); with the intent's part that closes those
+/// lines taken away (`controller::clear_of_sight_lines`) the run holds 1.35 λmin.
+#[test]
+fn team_steering_past_lamps_keeps_the_sight_lines_and_rigidity() {
+    let spec = spec(Family::Sphere, Room::Lamps, Motion::East, 6, 1);
+    let s = run(&spec, &["controller.steering=team"]);
+    assert_sound(&spec, &s, "team steering");
+    assert!(
+        s.lambda7_min >= 1.2 * s.lambda_min,
+        "lambda7 min {} / lambda_min {}",
+        s.lambda7_min,
+        s.lambda_min
+    );
+    assert!(s.follow_ratio >= 0.8, "follow ratio {}", s.follow_ratio);
+}

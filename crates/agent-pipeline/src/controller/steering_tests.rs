@@ -266,3 +266,76 @@ fn an_operators_push_into_the_floor_is_not_passed_on_to_the_team() {
     assert_eq!(wide_told(safe + 0.5 + band), down_east);
     assert!(wide_told(safe + 0.5 + 0.5 * band).z.is_finite());
 }
+
+/// A follower whose links' sight lines pass a lamp: the team's intent loses, link by link,
+/// the part that would close each line on the obstacle, by `s²` of the link's
+/// line-of-sight factor; the rest stays, and so does all of it away from the band. An
+/// operated robot keeps its operator's input.
+#[test]
+fn a_followers_intent_does_not_carry_its_sight_lines_into_an_obstacle() {
+    let cfg = config(false, Steering::Team);
+    let (min, safe) = (cfg.weights.los_min(), cfg.weights.los_safe());
+    // Robot i's share of the clearance gradient: (1 − t) of the unit normal, here t = 0.6
+    // and the normal pointing up, away from a lamp under the sight line.
+    let up_share = Vec3::new(0.0, 0.0, 0.4);
+    let link = |partner: usize, clearance: Option<f64>, gradient: Vec3| LinkMeasurement {
+        partner,
+        range: 3.0,
+        los_clearance: clearance,
+        los_gradient: gradient,
+    };
+    let down_east = Vec3::new(0.2, 0.0, -0.3);
+    let east = Vec3::new(0.2, 0.0, 0.0);
+    let clear = |links: &[LinkMeasurement]| clear_of_sight_lines(&cfg, down_east, links);
+    assert_eq!(clear(&[]), down_east);
+    assert_eq!(clear(&[link(1, None, Vec3::zeros())]), down_east);
+    assert_eq!(clear(&[link(1, Some(safe), up_share)]), down_east);
+    assert!((clear(&[link(1, Some(min), up_share)]) - east).norm() < 1e-15);
+    let mut previous = 0.0;
+    for k in 0..=20 {
+        let clearance = min + (safe - min) * k as f64 / 20.0;
+        let v = clear(&[link(1, Some(clearance), up_share)]);
+        let s = cfg.weights.los_factor(clearance).0;
+        assert!(
+            (v.z - s * s * down_east.z).abs() < 1e-12,
+            "{clearance}: {v}"
+        );
+        assert_eq!(v.x, down_east.x);
+        assert!(
+            v.z <= previous + 1e-15,
+            "more of the intent kept further out"
+        );
+        previous = v.z;
+    }
+    // Away from the lamp: as it was; a robot at the line's far end (t = 1) has no share
+    // of the gradient and leaves the fade to its partner.
+    let up_west = Vec3::new(-0.2, 0.1, 0.3);
+    assert_eq!(
+        clear_of_sight_lines(&cfg, up_west, &[link(1, Some(min), up_share)]),
+        up_west
+    );
+    assert_eq!(clear(&[link(1, Some(min), Vec3::zeros())]), down_east);
+    // Two lines, one with a lamp below and one with a lamp to the south (+y away from it):
+    // both inward parts go, the eastward part stays.
+    let south_lamp = Vec3::new(0.0, 0.7, 0.0);
+    let down_south_east = Vec3::new(0.2, -0.1, -0.3);
+    let both = clear_of_sight_lines(
+        &cfg,
+        down_south_east,
+        &[link(1, Some(min), up_share), link(2, Some(min), south_lamp)],
+    );
+    assert!((both - east).norm() < 1e-15, "{both}");
+    // Through intent(): the follower near a lamp takes the operators' mean less that part;
+    // an operated robot keeps its operator's input.
+    let none = (Vec3::zeros(), false);
+    let z = averages(&[(down_east, true), (down_east, true), none, none, none]);
+    let by_lamp = |input: Vec3| Measurements {
+        operator_input: input,
+        links: vec![link(1, Some(min), up_share)],
+        ..Measurements::default()
+    };
+    let follower = intent(&cfg, &z, &by_lamp(Vec3::zeros()));
+    assert!((follower - east).norm() < 1e-12, "{follower}");
+    let operator = intent(&config(true, Steering::Team), &z, &by_lamp(down_east));
+    assert_eq!(operator, down_east);
+}
