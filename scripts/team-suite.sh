@@ -9,9 +9,9 @@
 # directories given as LABEL=DIR (this script's team/ of another build, say) are tabled
 # beside it. Then the open field: operators going east, no obstacles, every family at
 # 6, 12, 24 and 48 robots, two seeds (open-scenarios/, open/), and its follow ratios.
-# Last the other rotations: `--variants 4 --seeds 1` less the scenarios of the first
-# suite (other family and room for every size and motion, 144 scenarios: rotations/,
-# team-rotations/). About 40 min on 2 cores.
+# Last the other rotations: `--variants 4 --seeds 2` less the scenarios of the first
+# suite (other families and rooms for every size and motion, 144 scenarios per seed:
+# rotations-s1/, rotations-s2/ and their team-rotations-s*/). About 50 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/team-suite-$(date -u +%Y%m%dT%H%M%SZ)}
@@ -51,10 +51,14 @@ for n in sorted({r["n"] for r in rows}):
 PY
 
 echo
-"$swarm" generate --out "$out/rotations" --variants 4 --seeds 1
-for file in "$out"/rotations/*.toml; do
-    if [ -e "$out/scenarios/$(basename "$file")" ]; then rm "$file"; fi
+"$swarm" generate --out "$out/rotations" --variants 4 --seeds 2
+for seed in 1 2; do
+    mkdir -p "$out/rotations-s$seed"
+    for file in "$out"/rotations/*-s"$seed".toml; do
+        if [ ! -e "$out/scenarios/$(basename "$file")" ]; then mv "$file" "$out/rotations-s$seed/"; fi
+    done
+    "$swarm" batch "$out/rotations-s$seed" --jobs "$(nproc)" --out "$out/team-rotations-s$seed" \
+        --force --set controller.steering=team || true
+    python3 scripts/suite-table.py "rotations-s$seed=$out/team-rotations-s$seed" | head -1 \
+        | tee -a "$out/tables.md"
 done
-"$swarm" batch "$out/rotations" --jobs "$(nproc)" --out "$out/team-rotations" --force \
-    --set controller.steering=team || true
-python3 scripts/suite-table.py "rotations=$out/team-rotations" | head -3 | tee -a "$out/tables.md"
