@@ -11,7 +11,8 @@
 # 6, 12, 24 and 48 robots, two seeds (open-scenarios/, open/), and its follow ratios.
 # Last the other rotations: `--variants 4 --seeds 2` less the scenarios of the first
 # suite (other families and rooms for every size and motion, 144 scenarios per seed:
-# rotations-s1/, rotations-s2/ and their team-rotations-s*/). About 50 min on 2 cores.
+# rotations-s1/, rotations-s2/ and their team-rotations-s*/). Then the operators at
+# 1 m/s (`--seeds 2 --speed 1.0`: fast-scenarios/, team-fast/). About 60 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/team-suite-$(date -u +%Y%m%dT%H%M%SZ)}
@@ -62,3 +63,9 @@ for seed in 1 2; do
     python3 scripts/suite-table.py "rotations-s$seed=$out/team-rotations-s$seed" | head -1 \
         | tee -a "$out/tables.md"
 done
+
+echo
+"$swarm" generate --out "$out/fast-scenarios" --seeds 2 --speed 1.0
+"$swarm" batch "$out/fast-scenarios" --jobs "$(nproc)" --out "$out/team-fast" --force \
+    --set controller.steering=team || true
+python3 scripts/suite-table.py "fast=$out/team-fast" | head -3 | tee -a "$out/tables.md"
