@@ -127,7 +127,8 @@ pub(crate) fn channels(mode: EstimatorMode) -> usize {
 
 /// `(ż_i, ẇ_i)` of this agent's consensus filters on its inputs of this tick: `intent` is
 /// the velocity the robot is asked for (its operator's, or with team steering the
-/// operators' mean), `operator_input` its own operator's alone, `product` `(𝓡̂ v̂)_i` and
+/// operators' mean), `operator_input` what it tells the team its own operator asks
+/// ([`crate::controller::broadcast_intent`]), `product` `(𝓡̂ v̂)_i` and
 /// `weights` the `W_ij` of `neighbours`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn consensus_rates(

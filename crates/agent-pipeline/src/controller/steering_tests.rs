@@ -56,6 +56,32 @@ fn averages(inputs: &[(Vec3, bool)]) -> [f64; CHANNELS] {
     z
 }
 
+/// Over 21 clearances from `inner` to `outer`, `faded(c)` of `down_east` keeps its
+/// horizontal part whole and `keep(c)` of its downward part, more of it further out.
+fn assert_downward_part_fades(
+    inner: f64,
+    outer: f64,
+    down_east: Vec3,
+    faded: impl Fn(f64) -> Vec3,
+    keep: impl Fn(f64) -> f64,
+) {
+    let mut previous = 0.0;
+    for k in 0..=20 {
+        let clearance = inner + (outer - inner) * k as f64 / 20.0;
+        let v = faded(clearance);
+        assert!(
+            (v.z - keep(clearance) * down_east.z).abs() < 1e-12,
+            "{clearance}: {v}"
+        );
+        assert_eq!(v.x, down_east.x);
+        assert!(
+            v.z <= previous + 1e-15,
+            "more of the intent kept further out"
+        );
+        previous = v.z;
+    }
+}
+
 #[test]
 fn a_follower_takes_the_operators_mean_input_and_an_operator_its_own() {
     let a = Vec3::new(0.3, 0.0, 0.0);
@@ -138,22 +164,13 @@ fn a_followers_intent_does_not_press_it_into_an_obstacle() {
     assert_eq!(near(safe, down_east), down_east);
     assert!((near(min, down_east) - Vec3::new(0.2, 0.0, 0.0)).norm() < 1e-15);
     assert!((near(min - 0.5, down_east) - Vec3::new(0.2, 0.0, 0.0)).norm() < 1e-15);
-    let mut previous = 0.0;
-    for k in 0..=20 {
-        let clearance = min + (safe - min) * k as f64 / 20.0;
-        let v = near(clearance, down_east);
-        let s = cfg.weights.clearance_factor(clearance).0;
-        assert!(
-            (v.z - s * s * down_east.z).abs() < 1e-12,
-            "{clearance}: {v}"
-        );
-        assert_eq!(v.x, down_east.x);
-        assert!(
-            v.z <= previous + 1e-15,
-            "more of the intent kept further out"
-        );
-        previous = v.z;
-    }
+    assert_downward_part_fades(
+        min,
+        safe,
+        down_east,
+        |c| near(c, down_east),
+        |c| cfg.weights.clearance_factor(c).0.powi(2),
+    );
     // Away from the obstacle, or without one: as it was.
     let up_west = Vec3::new(-0.2, 0.1, 0.3);
     assert_eq!(near(min, up_west), up_west);
@@ -226,16 +243,13 @@ fn an_operators_push_into_the_floor_is_not_passed_on_to_the_team() {
     assert_eq!(told(safe, down_east), down_east);
     assert!((told(stop, down_east) - east).norm() < 1e-15);
     assert!((told(stop - 0.2, down_east) - east).norm() < 1e-15);
-    let mut previous = 0.0;
-    for k in 0..=20 {
-        let clearance = stop + (safe - stop) * k as f64 / 20.0;
-        let v = told(clearance, down_east);
-        let keep = rigidity::smoothstep((clearance - stop) / (safe - stop)).0;
-        assert!((v.z - keep * down_east.z).abs() < 1e-12, "{clearance}: {v}");
-        assert_eq!(v.x, down_east.x);
-        assert!(v.z <= previous + 1e-15, "more passed on further in");
-        previous = v.z;
-    }
+    assert_downward_part_fades(
+        stop,
+        safe,
+        down_east,
+        |c| told(c, down_east),
+        |c| rigidity::smoothstep((c - stop) / (safe - stop)).0,
+    );
     // Away from the floor, or without an obstacle near: as asked.
     let up_west = Vec3::new(-0.2, 0.1, 0.3);
     assert_eq!(told(stop, up_west), up_west);
@@ -291,22 +305,13 @@ fn a_followers_intent_does_not_carry_its_sight_lines_into_an_obstacle() {
     assert_eq!(clear(&[link(1, None, Vec3::zeros())]), down_east);
     assert_eq!(clear(&[link(1, Some(safe), up_share)]), down_east);
     assert!((clear(&[link(1, Some(min), up_share)]) - east).norm() < 1e-15);
-    let mut previous = 0.0;
-    for k in 0..=20 {
-        let clearance = min + (safe - min) * k as f64 / 20.0;
-        let v = clear(&[link(1, Some(clearance), up_share)]);
-        let s = cfg.weights.los_factor(clearance).0;
-        assert!(
-            (v.z - s * s * down_east.z).abs() < 1e-12,
-            "{clearance}: {v}"
-        );
-        assert_eq!(v.x, down_east.x);
-        assert!(
-            v.z <= previous + 1e-15,
-            "more of the intent kept further out"
-        );
-        previous = v.z;
-    }
+    assert_downward_part_fades(
+        min,
+        safe,
+        down_east,
+        |c| clear(&[link(1, Some(c), up_share)]),
+        |c| cfg.weights.los_factor(c).0.powi(2),
+    );
     // Away from the lamp: as it was; a robot at the line's far end (t = 1) has no share
     // of the gradient and leaves the fade to its partner.
     let up_west = Vec3::new(-0.2, 0.1, 0.3);
