@@ -14,8 +14,8 @@ use crate::controller::{
     edge_energy, edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, lambda7_bound,
-    lambda7_hat, lambda8_hat, u2_bar, v2_bar,
+    Averages, EigenRate, certificate_inputs, eigenvector_rate, eigenvector8_rate, gram_factor,
+    lambda7_bound, lambda7_hat, lambda8_hat, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
@@ -410,7 +410,12 @@ impl Agent {
             &gradient,
             &broadcast_intent(cfg, measurements),
             &intent,
-            &v_rate.product,
+            certificate_inputs(
+                &averages,
+                &own.eigenvector,
+                &v_rate,
+                own.estimates.lambda7_hat,
+            ),
             neighbours,
             &weights,
         );

@@ -1,11 +1,13 @@
 //! PI average consensus (eqs. 26–33, vectorized over the channels of [`CHANNELS`]).
 
+use messages::compact::channel_as_sent;
 use messages::{
-    AgentState, GRADIENT_SQ, MODEL_ERROR, OPERATED, OPERATOR_RATE, POSITION, PRODUCT_SQ, RAYLEIGH,
+    AgentState, GRADIENT_SQ, MODEL_ERROR, OPERATED, OPERATOR_RATE, POSITION, RAYLEIGH, RESIDUAL_SQ,
     STEER, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
 };
 pub use messages::{CHANNELS, PAPER_CHANNELS};
 use scenario::EstimatorMode;
+use std::ops::Range;
 
 use crate::AgentConfig;
 use crate::neighbours::Neighbour;
@@ -66,7 +68,10 @@ fn null_space_coordinates(q: &Vec3, x: &Vec3) -> [f64; 6] {
 /// `channels` channels:
 /// `ż_i = γ(u_i − z_i) − K_P Σ_j (z_i − z_j) + K_I Σ_j (w_i − w_j)`,
 /// `ẇ_i = −K_I Σ_j (z_i − z_j)`.
-/// `neighbours` yields each neighbour's `(z_j, w_j)`. Returns `(ż_i, ẇ_i)`.
+/// `neighbours` yields each neighbour's `(z_j, w_j)`. On the channels of `as_sent` both
+/// values of every difference are taken as the wire carries them
+/// ([`messages::compact::channel_as_sent`]; a value already decoded stays as it is).
+/// Returns `(ż_i, ẇ_i)`.
 #[allow(clippy::too_many_arguments)]
 pub fn pi_consensus_derivative<'a>(
     gamma: f64,
@@ -74,18 +79,27 @@ pub fn pi_consensus_derivative<'a>(
     k_i: f64,
     channels: usize,
     u: &[f64; CHANNELS],
-    z: &[f64; CHANNELS],
-    w: &[f64; CHANNELS],
-    neighbours: impl Iterator<Item = (&'a [f64; CHANNELS], &'a [f64; CHANNELS])>,
+    (z, w): (&[f64; CHANNELS], &[f64; CHANNELS]),
+    as_sent: Range<usize>,
+    neighbours: impl Iterator<Item = (&'a [f64; CHANNELS], &'a [f64; CHANNELS])> + Clone,
 ) -> ([f64; CHANNELS], [f64; CHANNELS]) {
     // Over all CHANNELS, a constant bound the compiler unrolls into vector lanes, then
     // the unused channels cleared: cheaper than a loop to the run-time `channels`.
     let mut z_diff = [0.0; CHANNELS];
     let mut w_diff = [0.0; CHANNELS];
-    for (zj, wj) in neighbours {
+    for (zj, wj) in neighbours.clone() {
         for c in 0..CHANNELS {
             z_diff[c] += z[c] - zj[c];
             w_diff[c] += w[c] - wj[c];
+        }
+    }
+    for c in as_sent.start.min(CHANNELS)..as_sent.end.min(CHANNELS) {
+        let (zi, wi) = (channel_as_sent(c, z[c]), channel_as_sent(c, w[c]));
+        z_diff[c] = 0.0;
+        w_diff[c] = 0.0;
+        for (zj, wj) in neighbours.clone() {
+            z_diff[c] += zi - channel_as_sent(c, zj[c]);
+            w_diff[c] += wi - channel_as_sent(c, wj[c]);
         }
     }
     let mut dz = [0.0; CHANNELS];
@@ -116,6 +130,22 @@ fn model_error(own: &AgentState, neighbours: &[Neighbour], weights: &[(f64, Vec3
         .sum()
 }
 
+/// The certificate's non-negative channels (its squared residual and model error), which
+/// every agent differences as the wire carries them at both ends of a link.
+///
+/// Differenced exactly against the values its neighbours' messages carry, each link's
+/// rounding is one-sided, so the team's sum of `w` drifts: a start's transient, whose
+/// squared residuals saturate `f16`, leaves a common part of thousands in the integral
+/// states, and its rounding (8 apart at 1e4) then biases every average of these small
+/// channels for ever. Rounded at both ends, each link's term is exactly antisymmetric and
+/// the sum is kept. Not so for the others: rounding at both ends leaves a dead zone of
+/// about an `ulp · K_P·deg/γ`, in which each agent's average drifts towards its own
+/// input. On these channels that is an ulp of a small number; on [`RAYLEIGH`] (of order
+/// λ7 ‖v̂_i‖²) it would hold θ to a few 1e-4 of λ7, and λ̂7 reads the normalisation
+/// channels (`v̂_i²`) through `k3/k2` (30 on the ideal channel, over 700 on a radio:
+/// measured there, e_λ 4.8 → 7.1 %).
+const CERTIFICATE_CHANNELS: Range<usize> = RESIDUAL_SQ..CHANNELS;
+
 /// How many channels an estimator mode needs: the paper's twenty-three, or all of them
 /// (the projected form's Gram matrix and certificate).
 pub(crate) fn channels(mode: EstimatorMode) -> usize {
@@ -128,8 +158,9 @@ pub(crate) fn channels(mode: EstimatorMode) -> usize {
 /// `(ż_i, ẇ_i)` of this agent's consensus filters on its inputs of this tick: `intent` is
 /// the velocity the robot is asked for (its operator's, or with team steering the
 /// operators' mean), `operator_input` what it tells the team its own operator asks
-/// ([`crate::controller::broadcast_intent`]), `product` `(𝓡̂ v̂)_i` and
-/// `weights` the `W_ij` of `neighbours`.
+/// ([`crate::controller::broadcast_intent`]), `[rayleigh, residual_sq]` its inputs to the
+/// certificate's channels ([`crate::eigen::certificate_inputs`]) and `weights` the `W_ij`
+/// of `neighbours`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn consensus_rates(
     cfg: &AgentConfig,
@@ -137,7 +168,7 @@ pub(crate) fn consensus_rates(
     gradient: &Vec3,
     operator_input: &Vec3,
     intent: &Vec3,
-    product: &Vec3,
+    [rayleigh, residual_sq]: [f64; 2],
     neighbours: &[Neighbour],
     weights: &[(f64, Vec3)],
 ) -> ([f64; CHANNELS], [f64; CHANNELS]) {
@@ -153,8 +184,8 @@ pub(crate) fn consensus_rates(
     );
     // The certificate's channels: the paper's form carries none.
     if channels(cfg.mode) > MODEL_ERROR {
-        inputs[RAYLEIGH] = own.eigenvector.dot(product);
-        inputs[PRODUCT_SQ] = product.norm_squared();
+        inputs[RAYLEIGH] = rayleigh;
+        inputs[RESIDUAL_SQ] = residual_sq;
         inputs[MODEL_ERROR] = model_error(own, neighbours, weights);
     }
     pi_consensus_derivative(
@@ -163,8 +194,8 @@ pub(crate) fn consensus_rates(
         c.k_i,
         channels(cfg.mode),
         &inputs,
-        &own.estimates.consensus_z,
-        &own.estimates.consensus_w,
+        (&own.estimates.consensus_z, &own.estimates.consensus_w),
+        CERTIFICATE_CHANNELS,
         neighbours.iter().map(|nb| {
             (
                 &nb.state.estimates.consensus_z,

@@ -2,7 +2,7 @@
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
 use messages::{
-    CHANNELS, MODEL_ERROR, POSITION, PRODUCT_SQ, RAYLEIGH, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
+    CHANNELS, MODEL_ERROR, POSITION, RAYLEIGH, RESIDUAL_SQ, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
 };
 use nalgebra::{Matrix3, Vector6};
 use rigidity::null_space_block;
@@ -43,6 +43,8 @@ pub(crate) struct EigenRate {
     pub rest: Vec3,
     /// `(𝓡̂ x)_i`, the product the power term scales (the certificate's channels read it).
     pub product: Vec3,
+    /// `(P x)_i`, the estimate's null-space part as the projection term sees it.
+    pub projection: Vec3,
 }
 
 impl EigenRate {
@@ -76,11 +78,12 @@ pub(crate) fn eigenvector_rate(
     let (z, gram) = (averages.z, averages.gram.as_ref());
     let g = cfg.gains;
     let product = rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector);
+    let projection = null_space_projection(cfg, n_live, position, z, gram, 0);
     EigenRate {
         power: -g.k2 * product,
-        rest: -g.k1 * null_space_projection(cfg, n_live, position, z, gram, 0)
-            - g.k3 * (v2_bar(z) - 1.0) * eigenvector,
+        rest: -g.k1 * projection - g.k3 * (v2_bar(z) - 1.0) * eigenvector,
         product,
+        projection,
     }
 }
 
@@ -107,20 +110,20 @@ pub(crate) fn eigenvector8_rate(
         Vec3::zeros()
     };
     let product = rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8);
+    let projection = null_space_projection(cfg, n_live, position, z, gram, U_NULL_SPACE);
     EigenRate {
         power: -g.k2 * product,
         product,
-        rest: -g.k1
-            * (null_space_projection(cfg, n_live, position, z, gram, U_NULL_SPACE) + deflation)
-            - g.k3 * (u2_bar(z) - 1.0) * eigenvector8,
+        rest: -g.k1 * (projection + deflation) - g.k3 * (u2_bar(z) - 1.0) * eigenvector8,
+        projection,
     }
 }
 
 /// The certificate `b_i ≥ |λ̂7_i − λ7|` from the consensus averages `z` (every one a team
 /// sum over n): with `w = v̂ − P v̂` the estimate's part off the null space (`‖P v̂‖²/n =
 /// zᵀG⁻¹z` over the six null-space channels), its Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²`
-/// bounds λ7 from above, and its residual `ε² = ‖𝓡̂w − θw‖² / ‖w‖² = (‖𝓡̂v̂‖² − θ·v̂ᵀ𝓡̂v̂) /
-/// ‖w‖²` from below: Kato–Temple, `λ7 ≥ θ − ε² / (λ8 − θ)`, with λ̂8 for λ8 while the gap
+/// ([`rayleigh_quotient`]) bounds λ7 from above, and its residual `ε = ‖𝓡̂w − θw‖ / ‖w‖`
+/// ([`certificate_inputs`]) from below: Kato–Temple, `λ7 ≥ θ − ε² / (λ8 − θ)`, with λ̂8 for λ8 while the gap
 /// is wider than ε; without a gap (λ̂8 at or under θ: a new weak mode that û found first)
 /// λ7 lies under `min(θ, λ̂8)` by at most `ε + |λ̂8 − θ|`. The bound is how far λ̂7 is
 /// from that interval's far end, widened by the first-order effect of the position
@@ -134,18 +137,10 @@ pub(crate) fn lambda7_bound(
     [lambda7_hat, lambda8_hat]: [f64; 2],
     lag_error: f64,
 ) -> f64 {
-    let Some(gram) = gram else {
+    let Some((theta, off_null)) = rayleigh_quotient(z, gram) else {
         return f64::NAN;
     };
-    let t = Vector6::from_column_slice(&z[0..6]);
-    let off_null = 3.0 * v2_bar(z) - t.dot(&gram.solve(&t));
-    if off_null.is_nan() || off_null <= V_SQ_FLOOR {
-        return f64::NAN;
-    }
-    let theta = z[RAYLEIGH] / off_null;
-    let residual = ((z[PRODUCT_SQ] - theta * z[RAYLEIGH]) / off_null)
-        .max(0.0)
-        .sqrt();
+    let residual = (z[RESIDUAL_SQ].max(0.0) / off_null).sqrt();
     let gap = lambda8_hat - theta;
     let (lower, upper) = if gap > residual {
         (theta - residual * residual / gap, theta)
@@ -157,6 +152,40 @@ pub(crate) fn lambda7_bound(
     CERTIFICATE_MARGIN * ((lambda7_hat - lower).max(upper - lambda7_hat).max(0.0) + model)
         + ROUNDING_FLOOR * lambda7_hat.abs()
         + CERTIFICATE_MARGIN * lag_error
+}
+
+/// `(θ, ‖w‖²/n)`: the Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²` of the estimate's part `w = v̂ −
+/// P v̂` off the null space, and that part's mean square, from the consensus averages;
+/// `None` without a Gram matrix or with no part off the null space.
+pub(crate) fn rayleigh_quotient(z: &[f64; CHANNELS], gram: Option<&Gram>) -> Option<(f64, f64)> {
+    let t = Vector6::from_column_slice(&z[0..6]);
+    let off_null = 3.0 * v2_bar(z) - t.dot(&gram?.solve(&t));
+    (off_null > V_SQ_FLOOR).then(|| (z[RAYLEIGH] / off_null, off_null))
+}
+
+/// This agent's inputs to the certificate's [`RAYLEIGH`] and [`RESIDUAL_SQ`] channels,
+/// with `w_i = v̂_i − (P v̂)_i`: the Rayleigh numerator `v̂_i·(𝓡̂v̂)_i`, and the square of its
+/// part `(𝓡̂w)_i − θ w_i` of the eigenpair's residual, about the Rayleigh quotient θ of its
+/// own averages (λ̂7 where there is none yet).
+///
+/// The residual's squares, summed through the consensus, give it directly. As the
+/// difference `‖𝓡̂v̂‖² − θ v̂ᵀ𝓡̂v̂` of two sums of order λ7² ‖w‖² it is lost to the
+/// averages' relative error (`f16` on the wire: 5e-4 of λ7², ε ≈ 0.3 at λ7 = 14, where the
+/// true ε is a few hundredths). An offset `δ` common to the agents' θ adds `δ²` to the
+/// mean square (the residual errs large, the safe way); their disagreement moves it by at
+/// most `2 max|θ_i − θ̄| ε`.
+pub(crate) fn certificate_inputs(
+    averages: &Averages,
+    eigenvector: &Vec3,
+    rate: &EigenRate,
+    lambda7_hat: f64,
+) -> [f64; 2] {
+    let theta = rayleigh_quotient(averages.z, averages.gram.as_ref())
+        .map_or(lambda7_hat, |(theta, _)| theta);
+    [
+        eigenvector.dot(&rate.product),
+        (rate.product - theta * (eigenvector - rate.projection)).norm_squared(),
+    ]
 }
 
 /// The factor on the certificate's terms for the error of the consensus averages they
@@ -351,6 +380,7 @@ mod tests {
             power: Vec3::new(0.3, -1.7, 2.9),
             rest: Vec3::new(-4.1, 0.2, 1.3),
             product: Vec3::zeros(),
+            projection: Vec3::zeros(),
         };
         let mut m = Vec3::new(9.0, 9.0, 9.0);
         let step = rate.increment(&gains(5.0, 0.0), 1e-3, &mut m);
@@ -376,6 +406,7 @@ mod tests {
                     power: -k2 * lambda * x,
                     rest: k2 * lambda7 * x,
                     product: lambda * x,
+                    projection: Vec3::zeros(),
                 };
                 x += rate.increment(&g, dt, &mut m);
             }

@@ -61,8 +61,8 @@ fn run_consensus(u: impl Fn(usize, f64) -> f64, t_end: f64) -> (Vec<f64>, Vec<f6
                 k_i,
                 1,
                 &input,
-                &z[i],
-                &w[i],
+                (&z[i], &w[i]),
+                0..0,
                 nb.iter().map(|&j| (&z[j], &w[j])),
             );
             next.0[i][0] += dt * dz[0];
@@ -98,6 +98,79 @@ fn pi_consensus_tracks_the_average_of_a_constant_input() {
         );
         assert!((w[i] - z[i]).abs() > 1e-3, "w must not be a copy of z");
     }
+}
+
+/// The PI filters on channel 0 with every neighbour's `(z_j, w_j)` read as the wire
+/// carries it (`f16`), each node taking its own values as sent too, or (`own_exact`) its
+/// exact ones, on input `u(i, t)`. Returns the nodes' z after `t_end`.
+fn run_consensus_on_the_wire(
+    u: impl Fn(usize, f64) -> f64,
+    own_exact: bool,
+    t_end: f64,
+) -> Vec<f64> {
+    use messages::compact::channel_as_sent;
+    let (gamma, k_p, k_i, dt) = (100.0, 100.0, 40.0, 1e-3);
+    let mut z: Vec<[f64; CHANNELS]> = (0..6).map(|i| [u(i, 0.0); CHANNELS]).collect();
+    let mut w = vec![[0.0; CHANNELS]; 6];
+    let as_sent = if own_exact { 0..0 } else { 0..1 };
+    for k in 0..(t_end / dt).round() as usize {
+        let sent: Vec<([f64; CHANNELS], [f64; CHANNELS])> = (0..6)
+            .map(|i| {
+                (
+                    std::array::from_fn(|c| channel_as_sent(0, z[i][c])),
+                    std::array::from_fn(|c| channel_as_sent(0, w[i][c])),
+                )
+            })
+            .collect();
+        let mut next = (z.clone(), w.clone());
+        for i in 0..6 {
+            let mut input = [0.0; CHANNELS];
+            input[0] = u(i, k as f64 * dt);
+            let (dz, dw) = pi_consensus_derivative(
+                gamma,
+                k_p,
+                k_i,
+                1,
+                &input,
+                (&z[i], &w[i]),
+                as_sent.clone(),
+                neighbours(i).into_iter().map(|j| (&sent[j].0, &sent[j].1)),
+            );
+            next.0[i][0] += dt * dz[0];
+            next.1[i][0] += dt * dw[0];
+        }
+        (z, w) = next;
+    }
+    z.iter().map(|c| c[0]).collect()
+}
+
+#[test]
+fn pi_consensus_on_a_rounding_wire_keeps_the_average() {
+    // A start's transient far beyond f16's range (a random eigenvector's residual), then
+    // small inputs (a converged one's).
+    let small = [0.004, 0.001, 0.02, 0.0, 0.007, 0.003];
+    let u = |i: usize, t: f64| {
+        if t < 0.05 {
+            2e4 * (1 + 3 * i) as f64
+        } else {
+            small[i]
+        }
+    };
+    let average = small.iter().sum::<f64>() / 6.0;
+    let worst = |z: &[f64]| z.iter().map(|zi| (zi - average).abs()).fold(0.0, f64::max);
+    let as_sent = run_consensus_on_the_wire(u, false, 2.0);
+    assert!(
+        worst(&as_sent) < 0.02 * average,
+        "own values as sent: z {as_sent:?}, average {average}"
+    );
+    // Against its own exact values each link's rounding (and saturation) is one-sided:
+    // the integral states take up a common part, whose rounding then biases every node's
+    // average by about K_I·deg·ulp/γ, for ever.
+    let exact = run_consensus_on_the_wire(u, true, 2.0);
+    assert!(
+        worst(&exact) > 0.5 * average,
+        "own exact values: z {exact:?}, average {average}"
+    );
 }
 
 #[test]

@@ -119,6 +119,18 @@ fn channel_bytes(c: usize) -> usize {
     if is_wide(c) { 8 } else { 4 }
 }
 
+/// Consensus channel `channel`'s `z` or `w` value `x` as every neighbour decodes it: `f32`
+/// for the position channels, `f16` (saturating) for every other, as [`StateCodec`] writes
+/// them.
+pub fn channel_as_sent(channel: usize, x: f64) -> f64 {
+    if is_wide(channel) {
+        f64::from(x as f32)
+    } else {
+        let max = f16::MAX.to_f64();
+        f16::from_f64(x.clamp(-max, max)).to_f64()
+    }
+}
+
 fn is_wide(c: usize) -> bool {
     (POSITION..POSITION_END).contains(&c)
 }

@@ -45,7 +45,7 @@ pub const MIN_RIGID_TEAM: usize = 3;
 /// (team steering: their ratio is the operators' mean intent), `23..26` `p̂_i`, `26..32`
 /// the second moments `p̂x², p̂y², p̂z², p̂x p̂y, p̂x p̂z, p̂y p̂z`. The paper's estimator
 /// needs the first twenty-three; the projected one all thirty-four, `23..32` giving the
-/// Gram matrix `TᵀT/n`, [`RAYLEIGH`], [`PRODUCT_SQ`] and [`MODEL_ERROR`] the certificate
+/// Gram matrix `TᵀT/n`, [`RAYLEIGH`], [`RESIDUAL_SQ`] and [`MODEL_ERROR`] the certificate
 /// of λ̂7.
 pub const CHANNELS: usize = 35;
 pub const PAPER_CHANNELS: usize = 23;
@@ -67,8 +67,9 @@ pub const OPERATED: usize = 22;
 pub const POSITION: usize = 23;
 /// Channel of `v̂_i·(𝓡̂ v̂)_i`: its average is `v̂ᵀ𝓡̂v̂ / n`, the Rayleigh quotient's numerator.
 pub const RAYLEIGH: usize = 32;
-/// Channel of `‖(𝓡̂ v̂)_i‖²`: with [`RAYLEIGH`], the residual of λ̂7's eigenpair.
-pub const PRODUCT_SQ: usize = 33;
+/// Channel of `‖(𝓡̂ w)_i − θ w_i‖²`, θ the agent's Rayleigh quotient: its
+/// average over `‖w‖²/n` is the square of the residual of λ̂7's eigenpair.
+pub const RESIDUAL_SQ: usize = 33;
 /// Channel of `Σ_j W_ij |o_ij·Δv_ij| ‖Δv_ij‖ √2 |‖p̂_i − p̂_j‖ − ℓ_ij|`: to first order, how far
 /// the position estimate's distortion moves λ7 of the agents' 𝓡̂ from that of the truth.
 pub const MODEL_ERROR: usize = 34;
