@@ -242,7 +242,7 @@ impl Agent {
             measurements.time,
             dt,
             estimates.lambda7_bound,
-            estimates.lambda7_hat,
+            [estimates.lambda7_hat, estimates.lambda8_hat],
         );
         let (holding, gave_up) = self.holding(n_live, measurements.time);
         let rates = self.rates(n_live, holding, measurements, &neighbours);

@@ -10,9 +10,24 @@ use crate::AgentConfig;
 /// steps of a real loss of accuracy, but a one-step spike (the bound of a step on which a
 /// link came or went) moves it little.
 const RISE_TIME: f64 = 0.1;
-/// How fast it lets go once the bound has fallen again, s: the estimate that was off
-/// is trusted again over about the time it took the estimate to converge.
+/// How fast it lets go once the bound has fallen again, s, at the least: the estimate
+/// that was off is trusted again over about the time it takes the estimate to converge,
+/// and where the power iteration's own time constant `1/(k2 (λ̂8 − λ̂7))` is longer (a
+/// radio's k2 is bound by its late states) over that ([`fall_time`]).
 const FALL_TIME: f64 = 1.0;
+
+/// The smoothed certificate's fall time for the estimates `lambda7_hat`, `lambda8_hat`:
+/// [`FALL_TIME`], or the power iteration's time constant where that is longer, at most
+/// `controller.warmup_cap`.
+fn fall_time(cfg: &AgentConfig, lambda7_hat: f64, lambda8_hat: f64) -> f64 {
+    let rate = cfg.gains.k2 * (lambda8_hat - lambda7_hat);
+    let cap = cfg.controller.warmup_end_cap().max(FALL_TIME);
+    if rate.is_finite() && rate > 0.0 {
+        (1.0 / rate).clamp(FALL_TIME, cap)
+    } else {
+        cap
+    }
+}
 
 /// One agent's trust in its estimate, updated once per step from the state it broadcast
 /// at the previous one.
@@ -36,7 +51,14 @@ impl Trust {
     /// The warm-up ends at the first step at or after `controller.warmup` at which the
     /// bound is within `warmup_tolerance` of λ̂7, or of λmin where λ̂7 is below it (a
     /// tolerance of 0: at `warmup`), or at the cap, and stays ended.
-    pub fn observe(&mut self, cfg: &AgentConfig, time: f64, dt: f64, bound: f64, lambda7_hat: f64) {
+    pub fn observe(
+        &mut self,
+        cfg: &AgentConfig,
+        time: f64,
+        dt: f64,
+        bound: f64,
+        [lambda7_hat, lambda8_hat]: [f64; 2],
+    ) {
         let c = &cfg.controller;
         // Smoothed from the end of the warm-up, so that the start's transient is not
         // carried over; restarted from the bound after a non-finite one, which would
@@ -45,7 +67,11 @@ impl Trust {
         let smoothed = if !self.warmed_up || !b.is_finite() {
             bound
         } else {
-            let tau = if bound > b { RISE_TIME } else { FALL_TIME };
+            let tau = if bound > b {
+                RISE_TIME
+            } else {
+                fall_time(cfg, lambda7_hat, lambda8_hat)
+            };
             b + dt / (tau + dt) * (bound - b)
         };
         // A non-finite bound (an estimate that has not started) is not trusted at all.
@@ -106,7 +132,7 @@ mod tests {
     fn release(cfg: &AgentConfig, bound: impl Fn(f64) -> f64) -> Option<f64> {
         let mut trust = Trust::new();
         (0..10_000).map(|k| k as f64 * DT).find(|&t| {
-            trust.observe(cfg, t, DT, bound(t), 2.0);
+            trust.observe(cfg, t, DT, bound(t), [2.0, 1e6]);
             trust.warmed_up()
         })
     }
@@ -122,10 +148,10 @@ mod tests {
         assert!((t - 1.0).abs() < 0.5 * DT, "released at {t}");
         // A team that is not rigid, λ̂7 near 0: certified against λmin = 1.
         let mut trust = Trust::new();
-        trust.observe(&cfg, 1.0, DT, 0.049, 1e-3);
+        trust.observe(&cfg, 1.0, DT, 0.049, [1e-3, 1e6]);
         assert!(trust.warmed_up());
         let mut trust = Trust::new();
-        trust.observe(&cfg, 1.0, DT, 0.051, 1e-3);
+        trust.observe(&cfg, 1.0, DT, 0.051, [1e-3, 1e6]);
         assert!(!trust.warmed_up());
     }
 
@@ -149,7 +175,7 @@ mod tests {
         let cfg = config(|_| {});
         let steady = |bound: f64| {
             let mut trust = Trust::new();
-            trust.observe(&cfg, 0.0, DT, bound, 2.0);
+            trust.observe(&cfg, 0.0, DT, bound, [2.0, 1e6]);
             trust.excess(&cfg)
         };
         assert_eq!(steady(0.3), 0.0);
@@ -162,7 +188,7 @@ mod tests {
             config(|c| c.law = ControlLaw::Gradient),
         ] {
             let mut trust = Trust::new();
-            trust.observe(&off, 0.0, DT, 5.0, 2.0);
+            trust.observe(&off, 0.0, DT, 5.0, [2.0, 1e6]);
             assert_eq!(trust.excess(&off), 0.0);
         }
     }
@@ -175,17 +201,17 @@ mod tests {
             c.warmup_tolerance = 0.0;
         });
         let mut trust = Trust::new();
-        trust.observe(&cfg, 0.0, DT, 10.0, 2.0);
+        trust.observe(&cfg, 0.0, DT, 10.0, [2.0, 1e6]);
         // A step from 10 to 20 for RISE_TIME: 1 − e^{−1} of the way up.
         for k in 1..=(RISE_TIME / DT).round() as usize {
-            trust.observe(&cfg, k as f64 * DT, DT, 20.0, 2.0);
+            trust.observe(&cfg, k as f64 * DT, DT, 20.0, [2.0, 1e6]);
         }
         let risen = trust.excess(&cfg) / 10.0;
         assert!((risen - (1.0 - (-1.0f64).exp())).abs() < 2e-3, "{risen}");
         // Back to 10 for FALL_TIME: e^{−1} of the excess left.
         let before = trust.excess(&cfg);
         for k in 1..=(FALL_TIME / DT).round() as usize {
-            trust.observe(&cfg, 1.0 + k as f64 * DT, DT, 10.0, 2.0);
+            trust.observe(&cfg, 1.0 + k as f64 * DT, DT, 10.0, [2.0, 1e6]);
         }
         let left = trust.excess(&cfg) / before;
         assert!((left - (-1.0f64).exp()).abs() < 2e-3, "{left}");
@@ -193,8 +219,39 @@ mod tests {
         // not carried into the run.
         let cfg = config(|c| c.barrier_margin = 10.0);
         let mut trust = Trust::new();
-        trust.observe(&cfg, 0.0, DT, 100.0, 2.0);
-        trust.observe(&cfg, DT, DT, 12.0, 2.0);
+        trust.observe(&cfg, 0.0, DT, 100.0, [2.0, 1e6]);
+        trust.observe(&cfg, DT, DT, 12.0, [2.0, 1e6]);
         assert!((trust.excess(&cfg) - 2.0).abs() < 1e-12);
+    }
+
+    /// Where the power iteration is slower than `FALL_TIME` (a radio's k2), the certificate
+    /// lets go over its time constant `1/(k2 (λ̂8 − λ̂7))`, at most the warm-up's cap; with
+    /// no gap at all (or none known), over the cap.
+    #[test]
+    fn a_slow_iteration_lets_the_certificate_go_over_its_own_time_constant() {
+        let cfg = config(|c| {
+            c.barrier_margin = 10.0;
+            c.warmup = 0.0;
+            c.warmup_tolerance = 0.0;
+            c.warmup_cap = 8.0;
+        });
+        let k2 = cfg.gains.k2;
+        let fall = |lambda8_hat: f64| {
+            let mut trust = Trust::new();
+            trust.observe(&cfg, 0.0, DT, 20.0, [2.0, lambda8_hat]);
+            let before = trust.excess(&cfg);
+            let mut k = 0;
+            while trust.excess(&cfg) > before * (-1.0f64).exp() {
+                k += 1;
+                trust.observe(&cfg, k as f64 * DT, DT, 10.0, [2.0, lambda8_hat]);
+            }
+            k as f64 * DT
+        };
+        // A gap of 1/(3 k2): a time constant of 3 s.
+        let tau = fall(2.0 + 1.0 / (3.0 * k2));
+        assert!((tau - 3.0).abs() < 0.01, "{tau}");
+        assert!((fall(2.0 + 100.0 / k2) - FALL_TIME).abs() < 0.01);
+        assert!((fall(2.0) - 8.0).abs() < 0.01);
+        assert!((fall(f64::NAN) - 8.0).abs() < 0.01);
     }
 }
