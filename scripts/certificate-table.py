@@ -1,0 +1,77 @@
+#!/usr/bin/env python3
+"""The certificate over `swarm batch` suites, side by side: soundness, its coverage
+(|λ̂7 − λ7| ≤ b at the logged agent-instants, per run and weighted by team size: every
+run lasts as long and logs as often, so that is the share of the suite's instants), how
+loose it is (the median over runs of each run's median bound / error) and the e_λ aims.
+
+    scripts/certificate-table.py LABEL=SUITE_DIR [LABEL=SUITE_DIR ...]
+    scripts/certificate-table.py --runs LABEL=DIR [LABEL=DIR ...]
+
+Only the scenarios every suite ran are compared. With --runs, each DIR holds `swarm sim`
+run directories (one scenario over seeds, say): a line per DIR, and one per run."""
+import json
+import statistics
+import sys
+
+
+def rows(suite_dir):
+    with open(f"{suite_dir}/suite_summary.json") as f:
+        return {r["name"]: r for r in json.load(f)["rows"]}
+
+
+def runs(args):
+    import glob
+    import os
+    print("| | sound | λ7 min / λmin per run | e_λ rel mean per run (mean) | oscillation median, worst | coverage per run |")
+    print("|---|---|---|---|---|---|")
+    for arg in args:
+        label, directory = arg.split("=", 1)
+        found = []
+        for path in glob.glob(f"{directory}/*/summary.json"):
+            with open(path) as f:
+                found.append((os.path.basename(os.path.dirname(path)), json.load(f)))
+        found.sort(key=lambda x: (len(x[0]), x[0]))
+        js = [j for _, j in found]
+        margins = ", ".join(f"{j['lambda7_min'] / j['lambda_min']:.2f}" for j in js)
+        errors = ", ".join(f"{100 * j['e_lambda_rel_mean']:.1f}" for j in js)
+        mean_error = 100 * statistics.mean(j["e_lambda_rel_mean"] for j in js)
+        coverage = ", ".join(f"{100 * j['certificate_coverage']:.1f}" for j in js)
+        print(
+            f"| {label} | {sum(not j['failures'] for j in js)} / {len(js)} | {margins} "
+            f"| {errors} ({mean_error:.2f} %) "
+            f"| {max(j['oscillation_median'] for j in js):.4f} | {coverage} |"
+        )
+
+
+def main(args):
+    if args[:1] == ["--runs"]:
+        return runs(args[1:])
+    if not args or any("=" not in a for a in args):
+        sys.exit(__doc__)
+    suites = [(a.split("=", 1)[0], rows(a.split("=", 1)[1])) for a in args]
+    names = sorted(set.intersection(*(set(s) for _, s in suites)))
+    print(f"{len(names)} scenarios\n")
+    print("| | sound | worst λ7 min / λmin | worst oscillation | coverage: per run mean, "
+          "weighted by n, lowest | runs under 99 % | bound / error: median of run medians, "
+          "p90 | meet e_λ aims | worst e_λ rel mean |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for label, suite in suites:
+        rs = [suite[k] for k in names]
+        cov = [r["certificate_coverage"] for r in rs]
+        ratio = sorted(r["certificate_ratio_median"] for r in rs)
+        weighted = sum(r["certificate_coverage"] * r["n"] for r in rs) / sum(r["n"] for r in rs)
+        aims = sum(r["e_lambda_rel_mean"] <= 0.02 and r["e_lambda_rel_p95"] <= 0.05 for r in rs)
+        print(
+            f"| {label} | {sum(r['status'] == 'sound' for r in rs)} / {len(rs)} "
+            f"| {min(r['lambda7_min_over_min'] for r in rs):.3f} "
+            f"| {max(r['oscillation_median'] for r in rs):.4f} "
+            f"| {100 * statistics.mean(cov):.2f} %, {100 * weighted:.2f} %, {100 * min(cov):.1f} % "
+            f"| {sum(c < 0.99 for c in cov)} "
+            f"| {statistics.median(ratio):.2f}, {ratio[int(0.9 * len(ratio))]:.1f} "
+            f"| {aims} / {len(rs)} "
+            f"| {100 * max(r['e_lambda_rel_mean'] for r in rs):.2f} % |"
+        )
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
