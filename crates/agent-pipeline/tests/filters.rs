@@ -37,6 +37,26 @@ fn neighbours(i: usize) -> Vec<usize> {
 /// Runs the PI filter of every node for `t_end` seconds on input `u(i, t)` (first
 /// channel only) and returns (z, w) per node.
 fn run_consensus(u: impl Fn(usize, f64) -> f64, t_end: f64) -> (Vec<f64>, Vec<f64>) {
+    run_consensus_through(u, t_end, Wire::Exact)
+}
+
+/// How the nodes of [`run_consensus_through`] read each other's filter states.
+#[derive(Clone, Copy)]
+enum Wire {
+    Exact,
+    /// As the wire carries them (`f16`), each node differencing its own values as sent
+    /// too, or (`own_exact`) its exact ones.
+    Rounded {
+        own_exact: bool,
+    },
+}
+
+fn run_consensus_through(
+    u: impl Fn(usize, f64) -> f64,
+    t_end: f64,
+    wire: Wire,
+) -> (Vec<f64>, Vec<f64>) {
+    use messages::compact::channel_as_sent;
     let (gamma, k_p, k_i, dt) = (100.0, 100.0, 40.0, 1e-3);
     let n = 6;
     let mut z: Vec<[f64; CHANNELS]> = (0..n)
@@ -47,14 +67,28 @@ fn run_consensus(u: impl Fn(usize, f64) -> f64, t_end: f64) -> (Vec<f64>, Vec<f6
         })
         .collect();
     let mut w = vec![[0.0; CHANNELS]; n];
+    let as_sent = match wire {
+        Wire::Rounded { own_exact: false } => 0..1,
+        _ => 0..0,
+    };
     let steps = (t_end / dt).round() as usize;
     for k in 0..steps {
         let t = k as f64 * dt;
+        let read: Vec<([f64; CHANNELS], [f64; CHANNELS])> = match wire {
+            Wire::Exact => z.iter().copied().zip(w.iter().copied()).collect(),
+            Wire::Rounded { .. } => (0..n)
+                .map(|i| {
+                    (
+                        std::array::from_fn(|c| channel_as_sent(0, z[i][c])),
+                        std::array::from_fn(|c| channel_as_sent(0, w[i][c])),
+                    )
+                })
+                .collect(),
+        };
         let mut next = (z.clone(), w.clone());
         for i in 0..n {
             let mut input = [0.0; CHANNELS];
             input[0] = u(i, t);
-            let nb = neighbours(i);
             let (dz, dw) = pi_consensus_derivative(
                 gamma,
                 k_p,
@@ -62,8 +96,8 @@ fn run_consensus(u: impl Fn(usize, f64) -> f64, t_end: f64) -> (Vec<f64>, Vec<f6
                 1,
                 &input,
                 (&z[i], &w[i]),
-                0..0,
-                nb.iter().map(|&j| (&z[j], &w[j])),
+                as_sent.clone(),
+                neighbours(i).into_iter().map(|j| (&read[j].0, &read[j].1)),
             );
             next.0[i][0] += dt * dz[0];
             next.1[i][0] += dt * dw[0];
@@ -100,50 +134,6 @@ fn pi_consensus_tracks_the_average_of_a_constant_input() {
     }
 }
 
-/// The PI filters on channel 0 with every neighbour's `(z_j, w_j)` read as the wire
-/// carries it (`f16`), each node taking its own values as sent too, or (`own_exact`) its
-/// exact ones, on input `u(i, t)`. Returns the nodes' z after `t_end`.
-fn run_consensus_on_the_wire(
-    u: impl Fn(usize, f64) -> f64,
-    own_exact: bool,
-    t_end: f64,
-) -> Vec<f64> {
-    use messages::compact::channel_as_sent;
-    let (gamma, k_p, k_i, dt) = (100.0, 100.0, 40.0, 1e-3);
-    let mut z: Vec<[f64; CHANNELS]> = (0..6).map(|i| [u(i, 0.0); CHANNELS]).collect();
-    let mut w = vec![[0.0; CHANNELS]; 6];
-    let as_sent = if own_exact { 0..0 } else { 0..1 };
-    for k in 0..(t_end / dt).round() as usize {
-        let sent: Vec<([f64; CHANNELS], [f64; CHANNELS])> = (0..6)
-            .map(|i| {
-                (
-                    std::array::from_fn(|c| channel_as_sent(0, z[i][c])),
-                    std::array::from_fn(|c| channel_as_sent(0, w[i][c])),
-                )
-            })
-            .collect();
-        let mut next = (z.clone(), w.clone());
-        for i in 0..6 {
-            let mut input = [0.0; CHANNELS];
-            input[0] = u(i, k as f64 * dt);
-            let (dz, dw) = pi_consensus_derivative(
-                gamma,
-                k_p,
-                k_i,
-                1,
-                &input,
-                (&z[i], &w[i]),
-                as_sent.clone(),
-                neighbours(i).into_iter().map(|j| (&sent[j].0, &sent[j].1)),
-            );
-            next.0[i][0] += dt * dz[0];
-            next.1[i][0] += dt * dw[0];
-        }
-        (z, w) = next;
-    }
-    z.iter().map(|c| c[0]).collect()
-}
-
 #[test]
 fn pi_consensus_on_a_rounding_wire_keeps_the_average() {
     // A start's transient far beyond f16's range (a random eigenvector's residual), then
@@ -158,7 +148,7 @@ fn pi_consensus_on_a_rounding_wire_keeps_the_average() {
     };
     let average = small.iter().sum::<f64>() / 6.0;
     let worst = |z: &[f64]| z.iter().map(|zi| (zi - average).abs()).fold(0.0, f64::max);
-    let as_sent = run_consensus_on_the_wire(u, false, 2.0);
+    let (as_sent, _) = run_consensus_through(u, 2.0, Wire::Rounded { own_exact: false });
     assert!(
         worst(&as_sent) < 0.02 * average,
         "own values as sent: z {as_sent:?}, average {average}"
@@ -166,7 +156,7 @@ fn pi_consensus_on_a_rounding_wire_keeps_the_average() {
     // Against its own exact values each link's rounding (and saturation) is one-sided:
     // the integral states take up a common part, whose rounding then biases every node's
     // average by about K_I·deg·ulp/γ, for ever.
-    let exact = run_consensus_on_the_wire(u, true, 2.0);
+    let (exact, _) = run_consensus_through(u, 2.0, Wire::Rounded { own_exact: true });
     assert!(
         worst(&exact) > 0.5 * average,
         "own exact values: z {exact:?}, average {average}"

@@ -126,9 +126,14 @@ pub fn channel_as_sent(channel: usize, x: f64) -> f64 {
     if is_wide(channel) {
         f64::from(x as f32)
     } else {
-        let max = f16::MAX.to_f64();
-        f16::from_f64(x.clamp(-max, max)).to_f64()
+        saturating_f16(x).to_f64()
     }
+}
+
+/// `x` in `f16`, ±65 504 beyond its range.
+fn saturating_f16(x: f64) -> f16 {
+    let max = f16::MAX.to_f64();
+    f16::from_f64(x.clamp(-max, max))
 }
 
 fn is_wide(c: usize) -> bool {
@@ -454,8 +459,7 @@ impl Writer<'_> {
         self.bytes(&(units as i16).to_le_bytes());
     }
     fn f16(&mut self, x: f64) {
-        let max = f16::MAX.to_f64();
-        self.bytes(&f16::from_f64(x.clamp(-max, max)).to_le_bytes());
+        self.bytes(&saturating_f16(x).to_le_bytes());
     }
 }
 
