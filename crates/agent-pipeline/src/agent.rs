@@ -15,7 +15,7 @@ use crate::controller::{
 };
 use crate::eigen::{
     Averages, EigenRate, certificate_inputs, eigenvector_rate, eigenvector8_rate, gram_factor,
-    lambda7_bound, lambda7_hat, lambda8_hat, u2_bar, v2_bar,
+    lambda7_bound, lambda7_hat, lambda8_hat, lower_first, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
@@ -89,8 +89,8 @@ impl Agent {
             },
             ..AgentState::blank(config.id, config.n)
         };
-        state.estimates.lambda7_hat = lambda7_hat(&config.gains, &state.estimates.consensus_z);
-        state.estimates.lambda8_hat = lambda8_hat(&config.gains, &state.estimates.consensus_z);
+        [state.estimates.lambda7_hat, state.estimates.lambda8_hat] =
+            estimates_of(&config, &state.estimates.consensus_z);
         let counted = config.n;
         Self {
             links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
@@ -237,12 +237,13 @@ impl Agent {
         .count()
         .max(1);
         let estimates = &self.state.estimates;
+        let z = &estimates.consensus_z;
         self.trust.observe(
             cfg,
             measurements.time,
             dt,
             estimates.lambda7_bound,
-            [estimates.lambda7_hat, estimates.lambda8_hat],
+            [lambda7_hat(&cfg.gains, z), lambda8_hat(&cfg.gains, z)],
         );
         let (holding, gave_up) = self.holding(n_live, measurements.time);
         let rates = self.rates(n_live, holding, measurements, &neighbours);
@@ -279,10 +280,8 @@ impl Agent {
                 state.estimates.consensus_w = [0.0; CHANNELS];
                 state.heard = boot.heard;
                 state.joined = true;
-                state.estimates.lambda7_hat =
-                    lambda7_hat(&self.config.gains, &state.estimates.consensus_z);
-                state.estimates.lambda8_hat =
-                    lambda8_hat(&self.config.gains, &state.estimates.consensus_z);
+                [state.estimates.lambda7_hat, state.estimates.lambda8_hat] =
+                    estimates_of(&self.config, &state.estimates.consensus_z);
                 self.joining = None;
                 self.counted =
                     state.live_count(measurements.time, self.config.n, self.config.member_timeout);
@@ -370,10 +369,11 @@ impl Agent {
                 &weights,
                 |s| (s.eigenvector8, s.estimates.edge_energy[1]),
             );
-            (own.estimates.lambda8_hat, gradient8)
+            (lambda8_hat(&cfg.gains, z), gradient8)
         });
+        // Each eigenvalue with its own estimator's gradient: the readings, not their order.
         let (level, gradient) =
-            controlled_level(cfg, (own.estimates.lambda7_hat, gradient7), lambda8);
+            controlled_level(cfg, (lambda7_hat(&cfg.gains, z), gradient7), lambda8);
         let team = TeamSums::from_consensus(n_live, z);
         let intent = intent(cfg, z, measurements);
         let command = if holding || !self.trust.warmed_up() {
@@ -414,7 +414,7 @@ impl Agent {
                 &averages,
                 &own.eigenvector,
                 &v_rate,
-                own.estimates.lambda7_hat,
+                lambda7_hat(&cfg.gains, z),
             ),
             neighbours,
             &weights,
@@ -440,28 +440,41 @@ impl Agent {
         let [momentum7, momentum8] = &mut self.momentum;
         next.eigenvector += rates.eigenvector.increment(&cfg.gains, dt, momentum7);
         next.eigenvector8 += rates.eigenvector8.increment(&cfg.gains, dt, momentum8);
+        let previous_reading = lambda7_hat(&cfg.gains, &next.estimates.consensus_z);
         let (dz, dw) = &rates.consensus;
         for k in 0..channels(cfg.mode) {
             next.estimates.consensus_z[k] += dt * dz[k];
             next.estimates.consensus_w[k] += dt * dw[k];
         }
-        let previous_hat = next.estimates.lambda7_hat;
-        next.estimates.lambda7_hat = lambda7_hat(&cfg.gains, &next.estimates.consensus_z);
-        next.estimates.lambda8_hat = lambda8_hat(&cfg.gains, &next.estimates.consensus_z);
-        // λ̂7's rate, low-passed over the consensus lag (the certificate's lag term).
-        let rate = (next.estimates.lambda7_hat - previous_hat) / dt;
+        let z = &next.estimates.consensus_z;
+        let readings = [lambda7_hat(&cfg.gains, z), lambda8_hat(&cfg.gains, z)];
+        [next.estimates.lambda7_hat, next.estimates.lambda8_hat] = estimates_of(cfg, z);
+        // v̂'s reading's rate, low-passed over the consensus lag (the certificate's lag term).
+        let rate = (readings[0] - previous_reading) / dt;
         let lag = certificate_lag(cfg);
         if rate.is_finite() {
             self.lambda7_rate += (dt / (lag + dt)) * (rate - self.lambda7_rate);
         }
+        // The certificate is v̂'s; where û's reading is the lower, λ̂7 is that much nearer
+        // λ7's upper bound, and the bound widens by the step (triangle inequality).
         next.estimates.lambda7_bound = lambda7_bound(
-            &next.estimates.consensus_z,
-            gram_factor(cfg.mode, &next.estimates.consensus_z).as_ref(),
-            [next.estimates.lambda7_hat, next.estimates.lambda8_hat],
+            z,
+            gram_factor(cfg.mode, z).as_ref(),
+            readings,
             self.lambda7_rate.abs() * lag,
-        );
+        ) + (readings[0] - next.estimates.lambda7_hat).max(0.0);
         next.estimates.collision_factor = rates.collision_factor;
         next.estimates.edge_energy = rates.energy;
+    }
+}
+
+/// `[λ̂7, λ̂8]` from the consensus averages: the two estimators' readings, in the
+/// projected form the lower first ([`lower_first`]).
+fn estimates_of(cfg: &AgentConfig, z: &[f64; CHANNELS]) -> [f64; 2] {
+    let readings = [lambda7_hat(&cfg.gains, z), lambda8_hat(&cfg.gains, z)];
+    match cfg.mode {
+        EstimatorMode::Projected => lower_first(readings),
+        _ => readings,
     }
 }
 
@@ -529,3 +542,6 @@ pub fn usable(s: &AgentState) -> bool {
             .flatten()
             .all(|(_, m)| messages::all_finite(m.as_slice()))
 }
+
+#[cfg(test)]
+mod crossing_tests;

@@ -35,6 +35,21 @@ pub(crate) fn lambda7_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
     gains.k3 / gains.k2 * (1.0 - v2_bar(z))
 }
 
+/// The estimates of λ7 and λ8 from the two estimators' readings `[v̂'s, û's]`: the lower
+/// first. After a crossing (λ7 fell on a mode v̂ was not on, which û, deflated by v̂,
+/// finds) v̂ stays on the old mode until its small part of the new one has grown, at
+/// `k2 (λ_old − λ_new)`: seconds. At its estimator's equilibrium each reading is a
+/// Rayleigh quotient of a vector off the null space, an upper bound of λ7, so the lower
+/// is the tighter. The pair's order changes where the two are equal: the minimum is
+/// continuous. A reading of û's that is not a number is not taken.
+pub(crate) fn lower_first([own, second]: [f64; 2]) -> [f64; 2] {
+    if second < own {
+        [second, own]
+    } else {
+        [own, second]
+    }
+}
+
 /// The two parts of an eigenvector estimator's rate: the power iteration's `−k2 (𝓡̂ x)_i`,
 /// which the momentum filters, and the projection and normalisation terms.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -361,7 +376,7 @@ mod tests {
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
 
-    use super::{EigenRate, Gram};
+    use super::{EigenRate, Gram, lower_first};
     use messages::Vec3;
     use scenario::EigenGains;
 
@@ -372,6 +387,15 @@ mod tests {
             k3: 200.0,
             momentum,
         }
+    }
+
+    #[test]
+    fn the_lower_reading_comes_first_and_a_missing_one_is_passed_over() {
+        assert_eq!(lower_first([3.0, 2.5]), [2.5, 3.0]);
+        assert_eq!(lower_first([2.5, 3.0]), [2.5, 3.0]);
+        let [l7, l8] = lower_first([2.5, f64::NAN]);
+        assert_eq!(l7, 2.5);
+        assert!(l8.is_nan());
     }
 
     #[test]
