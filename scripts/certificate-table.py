@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The certificate over `swarm batch` suites, side by side: soundness, its coverage
+"""The estimate and its certificate over `swarm batch` suites, side by side: soundness, its coverage
 (|λ̂7 − λ7| ≤ b at the logged agent-instants, per run and weighted by team size: every
 run lasts as long and logs as often, so that is the share of the suite's instants), how
 loose it is (the median over runs of each run's median bound / error) and the e_λ aims.
@@ -53,8 +53,8 @@ def main(args):
     print(f"{len(names)} scenarios\n")
     print("| | sound | worst λ7 min / λmin | worst oscillation | coverage: per run mean, "
           "weighted by n, lowest | runs under 99 % | bound / error: median of run medians, "
-          "p90 | meet e_λ aims | worst e_λ rel mean |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "p90 | meet e_λ aims | e_λ rel mean: mean over runs, worst | worst e_λ rel p95 |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for label, suite in suites:
         rs = [suite[k] for k in names]
         cov = [r["certificate_coverage"] for r in rs]
@@ -69,8 +69,25 @@ def main(args):
             f"| {sum(c < 0.99 for c in cov)} "
             f"| {statistics.median(ratio):.2f}, {ratio[int(0.9 * len(ratio))]:.1f} "
             f"| {aims} / {len(rs)} "
-            f"| {100 * max(r['e_lambda_rel_mean'] for r in rs):.2f} % |"
+            f"| {100 * statistics.mean(r['e_lambda_rel_mean'] for r in rs):.2f} %, "
+            f"{100 * max(r['e_lambda_rel_mean'] for r in rs):.2f} % "
+            f"| {100 * max(r['e_lambda_rel_p95'] for r in rs):.1f} % |"
         )
+    print("\nBy team size: e_λ aims met, e_λ rel mean (mean over runs), worst e_λ rel p95, coverage (mean over runs)\n")
+    sizes = sorted({suites[0][1][k]["n"] for k in names})
+    print("| robots | " + " | ".join(label for label, _ in suites) + " |")
+    print("|---|" + "---|" * len(suites))
+    for n in sizes:
+        cells = []
+        for _, suite in suites:
+            rs = [suite[k] for k in names if suite[k]["n"] == n]
+            aims = sum(r["e_lambda_rel_mean"] <= 0.02 and r["e_lambda_rel_p95"] <= 0.05 for r in rs)
+            cells.append(
+                f"{aims} / {len(rs)}, {100 * statistics.mean(r['e_lambda_rel_mean'] for r in rs):.2f} %, "
+                f"{100 * max(r['e_lambda_rel_p95'] for r in rs):.1f} %, "
+                f"{100 * statistics.mean(r['certificate_coverage'] for r in rs):.2f} %"
+            )
+        print(f"| {n} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -1,20 +1,20 @@
 #!/usr/bin/env bash
-# The certificate's residual read through its own channel, and its channels rounded alike
-# at both ends of a link (docs/results/2026-12-24-certificate-residual.md): the generated
-# suite (`swarm generate` defaults, 192 scenarios), the default scenario on the ideal
-# channel, and the default scenario and configs/lattice-12.toml on the comms issue's radio
-# over seeds 1-18 (the radio's soundness leans on the certificate: without it in the
-# controller every one of those runs loses rigidity), each by this checkout's `swarm` and
-# by BASE_SWARM (a `swarm` built from another commit) side by side; then the tables of
-# scripts/certificate-table.py.
+# The estimate and its certificate against another build's `swarm`: the generated suite
+# (`swarm generate` defaults, 192 scenarios), the default scenario on the ideal channel,
+# and the default scenario and configs/lattice-12.toml on the comms issue's radio over
+# seeds 1-18 (the radio's soundness leans on the certificate: without it in the controller
+# every one of those runs loses rigidity), each by this checkout's `swarm` and by
+# BASE_SWARM (a `swarm` built from another commit) side by side; then the tables of
+# scripts/certificate-table.py. Made docs/results/2026-12-24-certificate-residual.md and
+# docs/results/2026-12-24-lower-reading.md.
 #
-#   scripts/certificate-residual.sh BASE_SWARM [OUT_DIR]
+#   scripts/estimation-ab.sh BASE_SWARM [OUT_DIR]
 #
-# OUT_DIR (default runs/certificate-residual-<UTC time>). About 35 min on 2 cores.
+# OUT_DIR (default runs/estimation-ab-<UTC time>). About 35 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-base=${1:?usage: scripts/certificate-residual.sh BASE_SWARM [OUT_DIR]}
-out=${2:-runs/certificate-residual-$(date -u +%Y%m%dT%H%M%SZ)}
+base=${1:?usage: scripts/estimation-ab.sh BASE_SWARM [OUT_DIR]}
+out=${2:-runs/estimation-ab-$(date -u +%Y%m%dT%H%M%SZ)}
 cargo build --release -q -p swarm-cli
 mkdir -p "$out"
 cp "$base" "$out/swarm-base"
