@@ -455,8 +455,8 @@ impl Agent {
         if rate.is_finite() {
             self.lambda7_rate += (dt / (lag + dt)) * (rate - self.lambda7_rate);
         }
-        // The certificate is v̂'s; where û's reading is the lower, λ̂7 is that much nearer
-        // λ7's upper bound, and the bound widens by the step (triangle inequality).
+        // The certificate bounds v̂'s reading's error; where û's reading is the lower, λ̂7
+        // lies that far under v̂'s, and the bound widens by the step (triangle inequality).
         next.estimates.lambda7_bound = lambda7_bound(
             z,
             gram_factor(cfg.mode, z).as_ref(),
