@@ -15,7 +15,7 @@ use crate::controller::{
 };
 use crate::eigen::{
     Averages, EigenRate, certificate_inputs, eigenvector_rate, eigenvector8_rate, gram_factor,
-    lambda7_bound, lambda7_hat, lambda8_hat, lower_first, u2_bar, v2_bar,
+    lambda7_bound, lambda7_hat, lower_first, readings, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
@@ -89,8 +89,10 @@ impl Agent {
             },
             ..AgentState::blank(config.id, config.n)
         };
-        [state.estimates.lambda7_hat, state.estimates.lambda8_hat] =
-            estimates_of(&config, &state.estimates.consensus_z);
+        [state.estimates.lambda7_hat, state.estimates.lambda8_hat] = published(
+            config.mode,
+            readings(&config.gains, &state.estimates.consensus_z),
+        );
         let counted = config.n;
         Self {
             links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
@@ -237,13 +239,12 @@ impl Agent {
         .count()
         .max(1);
         let estimates = &self.state.estimates;
-        let z = &estimates.consensus_z;
         self.trust.observe(
             cfg,
             measurements.time,
             dt,
             estimates.lambda7_bound,
-            [lambda7_hat(&cfg.gains, z), lambda8_hat(&cfg.gains, z)],
+            readings(&cfg.gains, &estimates.consensus_z),
         );
         let (holding, gave_up) = self.holding(n_live, measurements.time);
         let rates = self.rates(n_live, holding, measurements, &neighbours);
@@ -280,8 +281,10 @@ impl Agent {
                 state.estimates.consensus_w = [0.0; CHANNELS];
                 state.heard = boot.heard;
                 state.joined = true;
-                [state.estimates.lambda7_hat, state.estimates.lambda8_hat] =
-                    estimates_of(&self.config, &state.estimates.consensus_z);
+                [state.estimates.lambda7_hat, state.estimates.lambda8_hat] = published(
+                    self.config.mode,
+                    readings(&self.config.gains, &state.estimates.consensus_z),
+                );
                 self.joining = None;
                 self.counted =
                     state.live_count(measurements.time, self.config.n, self.config.member_timeout);
@@ -346,6 +349,7 @@ impl Agent {
                 .map(|nb| edge_weight(&cfg.weights, nb, c_i, &grad_c_i)),
         );
         let z = &own.estimates.consensus_z;
+        let [reading7, reading8] = readings(&cfg.gains, z);
         let averages = Averages {
             z,
             gram: gram_factor(cfg.mode, z),
@@ -369,11 +373,10 @@ impl Agent {
                 &weights,
                 |s| (s.eigenvector8, s.estimates.edge_energy[1]),
             );
-            (lambda8_hat(&cfg.gains, z), gradient8)
+            (reading8, gradient8)
         });
         // Each eigenvalue with its own estimator's gradient: the readings, not their order.
-        let (level, gradient) =
-            controlled_level(cfg, (lambda7_hat(&cfg.gains, z), gradient7), lambda8);
+        let (level, gradient) = controlled_level(cfg, (reading7, gradient7), lambda8);
         let team = TeamSums::from_consensus(n_live, z);
         let intent = intent(cfg, z, measurements);
         let command = if holding || !self.trust.warmed_up() {
@@ -410,12 +413,7 @@ impl Agent {
             &gradient,
             &broadcast_intent(cfg, measurements),
             &intent,
-            certificate_inputs(
-                &averages,
-                &own.eigenvector,
-                &v_rate,
-                lambda7_hat(&cfg.gains, z),
-            ),
+            certificate_inputs(&averages, &own.eigenvector, &v_rate, reading7),
             neighbours,
             &weights,
         );
@@ -447,8 +445,8 @@ impl Agent {
             next.estimates.consensus_w[k] += dt * dw[k];
         }
         let z = &next.estimates.consensus_z;
-        let readings = [lambda7_hat(&cfg.gains, z), lambda8_hat(&cfg.gains, z)];
-        [next.estimates.lambda7_hat, next.estimates.lambda8_hat] = estimates_of(cfg, z);
+        let readings = readings(&cfg.gains, z);
+        [next.estimates.lambda7_hat, next.estimates.lambda8_hat] = published(cfg.mode, readings);
         // v̂'s reading's rate, low-passed over the consensus lag (the certificate's lag term).
         let rate = (readings[0] - previous_reading) / dt;
         let lag = certificate_lag(cfg);
@@ -468,11 +466,10 @@ impl Agent {
     }
 }
 
-/// `[λ̂7, λ̂8]` from the consensus averages: the two estimators' readings, in the
-/// projected form the lower first ([`lower_first`]).
-fn estimates_of(cfg: &AgentConfig, z: &[f64; CHANNELS]) -> [f64; 2] {
-    let readings = [lambda7_hat(&cfg.gains, z), lambda8_hat(&cfg.gains, z)];
-    match cfg.mode {
+/// `[λ̂7, λ̂8]` that an agent publishes from its estimators' `readings`: in the projected
+/// form the lower first ([`lower_first`]).
+fn published(mode: EstimatorMode, readings: [f64; 2]) -> [f64; 2] {
+    match mode {
         EstimatorMode::Projected => lower_first(readings),
         _ => readings,
     }

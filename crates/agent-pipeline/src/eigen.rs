@@ -20,7 +20,6 @@ pub(crate) fn v2_bar(z: &[f64; CHANNELS]) -> f64 {
     (z[6] + z[7] + z[8]) / 3.0
 }
 
-/// `λ̂7 = (k3/k2)(1 − v̄2)`.
 /// `ū2_i = ‖û‖²/(3n)` as agent i estimates it.
 pub(crate) fn u2_bar(z: &[f64; CHANNELS]) -> f64 {
     z[U_SQ] / 3.0
@@ -31,8 +30,16 @@ pub(crate) fn lambda8_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
     gains.k3 / gains.k2 * (1.0 - u2_bar(z))
 }
 
+/// v̂'s reading `(k3/k2)(1 − v̄2)`.
 pub(crate) fn lambda7_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
     gains.k3 / gains.k2 * (1.0 - v2_bar(z))
+}
+
+/// `[v̂'s, û's]` readings of their eigenvalues from the consensus averages `z`, in the
+/// estimators' order (what the controller and the trust rule read; [`lower_first`] is
+/// what an agent publishes).
+pub(crate) fn readings(gains: &EigenGains, z: &[f64; CHANNELS]) -> [f64; 2] {
+    [lambda7_hat(gains, z), lambda8_hat(gains, z)]
 }
 
 /// The estimates of λ7 and λ8 from the two estimators' readings `[v̂'s, û's]`: the lower
