@@ -44,10 +44,11 @@ pub(crate) fn merge_heard_into<'a>(
     for theirs in neighbours {
         for (mine, &t) in heard[..n].iter_mut().zip(&theirs[..n]) {
             // Never from the future: a neighbour ahead of this agent's clock by a tick
-            // (realtime) must not keep a dead robot alive longer.
-            if t > *mine && t <= time {
-                *mine = t;
-            }
+            // (realtime) must not keep a dead robot alive longer. NaN (not carried)
+            // fails the comparison and is passed over. A select then a maximum, not a
+            // conditional store: the loop runs in vector lanes (n × neighbours per step).
+            let newer = if t <= time { t } else { *mine };
+            *mine = if newer > *mine { newer } else { *mine };
         }
     }
     if let Some(mine) = heard.get_mut(id) {

@@ -125,9 +125,30 @@ fn channel_bytes(c: usize) -> usize {
 pub fn channel_as_sent(channel: usize, x: f64) -> f64 {
     if is_wide(channel) {
         f64::from(x as f32)
+    } else if is_f16_value(x) {
+        // A neighbour's value, decoded already: the round trip leaves it as it is, and
+        // the consensus asks for it per neighbour and channel every step.
+        x
     } else {
         saturating_f16(x).to_f64()
     }
+}
+
+/// Whether `x` is a finite `f16` value exactly (so that `f16` carries it unchanged).
+fn is_f16_value(x: f64) -> bool {
+    const F64_MANTISSA_BITS: i64 = 52;
+    const F16_MANTISSA_BITS: i64 = 10;
+    let bits = x.to_bits();
+    let exponent = ((bits >> F64_MANTISSA_BITS) & 0x7ff) as i64 - 1023;
+    let mantissa = bits & ((1 << F64_MANTISSA_BITS) - 1);
+    // Mantissa bits past those f16 keeps at this exponent: 10 for its normal range,
+    // fewer below it (subnormal, multiples of 2^-24).
+    let kept = match exponent {
+        -14..=15 => F16_MANTISSA_BITS,
+        -24..=-15 => exponent + 24,
+        _ => return x == 0.0,
+    };
+    mantissa & ((1 << (F64_MANTISSA_BITS - kept)) - 1) == 0
 }
 
 /// `x` in `f16`, ±65 504 beyond its range.
@@ -303,6 +324,15 @@ impl StateCodec {
     /// The state `bytes` carry (every number as the sender rounded it), and the tick it
     /// was sent at (`None`: the boot state).
     pub fn decode(&self, bytes: &[u8]) -> Result<(AgentState, Option<u64>), DecodeError> {
+        let mut state = AgentState::blank(0, self.n.min(MAX_TEAM));
+        let tick = self.decode_into(bytes, &mut state)?;
+        Ok((state, tick))
+    }
+
+    /// [`StateCodec::decode`] into `out`, every field of it written (the in-process team
+    /// decodes a whole team's states every tick, a kilobyte each: in place, not moved).
+    /// On an error `out` is left part written.
+    fn decode_into(&self, bytes: &[u8], out: &mut AgentState) -> Result<Option<u64>, DecodeError> {
         let too_short = || DecodeError::Length {
             got: bytes.len(),
             expected: HEAD_BYTES,
@@ -346,13 +376,15 @@ impl StateCodec {
         let reference = tick.unwrap_or(0);
         let [position, eigenvector, eigenvector8] =
             [(); 3].map(|()| Vec3::new(r.f32(), r.f32(), r.f32()));
-        let mut estimates = Estimates::BOOT;
+        let estimates = &mut out.estimates;
+        *estimates = Estimates::BOOT;
         estimates.lambda7_hat = r.f32();
         estimates.lambda8_hat = r.f16();
         estimates.lambda7_bound = r.f16();
         estimates.collision_factor = r.f16();
         estimates.edge_energy = [r.f16(), r.f16()];
-        let mut anchors = [None; MAX_ANCHORS];
+        let anchors = &mut out.anchors;
+        *anchors = [None; MAX_ANCHORS];
         for slot in anchors.iter_mut().take(anchor_count) {
             let partner = usize::from(r.u8());
             if partner >= n {
@@ -368,7 +400,8 @@ impl StateCodec {
         }
         // Robots of the team outside this message's window: not carried (NaN, which every
         // comparison of the max-consensus passes over), unlike "unheard" (negative).
-        let mut heard = [-1.0; MAX_TEAM];
+        let heard = &mut out.heard;
+        heard.fill(-1.0);
         heard[..n].fill(NOT_CARRIED);
         heard[id] = self.decode_age(r.u8(), reference);
         for j in 0..k {
@@ -379,19 +412,14 @@ impl StateCodec {
                 r.u8();
             }
         }
-        let state = AgentState {
-            id,
-            tick: reference,
-            position,
-            eigenvector,
-            eigenvector8,
-            estimates,
-            anchors,
-            heard,
-            joined: flags & 1 != 0,
-            holding: flags & 2 != 0,
-        };
-        Ok((state, tick))
+        out.id = id;
+        out.tick = reference;
+        out.position = position;
+        out.eigenvector = eigenvector;
+        out.eigenvector8 = eigenvector8;
+        out.joined = flags & 1 != 0;
+        out.holding = flags & 2 != 0;
+        Ok(tick)
     }
 
     /// `s` as a neighbour reads it after the wire: what the in-process runtime hands
@@ -409,6 +437,16 @@ impl StateCodec {
     /// A step's broadcast `s` (sent at its own tick) as a neighbour reads it.
     pub fn sent(&self, s: &AgentState) -> AgentState {
         self.round_trip(s, Some(s.tick))
+    }
+
+    /// [`StateCodec::sent`] into `out`: the in-process team's every broadcast of a tick.
+    pub fn sent_into(&self, s: &AgentState, out: &mut AgentState) {
+        let mut bytes = [0; MAX_STATE_BYTES];
+        let len = self.encode(s, Some(s.tick), &mut bytes);
+        if self.decode_into(&bytes[..len], out).is_err() {
+            // Only a sender outside the team (a state no runtime makes) fails.
+            *out = *s;
+        }
     }
 
     /// Age of heartbeat time `heard` before tick `reference`, in units, rounded up.

@@ -1,6 +1,8 @@
 //! The team as the drive loop sees it, and the in-process team: every agent's `step`
 //! called directly, on its measurements of tick k and the broadcasts of tick k − 1.
 
+use std::borrow::Cow;
+
 use agent_pipeline::{Agent, AgentConfig, AgentState, boot_agent};
 use messages::channel::Receiver;
 use messages::compact::StateCodec;
@@ -21,8 +23,10 @@ pub struct TeamError(pub String);
 /// The drive loop hands each tick's measurements over and applies the commands; the
 /// team never sees the world.
 pub trait Team {
-    /// The states the agents broadcast last (one per live agent, any order).
-    fn broadcasts(&self) -> Vec<AgentState>;
+    /// The states the agents broadcast last (one per live agent, any order): borrowed
+    /// where the team holds them as a slice (read every tick at 48 robots, tens of
+    /// kilobytes).
+    fn broadcasts(&self) -> Cow<'_, [AgentState]>;
     /// The commands of the last exchange, by agent id (zero for a dead agent).
     fn commands(&self) -> &[Vec3];
     /// One tick: every live agent gets its measurements, steps, and its command is
@@ -111,8 +115,8 @@ impl InProcessTeam {
 }
 
 impl Team for InProcessTeam {
-    fn broadcasts(&self) -> Vec<AgentState> {
-        self.broadcasts.clone()
+    fn broadcasts(&self) -> Cow<'_, [AgentState]> {
+        Cow::Borrowed(&self.broadcasts)
     }
 
     fn commands(&self) -> &[Vec3] {
@@ -200,7 +204,7 @@ impl Team for InProcessTeam {
         if self.broadcasts.len() == self.agents.len() && self.latest.iter().all(Option::is_some) {
             // Every agent live, as almost always: each state copied once, in place.
             for (broadcast, agent) in self.broadcasts.iter_mut().zip(&self.agents) {
-                *broadcast = self.codec.sent(agent.state());
+                self.codec.sent_into(agent.state(), broadcast);
             }
         } else {
             self.broadcasts.clear();
@@ -246,8 +250,8 @@ impl OracleTeam {
 }
 
 impl Team for OracleTeam {
-    fn broadcasts(&self) -> Vec<AgentState> {
-        self.broadcasts.clone()
+    fn broadcasts(&self) -> Cow<'_, [AgentState]> {
+        Cow::Borrowed(&self.broadcasts)
     }
 
     fn commands(&self) -> &[Vec3] {

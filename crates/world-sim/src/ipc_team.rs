@@ -2,6 +2,7 @@
 //! boot handshake, pacing, liveness and rejoins, beside the agent's half of the protocol)
 //! with the run directory's message figures and this binary's exit statuses.
 
+use std::borrow::Cow;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
@@ -72,8 +73,8 @@ impl IpcTeam {
 }
 
 impl Team for IpcTeam {
-    fn broadcasts(&self) -> Vec<AgentState> {
-        self.0.broadcasts()
+    fn broadcasts(&self) -> Cow<'_, [AgentState]> {
+        Cow::Owned(self.0.broadcasts())
     }
 
     fn commands(&self) -> &[Vec3] {

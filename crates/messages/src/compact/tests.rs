@@ -276,6 +276,44 @@ fn an_out_of_range_number_saturates_instead_of_becoming_infinite() {
     assert_eq!(back.estimates.consensus_w[crate::GRADIENT_SQ], -65504.0);
 }
 
+/// `channel_as_sent` through `f16` itself, without the shortcut for values it carries
+/// exactly.
+fn as_sent_by_f16(x: f64) -> f64 {
+    saturating_f16(x).to_f64()
+}
+
+#[test]
+fn every_f16_value_is_known_as_one_and_nothing_next_to_it_is() {
+    let narrow = crate::GRADIENT_SQ;
+    for bits in 0..=u16::MAX {
+        let h = f16::from_bits(bits);
+        if !h.is_finite() {
+            continue;
+        }
+        let x = h.to_f64();
+        assert!(is_f16_value(x), "{x:e} (f16 bits {bits:#06x})");
+        assert_eq!(channel_as_sent(narrow, x).to_bits(), x.to_bits());
+        // The f64 values either side are no f16 value (zero's are f64 subnormals).
+        for y in [x.next_up(), x.next_down()] {
+            assert!(!is_f16_value(y), "{y:e} next to {x:e}");
+            assert_eq!(
+                channel_as_sent(narrow, y).to_bits(),
+                as_sent_by_f16(y).to_bits()
+            );
+        }
+    }
+    for x in [
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        65520.0,
+        1e300,
+        1e-300,
+    ] {
+        assert!(!is_f16_value(x), "{x:e}");
+    }
+}
+
 #[test]
 fn a_message_that_is_not_this_runs_is_refused_by_name() {
     let c = codec(6, SETS[2], 1);
@@ -315,6 +353,18 @@ fn a_message_that_is_not_this_runs_is_refused_by_name() {
 
 proptest! {
     #[test]
+    fn a_channel_as_sent_is_what_f16_makes_of_it(
+        mantissa in -1.0f64..1.0,
+        exponent in -30i32..20,
+    ) {
+        let x = mantissa * 2f64.powi(exponent);
+        let got = channel_as_sent(crate::GRADIENT_SQ, x);
+        prop_assert_eq!(got.to_bits(), as_sent_by_f16(x).to_bits(), "{:e}", x);
+        // Sent twice, a value is what it was sent once.
+        prop_assert_eq!(channel_as_sent(crate::GRADIENT_SQ, got).to_bits(), got.to_bits());
+    }
+
+    #[test]
     fn any_finite_state_round_trips_within_its_precision(
         p in prop::array::uniform3(-300.0f64..300.0),
         z in prop::array::uniform32(-1e3f64..1e3),
@@ -334,5 +384,30 @@ proptest! {
             prop_assert!((a - b).abs() <= rel * b.abs() + 1e-7, "channel {}: {} vs {}", ch, a, b);
         }
         prop_assert_eq!(back.tick, tick);
+    }
+
+    #[test]
+    fn a_state_decoded_in_place_is_the_one_decoded_anew(
+        p in prop::array::uniform3(-300.0f64..300.0),
+        z in prop::array::uniform32(-1e3f64..1e3),
+        tick in 0u64..4_000_000_000,
+        n in 3usize..=48,
+        anchors in 0usize..=2,
+        set in 0usize..4,
+    ) {
+        let c = codec(n, SETS[set], 3);
+        let mut s = state(n - 1, n, anchors);
+        s.tick = tick;
+        s.position = Vec3::from(p);
+        s.estimates.consensus_z[..32].copy_from_slice(&z);
+        s.estimates.consensus_w[..32].copy_from_slice(&z.map(|x| -0.5 * x));
+        // Whatever `out` held before (here another agent's state, with both anchors and
+        // every channel set) is written over.
+        let mut out = state(0, n, 2);
+        out.estimates.consensus_z = [7.0; crate::CHANNELS];
+        out.heard = [3.0; MAX_TEAM];
+        c.sent_into(&s, &mut out);
+        // Debug prints NaN (a heartbeat not carried) as itself, where == would not.
+        prop_assert_eq!(format!("{out:?}"), format!("{:?}", c.sent(&s)));
     }
 }

@@ -202,10 +202,9 @@ impl Recorder {
     pub fn merge_heartbeats(&mut self, states: &[AgentState]) {
         for s in states {
             if let Some(view) = self.heard.get_mut(s.id) {
+                // A select, not a conditional store: vector lanes, every tick at 48.
                 for (seen, &sent) in view.iter_mut().zip(&s.heard) {
-                    if !sent.is_nan() {
-                        *seen = sent;
-                    }
+                    *seen = if sent.is_nan() { *seen } else { sent };
                 }
             }
         }
