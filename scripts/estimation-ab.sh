@@ -5,8 +5,8 @@
 # seeds 1-18 (the radio's soundness leans on the certificate: without it in the controller
 # every one of those runs loses rigidity), each by this checkout's `swarm` and by
 # BASE_SWARM (a `swarm` built from another commit) side by side; then the tables of
-# scripts/certificate-table.py. Made docs/results/2026-12-24-certificate-residual.md and
-# docs/results/2026-12-24-lower-reading.md.
+# scripts/certificate-table.py. Made docs/results/2026-12-24-certificate-residual.md,
+# docs/results/2026-12-24-lower-reading.md and docs/results/2026-12-24-wire-rounding.md.
 #
 #   scripts/estimation-ab.sh BASE_SWARM [OUT_DIR]
 #

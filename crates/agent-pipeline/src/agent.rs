@@ -460,6 +460,7 @@ impl Agent {
             gram_factor(cfg.mode, z).as_ref(),
             readings,
             self.lambda7_rate.abs() * lag,
+            cfg.wire_rounding,
         ) + (readings[0] - next.estimates.lambda7_hat).max(0.0);
         next.estimates.collision_factor = rates.collision_factor;
         next.estimates.edge_energy = rates.energy;

@@ -150,7 +150,8 @@ pub(crate) fn eigenvector8_rate(
 /// λ7 lies under `min(θ, λ̂8)` by at most `ε + |λ̂8 − θ|`. The bound is how far λ̂7 is
 /// from that interval's far end, widened by the first-order effect of the position
 /// estimate's distortion on λ7 ([`MODEL_ERROR`]: the interval is that of the agents' 𝓡̂,
-/// not the truth's) and by `lag_error`, how far λ7 moved while the averages caught up;
+/// not the truth's), by θ's rounding on the wire (`wire_rounding`, relative) and by
+/// `lag_error`, how far λ7 moved while the averages caught up;
 /// never under a rounding floor. NaN without a Gram matrix (the paper's form, or before
 /// the consensus converged). docs/design/estimation.md.
 pub(crate) fn lambda7_bound(
@@ -158,6 +159,7 @@ pub(crate) fn lambda7_bound(
     gram: Option<&Gram>,
     [lambda7_hat, lambda8_hat]: [f64; 2],
     lag_error: f64,
+    wire_rounding: f64,
 ) -> f64 {
     let Some((theta, off_null)) = rayleigh_quotient(z, gram) else {
         return f64::NAN;
@@ -171,7 +173,10 @@ pub(crate) fn lambda7_bound(
         (upper - residual - gap.abs(), upper)
     };
     let model = z[MODEL_ERROR].max(0.0) / off_null;
-    CERTIFICATE_MARGIN * ((lambda7_hat - lower).max(upper - lambda7_hat).max(0.0) + model)
+    // θ's numerator comes through the consensus of the Rayleigh channel, whose
+    // neighbours' values the wire rounds: θ is held to that relative rounding.
+    let carried = wire_rounding * theta.abs();
+    CERTIFICATE_MARGIN * ((lambda7_hat - lower).max(upper - lambda7_hat).max(0.0) + model + carried)
         + ROUNDING_FLOOR * lambda7_hat.abs()
         + CERTIFICATE_MARGIN * lag_error
 }

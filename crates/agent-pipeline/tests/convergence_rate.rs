@@ -182,7 +182,17 @@ struct Run {
     looseness: Vec<f64>,
 }
 
-fn run(n: usize, family: Family) -> Run {
+/// How the agents receive each other's states.
+#[derive(Clone, Copy, PartialEq)]
+enum Exchange {
+    /// Exactly as each agent computed them.
+    Exact,
+    /// Through the wire's layout (`StateCodec::sent`), as every runtime hands them over,
+    /// with the certificate told of the rounding.
+    Wire,
+}
+
+fn run(n: usize, family: Family, exchange: Exchange) -> Run {
     let spec = Spec {
         family,
         room: Room::None,
@@ -222,7 +232,14 @@ fn run(n: usize, family: Family) -> Run {
     let mut agents: Vec<Agent> = (0..n)
         .map(|i| {
             Agent::new(
-                AgentConfig::from_scenario(&scenario, i),
+                // Exchanged exactly, the certificate has no rounding to allow for.
+                AgentConfig {
+                    wire_rounding: match exchange {
+                        Exchange::Exact => 0.0,
+                        Exchange::Wire => messages::compact::F16_UNIT_ROUNDOFF,
+                    },
+                    ..AgentConfig::from_scenario(&scenario, i)
+                },
                 positions[i] - positions[special],
                 guess(),
                 guess(),
@@ -230,6 +247,7 @@ fn run(n: usize, family: Family) -> Run {
         })
         .collect();
     let mut states: Vec<AgentState> = agents.iter().map(|a| *a.state()).collect();
+    let codec = scenario.state_codec();
     let ratio = |states: &[AgentState]| {
         let along = |v: &[Vec3]| -> f64 {
             states
@@ -250,6 +268,9 @@ fn run(n: usize, family: Family) -> Run {
         for (i, agent) in agents.iter_mut().enumerate() {
             let m = common::measurements(&positions, i, tick, dt, special, |_, _| true);
             states[i] = agent.step(dt, &m, &previous).state;
+            if exchange == Exchange::Wire {
+                states[i] = codec.sent(&states[i]);
+            }
         }
         let t = (tick + 1) as f64 * dt;
         if t >= 0.5 {
@@ -276,8 +297,9 @@ fn run(n: usize, family: Family) -> Run {
         .copied()
         .take_while(|&(_, r)| r > r0 - 5.0 * std::f64::consts::LN_10 && r.is_finite())
         .collect();
+    // On the wire the ratio may floor at the layout's rounding before 20 samples.
     assert!(
-        window.len() > 20,
+        window.len() > 20 || exchange == Exchange::Wire,
         "n = {n}: a window of {} samples",
         window.len()
     );
@@ -327,7 +349,7 @@ fn power_iteration_converges_at_the_derived_rate_and_its_certificate_holds() {
             momentum,
             certified: (count, held),
             mut looseness,
-        } = run(n, family);
+        } = run(n, family, Exchange::Exact);
         looseness.sort_by(f64::total_cmp);
         let median = looseness
             .get(looseness.len() / 2)
@@ -346,6 +368,31 @@ fn power_iteration_converges_at_the_derived_rate_and_its_certificate_holds() {
         assert!(
             (measured - derived).abs() <= 0.2 * derived,
             "n = {n}: |c8/c7| decays at {measured:.3} 1/s, the derivation says {derived:.3} 1/s"
+        );
+    }
+}
+
+/// The same convergence with every state handed over as the wire carries it: the
+/// Rayleigh channel's `f16` holds θ to its rounding, and the certificate allows for it.
+/// Without that allowance it held at 94.8 % of the 24-robot blob's agent-ticks (99.6 % of
+/// the 12-robot lattice's). Once converged the error is the wire's, far under the
+/// allowance: no looseness bound here.
+#[test]
+fn on_the_wire_the_certificate_holds_through_its_rounding() {
+    for (n, family) in [(12, Family::Lattice), (24, Family::Blob)] {
+        let Run {
+            certified: (count, held),
+            mut looseness,
+            ..
+        } = run(n, family, Exchange::Wire);
+        looseness.sort_by(f64::total_cmp);
+        let median = looseness[looseness.len() / 2];
+        eprintln!(
+            "n = {n} ({family}) on the wire: certificate held at {held} of {count} agent-ticks, median bound / error {median:.2}"
+        );
+        assert!(
+            held as f64 >= 0.99 * count as f64,
+            "n = {n}: the certificate held at {held} of {count}"
         );
     }
 }

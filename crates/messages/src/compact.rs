@@ -151,6 +151,10 @@ fn is_f16_value(x: f64) -> bool {
     mantissa & ((1 << (F64_MANTISSA_BITS - kept)) - 1) == 0
 }
 
+/// The relative rounding of a value the wire carries in `f16` (within its range): half
+/// its 2^-10 ulp.
+pub const F16_UNIT_ROUNDOFF: f64 = 1.0 / 2048.0;
+
 /// `x` in `f16`, ±65 504 beyond its range.
 fn saturating_f16(x: f64) -> f16 {
     let max = f16::MAX.to_f64();

@@ -28,6 +28,11 @@ pub struct AgentConfig {
     /// Seconds without news of a robot after which this agent counts it gone
     /// ([`scenario::Scenario::member_timeout_s`]: longer on a radio that delays and loses).
     pub member_timeout: f64,
+    /// The relative rounding of a certificate channel as the neighbours' states carry it:
+    /// `f16`'s unit roundoff on the wire ([`messages::compact::F16_UNIT_ROUNDOFF`]),
+    /// which every runtime's exchange goes through; zero where states are exchanged
+    /// exactly (a unit test's agents, stepped on each other's states).
+    pub wire_rounding: f64,
 }
 
 impl AgentConfig {
@@ -54,6 +59,7 @@ impl AgentConfig {
                 .map(|op| op.max_speed)
                 .fold(0.0, f64::max),
             member_timeout: scenario.member_timeout_s(),
+            wire_rounding: messages::compact::F16_UNIT_ROUNDOFF,
         }
     }
 
