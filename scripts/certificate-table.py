@@ -14,6 +14,17 @@ import statistics
 import sys
 
 
+def converged(rs):
+    """`, latest s[, never N]` of the runs' e_lambda_converged_s (null: never under 5 %);
+    nothing for a suite from before the figure."""
+    if "e_lambda_converged_s" not in rs[0]:
+        return ""
+    known = [r["e_lambda_converged_s"] for r in rs if r["e_lambda_converged_s"] is not None]
+    never = len(rs) - len(known)
+    latest = f"{max(known):.2f} s" if known else "none"
+    return f", {latest}" + (f", never {never}" if never else "")
+
+
 def rows(suite_dir):
     with open(f"{suite_dir}/suite_summary.json") as f:
         return {r["name"]: r for r in json.load(f)["rows"]}
@@ -73,7 +84,8 @@ def main(args):
             f"{100 * max(r['e_lambda_rel_mean'] for r in rs):.2f} % "
             f"| {100 * max(r['e_lambda_rel_p95'] for r in rs):.1f} % |"
         )
-    print("\nBy team size: e_λ aims met, e_λ rel mean (mean over runs), worst e_λ rel p95, coverage (mean over runs)\n")
+    print("\nBy team size: e_λ aims met, e_λ rel mean (mean over runs), worst e_λ rel p95, coverage "
+          "(mean over runs), the latest e_λ under 5 % (s; never: how many runs)\n")
     sizes = sorted({suites[0][1][k]["n"] for k in names})
     print("| robots | " + " | ".join(label for label, _ in suites) + " |")
     print("|---|" + "---|" * len(suites))
@@ -86,6 +98,7 @@ def main(args):
                 f"{aims} / {len(rs)}, {100 * statistics.mean(r['e_lambda_rel_mean'] for r in rs):.2f} %, "
                 f"{100 * max(r['e_lambda_rel_p95'] for r in rs):.1f} %, "
                 f"{100 * statistics.mean(r['certificate_coverage'] for r in rs):.2f} %"
+                + converged(rs)
             )
         print(f"| {n} | " + " | ".join(cells) + " |")
 

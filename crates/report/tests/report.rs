@@ -102,6 +102,11 @@ fn summary_recomputed_from_the_csvs_agrees_with_the_live_one() {
         again.e_lambda_rel_p95,
     );
     exact(
+        "e_lambda_converged_s",
+        live.e_lambda_converged_s,
+        again.e_lambda_converged_s,
+    );
+    exact(
         "e_lambda8_rel_mean",
         live.e_lambda8_rel_mean,
         again.e_lambda8_rel_mean,

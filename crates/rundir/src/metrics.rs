@@ -272,6 +272,10 @@ pub fn live_team(events: &[messages::events::Event], n: usize, time: f64) -> Vec
 /// certificate's looseness is measured where there is an error to bound.
 pub const CERTIFIED_ERROR_FLOOR: f64 = 1e-9;
 
+/// The estimate counts as converged once `e_λ / λ7` is under this (the estimation issue
+/// asks for it within 5 s of the start).
+pub const CONVERGED_E_LAMBDA_REL: f64 = 0.05;
+
 /// Below this true λ7 the live team is not rigid: there is no rigidity eigenvalue to
 /// estimate, and e_λ / λ7 would only measure the division.
 pub const RIGID_LAMBDA7_FLOOR: f64 = 1e-6;
@@ -301,6 +305,8 @@ pub struct Accumulator {
     certificate_count: usize,
     certificate_held: usize,
     certificate_ratios: Vec<f64>,
+    /// The first logged instant with `e_λ / λ7` under [`CONVERGED_E_LAMBDA_REL`].
+    e_lambda_converged_s: f64,
 }
 
 /// What an [`Accumulator`] gives at the end of a run.
@@ -333,6 +339,9 @@ pub struct AccumulatedFigures {
     /// Median of `b_i / |λ̂7_i − λ7|` over the same agent-instants with an error above
     /// [`CERTIFIED_ERROR_FLOOR`] (how loose the certificate is).
     pub certificate_ratio_median: f64,
+    /// The first logged instant, warm-up included, at which `e_λ / λ7` is under
+    /// [`CONVERGED_E_LAMBDA_REL`], s (NaN if never): how soon the estimate is usable.
+    pub e_lambda_converged_s: f64,
 }
 
 impl Accumulator {
@@ -355,6 +364,7 @@ impl Accumulator {
             certificate_count: 0,
             certificate_held: 0,
             certificate_ratios: Vec::new(),
+            e_lambda_converged_s: f64::NAN,
         }
     }
 
@@ -370,6 +380,10 @@ impl Accumulator {
         self.gap.push(input.lambda8 - input.lambda7);
         self.tracking_error.push(figures.tracking_error);
         self.tracking_error_max = self.tracking_error_max.max(figures.tracking_error);
+        // NaN (λ7 too small for a relative error) is not under the threshold.
+        if self.e_lambda_converged_s.is_nan() && figures.e_lambda_rel < CONVERGED_E_LAMBDA_REL {
+            self.e_lambda_converged_s = input.time;
+        }
         if input.time >= self.warmup {
             let errors = figures.position_error_values();
             if input.lambda7 > RIGID_LAMBDA7_FLOOR {
@@ -430,6 +444,7 @@ impl Accumulator {
                 self.certificate_held as f64 / self.certificate_count as f64
             },
             certificate_ratio_median: percentile(&self.certificate_ratios, 0.5),
+            e_lambda_converged_s: self.e_lambda_converged_s,
         }
     }
 

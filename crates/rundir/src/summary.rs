@@ -74,6 +74,9 @@ pub struct Summary {
     pub certificate_coverage: f64,
     #[serde(default = "nan", deserialize_with = "nan_if_null")]
     pub certificate_ratio_median: f64,
+    /// The first logged instant at which `e_λ / λ7` is under 5 %, s (NaN if never).
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub e_lambda_converged_s: f64,
     /// `‖(p̂_i − p̂_c) − (p_i − p_c)‖` over agents i ≠ c (c the special agent), metres.
     #[serde(deserialize_with = "nan_if_null")]
     pub position_error_mean: f64,
@@ -480,6 +483,7 @@ impl Summary {
             e_lambda8_rel_p95: f.e_lambda8_rel_p95,
             certificate_coverage: f.certificate_coverage,
             certificate_ratio_median: f.certificate_ratio_median,
+            e_lambda_converged_s: f.e_lambda_converged_s,
             position_error_mean: f.position_error_mean,
             position_error_max: f.position_error_max,
             tracking_error_mean: f.tracking_error_mean,

@@ -138,6 +138,66 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
     );
 }
 
+#[test]
+fn the_estimate_converges_at_the_first_instant_under_five_percent() {
+    use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
+    let positions = [Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0)];
+    let live = [true; 2];
+    let mut accumulator = Accumulator::new(2.0, 5.0, 10.0);
+    // λ7 = 10: λ̂7 at 20, 11, 10.5 (exactly 5 %, not under), 10.4 (4 %), then 12 again.
+    // A later rise does not undo the instant; the warm-up (2 s) does not hide it.
+    let hats = [20.0, 11.0, 10.5, 10.4, 12.0];
+    for (k, hat) in hats.into_iter().enumerate() {
+        let estimates: Vec<Option<Estimate>> = (0..2)
+            .map(|i| {
+                Some(Estimate {
+                    position: positions[i],
+                    lambda7_hat: hat,
+                    lambda8_hat: 12.0,
+                    lambda7_bound: 1.0,
+                })
+            })
+            .collect();
+        let input = InstantInput {
+            time: k as f64 * 0.5,
+            lambda7: 10.0,
+            lambda8: 12.0,
+            positions: &positions,
+            references: &positions,
+            live: &live,
+            estimates: &estimates,
+            special: 0,
+            lambda_min: 5.0,
+        };
+        accumulator.push(&input, &instant_figures(&input));
+    }
+    assert_eq!(accumulator.finish().e_lambda_converged_s, 1.5);
+    // Never under: NaN, not the run's end.
+    let mut never = Accumulator::new(0.0, 5.0, 10.0);
+    let estimates = vec![
+        Some(Estimate {
+            position: positions[0],
+            lambda7_hat: 20.0,
+            lambda8_hat: 21.0,
+            lambda7_bound: 1.0,
+        });
+        2
+    ];
+    let input = InstantInput {
+        time: 0.0,
+        lambda7: 10.0,
+        lambda8: 12.0,
+        positions: &positions,
+        references: &positions,
+        live: &live,
+        estimates: &estimates,
+        special: 0,
+        lambda_min: 5.0,
+    };
+    never.push(&input, &instant_figures(&input));
+    assert!(never.finish().e_lambda_converged_s.is_nan());
+}
+
 /// The live team follows the events strictly before an instant: a death ends an agent's
 /// membership and a rejoin restores it; a robot held at hover stays in for the
 /// membership timeout (a CPU blip) and leaves after it until its commands are back.

@@ -44,6 +44,8 @@ pub struct SuiteRow {
     pub e_lambda_rel_p95: f64,
     pub certificate_coverage: f64,
     pub certificate_ratio_median: f64,
+    /// The first logged instant with e_λ / λ7 under 5 %, s.
+    pub e_lambda_converged_s: f64,
     pub min_pair_distance: f64,
     pub min_clearance: f64,
     pub collisions: u64,
@@ -178,6 +180,7 @@ fn blank_row(name: &str, scenario: &scenario::Scenario, status: RunStatus) -> Su
         e_lambda_rel_p95: f64::NAN,
         certificate_coverage: f64::NAN,
         certificate_ratio_median: f64::NAN,
+        e_lambda_converged_s: f64::NAN,
         min_pair_distance: f64::NAN,
         min_clearance: scenario.weights.min_clearance,
         collisions: 0,
@@ -221,6 +224,7 @@ fn run_one(
     row.e_lambda_rel_p95 = summary.e_lambda_rel_p95;
     row.certificate_coverage = summary.certificate_coverage;
     row.certificate_ratio_median = summary.certificate_ratio_median;
+    row.e_lambda_converged_s = summary.e_lambda_converged_s;
     row.min_pair_distance = summary.min_pair_distance;
     row.collisions = summary.collisions;
     row.progress_m = summary.centroid_displacement;
@@ -253,7 +257,7 @@ fn thin_out(dir: &Path) {
     }
 }
 
-const CSV_HEADER: [&str; 20] = [
+const CSV_HEADER: [&str; 21] = [
     "name",
     "family",
     "n",
@@ -270,6 +274,7 @@ const CSV_HEADER: [&str; 20] = [
     "e_lambda_rel_p95",
     "certificate_coverage",
     "certificate_ratio_median",
+    "e_lambda_converged_s",
     "min_pair_distance",
     "collisions",
     "progress_m",
@@ -302,6 +307,7 @@ fn write_csv_row(writer: &Mutex<csv::Writer<std::fs::File>>, r: &SuiteRow) -> Re
         f(r.e_lambda_rel_p95),
         f(r.certificate_coverage),
         f(r.certificate_ratio_median),
+        f(r.e_lambda_converged_s),
         f(r.min_pair_distance),
         r.collisions.to_string(),
         f(r.progress_m),

@@ -141,6 +141,7 @@ fn sim_writes_the_run_directory_and_a_human_summary() {
         "e_lambda_mean",
         "e_lambda_rel_mean",
         "e_lambda_rel_p95",
+        "e_lambda_converged_s",
         "position_error_mean",
         "position_error_max",
         "tracking_error_mean",

@@ -27,6 +27,7 @@ fn sound() -> Summary {
         e_lambda8_rel_p95: 0.02,
         certificate_coverage: 0.99,
         certificate_ratio_median: 1.5,
+        e_lambda_converged_s: 0.3,
         position_error_mean: 0.01,
         position_error_max: 0.05,
         tracking_error_mean: 0.01,
