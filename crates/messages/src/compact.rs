@@ -429,12 +429,18 @@ impl StateCodec {
     /// `s` as a neighbour reads it after the wire: what the in-process runtime hands
     /// over, so that it equals the multi-process one.
     pub fn round_trip(&self, s: &AgentState, tick: Option<u64>) -> AgentState {
+        let mut out = *s;
+        self.round_trip_into(s, tick, &mut out);
+        out
+    }
+
+    /// [`StateCodec::round_trip`] into `out`, every field of it written.
+    fn round_trip_into(&self, s: &AgentState, tick: Option<u64>, out: &mut AgentState) {
         let mut bytes = [0; MAX_STATE_BYTES];
         let len = self.encode(s, tick, &mut bytes);
-        match self.decode(&bytes[..len]) {
-            Ok((state, _)) => state,
+        if self.decode_into(&bytes[..len], out).is_err() {
             // Only a sender outside the team (a state no runtime makes) fails.
-            Err(_) => *s,
+            *out = *s;
         }
     }
 
@@ -443,14 +449,9 @@ impl StateCodec {
         self.round_trip(s, Some(s.tick))
     }
 
-    /// [`StateCodec::sent`] into `out`: the in-process team's every broadcast of a tick.
+    /// [`StateCodec::sent`] into `out`.
     pub fn sent_into(&self, s: &AgentState, out: &mut AgentState) {
-        let mut bytes = [0; MAX_STATE_BYTES];
-        let len = self.encode(s, Some(s.tick), &mut bytes);
-        if self.decode_into(&bytes[..len], out).is_err() {
-            // Only a sender outside the team (a state no runtime makes) fails.
-            *out = *s;
-        }
+        self.round_trip_into(s, Some(s.tick), out);
     }
 
     /// Age of heartbeat time `heard` before tick `reference`, in units, rounded up.
