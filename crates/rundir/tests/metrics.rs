@@ -138,28 +138,31 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
     );
 }
 
+/// An estimate for each robot at `positions`, every one with λ̂7 = `lambda7_hat`.
+fn estimates_at(positions: &[Vec3], lambda7_hat: f64) -> Vec<Option<rundir::metrics::Estimate>> {
+    positions
+        .iter()
+        .map(|&position| {
+            Some(rundir::metrics::Estimate {
+                position,
+                lambda7_hat,
+                lambda8_hat: 12.0,
+                lambda7_bound: 1.0,
+            })
+        })
+        .collect()
+}
+
 #[test]
 fn the_estimate_converges_at_the_first_instant_under_five_percent() {
-    use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
+    use rundir::metrics::{Accumulator, InstantInput, instant_figures};
     let positions = [Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0)];
     let live = [true; 2];
-    let mut accumulator = Accumulator::new(2.0, 5.0, 10.0);
-    // λ7 = 10: λ̂7 at 20, 11, 10.5 (exactly 5 %, not under), 10.4 (4 %), then 12 again.
-    // A later rise does not undo the instant; the warm-up (2 s) does not hide it.
-    let hats = [20.0, 11.0, 10.5, 10.4, 12.0];
-    for (k, hat) in hats.into_iter().enumerate() {
-        let estimates: Vec<Option<Estimate>> = (0..2)
-            .map(|i| {
-                Some(Estimate {
-                    position: positions[i],
-                    lambda7_hat: hat,
-                    lambda8_hat: 12.0,
-                    lambda7_bound: 1.0,
-                })
-            })
-            .collect();
+    // λ7 = 10 at `time`, every λ̂7 at `hat`, into `accumulator`.
+    let push = |accumulator: &mut Accumulator, time: f64, hat: f64| {
+        let estimates = estimates_at(&positions, hat);
         let input = InstantInput {
-            time: k as f64 * 0.5,
+            time,
             lambda7: 10.0,
             lambda8: 12.0,
             positions: &positions,
@@ -170,31 +173,17 @@ fn the_estimate_converges_at_the_first_instant_under_five_percent() {
             lambda_min: 5.0,
         };
         accumulator.push(&input, &instant_figures(&input));
+    };
+    let mut accumulator = Accumulator::new(2.0, 5.0, 10.0);
+    // λ̂7 at 20, 11, 10.5 (exactly 5 %, not under), 10.4 (4 %), then 12 again.
+    // A later rise does not undo the instant; the warm-up (2 s) does not hide it.
+    for (k, hat) in [20.0, 11.0, 10.5, 10.4, 12.0].into_iter().enumerate() {
+        push(&mut accumulator, k as f64 * 0.5, hat);
     }
     assert_eq!(accumulator.finish().e_lambda_converged_s, 1.5);
     // Never under: NaN, not the run's end.
     let mut never = Accumulator::new(0.0, 5.0, 10.0);
-    let estimates = vec![
-        Some(Estimate {
-            position: positions[0],
-            lambda7_hat: 20.0,
-            lambda8_hat: 21.0,
-            lambda7_bound: 1.0,
-        });
-        2
-    ];
-    let input = InstantInput {
-        time: 0.0,
-        lambda7: 10.0,
-        lambda8: 12.0,
-        positions: &positions,
-        references: &positions,
-        live: &live,
-        estimates: &estimates,
-        special: 0,
-        lambda_min: 5.0,
-    };
-    never.push(&input, &instant_figures(&input));
+    push(&mut never, 0.0, 20.0);
     assert!(never.finish().e_lambda_converged_s.is_nan());
 }
 

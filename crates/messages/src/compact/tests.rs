@@ -276,6 +276,16 @@ fn an_out_of_range_number_saturates_instead_of_becoming_infinite() {
     assert_eq!(back.estimates.consensus_w[crate::GRADIENT_SQ], -65504.0);
 }
 
+/// The last agent of `n` with `anchors` anchors, at `p`, its first 32 consensus channels
+/// `z` (and `−z/2` for `w`).
+fn loaded(n: usize, anchors: usize, p: [f64; 3], z: [f64; 32]) -> AgentState {
+    let mut s = state(n - 1, n, anchors);
+    s.position = Vec3::from(p);
+    s.estimates.consensus_z[..32].copy_from_slice(&z);
+    s.estimates.consensus_w[..32].copy_from_slice(&z.map(|x| -0.5 * x));
+    s
+}
+
 /// `channel_as_sent` through `f16` itself, without the shortcut for values it carries
 /// exactly.
 fn as_sent_by_f16(x: f64) -> f64 {
@@ -372,10 +382,7 @@ proptest! {
         n in 3usize..=48,
     ) {
         let c = codec(n, SETS[3], 3);
-        let mut s = state(n - 1, n, 2);
-        s.position = Vec3::from(p);
-        s.estimates.consensus_z[..32].copy_from_slice(&z);
-        s.estimates.consensus_w[..32].copy_from_slice(&z.map(|x| -0.5 * x));
+        let s = loaded(n, 2, p, z);
         let back = c.round_trip(&s, Some(tick));
         prop_assert!((back.position - s.position).norm() <= 1e-7 * s.position.norm() + 1e-9);
         for ch in 0..32 {
@@ -396,11 +403,8 @@ proptest! {
         set in 0usize..4,
     ) {
         let c = codec(n, SETS[set], 3);
-        let mut s = state(n - 1, n, anchors);
+        let mut s = loaded(n, anchors, p, z);
         s.tick = tick;
-        s.position = Vec3::from(p);
-        s.estimates.consensus_z[..32].copy_from_slice(&z);
-        s.estimates.consensus_w[..32].copy_from_slice(&z.map(|x| -0.5 * x));
         // Whatever `out` held before (here another agent's state, with both anchors and
         // every channel set) is written over.
         let mut out = state(0, n, 2);
