@@ -1,20 +1,21 @@
 #!/usr/bin/env bash
 # λ̂7 read at the Kato–Temple end of the Rayleigh quotient's interval
-# (scripts/patches/kato-temple-reading.patch, not on main) against this checkout: the
-# generated suite (`swarm generate` defaults, 192 scenarios) by both builds side by side,
-# the table of scripts/certificate-table.py, then the fixed-framework convergence test
-# (crates/agent-pipeline/tests/convergence_rate.rs) with the patch, whose certificate
-# check the patch fails. Made docs/results/2026-12-24-kato-temple-reading.md.
+# (scripts/patches/kato-temple-reading.patch, not on main) against this checkout: a git
+# worktree with the patch runs scripts/estimation-ab.sh with this checkout's `swarm` as the
+# base (the generated suite, the default scenario, and the default scenario and
+# configs/lattice-12.toml on the radio over seeds 1-18), then the closed-loop radio test,
+# which the patch fails. Made docs/results/2026-12-24-kato-temple-reading.md.
 #
 #   scripts/kato-temple-ab.sh [OUT_DIR]
 #
-# OUT_DIR (default runs/kato-temple-ab-<UTC time>) gets both builds, the scenarios, both
-# suites and tables.md; the patched checkout is a git worktree under it, removed at the
-# end, with its own target directory. About 40 min on 2 cores (a second release build).
+# OUT_DIR (default runs/kato-temple-ab-<UTC time>) gets the base build, the comparison
+# (ab/, with tables.md) and the patched build's own target directory; the worktree is
+# removed at the end. About 50 min on 2 cores (a second release build). The radio runs
+# take about 8 GB.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/kato-temple-ab-$(date -u +%Y%m%dT%H%M%SZ)}
-mkdir -p "$out"
+mkdir -p "$out/target"
 out=$(cd "$out" && pwd)
 cargo build --release -q -p swarm-cli
 cp target/release/swarm "$out/swarm-base"
@@ -22,17 +23,10 @@ tree="$out/patched"
 git worktree add -q --detach "$tree" HEAD
 trap 'git worktree remove --force "$tree"' EXIT
 git -C "$tree" apply "$PWD/scripts/patches/kato-temple-reading.patch"
-(cd "$tree" && CARGO_TARGET_DIR="$out/target" cargo build --release -q -p swarm-cli)
-cp "$out/target/release/swarm" "$out/swarm-kato-temple"
-"$out/swarm-base" generate --out "$out/scenarios"
-for label in base kato-temple; do
-    echo "== $label: the suite"
-    "$out/swarm-$label" batch "$out/scenarios" --jobs "$(nproc)" --out "$out/suite-$label" \
-        --force > "$out/suite-$label.log" || true
-done
-python3 scripts/certificate-table.py "base=$out/suite-base" \
-    "kato-temple=$out/suite-kato-temple" | tee "$out/tables.md"
-echo "== the fixed-framework certificate with the patch (expected to fail at n = 12)"
-(cd "$tree" && CARGO_TARGET_DIR="$out/target" cargo test --release -q -p agent-pipeline \
-    --test convergence_rate -- --nocapture 2>&1 | grep -E "held at|panicked|test result") \
-    | tee -a "$out/tables.md" || true
+# Its own target directory, so that this checkout's build is left as it is.
+ln -s "$out/target" "$tree/target"
+(cd "$tree" && scripts/estimation-ab.sh "$out/swarm-base" "$out/ab")
+echo "== the closed-loop radio test with the patch (expected to fail)"
+(cd "$tree" && cargo test --release -q -p sim --test closed_loop \
+    the_default_scenario_and_a_lattice_hold_over_a_lossy_delayed_radio 2>&1 \
+    | grep -E "panicked|held on|test result") | tee -a "$out/ab/tables.md" || true
