@@ -1,7 +1,9 @@
 //! The motion figures against trajectories whose answer is known by hand.
 
 use messages::Vec3;
-use rundir::metrics::{centred_moving_average, motion_figures, oscillation_index};
+use rundir::metrics::{
+    Estimate, InstantInput, centred_moving_average, motion_figures, oscillation_index,
+};
 
 #[test]
 fn a_straight_path_at_any_speed_does_not_oscillate() {
@@ -79,38 +81,19 @@ fn motion_figures_take_the_median_and_the_centroid_displacement() {
 /// up (the issue measured 1.1e13); they are left out of the e_λ figures.
 #[test]
 fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
-    use rundir::metrics::{Accumulator, Estimate, InstantInput, instant_figures};
+    use rundir::metrics::{Accumulator, instant_figures};
     let positions = [
         Vec3::zeros(),
         Vec3::new(1.0, 0.0, 0.0),
         Vec3::new(0.0, 1.0, 0.0),
     ];
     let live = [true; 3];
-    let estimates: Vec<Option<Estimate>> = (0..3)
-        .map(|i| {
-            Some(Estimate {
-                position: positions[i],
-                lambda7_hat: 10.5,
-                lambda8_hat: 12.0,
-                lambda7_bound: 0.6,
-            })
-        })
-        .collect();
+    let estimates = estimates_at(&positions, 10.5, 0.6);
     let mut accumulator = Accumulator::new(0.0, 5.0, 10.0);
     // λ7 = 0.3 < 0.1 λmin: rigidity lost, so no relative error (10.2 / 0.3 = 3400 % would
     // say nothing of the estimator); the absolute error still counts.
     for (k, lambda7) in [10.0, 10.0, 1e-14, 1e-14, 0.3].into_iter().enumerate() {
-        let input = InstantInput {
-            time: k as f64 * 0.1,
-            lambda7,
-            lambda8: 12.0,
-            positions: &positions,
-            references: &positions,
-            live: &live,
-            estimates: &estimates,
-            special: 0,
-            lambda_min: 5.0,
-        };
+        let input = instant(k as f64 * 0.1, lambda7, &positions, &live, &estimates);
         let figures = instant_figures(&input);
         assert_eq!(figures.e_lambda_rel.is_nan(), lambda7 < 0.5, "{lambda7}");
         accumulator.push(&input, &figures);
@@ -138,40 +121,53 @@ fn e_lambda_figures_count_only_instants_where_the_live_team_is_rigid() {
     );
 }
 
-/// An estimate for each robot at `positions`, every one with λ̂7 = `lambda7_hat`.
-fn estimates_at(positions: &[Vec3], lambda7_hat: f64) -> Vec<Option<rundir::metrics::Estimate>> {
+/// An estimate for each robot at `positions`, every one with λ̂7 = `lambda7_hat` and
+/// the certificate `lambda7_bound` (λ̂8 = 12).
+fn estimates_at(positions: &[Vec3], lambda7_hat: f64, lambda7_bound: f64) -> Vec<Option<Estimate>> {
     positions
         .iter()
         .map(|&position| {
-            Some(rundir::metrics::Estimate {
+            Some(Estimate {
                 position,
                 lambda7_hat,
                 lambda8_hat: 12.0,
-                lambda7_bound: 1.0,
+                lambda7_bound,
             })
         })
         .collect()
 }
 
+/// One logged instant of a team at rest at `positions` (its references), all of it
+/// `live`, with true λ7 `lambda7` (λ8 = 12, λmin = 5, robot 0 special).
+fn instant<'a>(
+    time: f64,
+    lambda7: f64,
+    positions: &'a [Vec3],
+    live: &'a [bool],
+    estimates: &'a [Option<Estimate>],
+) -> InstantInput<'a> {
+    InstantInput {
+        time,
+        lambda7,
+        lambda8: 12.0,
+        positions,
+        references: positions,
+        live,
+        estimates,
+        special: 0,
+        lambda_min: 5.0,
+    }
+}
+
 #[test]
 fn the_estimate_converges_at_the_first_instant_under_five_percent() {
-    use rundir::metrics::{Accumulator, InstantInput, instant_figures};
+    use rundir::metrics::{Accumulator, instant_figures};
     let positions = [Vec3::zeros(), Vec3::new(1.0, 0.0, 0.0)];
     let live = [true; 2];
     // λ7 = 10 at `time`, every λ̂7 at `hat`, into `accumulator`.
     let push = |accumulator: &mut Accumulator, time: f64, hat: f64| {
-        let estimates = estimates_at(&positions, hat);
-        let input = InstantInput {
-            time,
-            lambda7: 10.0,
-            lambda8: 12.0,
-            positions: &positions,
-            references: &positions,
-            live: &live,
-            estimates: &estimates,
-            special: 0,
-            lambda_min: 5.0,
-        };
+        let estimates = estimates_at(&positions, hat, 1.0);
+        let input = instant(time, 10.0, &positions, &live, &estimates);
         accumulator.push(&input, &instant_figures(&input));
     };
     let mut accumulator = Accumulator::new(2.0, 5.0, 10.0);
