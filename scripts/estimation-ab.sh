@@ -6,7 +6,8 @@
 # every one of those runs loses rigidity), each by this checkout's `swarm` and by
 # BASE_SWARM (a `swarm` built from another commit) side by side; then the tables of
 # scripts/certificate-table.py. Made docs/results/2026-12-24-certificate-residual.md,
-# docs/results/2026-12-24-lower-reading.md and docs/results/2026-12-24-wire-rounding.md.
+# docs/results/2026-12-24-lower-reading.md, docs/results/2026-12-24-wire-rounding.md and
+# docs/results/2026-12-24-interval-reading-ideal.md.
 #
 #   scripts/estimation-ab.sh BASE_SWARM [OUT_DIR]
 #

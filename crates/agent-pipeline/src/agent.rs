@@ -14,13 +14,15 @@ use crate::controller::{
     edge_energy, edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, EigenRate, certificate_inputs, eigenvector_rate, eigenvector8_rate, gram_factor,
-    lambda7_bound, lambda7_hat, lower_first, readings, u2_bar, v2_bar,
+    Averages, EigenRate, Gram, eigenvector_rate, eigenvector8_rate, gram_factor, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
 use crate::neighbours::{Neighbour, Neighbours, fill_sensed_neighbours};
 use crate::position::position_rate;
+use crate::reading::{
+    certificate_inputs, kato_temple_estimate, lambda7_bound, lower_first, readings,
+};
 use crate::trust::Trust;
 
 mod config;
@@ -46,8 +48,10 @@ pub struct Agent {
     /// The heavy-ball momenta of the two eigenvector estimators (`estimator.projected.
     /// momentum`): internal, not broadcast.
     momentum: [Vec3; 2],
-    /// `dλ̂7/dt`, low-passed over the consensus lag: how far λ7 moved while the
-    /// certificate's averages caught up ([`certificate_lag`]).
+    /// v̂'s estimate of λ7 at the last step ([`published`]), and its rate low-passed over
+    /// the consensus lag: how far λ7 moved while the certificate's averages caught up
+    /// ([`certificate_lag`]).
+    estimate7: f64,
     lambda7_rate: f64,
     /// Whether the warm-up has ended, and the certificate the barrier acts on.
     trust: Trust,
@@ -89,10 +93,12 @@ impl Agent {
             },
             ..AgentState::blank(config.id, config.n)
         };
-        [state.estimates.lambda7_hat, state.estimates.lambda8_hat] = published(
-            config.mode,
-            readings(&config.gains, &state.estimates.consensus_z),
-        );
+        let z = &state.estimates.consensus_z;
+        let estimate7;
+        (
+            [state.estimates.lambda7_hat, state.estimates.lambda8_hat],
+            estimate7,
+        ) = published(&config, z, gram_factor(config.mode, z).as_ref());
         let counted = config.n;
         Self {
             links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
@@ -104,6 +110,7 @@ impl Agent {
             hold_until: f64::NEG_INFINITY,
             low_since: None,
             momentum: [Vec3::zeros(); 2],
+            estimate7,
             lambda7_rate: 0.0,
             trust: Trust::new(),
         }
@@ -281,10 +288,11 @@ impl Agent {
                 state.estimates.consensus_w = [0.0; CHANNELS];
                 state.heard = boot.heard;
                 state.joined = true;
-                [state.estimates.lambda7_hat, state.estimates.lambda8_hat] = published(
-                    self.config.mode,
-                    readings(&self.config.gains, &state.estimates.consensus_z),
-                );
+                let z = &state.estimates.consensus_z;
+                (
+                    [state.estimates.lambda7_hat, state.estimates.lambda8_hat],
+                    self.estimate7,
+                ) = published(&self.config, z, gram_factor(self.config.mode, z).as_ref());
                 self.joining = None;
                 self.counted =
                     state.live_count(measurements.time, self.config.n, self.config.member_timeout);
@@ -438,41 +446,56 @@ impl Agent {
         let [momentum7, momentum8] = &mut self.momentum;
         next.eigenvector += rates.eigenvector.increment(&cfg.gains, dt, momentum7);
         next.eigenvector8 += rates.eigenvector8.increment(&cfg.gains, dt, momentum8);
-        let previous_reading = lambda7_hat(&cfg.gains, &next.estimates.consensus_z);
         let (dz, dw) = &rates.consensus;
         for k in 0..channels(cfg.mode) {
             next.estimates.consensus_z[k] += dt * dz[k];
             next.estimates.consensus_w[k] += dt * dw[k];
         }
         let z = &next.estimates.consensus_z;
-        let readings = readings(&cfg.gains, z);
-        [next.estimates.lambda7_hat, next.estimates.lambda8_hat] = published(cfg.mode, readings);
-        // v̂'s reading's rate, low-passed over the consensus lag (the certificate's lag term).
-        let rate = (readings[0] - previous_reading) / dt;
+        let gram = gram_factor(cfg.mode, z);
+        let previous = self.estimate7;
+        (
+            [next.estimates.lambda7_hat, next.estimates.lambda8_hat],
+            self.estimate7,
+        ) = published(cfg, z, gram.as_ref());
+        // v̂'s estimate's rate, low-passed over the consensus lag (the certificate's lag term).
+        let rate = (self.estimate7 - previous) / dt;
         let lag = certificate_lag(cfg);
         if rate.is_finite() {
             self.lambda7_rate += (dt / (lag + dt)) * (rate - self.lambda7_rate);
         }
-        // The certificate bounds v̂'s reading's error; where û's reading is the lower, λ̂7
+        // The certificate bounds v̂'s estimate's error; where û's reading is the lower, λ̂7
         // lies that far under v̂'s, and the bound widens by the step (triangle inequality).
         next.estimates.lambda7_bound = lambda7_bound(
             z,
-            gram_factor(cfg.mode, z).as_ref(),
-            readings,
+            gram.as_ref(),
+            [self.estimate7, readings(&cfg.gains, z)[1]],
             self.lambda7_rate.abs() * lag,
             cfg.wire_rounding,
-        ) + (readings[0] - next.estimates.lambda7_hat).max(0.0);
+        ) + (self.estimate7 - next.estimates.lambda7_hat).max(0.0);
         next.estimates.collision_factor = rates.collision_factor;
         next.estimates.edge_energy = rates.energy;
     }
 }
 
-/// `[λ̂7, λ̂8]` that an agent publishes from its estimators' `readings`: in the projected
-/// form the lower first ([`lower_first`]).
-fn published(mode: EstimatorMode, readings: [f64; 2]) -> [f64; 2] {
-    match mode {
-        EstimatorMode::Projected => lower_first(readings),
-        _ => readings,
+/// `([λ̂7, λ̂8], v̂'s estimate of λ7)`: what an agent publishes from its averages `z` (and
+/// their Gram factor). In the projected form v̂'s estimate is its reading, refined by the
+/// Rayleigh quotient's interval on the ideal channel ([`Lambda7Reading`],
+/// [`kato_temple_estimate`]), and the lower of it and û's reading comes first
+/// ([`lower_first`]); in the paper's form the readings as they are.
+fn published(cfg: &AgentConfig, z: &[f64; CHANNELS], gram: Option<&Gram>) -> ([f64; 2], f64) {
+    let readings = readings(&cfg.gains, z);
+    match cfg.mode {
+        EstimatorMode::Projected => {
+            let estimate7 = match cfg.reading {
+                Lambda7Reading::Interval => {
+                    kato_temple_estimate(z, gram, readings, cfg.wire_rounding)
+                }
+                Lambda7Reading::Normalisation => readings[0],
+            };
+            (lower_first([estimate7, readings[1]]), estimate7)
+        }
+        _ => (readings, readings[0]),
     }
 }
 

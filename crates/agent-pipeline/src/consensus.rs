@@ -159,7 +159,7 @@ pub(crate) fn channels(mode: EstimatorMode) -> usize {
 /// the velocity the robot is asked for (its operator's, or with team steering the
 /// operators' mean), `operator_input` what it tells the team its own operator asks
 /// ([`crate::controller::broadcast_intent`]), `[rayleigh, residual_sq]` its inputs to the
-/// certificate's channels ([`crate::eigen::certificate_inputs`]) and `weights` the `W_ij`
+/// certificate's channels ([`crate::reading::certificate_inputs`]) and `weights` the `W_ij`
 /// of `neighbours`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn consensus_rates(

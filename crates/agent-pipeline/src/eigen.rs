@@ -1,9 +1,7 @@
 //! Power-iteration estimator of the rigidity eigenvector (eq. 17/24 corrected, docs/design/math.md)
 //! and λ̂7 (Corollary V.4), fed by the consensus outputs.
 
-use messages::{
-    CHANNELS, MODEL_ERROR, POSITION, RAYLEIGH, RESIDUAL_SQ, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3,
-};
+use messages::{CHANNELS, POSITION, U_NULL_SPACE, U_SQ, V_DOT_U, Vec3};
 use nalgebra::{Matrix3, Vector6};
 use rigidity::null_space_block;
 use scenario::{EigenGains, EstimatorMode};
@@ -23,38 +21,6 @@ pub(crate) fn v2_bar(z: &[f64; CHANNELS]) -> f64 {
 /// `ū2_i = ‖û‖²/(3n)` as agent i estimates it.
 pub(crate) fn u2_bar(z: &[f64; CHANNELS]) -> f64 {
     z[U_SQ] / 3.0
-}
-
-/// `λ̂8_i = (k3/k2)(1 − ū2_i)`, as λ̂7 from v̄2.
-pub(crate) fn lambda8_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
-    gains.k3 / gains.k2 * (1.0 - u2_bar(z))
-}
-
-/// v̂'s reading `(k3/k2)(1 − v̄2)`.
-pub(crate) fn lambda7_hat(gains: &EigenGains, z: &[f64; CHANNELS]) -> f64 {
-    gains.k3 / gains.k2 * (1.0 - v2_bar(z))
-}
-
-/// `[v̂'s, û's]` readings of their eigenvalues from the consensus averages `z`, in the
-/// estimators' order (what the controller and the trust rule read; [`lower_first`] is
-/// what an agent publishes).
-pub(crate) fn readings(gains: &EigenGains, z: &[f64; CHANNELS]) -> [f64; 2] {
-    [lambda7_hat(gains, z), lambda8_hat(gains, z)]
-}
-
-/// The estimates of λ7 and λ8 from the two estimators' readings `[v̂'s, û's]`: the lower
-/// first. After a crossing (λ7 fell on a mode v̂ was not on, which û, deflated by v̂,
-/// finds) v̂ stays on the old mode until its small part of the new one has grown, at
-/// `k2 (λ_old − λ_new)`: seconds. At its estimator's equilibrium each reading is a
-/// Rayleigh quotient of a vector off the null space, an upper bound of λ7, so the lower
-/// is the tighter. The pair's order changes where the two are equal: the minimum is
-/// continuous. A reading of û's that is not a number is not taken.
-pub(crate) fn lower_first([own, second]: [f64; 2]) -> [f64; 2] {
-    if second < own {
-        [second, own]
-    } else {
-        [own, second]
-    }
 }
 
 /// The two parts of an eigenvector estimator's rate: the power iteration's `−k2 (𝓡̂ x)_i`,
@@ -141,91 +107,8 @@ pub(crate) fn eigenvector8_rate(
     }
 }
 
-/// The certificate `b_i ≥ |λ̂7_i − λ7|` from the consensus averages `z` (every one a team
-/// sum over n): with `w = v̂ − P v̂` the estimate's part off the null space (`‖P v̂‖²/n =
-/// zᵀG⁻¹z` over the six null-space channels), its Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²`
-/// ([`rayleigh_quotient`]) bounds λ7 from above, and its residual `ε = ‖𝓡̂w − θw‖ / ‖w‖`
-/// ([`certificate_inputs`]) from below: Kato–Temple, `λ7 ≥ θ − ε² / (λ8 − θ)`, with λ̂8 for λ8 while the gap
-/// is wider than ε; without a gap (λ̂8 at or under θ: a new weak mode that û found first)
-/// λ7 lies under `min(θ, λ̂8)` by at most `ε + |λ̂8 − θ|`. The bound is how far λ̂7 is
-/// from that interval's far end, widened by the first-order effect of the position
-/// estimate's distortion on λ7 ([`MODEL_ERROR`]: the interval is that of the agents' 𝓡̂,
-/// not the truth's), by θ's rounding on the wire (`wire_rounding`, relative) and by
-/// `lag_error`, how far λ7 moved while the averages caught up;
-/// never under a rounding floor. NaN without a Gram matrix (the paper's form, or before
-/// the consensus converged). docs/design/estimation.md.
-pub(crate) fn lambda7_bound(
-    z: &[f64; CHANNELS],
-    gram: Option<&Gram>,
-    [lambda7_hat, lambda8_hat]: [f64; 2],
-    lag_error: f64,
-    wire_rounding: f64,
-) -> f64 {
-    let Some((theta, off_null)) = rayleigh_quotient(z, gram) else {
-        return f64::NAN;
-    };
-    let residual = (z[RESIDUAL_SQ].max(0.0) / off_null).sqrt();
-    let gap = lambda8_hat - theta;
-    let (lower, upper) = if gap > residual {
-        (theta - residual * residual / gap, theta)
-    } else {
-        let upper = theta.min(lambda8_hat);
-        (upper - residual - gap.abs(), upper)
-    };
-    let model = z[MODEL_ERROR].max(0.0) / off_null;
-    // θ's numerator comes through the consensus of the Rayleigh channel, whose
-    // neighbours' values the wire rounds: θ is held to that relative rounding.
-    let carried = wire_rounding * theta.abs();
-    CERTIFICATE_MARGIN * ((lambda7_hat - lower).max(upper - lambda7_hat).max(0.0) + model + carried)
-        + ROUNDING_FLOOR * lambda7_hat.abs()
-        + CERTIFICATE_MARGIN * lag_error
-}
-
-/// `(θ, ‖w‖²/n)`: the Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²` of the estimate's part `w = v̂ −
-/// P v̂` off the null space, and that part's mean square, from the consensus averages;
-/// `None` without a Gram matrix or with no part off the null space.
-pub(crate) fn rayleigh_quotient(z: &[f64; CHANNELS], gram: Option<&Gram>) -> Option<(f64, f64)> {
-    let t = Vector6::from_column_slice(&z[0..6]);
-    let off_null = 3.0 * v2_bar(z) - t.dot(&gram?.solve(&t));
-    (off_null > V_SQ_FLOOR).then(|| (z[RAYLEIGH] / off_null, off_null))
-}
-
-/// This agent's inputs to the certificate's [`RAYLEIGH`] and [`RESIDUAL_SQ`] channels,
-/// with `w_i = v̂_i − (P v̂)_i`: the Rayleigh numerator `v̂_i·(𝓡̂v̂)_i`, and the square of its
-/// part `(𝓡̂w)_i − θ w_i` of the eigenpair's residual, about the Rayleigh quotient θ of its
-/// own averages (λ̂7 where there is none yet).
-///
-/// The residual's squares, summed through the consensus, give it directly. As the
-/// difference `‖𝓡̂v̂‖² − θ v̂ᵀ𝓡̂v̂` of two sums of order λ7² ‖w‖² it is lost to the
-/// averages' relative error (`f16` on the wire: 5e-4 of λ7², ε ≈ 0.3 at λ7 = 14, where the
-/// true ε is a few hundredths). An offset `δ` common to the agents' θ adds `δ²` to the
-/// mean square (the residual errs large, the safe way); their disagreement moves it by at
-/// most `2 max|θ_i − θ̄| ε`.
-pub(crate) fn certificate_inputs(
-    averages: &Averages,
-    eigenvector: &Vec3,
-    rate: &EigenRate,
-    lambda7_hat: f64,
-) -> [f64; 2] {
-    let theta = rayleigh_quotient(averages.z, averages.gram.as_ref())
-        .map_or(lambda7_hat, |(theta, _)| theta);
-    [
-        eigenvector.dot(&rate.product),
-        (rate.product - theta * (eigenvector - rate.projection)).norm_squared(),
-    ]
-}
-
-/// The factor on the certificate's terms for the error of the consensus averages they
-/// are read from (the interval is exact for exact team sums): 1.5 left 1.4 % of a 48-robot
-/// lattice's convergence uncovered, 2 none (docs/design/estimation.md).
-const CERTIFICATE_MARGIN: f64 = 2.0;
-
-/// Relative rounding of λ̂7 that no bound can go under (a static, converged team's error is
-/// a few ulps).
-const ROUNDING_FLOOR: f64 = 1e-12;
-
 /// Below this mean `‖v̂_i‖²` v̂ carries no direction to deflate by.
-const V_SQ_FLOOR: f64 = 1e-9;
+pub(crate) const V_SQ_FLOOR: f64 = 1e-9;
 
 /// `(P x)_i` for the vector x whose `T_iᵀ x_i` averages start at channel `first`, in a
 /// team of `n_live` robots (the paper's `TTᵀ` sums over them; the projector's averages
@@ -388,7 +271,7 @@ mod tests {
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
 
-    use super::{EigenRate, Gram, lower_first};
+    use super::{EigenRate, Gram};
     use messages::Vec3;
     use scenario::EigenGains;
 
@@ -399,15 +282,6 @@ mod tests {
             k3: 200.0,
             momentum,
         }
-    }
-
-    #[test]
-    fn the_lower_reading_comes_first_and_a_missing_one_is_passed_over() {
-        assert_eq!(lower_first([3.0, 2.5]), [2.5, 3.0]);
-        assert_eq!(lower_first([2.5, 3.0]), [2.5, 3.0]);
-        let [l7, l8] = lower_first([2.5, f64::NAN]);
-        assert_eq!(l7, 2.5);
-        assert!(l8.is_nan());
     }
 
     #[test]

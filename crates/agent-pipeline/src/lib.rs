@@ -24,10 +24,11 @@ mod membership;
 mod neighbours;
 mod oracle;
 mod position;
+mod reading;
 mod safety;
 mod trust;
 
-pub use agent::{Agent, AgentConfig, usable};
+pub use agent::{Agent, AgentConfig, Lambda7Reading, usable};
 pub use consensus::{CHANNELS, PAPER_CHANNELS, consensus_inputs, pi_consensus_derivative};
 pub use membership::MIN_BOOT_NEIGHBOURS;
 pub use messages::{

@@ -33,6 +33,33 @@ pub struct AgentConfig {
     /// which every runtime's exchange goes through; zero where states are exchanged
     /// exactly (a unit test's agents, stepped on each other's states).
     pub wire_rounding: f64,
+    /// How v̂'s estimate of λ7 is read ([`Lambda7Reading`]).
+    pub reading: Lambda7Reading,
+}
+
+/// Where v̂'s estimate of λ7 comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lambda7Reading {
+    /// The normalisation's fixed point `(k3/k2)(1 − v̄2)` as it is.
+    Normalisation,
+    /// That reading held within a band of the Kato–Temple end of v̂'s Rayleigh quotient's
+    /// interval ([`crate::reading`]). On the ideal channel only: on a radio, whose late
+    /// states the averages it reads lag behind, it held the barrier on fewer seeds than
+    /// the reading as it is (docs/design/estimation.md).
+    Interval,
+}
+
+impl Lambda7Reading {
+    /// The reading a run's agents use: the interval's on the ideal channel only (no
+    /// `[comms]`, or one that changes nothing), where every neighbour's state arrives at
+    /// the next step.
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        if scenario.channel().is_ideal() {
+            Self::Interval
+        } else {
+            Self::Normalisation
+        }
+    }
 }
 
 impl AgentConfig {
@@ -60,6 +87,7 @@ impl AgentConfig {
                 .fold(0.0, f64::max),
             member_timeout: scenario.member_timeout_s(),
             wire_rounding: messages::compact::F16_UNIT_ROUNDOFF,
+            reading: Lambda7Reading::for_scenario(scenario),
         }
     }
 
@@ -109,5 +137,36 @@ impl AgentConfig {
 
     pub fn is_special(&self) -> bool {
         self.id == self.special
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading(overrides: &[&str]) -> Lambda7Reading {
+        let team = "[agents]\npositions = [[0, 0, 1], [3, 0, 1], [0, 3, 1], [0, 0, 4], [3, 3, 4]]\nspecial = 0\n";
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let scenario = Scenario::from_toml_str(team, "reading", &overrides).expect("valid");
+        AgentConfig::from_scenario(&scenario, 0).reading
+    }
+
+    #[test]
+    fn the_interval_is_read_only_where_states_arrive_at_every_step() {
+        assert_eq!(reading(&[]), Lambda7Reading::Interval);
+        // A table that changes nothing is the ideal channel.
+        assert_eq!(reading(&["comms.loss=0"]), Lambda7Reading::Interval);
+        assert_eq!(
+            reading(&["comms.rate_hz=100"]),
+            Lambda7Reading::Normalisation
+        );
+        assert_eq!(
+            reading(&["comms.delay=0.02"]),
+            Lambda7Reading::Normalisation
+        );
+        assert_eq!(
+            reading(&["comms.loss=0.1", "comms.burst=3"]),
+            Lambda7Reading::Normalisation
+        );
     }
 }

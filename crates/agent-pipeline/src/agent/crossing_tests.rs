@@ -6,6 +6,8 @@
 use messages::{LinkMeasurement, U_NULL_SPACE, U_SQ};
 use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
 
+use crate::reading::lambda7_hat;
+
 use super::*;
 
 /// docs/design/math.md's jittered octahedron, every pair within range.

@@ -102,6 +102,7 @@ fn config(id: usize, n: usize) -> AgentConfig {
         operator_speed: 0.4,
         member_timeout: messages::MEMBER_TIMEOUT_S,
         wire_rounding: messages::compact::F16_UNIT_ROUNDOFF,
+        reading: crate::agent::Lambda7Reading::Interval,
     }
 }
 
