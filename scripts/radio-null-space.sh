@@ -6,12 +6,12 @@
 # (scripts/null-fraction.py). Then the same on the ideal channel at its derived k2; the
 # whole 120 s run on the comms issue's radio and on the ideal channel, over 40-120 s; and
 # the linear model of the iteration on that radio (scripts/radio-iteration-model.py),
-# which takes the projection as exact.
+# with the projection exact and read through the consensus as the agents read it.
 #
 #   scripts/radio-null-space.sh [OUT_DIR]
 #
 # OUT_DIR (default runs/radio-null-space-<UTC time>). Needs target/python-venv (numpy),
-# which scripts/test.sh builds. About 8 min on 2 cores, most of it the model.
+# which scripts/test.sh builds. About 10 min on 2 cores, most of it the model.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/radio-null-space-$(date -u +%Y%m%dT%H%M%SZ)}
