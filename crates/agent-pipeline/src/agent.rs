@@ -14,14 +14,15 @@ use crate::controller::{
     edge_energy, edge_weight, eigenvalue_gradient, intent, lambda7_gradient,
 };
 use crate::eigen::{
-    Averages, EigenRate, Gram, eigenvector_rate, eigenvector8_rate, gram_factor, u2_bar, v2_bar,
+    Averages, EigenRate, eigenvector_rate, eigenvector8_rate, gram_factor, u2_bar, v2_bar,
 };
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
 use crate::neighbours::{Neighbour, Neighbours, fill_sensed_neighbours};
 use crate::position::position_rate;
 use crate::reading::{
-    certificate_inputs, kato_temple_estimate, lambda7_bound, lower_first, readings,
+    Quotient, certificate_inputs, kato_temple_estimate, lambda7_bound, lower_first, quotient,
+    readings,
 };
 use crate::trust::Trust;
 
@@ -48,10 +49,10 @@ pub struct Agent {
     /// The heavy-ball momenta of the two eigenvector estimators (`estimator.projected.
     /// momentum`): internal, not broadcast.
     momentum: [Vec3; 2],
-    /// v̂'s estimate of λ7 at the last step ([`published`]), and its rate low-passed over
-    /// the consensus lag: how far λ7 moved while the certificate's averages caught up
-    /// ([`certificate_lag`]).
+    /// v̂'s estimate of λ7 at the last step ([`published`]).
     estimate7: f64,
+    /// That estimate's rate, low-passed over the consensus lag: how far λ7 moved while the
+    /// certificate's averages caught up ([`certificate_lag`]).
     lambda7_rate: f64,
     /// Whether the warm-up has ended, and the certificate the barrier acts on.
     trust: Trust,
@@ -93,12 +94,11 @@ impl Agent {
             },
             ..AgentState::blank(config.id, config.n)
         };
-        let z = &state.estimates.consensus_z;
         let estimate7;
         (
             [state.estimates.lambda7_hat, state.estimates.lambda8_hat],
             estimate7,
-        ) = published(&config, z, gram_factor(config.mode, z).as_ref());
+        ) = published_from(&config, &state.estimates.consensus_z);
         let counted = config.n;
         Self {
             links: LinkFilter::new(config.n, config.range_gate, config.link_hold),
@@ -288,11 +288,10 @@ impl Agent {
                 state.estimates.consensus_w = [0.0; CHANNELS];
                 state.heard = boot.heard;
                 state.joined = true;
-                let z = &state.estimates.consensus_z;
                 (
                     [state.estimates.lambda7_hat, state.estimates.lambda8_hat],
                     self.estimate7,
-                ) = published(&self.config, z, gram_factor(self.config.mode, z).as_ref());
+                ) = published_from(&self.config, &state.estimates.consensus_z);
                 self.joining = None;
                 self.counted =
                     state.live_count(measurements.time, self.config.n, self.config.member_timeout);
@@ -452,12 +451,14 @@ impl Agent {
             next.estimates.consensus_w[k] += dt * dw[k];
         }
         let z = &next.estimates.consensus_z;
-        let gram = gram_factor(cfg.mode, z);
+        // Read once: the estimate and its certificate are built on the same quotient.
+        let read = quotient(z, gram_factor(cfg.mode, z).as_ref());
+        let readings = readings(&cfg.gains, z);
         let previous = self.estimate7;
         (
             [next.estimates.lambda7_hat, next.estimates.lambda8_hat],
             self.estimate7,
-        ) = published(cfg, z, gram.as_ref());
+        ) = published(cfg, readings, read.as_ref());
         // v̂'s estimate's rate, low-passed over the consensus lag (the certificate's lag term).
         let rate = (self.estimate7 - previous) / dt;
         let lag = certificate_lag(cfg);
@@ -468,8 +469,8 @@ impl Agent {
         // lies that far under v̂'s, and the bound widens by the step (triangle inequality).
         next.estimates.lambda7_bound = lambda7_bound(
             z,
-            gram.as_ref(),
-            [self.estimate7, readings(&cfg.gains, z)[1]],
+            read.as_ref(),
+            [self.estimate7, readings[1]],
             self.lambda7_rate.abs() * lag,
             cfg.wire_rounding,
         ) + (self.estimate7 - next.estimates.lambda7_hat).max(0.0);
@@ -478,18 +479,21 @@ impl Agent {
     }
 }
 
-/// `([λ̂7, λ̂8], v̂'s estimate of λ7)`: what an agent publishes from its averages `z` (and
-/// their Gram factor). In the projected form v̂'s estimate is its reading, refined by the
-/// Rayleigh quotient's interval on the ideal channel ([`Lambda7Reading`],
+/// `([λ̂7, λ̂8], v̂'s estimate of λ7)`: what an agent publishes from its estimators'
+/// `readings` and v̂'s Rayleigh quotient. In the projected form v̂'s estimate is its
+/// reading, refined by the quotient's interval on the ideal channel ([`Lambda7Reading`],
 /// [`kato_temple_estimate`]), and the lower of it and û's reading comes first
 /// ([`lower_first`]); in the paper's form the readings as they are.
-fn published(cfg: &AgentConfig, z: &[f64; CHANNELS], gram: Option<&Gram>) -> ([f64; 2], f64) {
-    let readings = readings(&cfg.gains, z);
+fn published(
+    cfg: &AgentConfig,
+    readings: [f64; 2],
+    quotient: Option<&Quotient>,
+) -> ([f64; 2], f64) {
     match cfg.mode {
         EstimatorMode::Projected => {
             let estimate7 = match cfg.reading {
                 Lambda7Reading::Interval => {
-                    kato_temple_estimate(z, gram, readings, cfg.wire_rounding)
+                    kato_temple_estimate(quotient, readings, cfg.wire_rounding)
                 }
                 Lambda7Reading::Normalisation => readings[0],
             };
@@ -497,6 +501,15 @@ fn published(cfg: &AgentConfig, z: &[f64; CHANNELS], gram: Option<&Gram>) -> ([f
         }
         _ => (readings, readings[0]),
     }
+}
+
+/// [`published`] from the averages `z` alone: a boot state's.
+fn published_from(cfg: &AgentConfig, z: &[f64; CHANNELS]) -> ([f64; 2], f64) {
+    published(
+        cfg,
+        readings(&cfg.gains, z),
+        quotient(z, gram_factor(cfg.mode, z).as_ref()).as_ref(),
+    )
 }
 
 /// What one step computes before it integrates.

@@ -59,15 +59,16 @@ pub(crate) fn lower_first([own, second]: [f64; 2]) -> [f64; 2] {
 /// the estimate, so a held estimate's bound takes in the band. The reading alone without a
 /// Rayleigh quotient (the paper's form, or before the consensus has the Gram matrix).
 pub(crate) fn kato_temple_estimate(
-    z: &[f64; CHANNELS],
-    gram: Option<&Gram>,
+    quotient: Option<&Quotient>,
     [reading7, lambda8_hat]: [f64; 2],
     wire_rounding: f64,
 ) -> f64 {
-    let Some((theta, off_null)) = rayleigh_quotient(z, gram) else {
+    let Some(&Quotient {
+        theta, residual_sq, ..
+    }) = quotient
+    else {
         return reading7;
     };
-    let residual_sq = z[RESIDUAL_SQ].max(0.0) / off_null;
     let end = kato_temple_end(theta, residual_sq, lambda8_hat);
     let band =
         (SETTLED_ROUNDINGS * wire_rounding * theta.abs()).max(RESIDUAL_BAND * residual_sq.sqrt());
@@ -89,9 +90,9 @@ const RESIDUAL_BAND: f64 = 0.5;
 const SETTLED_ROUNDINGS: f64 = 4.0;
 
 /// The certificate `b_i ≥ |λ̂7_i − λ7|` from the consensus averages `z` (every one a team
-/// sum over n): with `w = v̂ − P v̂` the estimate's part off the null space (`‖P v̂‖²/n =
-/// zᵀG⁻¹z` over the six null-space channels), its Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²`
-/// ([`rayleigh_quotient`]) bounds λ7 from above, and its residual `ε = ‖𝓡̂w − θw‖ / ‖w‖`
+/// sum over n) and v̂'s [`Quotient`] read from them: with `w = v̂ − P v̂` the estimate's
+/// part off the null space (`‖P v̂‖²/n = zᵀG⁻¹z` over the six null-space channels), its
+/// Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²` bounds λ7 from above, and its residual `ε = ‖𝓡̂w − θw‖ / ‖w‖`
 /// ([`certificate_inputs`]) from below: Kato–Temple, `λ7 ≥ θ − ε² / (λ8 − θ)`, with λ̂8 for λ8 while the gap
 /// is wider than ε; without a gap (λ̂8 at or under θ: a new weak mode that û found first)
 /// λ7 lies under `min(θ, λ̂8)` by at most `ε + |λ̂8 − θ|`. The bound is how far v̂'s
@@ -100,19 +101,24 @@ const SETTLED_ROUNDINGS: f64 = 4.0;
 /// estimate's distortion on λ7 ([`MODEL_ERROR`]: the interval is that of the agents' 𝓡̂,
 /// not the truth's), by θ's rounding on the wire (`wire_rounding`, relative) and by
 /// `lag_error`, how far λ7 moved while the averages caught up;
-/// never under a rounding floor. NaN without a Gram matrix (the paper's form, or before
+/// never under a rounding floor. NaN without a quotient (the paper's form, or before
 /// the consensus converged). docs/design/estimation.md.
 pub(crate) fn lambda7_bound(
     z: &[f64; CHANNELS],
-    gram: Option<&Gram>,
+    quotient: Option<&Quotient>,
     [estimate7, lambda8_hat]: [f64; 2],
     lag_error: f64,
     wire_rounding: f64,
 ) -> f64 {
-    let Some((theta, off_null)) = rayleigh_quotient(z, gram) else {
+    let Some(&Quotient {
+        theta,
+        off_null,
+        residual_sq,
+    }) = quotient
+    else {
         return f64::NAN;
     };
-    let residual = (z[RESIDUAL_SQ].max(0.0) / off_null).sqrt();
+    let residual = residual_sq.sqrt();
     let gap = lambda8_hat - theta;
     let (lower, upper) = if gap > residual {
         (theta - residual * residual / gap, theta)
@@ -127,6 +133,30 @@ pub(crate) fn lambda7_bound(
     CERTIFICATE_MARGIN * ((estimate7 - lower).max(upper - estimate7).max(0.0) + model + carried)
         + ROUNDING_FLOOR * estimate7.abs()
         + CERTIFICATE_MARGIN * lag_error
+}
+
+/// v̂'s Rayleigh quotient as an agent reads it from its averages: what both ends of the
+/// certificate's interval, and the estimate read from it, are built on (read once per
+/// step, [`quotient`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Quotient {
+    /// `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²`.
+    pub theta: f64,
+    /// `‖w‖²/n`, the mean square of v̂'s part `w = v̂ − P v̂` off the null space.
+    pub off_null: f64,
+    /// `ε²`, the eigenpair's squared residual `‖𝓡̂w − θw‖² / ‖w‖²`.
+    pub residual_sq: f64,
+}
+
+/// v̂'s [`Quotient`] from the consensus averages `z`; `None` without a Gram matrix or with
+/// no part off the null space.
+pub(crate) fn quotient(z: &[f64; CHANNELS], gram: Option<&Gram>) -> Option<Quotient> {
+    let (theta, off_null) = rayleigh_quotient(z, gram)?;
+    Some(Quotient {
+        theta,
+        off_null,
+        residual_sq: z[RESIDUAL_SQ].max(0.0) / off_null,
+    })
 }
 
 /// `(θ, ‖w‖²/n)`: the Rayleigh quotient `θ = v̂ᵀ𝓡̂v̂ / ‖w‖²` of the estimate's part `w = v̂ −
@@ -191,6 +221,7 @@ mod tests {
 
     use super::{
         RESIDUAL_BAND, SETTLED_ROUNDINGS, kato_temple_end, kato_temple_estimate, lower_first,
+        quotient,
     };
     use crate::eigen::Gram;
 
@@ -287,7 +318,8 @@ mod tests {
             };
             assert!(band >= SETTLED_ROUNDINGS * u * theta);
             assert!(band >= RESIDUAL_BAND * residual_sq.sqrt());
-            let estimate = |reading| kato_temple_estimate(&z, Some(&gram), [reading, lambda8], u);
+            let read = quotient(&z, Some(&gram));
+            let estimate = |reading| kato_temple_estimate(read.as_ref(), [reading, lambda8], u);
             assert_eq!(estimate(end + 0.5 * band), end + 0.5 * band);
             assert!((estimate(end + 0.5) - (end + band)).abs() < 1e-12);
             assert!((estimate(end - 0.5) - (end - band)).abs() < 1e-12);
@@ -295,6 +327,9 @@ mod tests {
         }
         // Without a Gram matrix there is no interval: the reading stands.
         let (z, _, _) = averages_of(&[2.0, lambda8], &[1.0, 0.01]);
-        assert_eq!(kato_temple_estimate(&z, None, [2.5, lambda8], u), 2.5);
+        assert_eq!(
+            kato_temple_estimate(quotient(&z, None).as_ref(), [2.5, lambda8], u),
+            2.5
+        );
     }
 }

@@ -43,8 +43,8 @@ pub enum Lambda7Reading {
     /// The normalisation's fixed point `(k3/k2)(1 − v̄2)` as it is.
     Normalisation,
     /// That reading held within a band of the Kato–Temple end of v̂'s Rayleigh quotient's
-    /// interval ([`crate::reading`]). On the ideal channel only: on a radio, whose late
-    /// states the averages it reads lag behind, it held the barrier on fewer seeds than
+    /// interval ([`crate::reading`]). On the ideal channel only: on a radio, where the
+    /// averages it reads come from late states, it held the barrier on fewer seeds than
     /// the reading as it is (docs/design/estimation.md).
     Interval,
 }
