@@ -7,9 +7,9 @@
 # 2. the certificate's parts at the median agent-instant of one small, settled run
 #    (ring-6-forest-dive-s1), with the wire as it is and with the Rayleigh and v̂∘v̂
 #    channels in f32, through scripts/certificate-parts.py;
-# 3. the suite again with the certificate's factor of 2 dropped, then replaced by the
-#    neighbours' disagreement, then that with the f32 channels, through
-#    scripts/certificate-table.py;
+# 3. the suite again with those channels in f32 and no term for θ's rounding, then with
+#    the certificate's factor of 2 dropped, then that replaced by the neighbours'
+#    disagreement, then that with the f32 channels, through scripts/certificate-table.py;
 # 4. today's bound (the kept runs of 1) scaled to each changed bound's coverage, to set
 #    them side by side.
 #
@@ -20,7 +20,7 @@
 #
 #   scripts/certificate-shape.sh [OUT_DIR]
 #
-# OUT_DIR (default runs/certificate-shape-<UTC time>). About 35 min on 2 cores; the kept
+# OUT_DIR (default runs/certificate-shape-<UTC time>). About 40 min on 2 cores; the kept
 # runs of one team size take up to 7 GB at a time (the script keeps only what the
 # analysis reads).
 set -euo pipefail
@@ -103,16 +103,18 @@ variant() {
     env "$@" "$parts" batch "$out/scenarios" --jobs "$jobs" --out "$out/suite-$label" --force \
         > "$out/suite-$label.log" || true
 }
+variant f32 RS_WIDE=rv RS_CARRIED=0
 variant margin-1 RS_MARGIN=1
 variant spread RS_MARGIN=1 RS_SPREAD=1
 variant spread-f32 RS_MARGIN=1 RS_SPREAD=1 RS_WIDE=rv RS_CARRIED=0
-python3 scripts/certificate-table.py "main=$out/suite-main" "margin-1=$out/suite-margin-1" \
-    "spread=$out/suite-spread" "spread-f32=$out/suite-spread-f32" | tee "$out/variants.md"
+python3 scripts/certificate-table.py "main=$out/suite-main" "f32=$out/suite-f32" \
+    "margin-1=$out/suite-margin-1" "spread=$out/suite-spread" \
+    "spread-f32=$out/suite-spread-f32" | tee "$out/variants.md"
 
 echo "== 4. today's bound scaled to each changed bound's coverage (weighted by n)"
 coverages=$(python3 - "$out" <<'EOF'
 import json, sys
-for label in ("margin-1", "spread", "spread-f32"):
+for label in ("f32", "margin-1", "spread", "spread-f32"):
     rows = json.load(open(f"{sys.argv[1]}/suite-{label}/suite_summary.json"))["rows"]
     share = sum(r["certificate_coverage"] * r["n"] for r in rows) / sum(r["n"] for r in rows)
     print(f"{100 * share:.2f}")
