@@ -25,6 +25,17 @@ def converged(rs):
     return f", {latest}" + (f", never {never}" if never else "")
 
 
+def known(rs, key):
+    """The runs' `key` where they have it (a diverged run has no figures)."""
+    return [r[key] for r in rs if r.get(key) is not None]
+
+
+def meets(r):
+    """Whether a run meets the e_λ aims (a run without the figures does not)."""
+    mean, p95 = r.get("e_lambda_rel_mean"), r.get("e_lambda_rel_p95")
+    return mean is not None and p95 is not None and mean <= 0.02 and p95 <= 0.05
+
+
 def rows(suite_dir):
     with open(f"{suite_dir}/suite_summary.json") as f:
         return {r["name"]: r for r in json.load(f)["rows"]}
@@ -68,21 +79,24 @@ def main(args):
     print("|---|---|---|---|---|---|---|---|---|---|")
     for label, suite in suites:
         rs = [suite[k] for k in names]
-        cov = [r["certificate_coverage"] for r in rs]
-        ratio = sorted(r["certificate_ratio_median"] for r in rs)
-        weighted = sum(r["certificate_coverage"] * r["n"] for r in rs) / sum(r["n"] for r in rs)
-        aims = sum(r["e_lambda_rel_mean"] <= 0.02 and r["e_lambda_rel_p95"] <= 0.05 for r in rs)
+        cov = known(rs, "certificate_coverage")
+        ratio = sorted(known(rs, "certificate_ratio_median"))
+        covered = [r for r in rs if r.get("certificate_coverage") is not None]
+        weighted = sum(r["certificate_coverage"] * r["n"] for r in covered) / sum(
+            r["n"] for r in covered
+        )
+        aims = sum(meets(r) for r in rs)
         print(
             f"| {label} | {sum(r['status'] == 'sound' for r in rs)} / {len(rs)} "
-            f"| {min(r['lambda7_min_over_min'] for r in rs):.3f} "
-            f"| {max(r['oscillation_median'] for r in rs):.4f} "
+            f"| {min(known(rs, 'lambda7_min_over_min')):.3f} "
+            f"| {max(known(rs, 'oscillation_median')):.4f} "
             f"| {100 * statistics.mean(cov):.2f} %, {100 * weighted:.2f} %, {100 * min(cov):.1f} % "
             f"| {sum(c < 0.99 for c in cov)} "
             f"| {statistics.median(ratio):.2f}, {ratio[int(0.9 * len(ratio))]:.1f} "
             f"| {aims} / {len(rs)} "
-            f"| {100 * statistics.mean(r['e_lambda_rel_mean'] for r in rs):.2f} %, "
-            f"{100 * max(r['e_lambda_rel_mean'] for r in rs):.2f} % "
-            f"| {100 * max(r['e_lambda_rel_p95'] for r in rs):.1f} % |"
+            f"| {100 * statistics.mean(known(rs, 'e_lambda_rel_mean')):.2f} %, "
+            f"{100 * max(known(rs, 'e_lambda_rel_mean')):.2f} % "
+            f"| {100 * max(known(rs, 'e_lambda_rel_p95')):.1f} % |"
         )
     print("\nBy team size: e_λ aims met, e_λ rel mean (mean over runs), worst e_λ rel p95, coverage "
           "(mean over runs), the latest e_λ under 5 % (s; never: how many runs)\n")
@@ -93,11 +107,11 @@ def main(args):
         cells = []
         for _, suite in suites:
             rs = [suite[k] for k in names if suite[k]["n"] == n]
-            aims = sum(r["e_lambda_rel_mean"] <= 0.02 and r["e_lambda_rel_p95"] <= 0.05 for r in rs)
+            aims = sum(meets(r) for r in rs)
             cells.append(
-                f"{aims} / {len(rs)}, {100 * statistics.mean(r['e_lambda_rel_mean'] for r in rs):.2f} %, "
-                f"{100 * max(r['e_lambda_rel_p95'] for r in rs):.1f} %, "
-                f"{100 * statistics.mean(r['certificate_coverage'] for r in rs):.2f} %"
+                f"{aims} / {len(rs)}, {100 * statistics.mean(known(rs, 'e_lambda_rel_mean')):.2f} %, "
+                f"{100 * max(known(rs, 'e_lambda_rel_p95')):.1f} %, "
+                f"{100 * statistics.mean(known(rs, 'certificate_coverage')):.2f} %"
                 + converged(rs)
             )
         print(f"| {n} | " + " | ".join(cells) + " |")
