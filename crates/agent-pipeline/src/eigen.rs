@@ -66,7 +66,7 @@ pub(crate) fn eigenvector_rate(
     let (z, gram) = (averages.z, averages.gram.as_ref());
     let g = cfg.gains;
     let product = rigidity_product(eigenvector, neighbours, weights, |s| s.eigenvector);
-    let projection = null_space_projection(cfg, n_live, position, z, gram, 0);
+    let projection = null_space_projection(cfg, n_live, position, z, gram, (0, v2_bar(z)));
     EigenRate {
         power: -g.k2 * product,
         rest: -g.k1 * projection - g.k3 * (v2_bar(z) - 1.0) * eigenvector,
@@ -98,7 +98,8 @@ pub(crate) fn eigenvector8_rate(
         Vec3::zeros()
     };
     let product = rigidity_product(eigenvector8, neighbours, weights, |s| s.eigenvector8);
-    let projection = null_space_projection(cfg, n_live, position, z, gram, U_NULL_SPACE);
+    let projection =
+        null_space_projection(cfg, n_live, position, z, gram, (U_NULL_SPACE, u2_bar(z)));
     EigenRate {
         power: -g.k2 * product,
         product,
@@ -110,24 +111,36 @@ pub(crate) fn eigenvector8_rate(
 /// Below this mean `‖v̂_i‖²` v̂ carries no direction to deflate by.
 pub(crate) const V_SQ_FLOOR: f64 = 1e-9;
 
-/// `(P x)_i` for the vector x whose `T_iᵀ x_i` averages start at channel `first`, in a
-/// team of `n_live` robots (the paper's `TTᵀ` sums over them; the projector's averages
-/// do not depend on the count).
+/// `(P x)_i` for the vector x whose `T_iᵀ x_i` averages start at channel `first` and whose
+/// mean squared component is `mean_sq` (`‖x‖² / 3n`), in a team of `n_live` robots (the
+/// paper's `TTᵀ` sums over them; the projector's averages do not depend on the count).
+///
+/// `(P x)_i` is one block of `P x`, and a projector does not lengthen: `‖(P x)_i‖ ≤ ‖x‖ =
+/// √(3 n mean_sq)`. Where the consensus's averages give more (in the first steps, before
+/// they have averaged anything, with a Gram estimate near singular), the block is scaled
+/// down to that length (docs/design/estimation.md).
 fn null_space_projection(
     cfg: &AgentConfig,
     n_live: usize,
     position: &Vec3,
     z: &[f64; CHANNELS],
     gram: Option<&Gram>,
-    first: usize,
+    (first, mean_sq): (usize, f64),
 ) -> Vec3 {
     let averages = Vector6::from_column_slice(&z[first..first + 6]);
     let block = null_space_block(position);
     match cfg.mode {
         EstimatorMode::Paper => n_live as f64 * (block * averages),
-        EstimatorMode::Projected | EstimatorMode::Oracle => {
-            gram.map_or(Vec3::zeros(), |gram| block * gram.solve(&averages))
-        }
+        EstimatorMode::Projected | EstimatorMode::Oracle => gram.map_or(Vec3::zeros(), |gram| {
+            let projection = block * gram.solve(&averages);
+            let length_sq = projection.norm_squared();
+            let most_sq = 3.0 * n_live as f64 * mean_sq.max(0.0);
+            if length_sq > most_sq {
+                projection * (most_sq / length_sq).sqrt()
+            } else {
+                projection
+            }
+        }),
     }
 }
 
