@@ -5,8 +5,9 @@
 //! bound and the time scales stay in the order the loop needs (docs/reference/check-and-gains.md):
 //!
 //! 1. consensus (fastest): `γ = k_P = 1.4 / ((1 + n)·dt)`, so that its stiffest mode,
-//!    `(γ + k_P·λmax(L))·dt ≤ (γ + k_P·n)·dt`, is 1.4 of the bound 2; `k_I = 0.4·k_P`, its
-//!    integral's step `(k_I·n·dt)² / ((γ + k_P·n)·dt)` under 0.23 of its bound 1;
+//!    `(γ + k_P·λmax(L))·dt ≤ (γ + k_P·n)·dt`, is 1.4 of the bound 2; `k_I = 0.7·k_P` on
+//!    the ideal channel (0.4 on a radio), its integral's step
+//!    `(k_I·n·dt)² / ((γ + k_P·n)·dt)` under 0.69 (0.23) of its bound 1;
 //! 2. the estimator's projection and normalisation read consensus averages, so they run
 //!    slower than the consensus forgets: `k1 = 0.75·γ`, `k3 = 2·k1`;
 //! 3. the power iteration (slowest): `k2 = min(0.75 / (λmax·dt), k1 / (1.25·λ7))` — its
@@ -32,13 +33,16 @@ use crate::{EstimatorMode, GainsMode, Scenario};
 
 /// Share of the consensus step's stability bound (2) that the derived gains use.
 pub const CONSENSUS_STEP: f64 = 1.4;
-/// `k_I / k_P` of the derived consensus (docs/design/math.md's ratio). The slow graph
-/// modes go as `s ≈ −k_I² λ² / (γ + k_P λ)` for a small Laplacian eigenvalue λ, and the
-/// estimator with them: 0.7 (inside the integral's step bound, `< 0.845` at λmax = n)
-/// converges 1.2–1.9× faster on fixed 12–48-robot frameworks and halved e_λ on the hardest
-/// generated scenarios, but one 48-robot ring in a forest then lost rigidity (a pulsing
-/// λ7 that no estimate follows); docs/design/estimation.md.
-pub const INTEGRAL_OVER_PROPORTIONAL: f64 = 0.4;
+/// `k_I / k_P` of the derived consensus on the ideal channel. The slow graph modes go as
+/// `s ≈ −k_I² λ² / (γ + k_P λ)` for a small Laplacian eigenvalue λ, and the estimator with
+/// them: 0.7 (inside the integral's step bound, `< 0.845` at λmax = n) converges 1.2–1.9×
+/// faster than 0.4 on fixed 12–48-robot frameworks, and on the generated suite meets the
+/// e_λ aims in more scenarios (docs/results/2026-12-24-integral-ratio.md).
+pub const INTEGRAL_OVER_PROPORTIONAL: f64 = 0.7;
+/// `k_I / k_P` where a `[comms]` table changes anything: on the radio the integral of late
+/// and held states diverged at 0.6–0.8 on the default scenario
+/// (docs/results/2026-12-24-radio-null-space.md).
+pub const RADIO_INTEGRAL_OVER_PROPORTIONAL: f64 = 0.4;
 /// `k1 / γ`: the projection slower than the consensus it reads.
 pub const PROJECTION_OVER_CONSENSUS: f64 = 0.75;
 /// `k3 / k1`.
@@ -199,6 +203,11 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
     // held or late states slow it, never destabilise it. The power iteration's stiff
     // modes are not averages: their step is the coupling's.
     let coupling_step = scenario.channel().coupling_step_s().max(dt);
+    let integral_ratio = if scenario.channel().is_ideal() {
+        INTEGRAL_OVER_PROPORTIONAL
+    } else {
+        RADIO_INTEGRAL_OVER_PROPORTIONAL
+    };
     let gamma = CONSENSUS_STEP / ((1.0 + n as f64) * dt);
     let k1 = PROJECTION_OVER_CONSENSUS * gamma;
     let PowerIteration {
@@ -218,7 +227,7 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         lambda8,
         gamma,
         k_p: gamma,
-        k_i: INTEGRAL_OVER_PROPORTIONAL * gamma,
+        k_i: integral_ratio * gamma,
         k1,
         k2,
         k3: NORMALISATION_OVER_PROJECTION * k1,

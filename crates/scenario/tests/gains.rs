@@ -39,8 +39,9 @@ fn close(actual: f64, expected: f64) {
     );
 }
 
-/// n = 6, dt = 1 ms, D = 6 m: γ = k_P = 1.4/(7·1 ms) = 200, k_I = 80, k1 = 150, k3 = 300,
+/// n = 6, dt = 1 ms, D = 6 m: γ = k_P = 1.4/(7·1 ms) = 200, k1 = 150, k3 = 300,
 /// k_pos = 0.57/((2·36·5 + 20)·1 ms) = 1.5, k_anc = 30 — the default's hand-tuned set —
+/// k_I = 0.7·k_P = 140 (the shipped config keeps its hand-tuned 80, the radio's ratio 0.4),
 /// and k2 = 0.75/(λmax·dt) with the start's λmax = 72.697 (`swarm check`; weights
 /// without obstacles).
 #[test]
@@ -49,7 +50,7 @@ fn derived_gains_follow_the_rules_and_meet_the_default_set() {
     assert_eq!(s.estimator.gains, GainsMode::Auto);
     close(s.consensus.gamma, 200.0);
     close(s.consensus.k_p, 200.0);
-    close(s.consensus.k_i, 80.0);
+    close(s.consensus.k_i, 140.0);
     close(s.estimator.projected.k1, 150.0);
     close(s.estimator.projected.k3, 300.0);
     close(s.estimator.position_gain, 1.5);
@@ -107,8 +108,9 @@ const RADIO: [&str; 5] = [
 ];
 
 /// On a radio whose states are up to h = 10 ms (period) + 20 ms (delay) + 10 ms (jitter)
-/// old, k2 = 1.2/(λmax·h) and no momentum; the consensus and the position estimator, whose
-/// neighbour terms are averages, keep their agent-step gains.
+/// old, k2 = 1.2/(λmax·h) and no momentum, and k_I = 0.4·k_P; the consensus's other gains
+/// and the position estimator, whose neighbour terms are averages, keep their agent-step
+/// gains.
 #[test]
 fn over_a_radio_k2_is_set_by_the_coupling_bound_without_momentum() {
     let ideal = load(&default_without_gains(), &[]).unwrap();
@@ -116,7 +118,10 @@ fn over_a_radio_k2_is_set_by_the_coupling_bound_without_momentum() {
     let k2 = radio.estimator.projected.k2;
     assert!((k2 - 1.2 / (72.697 * 0.04)).abs() < 1e-3, "k2 = {k2}");
     assert_eq!(radio.estimator.projected.momentum, 0.0);
-    assert_eq!(radio.consensus, ideal.consensus);
+    // The consensus keeps its proportional gains; its integral takes the radio's ratio.
+    assert_eq!(radio.consensus.gamma, ideal.consensus.gamma);
+    assert_eq!(radio.consensus.k_p, ideal.consensus.k_p);
+    close(radio.consensus.k_i, 80.0);
     assert_eq!(radio.estimator.position_gain, ideal.estimator.position_gain);
     assert_eq!(radio.estimator.projected.k1, ideal.estimator.projected.k1);
     // A [comms] table that changes nothing is the ideal channel: the same gains.
