@@ -10,14 +10,15 @@
 #   0.7 held    this checkout's defaults
 #
 # then scripts/certificate-table.py over the five suites and the runs that did not end
-# sound. One build with scripts/patches/integral-ratio.patch (environment switches:
+# sound; then the comms issue's radio (seeds 1-18 of the default scenario and
+# configs/lattice-12.toml) before, held, and held with k_I = 0.7 k_P. One build with scripts/patches/integral-ratio.patch (environment switches:
 # RS_KI the ratio, RS_NOCLAMP the hold off; neither set, this checkout's outputs); the
 # patch is applied to this checkout for that build and taken back, so crates/ must have
 # no local changes. Made docs/results/2026-12-24-integral-ratio.md.
 #
 #   scripts/integral-ratio.sh [OUT_DIR]
 #
-# OUT_DIR (default runs/integral-ratio-<UTC time>). About 65 min on 2 cores.
+# OUT_DIR (default runs/integral-ratio-<UTC time>). About 70 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/integral-ratio-$(date -u +%Y%m%dT%H%M%SZ)}
@@ -60,3 +61,29 @@ for label in before unheld-0.7 unheld-0.55 held-0.4 held-0.7; do
     grep -v ": sound" "$out/$label.log" | grep -v "^swarm batch\|^scenarios:\|^suite directory" \
         | sed "s/^/$label: /" || true
 done
+
+echo
+echo "The radio (seeds 1-18): sound, e_λ rel mean over seeds, seeds not sound"
+radio=(--set comms.rate_hz=100 --set comms.loss=0.1 --set comms.burst=3 --set comms.delay=0.02
+    --set comms.jitter=0.01)
+radio_batch() { # label, config, extra flags (the environment comes from the caller)
+    local label=$1 config=$2
+    shift 2
+    "$swarm" batch "configs/$config.toml" --seeds 1..18 --jobs "$jobs" \
+        --out "$out/radio-$label-$config" --force "${radio[@]}" "$@" > /dev/null 2>&1 || true
+    python3 - "$out/radio-$label-$config" "$label" "$config" <<'PY'
+import csv, statistics, sys
+rows = list(csv.DictReader(open(f"{sys.argv[1]}/batch.csv")))
+means = [float(r["e_lambda_rel_mean"]) for r in rows if r["e_lambda_rel_mean"] not in ("", "NaN", "nan")]
+bad = sorted(int(r["seed"]) for r in rows if r["status"] != "sound")
+mean = f"{100 * statistics.mean(means):.2f} %" if means else "none"
+print(f"{sys.argv[3]}, {sys.argv[2]}: {len(rows) - len(bad)} / {len(rows)}, {mean}, {bad}")
+PY
+}
+for config in paper-six-quadrotors lattice-12; do
+    RS_NOCLAMP=1 radio_batch before "$config"
+    radio_batch held "$config"
+done
+# The default scenario gives its own k_i (80 = 0.4 k_p); 0.7 of its k_p is 140.
+radio_batch held-0.7 paper-six-quadrotors --set consensus.k_i=140
+RS_KI=0.7 radio_batch held-0.7 lattice-12
