@@ -10,15 +10,17 @@
 #   0.7 held    this checkout's defaults
 #
 # then scripts/certificate-table.py over the five suites and the runs that did not end
-# sound; then the comms issue's radio (seeds 1-18 of the default scenario and
-# configs/lattice-12.toml) before, held, and held with k_I = 0.7 k_P. One build with scripts/patches/integral-ratio.patch (environment switches:
+# sound; then the same before and after on scenarios the choice was not made on (the
+# generator's seeds 5-8 of each combination, 192 more); then the comms issue's radio
+# (seeds 1-18 of the default scenario and configs/lattice-12.toml) before, held, and held
+# with k_I = 0.7 k_P. One build with scripts/patches/integral-ratio.patch (environment switches:
 # RS_KI the ratio, RS_NOCLAMP the hold off; neither set, this checkout's outputs); the
 # patch is applied to this checkout for that build and taken back, so crates/ must have
 # no local changes. Made docs/results/2026-12-24-integral-ratio.md.
 #
 #   scripts/integral-ratio.sh [OUT_DIR]
 #
-# OUT_DIR (default runs/integral-ratio-<UTC time>). About 70 min on 2 cores.
+# OUT_DIR (default runs/integral-ratio-<UTC time>). About 100 min on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/integral-ratio-$(date -u +%Y%m%dT%H%M%SZ)}
@@ -61,6 +63,24 @@ for label in before unheld-0.7 unheld-0.55 held-0.4 held-0.7; do
     grep -v ": sound" "$out/$label.log" | grep -v "^swarm batch\|^scenarios:\|^suite directory" \
         | sed "s/^/$label: /" || true
 done
+
+echo
+echo "Seeds 5-8 of every combination:"
+"$swarm" generate --seeds 8 --out "$out/generated-8" > /dev/null
+mkdir -p "$out/unseen"
+for seed in 5 6 7 8; do mv "$out/generated-8"/*-s"$seed".toml "$out/unseen/"; done
+for label in before held-0.7; do
+    case $label in
+        before) environment=(RS_NOCLAMP=1 RS_KI=0.4) ;;
+        *) environment=() ;;
+    esac
+    env "${environment[@]}" "$swarm" batch "$out/unseen" --jobs "$jobs" \
+        --out "$out/unseen-$label" --force > "$out/unseen-$label.log" || true
+    grep -v ": sound" "$out/unseen-$label.log" | grep -v "^swarm batch\|^suite directory" \
+        | sed "s/^/$label: /" || true
+done
+python3 scripts/certificate-table.py "before=$out/unseen-before" "0.7 held=$out/unseen-held-0.7" \
+    | tee "$out/unseen-tables.md"
 
 echo
 echo "The radio (seeds 1-18): sound, e_λ rel mean over seeds, seeds not sound"
