@@ -26,24 +26,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/certificate-shape-$(date -u +%Y%m%dT%H%M%SZ)}
-patch=scripts/patches/certificate-parts.patch
-if ! git diff --quiet -- crates; then
-    echo "crates/ has local changes; the patch is applied to this checkout and taken back" >&2
-    exit 2
-fi
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 jobs=$(nproc)
 
-cargo build --release -q -p swarm-cli
+scripts/patched-swarm.sh scripts/patches/certificate-parts.patch "$out/swarm-parts"
 cp target/release/swarm "$out/swarm-main"
-git apply "$patch"
-trap 'git apply -R "$patch"' EXIT
-cargo build --release -q -p swarm-cli
-cp target/release/swarm "$out/swarm-parts"
-git apply -R "$patch"
-trap - EXIT
-cargo build --release -q -p swarm-cli
 main="$out/swarm-main"
 parts="$out/swarm-parts"
 

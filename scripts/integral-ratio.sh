@@ -24,22 +24,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-runs/integral-ratio-$(date -u +%Y%m%dT%H%M%SZ)}
-patch=scripts/patches/integral-ratio.patch
-if ! git diff --quiet -- crates; then
-    echo "crates/ has local changes; the patch is applied to this checkout and taken back" >&2
-    exit 2
-fi
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 jobs=$(nproc)
 
-git apply "$patch"
-trap 'git apply -R "$patch"' EXIT
-cargo build --release -q -p swarm-cli
-cp target/release/swarm "$out/swarm-env"
-git apply -R "$patch"
-trap - EXIT
-cargo build --release -q -p swarm-cli
+scripts/patched-swarm.sh scripts/patches/integral-ratio.patch "$out/swarm-env"
 swarm="$out/swarm-env"
 
 "$swarm" generate --out "$out/scenarios" > /dev/null
