@@ -9,16 +9,22 @@
 
 use scenario::generate::{Family, Motion, OPERATOR_SPEED, Room, Spec, generate};
 
-fn run(spec: &Spec, overrides: &[&str]) -> rundir::Summary {
+fn load(spec: &Spec, overrides: &[&str]) -> scenario::Scenario {
     let generated = generate(spec).unwrap_or_else(|e| panic!("{}: {e}", spec.name()));
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let scenario =
-        scenario::Scenario::from_toml_str(&generated.toml, &generated.name, &overrides).unwrap();
-    sim::check_start(&scenario).unwrap();
+    scenario::Scenario::from_toml_str(&generated.toml, &generated.name, &overrides).unwrap()
+}
+
+fn run_loaded(spec: &Spec, scenario: &scenario::Scenario) -> rundir::Summary {
+    sim::check_start(scenario).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let stop = std::sync::atomic::AtomicBool::new(false);
-    sim::run(&scenario, &sim::RunOptions::quiet(dir.path(), &stop))
-        .unwrap_or_else(|e| panic!("{}: {e}", generated.name))
+    sim::run(scenario, &sim::RunOptions::quiet(dir.path(), &stop))
+        .unwrap_or_else(|e| panic!("{}: {e}", spec.name()))
+}
+
+fn run(spec: &Spec, overrides: &[&str]) -> rundir::Summary {
+    run_loaded(spec, &load(spec, overrides))
 }
 
 fn spec(family: Family, room: Room, motion: Motion, n: usize, seed: u64) -> Spec {
@@ -164,4 +170,36 @@ fn team_steering_past_lamps_keeps_the_sight_lines_and_rigidity() {
         s.lambda_min
     );
     assert!(s.follow_ratio >= 0.8, "follow ratio {}", s.follow_ratio);
+}
+
+/// The estimators' first steps on small, dense teams, with the derived gains (`k_I = 0.7
+/// k_P` on the ideal channel). Before the consensus has averaged anything each agent's
+/// averages are its own moments, and its Gram estimate can be near singular: the
+/// null-space projection read from them is held to what a projector can give
+/// (`‖(P v̂)_i‖ ≤ ‖v̂‖`, docs/design/estimation.md). Unheld, these three starts read a
+/// projection a hundred times v̂'s length in their first steps, the normalisation's
+/// explicit step went unstable, and every run diverged within 20 ms.
+#[test]
+fn small_dense_teams_start_without_diverging() {
+    for spec in [
+        spec(Family::Lattice, Room::Lamps, Motion::Dive, 8, 4),
+        spec(Family::Ring, Room::Forest, Motion::Dive, 6, 3),
+        spec(Family::Sphere, Room::Wall, Motion::Swap, 8, 4),
+    ] {
+        let scenario = load(&spec, &["duration=3"]);
+        let c = scenario.consensus;
+        assert!(
+            (c.k_i - 0.7 * c.k_p).abs() < 1e-9 * c.k_p,
+            "the derived ratio"
+        );
+        let summary = run_loaded(&spec, &scenario);
+        let name = spec.name();
+        assert!(summary.completed, "{name}: {}", summary.exit_reason);
+        // After the 2 s warm-up the estimate is within 1 %.
+        assert!(
+            summary.e_lambda_rel_mean < 0.01,
+            "{name}: e_lambda rel mean {}",
+            summary.e_lambda_rel_mean
+        );
+    }
 }
