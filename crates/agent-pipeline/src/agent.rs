@@ -4,7 +4,9 @@ use messages::{
 };
 use rigidity::PotentialParams;
 use rigidity::weights::WeightParams;
-use scenario::{Consensus, Controller, EigenGains, EstimatorMode, Scenario, Steering};
+use scenario::{
+    Consensus, Controller, EigenGains, EstimatorMode, PositionScaling, Scenario, Steering,
+};
 use smallvec::SmallVec;
 
 use crate::anchors::AnchorChoice;
@@ -19,7 +21,7 @@ use crate::eigen::{
 use crate::link_filter::{LinkFilter, sanitize};
 use crate::membership::{JoinStep, Joiner, merge_heard_into};
 use crate::neighbours::{Neighbour, Neighbours, fill_sensed_neighbours};
-use crate::position::position_rate;
+use crate::position::{position_correction, position_increment};
 use crate::reading::{
     Quotient, certificate_inputs, kato_temple_estimate, lambda7_bound, lower_first, quotient,
     readings,
@@ -49,6 +51,9 @@ pub struct Agent {
     /// The heavy-ball momenta of the two eigenvector estimators (`estimator.projected.
     /// momentum`): internal, not broadcast.
     momentum: [Vec3; 2],
+    /// The position estimator's heavy-ball momentum (`estimator.position_momentum`):
+    /// internal, not broadcast.
+    position_momentum: Vec3,
     /// v̂'s estimate of λ7 at the last step ([`published`]).
     estimate7: f64,
     /// That estimate's rate, low-passed over the consensus lag: how far λ7 moved while the
@@ -110,6 +115,7 @@ impl Agent {
             hold_until: f64::NEG_INFINITY,
             low_since: None,
             momentum: [Vec3::zeros(); 2],
+            position_momentum: Vec3::zeros(),
             estimate7,
             lambda7_rate: 0.0,
             trust: Trust::new(),
@@ -298,6 +304,7 @@ impl Agent {
                 self.hold_until = measurements.time + self.config.controller.settle_time;
                 self.low_since = None;
                 self.momentum = [Vec3::zeros(); 2];
+                self.position_momentum = Vec3::zeros();
                 None
             }
             step @ (JoinStep::Wait | JoinStep::Probe(_)) => {
@@ -413,7 +420,7 @@ impl Agent {
             neighbours,
             &weights,
         );
-        let position = position_rate(cfg, &own.position, neighbours, &command);
+        let position = position_correction(cfg, &own.position, neighbours);
         let (dz, dw) = consensus_rates(
             cfg,
             own,
@@ -441,7 +448,13 @@ impl Agent {
         // In place: the state is a kilobyte, and a step is a few of them.
         let next = &mut self.state;
         next.tick = tick;
-        next.position += dt * rates.position;
+        next.position += position_increment(
+            cfg.position_momentum,
+            dt,
+            &rates.position,
+            &rates.command,
+            &mut self.position_momentum,
+        );
         let [momentum7, momentum8] = &mut self.momentum;
         next.eigenvector += rates.eigenvector.increment(&cfg.gains, dt, momentum7);
         next.eigenvector8 += rates.eigenvector8.increment(&cfg.gains, dt, momentum8);

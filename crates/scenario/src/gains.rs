@@ -16,8 +16,11 @@
 //!    `β` (at most 0.8) raises `k2` towards `k1 / (1.25·max(2·λ7, λ8))` — room for λ7 to
 //!    double, or to reach the start's λ8 — while `(1 − β)·k2·λmax·dt` stays 0.75: the slow modes converge at
 //!    `k2·(λ_k − λ7)` with less dependence on `λmax / λ7` (docs/design/estimation.md);
-//! 4. position estimator: `k_pos = 0.57 / ((2·D²·(n − 1) + 20)·dt)`, `k_anc = 20·k_pos`:
-//!    its linearised stiffness `(2·k_pos·D²·(n − 1) + k_anc)·dt` at 0.57 of the bound 2.
+//! 4. position estimator: `k_pos = 0.57 / ((1 − β_pos)·(2·D²·(n − 1) + 20)·dt)`,
+//!    `k_anc = 20·k_pos`, each agent's range term scaled to its own links
+//!    (`estimator.position_scaling = "local"`; `"uniform"` on a radio): the stiff modes'
+//!    step `(1 − β_pos)·(2·k_pos·D²·(n − 1) + k_anc)·dt` at 0.57 (stable below 2). No
+//!    momentum `β_pos` is derived ([`POSITION_MOMENTUM`]); a given one keeps that step.
 //!
 //! `λ7` and `λmax` are those of the start framework weighted without obstacles: obstacles
 //! only lower weights, so both are upper bounds of the real ones and the derived `k2` is
@@ -29,7 +32,7 @@
 
 use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
 
-use crate::{EstimatorMode, GainsMode, Scenario};
+use crate::{EstimatorMode, GainsMode, PositionScaling, Scenario};
 
 /// Share of the consensus step's stability bound (2) that the derived gains use.
 pub const CONSENSUS_STEP: f64 = 1.4;
@@ -69,19 +72,31 @@ pub const LAMBDA7_HEADROOM: f64 = 2.0;
 pub const POSITION_STEP: f64 = 0.57;
 /// `k_anc / k_pos`.
 pub const ANCHOR_OVER_RANGE: f64 = 20.0;
+/// Derived momentum `β_pos` of the position estimator: none. A momentum makes a nearly
+/// flexible team's soft deformations converge at the plain rate over `1 − β_pos` (on the
+/// generated suite 0.8 cut the position error 3–5×), but the estimate it feeds the
+/// controller lags: on `configs/lattice-12.toml` 0.8 and 0.5 doubled the oscillation
+/// (0.05 → 0.10 median, 0.22 → 0.33 worst robot) and e_λ (0.64 → 1.4 %)
+/// (docs/results/2026-12-25-position-soft-modes.md). A config may give one.
+pub const POSITION_MOMENTUM: f64 = 0.0;
 
 /// The gain keys that `"auto"` derives, as config paths.
-pub const DERIVED_KEYS: [&str; 9] = [
+pub const DERIVED_KEYS: [&str; 10] = [
     "consensus.gamma",
     "consensus.k_p",
     "consensus.k_i",
     "estimator.position_gain",
     "estimator.anchor_gain",
+    "estimator.position_momentum",
     "estimator.projected.k1",
     "estimator.projected.k2",
     "estimator.projected.k3",
     "estimator.projected.momentum",
 ];
+
+/// The keys that `"auto"` chooses that are not gains: the position estimator's scaling
+/// (`"local"` unless given).
+pub const DERIVED_CHOICES: [&str; 1] = ["estimator.position_scaling"];
 
 /// What the rules give for one scenario, and what they assumed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,6 +123,12 @@ pub struct Derivation {
     pub k2_set_by: K2Rule,
     pub position_gain: f64,
     pub anchor_gain: f64,
+    pub position_momentum: f64,
+    /// `position_gain` without the momentum (`k_pos·(1 − β_pos)`): what a config that
+    /// gives a momentum has its gains derived from.
+    pub plain_position_gain: f64,
+    /// `"local"` on the ideal channel; `"uniform"` on a radio.
+    pub position_scaling: PositionScaling,
 }
 
 impl Derivation {
@@ -119,6 +140,7 @@ impl Derivation {
             "consensus.k_i" => self.k_i,
             "estimator.position_gain" => self.position_gain,
             "estimator.anchor_gain" => self.anchor_gain,
+            "estimator.position_momentum" => self.position_momentum,
             "estimator.projected.k1" => self.k1,
             "estimator.projected.k2" => self.k2,
             "estimator.projected.k3" => self.k3,
@@ -216,8 +238,17 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         set_by: k2_set_by,
     } = power_iteration(k1, [lambda7, lambda8, lambda_max], dt, coupling_step);
     let range = scenario.weights.sensing_range;
-    let position_gain =
+    let plain_position_gain =
         POSITION_STEP / ((2.0 * range * range * (n - 1) as f64 + ANCHOR_OVER_RANGE) * dt);
+    // On a radio the neighbours' estimates arrive late, and a larger gain on the late
+    // part is a larger `a τ` (the power iteration's coupling bound): the local scaling is
+    // not derived there (docs/results/2026-12-25-position-soft-modes.md).
+    let (position_momentum, position_scaling) = if scenario.channel().is_ideal() {
+        (POSITION_MOMENTUM, PositionScaling::Local)
+    } else {
+        (0.0, PositionScaling::Uniform)
+    };
+    let position_gain = plain_position_gain / (1.0 - position_momentum);
     Some(Derivation {
         n,
         dt,
@@ -235,6 +266,9 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         k2_set_by,
         position_gain,
         anchor_gain: ANCHOR_OVER_RANGE * position_gain,
+        position_momentum,
+        plain_position_gain,
+        position_scaling,
     })
 }
 
@@ -308,8 +342,26 @@ pub(crate) fn apply(scenario: &mut Scenario, given: impl Fn(&str) -> bool) {
     set("consensus.k_p", &mut c.k_p);
     set("consensus.k_i", &mut c.k_i);
     let e = &mut scenario.estimator;
-    set("estimator.position_gain", &mut e.position_gain);
-    set("estimator.anchor_gain", &mut e.anchor_gain);
+    // A given gain keeps its plain meaning: no momentum unless the config gives one. The
+    // derived gains hold the stiff modes' step whatever the momentum.
+    if !given("estimator.position_momentum") {
+        e.position_momentum = if given("estimator.position_gain") || given("estimator.anchor_gain")
+        {
+            0.0
+        } else {
+            d.position_momentum
+        };
+    }
+    let position_gain = d.plain_position_gain / (1.0 - e.position_momentum);
+    if !given("estimator.position_gain") {
+        e.position_gain = position_gain;
+    }
+    if !given("estimator.anchor_gain") {
+        e.anchor_gain = ANCHOR_OVER_RANGE * position_gain;
+    }
+    if !given("estimator.position_scaling") {
+        e.position_scaling = d.position_scaling;
+    }
     set("estimator.projected.k1", &mut e.projected.k1);
     set("estimator.projected.k2", &mut e.projected.k2);
     set("estimator.projected.k3", &mut e.projected.k3);

@@ -83,6 +83,7 @@ impl Scenario {
         let derived_levels = levels::take_auto(&mut tree)?;
         let given: Vec<&str> = gains::DERIVED_KEYS
             .into_iter()
+            .chain(gains::DERIVED_CHOICES)
             .filter(|key| gains::given(&tree, key))
             .collect();
         let mut scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(tree))

@@ -288,6 +288,12 @@ impl Scenario {
         let e = &self.estimator;
         positive("estimator.position_gain", e.position_gain)?;
         positive("estimator.anchor_gain", e.anchor_gain)?;
+        require(
+            (0.0..MAX_MOMENTUM).contains(&e.position_momentum),
+            "estimator.position_momentum",
+            e.position_momentum,
+            &format!("must be in [0, {MAX_MOMENTUM})"),
+        )?;
         for (table, g) in [
             ("estimator.projected", e.projected),
             ("estimator.paper", e.paper),
@@ -411,8 +417,8 @@ impl Scenario {
             "estimator.position_gain",
             e.position_gain,
             &format!(
-                "with estimator.anchor_gain = {} and rates.agent_hz = {}: (2*k_pos*D^2*(n-1) + k_anc)*dt = {:.2} must be < 2 for a stable explicit step",
-                e.anchor_gain, r.agent_hz, position_step
+                "with estimator.anchor_gain = {}, position_momentum = {} and rates.agent_hz = {}: (1 - momentum)*(2*k_pos*D^2*(n-1) + k_anc)*dt = {:.2} must be < 2 for a stable explicit step",
+                e.anchor_gain, e.position_momentum, r.agent_hz, position_step
             ),
         )?;
         Ok(())

@@ -1,7 +1,7 @@
 //! `estimator.gains = "auto"`: the derived gains against the rules computed by hand, given
 //! keys kept, the fixed defaults under "explicit", and a team the fixed gains refuse.
 
-use scenario::{GainsMode, Scenario};
+use scenario::{GainsMode, PositionScaling, Scenario};
 
 const GAIN_KEYS: [&str; 6] = [
     "gamma",
@@ -39,11 +39,12 @@ fn close(actual: f64, expected: f64) {
     );
 }
 
-/// n = 6, dt = 1 ms, D = 6 m: γ = k_P = 1.4/(7·1 ms) = 200, k1 = 150, k3 = 300,
-/// k_pos = 0.57/((2·36·5 + 20)·1 ms) = 1.5, k_anc = 30 — the default's hand-tuned set —
-/// k_I = 0.7·k_P = 140 (the shipped config keeps its hand-tuned 80, the radio's ratio 0.4),
-/// and k2 = 0.75/(λmax·dt) with the start's λmax = 72.697 (`swarm check`; weights
-/// without obstacles).
+/// n = 6, dt = 1 ms, D = 6 m: γ = k_P = 1.4/(7·1 ms) = 200, k1 = 150, k3 = 300 — the
+/// default's hand-tuned set — k_I = 0.7·k_P = 140 (the shipped config keeps its
+/// hand-tuned 80, the radio's ratio 0.4), k2 = 0.75/(λmax·dt) with the start's λmax =
+/// 72.697 (`swarm check`; weights without obstacles), and the position estimator at
+/// k_pos = 0.57/((2·36·5 + 20)·1 ms) = 1.5, k_anc = 30, without momentum, each agent's
+/// range term scaled to its links.
 #[test]
 fn derived_gains_follow_the_rules_and_meet_the_default_set() {
     let s = load(&default_without_gains(), &[]).unwrap();
@@ -55,6 +56,8 @@ fn derived_gains_follow_the_rules_and_meet_the_default_set() {
     close(s.estimator.projected.k3, 300.0);
     close(s.estimator.position_gain, 1.5);
     close(s.estimator.anchor_gain, 30.0);
+    assert_eq!(s.estimator.position_momentum, 0.0);
+    assert_eq!(s.estimator.position_scaling, PositionScaling::Local);
     let k2 = s.estimator.projected.k2;
     assert!((k2 - 0.75 / (72.697 * 1e-3)).abs() < 1e-3, "k2 = {k2}");
     // The paper's table is not derived: the config's stays.
@@ -76,6 +79,48 @@ fn derived_gains_follow_the_agent_rate() {
     close(s.estimator.projected.k1, 30.0);
     close(s.estimator.position_gain, 0.3);
     assert!((s.estimator.projected.k2 - 0.75 / (72.697 * 5e-3)).abs() < 1e-3);
+}
+
+/// A given position momentum keeps the derived gains' stiff step (k_pos 1.5 over 1 − β);
+/// a given position or anchor gain keeps its plain meaning (no momentum unless given).
+#[test]
+fn a_given_position_gain_runs_without_momentum() {
+    let s = load(&default_without_gains(), &["estimator.position_gain=1.2"]).unwrap();
+    close(s.estimator.position_gain, 1.2);
+    close(s.estimator.anchor_gain, 30.0);
+    assert_eq!(s.estimator.position_momentum, 0.0);
+    let s = load(&default_without_gains(), &["estimator.anchor_gain=20"]).unwrap();
+    close(s.estimator.position_gain, 1.5);
+    assert_eq!(s.estimator.position_momentum, 0.0);
+    let s = load(
+        &default_without_gains(),
+        &["estimator.position_momentum=0.5"],
+    )
+    .unwrap();
+    close(s.estimator.position_gain, 1.5 / 0.5);
+    close(s.estimator.anchor_gain, 30.0 / 0.5);
+    // The shipped config gives its gains: no momentum, but the scaling is derived; the
+    // explicit set derives neither.
+    let given = load(&shipped(), &[]).unwrap();
+    assert_eq!(given.estimator.position_momentum, 0.0);
+    assert_eq!(given.estimator.position_scaling, PositionScaling::Local);
+    let uniform = load(
+        &default_without_gains(),
+        &["estimator.position_scaling=\"uniform\""],
+    )
+    .unwrap();
+    assert_eq!(uniform.estimator.position_scaling, PositionScaling::Uniform);
+    let explicit = load(&shipped(), &["estimator.gains=\"explicit\""]).unwrap();
+    assert_eq!(
+        explicit.estimator.position_scaling,
+        PositionScaling::Uniform
+    );
+    let err = load(&default_without_gains(), &["estimator.position_momentum=1"]).unwrap_err();
+    assert!(
+        err.to_string()
+            .starts_with("estimator.position_momentum = 1"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -109,8 +154,7 @@ const RADIO: [&str; 5] = [
 
 /// On a radio whose states are up to h = 10 ms (period) + 20 ms (delay) + 10 ms (jitter)
 /// old, k2 = 1.2/(λmax·h) and no momentum, and k_I = 0.4·k_P; the consensus's other gains
-/// and the position estimator, whose neighbour terms are averages, keep their agent-step
-/// gains.
+/// keep their agent-step gains.
 #[test]
 fn over_a_radio_k2_is_set_by_the_coupling_bound_without_momentum() {
     let ideal = load(&default_without_gains(), &[]).unwrap();
@@ -122,7 +166,11 @@ fn over_a_radio_k2_is_set_by_the_coupling_bound_without_momentum() {
     assert_eq!(radio.consensus.gamma, ideal.consensus.gamma);
     assert_eq!(radio.consensus.k_p, ideal.consensus.k_p);
     close(radio.consensus.k_i, 80.0);
-    assert_eq!(radio.estimator.position_gain, ideal.estimator.position_gain);
+    // The position estimator, whose neighbour terms arrive late, runs without the local
+    // scaling.
+    close(radio.estimator.position_gain, 1.5);
+    assert_eq!(radio.estimator.position_momentum, 0.0);
+    assert_eq!(radio.estimator.position_scaling, PositionScaling::Uniform);
     assert_eq!(radio.estimator.projected.k1, ideal.estimator.projected.k1);
     // A [comms] table that changes nothing is the ideal channel: the same gains.
     let same = load(
@@ -220,7 +268,8 @@ fn twelve_robots_with_derived_gains_pass_where_the_tuned_six_robot_gains_fail() 
     let s = load(&default_without_gains(), &[&set, "operators=[]"]).unwrap();
     let dt = 1e-3;
     close((s.consensus.gamma + 12.0 * s.consensus.k_p) * dt, 1.4);
-    let position_step =
-        (2.0 * s.estimator.position_gain * 36.0 * 11.0 + s.estimator.anchor_gain) * dt;
+    let position_step = (1.0 - s.estimator.position_momentum)
+        * (2.0 * s.estimator.position_gain * 36.0 * 11.0 + s.estimator.anchor_gain)
+        * dt;
     close(position_step, 0.57);
 }

@@ -209,9 +209,20 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
     let round = |x: f64| (x * 1e4).round() / 1e4;
     let show = |key: &str, value: f64| {
         let mark = match derived.and_then(|d| d.value(key)) {
-            // The momentum follows a given k2.
-            Some(d) if (d - value).abs() > 1e-9 * d.abs() && key.ends_with("momentum") => {
+            // The power iteration's momentum follows a given k2.
+            Some(d)
+                if (d - value).abs() > 1e-9 * d.abs() && key == "estimator.projected.momentum" =>
+            {
                 format!(" (for the k2 in use; auto {})", round(d))
+            }
+            // A given position momentum divides the derived position gains by 1 - β.
+            Some(d)
+                if (d - value).abs() > 1e-9 * d.abs()
+                    && key.starts_with("estimator.")
+                    && key.ends_with("_gain")
+                    && e.position_momentum != scenario::gains::POSITION_MOMENTUM =>
+            {
+                format!(" (for the position_momentum in use; auto {})", round(d))
             }
             Some(d) if (d - value).abs() > 1e-9 * d.abs() => format!(" (given; auto {})", round(d)),
             _ => String::new(),
@@ -226,7 +237,7 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
     let mut lines = vec![(
         "gains",
         format!(
-            "{}: consensus {}, {}, {}; {} {}, {}, {}, {}; {}, {}",
+            "{}: consensus {}, {}, {}; {} {}, {}, {}, {}; {}, {}, {}, position_scaling {}",
             match e.gains {
                 _ if paper => "explicit (the paper's form: auto derives nothing)",
                 scenario::GainsMode::Auto => "auto (a given value that differs says so)",
@@ -242,6 +253,8 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
             show("estimator.projected.momentum", g.momentum),
             show("estimator.position_gain", e.position_gain),
             show("estimator.anchor_gain", e.anchor_gain),
+            show("estimator.position_momentum", e.position_momentum),
+            e.position_scaling.as_str(),
         ),
     )];
     if let Some(d) = derived {
@@ -263,7 +276,7 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
     }
     lines.push((
         "time scales",
-        format!("consensus step (gamma + k_p n) dt = {:.2} (< 2), integral (k_i n dt)^2 / ((gamma + k_p n) dt) = {:.2} (< 1); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5){}; k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step {:.2} (< 2)",
+        format!("consensus step (gamma + k_p n) dt = {:.2} (< 2), integral (k_i n dt)^2 / ((gamma + k_p n) dt) = {:.2} (< 1); k1 / gamma = {:.2} (projection against the consensus it reads); power step (1 - momentum) k2 lambda_max dt = {:.2} (< 1.5){}; k1 / (k2 lambda7) = {:.2}, k3 / (k2 lambda7) = {:.2} (> 1); position step (1 - position_momentum) (2 k_pos D^2 (n - 1) + k_anc) dt = {:.2} (< 2)",
         scenario.consensus_step(),
         scenario.consensus_integral_step(),
         g.k1 / c.gamma,

@@ -13,6 +13,9 @@ pub struct AgentConfig {
     pub gains: EigenGains,
     pub position_gain: f64,
     pub anchor_gain: f64,
+    /// `estimator.position_momentum`, `estimator.position_scaling` ([`crate::position`]).
+    pub position_momentum: f64,
+    pub position_scaling: PositionScaling,
     /// `estimator.range_gate`, `estimator.link_hold` ([`crate::link_filter`]).
     pub range_gate: f64,
     pub link_hold: f64,
@@ -74,6 +77,8 @@ impl AgentConfig {
             gains: scenario.estimator.gains(),
             position_gain: scenario.estimator.position_gain,
             anchor_gain: scenario.estimator.anchor_gain,
+            position_momentum: scenario.estimator.position_momentum,
+            position_scaling: scenario.estimator.position_scaling,
             range_gate: scenario.estimator.effective_range_gate(&scenario.sensing),
             link_hold: scenario.estimator.link_hold,
             consensus: scenario.consensus,

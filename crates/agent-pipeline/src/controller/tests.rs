@@ -7,7 +7,7 @@ use rigidity::weights::{
     Obstacles, PointClearance, SegmentClearance, pair_weights, weighted_framework,
 };
 use rigidity::{PotentialParams, lambda7_gradient_weighted};
-use scenario::{Consensus, Controller, EigenGains, EstimatorMode};
+use scenario::{Consensus, Controller, EigenGains, EstimatorMode, PositionScaling};
 
 use super::*;
 use crate::neighbours::sensed_neighbours;
@@ -85,6 +85,8 @@ fn config(id: usize, n: usize) -> AgentConfig {
         },
         position_gain: 0.2,
         anchor_gain: 10.0,
+        position_momentum: 0.0,
+        position_scaling: PositionScaling::Uniform,
         range_gate: 0.0,
         link_hold: 0.0,
         consensus: Consensus {

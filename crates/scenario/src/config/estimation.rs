@@ -38,6 +38,29 @@ pub struct EigenGains {
     pub momentum: f64,
 }
 
+/// How each agent scales the position estimator's range term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PositionScaling {
+    /// Every agent at `position_gain`: its step bound assumes `n − 1` links at the sensing
+    /// range, which a real neighbourhood seldom has.
+    Uniform,
+    /// Each agent at `position_gain` times `D²·(n − 1) / (2·Σ_j s_ij)`, its own share of
+    /// that worst case (`s_ij` the larger of `ℓ_ij²` and `(3‖p̂_i − p̂_j‖² − ℓ_ij²)/2`): a
+    /// diagonal (Jacobi) preconditioner that keeps every Gershgorin row of the linearised
+    /// step at the uniform bound (docs/design/estimation.md).
+    Local,
+}
+
+impl PositionScaling {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Uniform => "uniform",
+            Self::Local => "local",
+        }
+    }
+}
+
 /// Where the consensus, projected-estimator and position-estimator gains come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -58,6 +81,13 @@ pub struct Estimator {
     pub position_gain: f64,
     /// `k_anc`: gain of the anchor terms of the position estimator (1/s).
     pub anchor_gain: f64,
+    /// `β` of the heavy-ball position estimator: its correction (range and anchor terms)
+    /// enters each step through `m ← β m + (1 − β)·dt·correction`, so slow modes move at
+    /// the full gain while the stiff ones see `(1 − β)` of it; the velocity feed-forward
+    /// goes straight in. 0: the plain estimator.
+    pub position_momentum: f64,
+    /// How each agent scales the range term ([`PositionScaling`]).
+    pub position_scaling: PositionScaling,
     /// Gains used when `mode = "projected"`; a table may give any of them.
     #[serde(deserialize_with = "projected_gains")]
     pub projected: EigenGains,
@@ -81,6 +111,8 @@ impl Default for Estimator {
             gains: GainsMode::Auto,
             position_gain: 0.2,
             anchor_gain: 10.0,
+            position_momentum: 0.0,
+            position_scaling: PositionScaling::Uniform,
             projected: EigenGains {
                 k1: 150.0,
                 k2: 5.0,

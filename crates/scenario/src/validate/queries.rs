@@ -51,13 +51,16 @@ impl Scenario {
         (c.k_i * n * dt).powi(2) / ((c.gamma + c.k_p * n) * dt)
     }
 
-    /// `(2·k_pos·D²·(n − 1) + k_anc)·dt`: the position estimator's range term, linearised,
-    /// has gain 2·k_pos·ℓ² per link (ℓ < D, at most n − 1 links), plus the anchor gain;
-    /// its explicit step is stable below 2.
+    /// `(1 − β)·(2·k_pos·D²·(n − 1) + k_anc)·dt`: the position estimator's range term,
+    /// linearised, has gain 2·k_pos·ℓ² per link (ℓ < D, at most n − 1 links), plus the
+    /// anchor gain, and its stiff modes see `1 − β` of it through the momentum β; its
+    /// explicit step is stable below 2 (with [`crate::PositionScaling::Local`] each
+    /// agent's Gershgorin row is held at the same figure).
     pub fn position_step(&self) -> f64 {
         let e = &self.estimator;
         let links = self.n().saturating_sub(1) as f64;
-        (2.0 * e.position_gain * self.weights.sensing_range.powi(2) * links + e.anchor_gain)
+        (1.0 - e.position_momentum)
+            * (2.0 * e.position_gain * self.weights.sensing_range.powi(2) * links + e.anchor_gain)
             / self.rates.agent_hz
     }
 
