@@ -134,13 +134,6 @@ for config in paper-six-quadrotors lattice-12; do
         fi
         "$swarm" batch "configs/$config.toml" --seeds 1..18 --jobs "$jobs" \
             --out "$out/radio-$config-$label" --force "${flags[@]}" > /dev/null 2>&1 || true
-        python3 - "$out/radio-$config-$label" "$label" "$config" <<'PY'
-import csv, statistics, sys
-rows = list(csv.DictReader(open(f"{sys.argv[1]}/batch.csv")))
-means = [float(r["e_lambda_rel_mean"]) for r in rows if r["e_lambda_rel_mean"] not in ("", "NaN", "nan")]
-bad = sorted(int(r["seed"]) for r in rows if r["status"] != "sound")
-mean = f"{100 * statistics.mean(means):.2f} %" if means else "none"
-print(f"{sys.argv[3]}, {sys.argv[2]}: {len(rows) - len(bad)} / {len(rows)}, {mean}, {bad}")
-PY
+        python3 scripts/seeds-line.py "$out/radio-$config-$label" "$label" "$config"
     done
 done
