@@ -3,7 +3,7 @@
 
 mod common;
 
-use agent_pipeline::{Agent, AgentConfig, AgentState, Measurements};
+use agent_pipeline::{Agent, AgentState, Measurements};
 use rigidity::Vec3;
 use scenario::Scenario;
 
@@ -54,20 +54,7 @@ fn run(scenario: &Scenario, seconds: f64) -> Trace {
     let positions = scenario.start_positions();
     let lambda_min = scenario.potential.lambda_min;
     let mut agents: Vec<Agent> = (0..6)
-        .map(|i| {
-            let guess = positions[i] - positions[0];
-            let v = Vec3::new(
-                1.0 + 0.3 * i as f64,
-                -0.7 + 0.2 * i as f64,
-                0.4 - 0.5 * i as f64,
-            );
-            Agent::new(
-                AgentConfig::from_scenario(scenario, i),
-                guess,
-                v,
-                Vec3::new(v.z, -v.x, 0.5 * v.y),
-            )
-        })
+        .map(|i| common::agent(scenario, i, positions[i] - positions[0]))
         .collect();
     let dt = 1.0 / scenario.rates.agent_hz;
     let mut states: Vec<AgentState> = agents.iter().map(|a| *a.state()).collect();

@@ -6,7 +6,7 @@
 
 mod common;
 
-use agent_pipeline::{Agent, AgentConfig, AgentState};
+use agent_pipeline::{Agent, AgentState};
 use rigidity::Vec3;
 use rigidity::weights::{NoObstacles, pair_weights, weighted_framework};
 use scenario::{PositionScaling, Scenario};
@@ -51,19 +51,7 @@ fn run(scenario: &Scenario, seconds: f64) -> (f64, f64) {
         })
         .collect();
     let mut agents: Vec<Agent> = (0..N)
-        .map(|i| {
-            let v = Vec3::new(
-                1.0 + 0.3 * i as f64,
-                -0.7 + 0.2 * i as f64,
-                0.4 - 0.5 * i as f64,
-            );
-            Agent::new(
-                AgentConfig::from_scenario(scenario, i),
-                guesses[i],
-                v,
-                Vec3::new(v.z, -v.x, 0.5 * v.y),
-            )
-        })
+        .map(|i| common::agent(scenario, i, guesses[i]))
         .collect();
     let dt = 1.0 / scenario.rates.agent_hz;
     let mut states: Vec<AgentState> = agents.iter().map(|a| *a.state()).collect();

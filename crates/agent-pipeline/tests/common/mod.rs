@@ -1,7 +1,8 @@
 //! What the agent-pipeline tests share: the start framework and its perfect measurements.
 
-use agent_pipeline::{LinkMeasurement, Measurements};
+use agent_pipeline::{Agent, AgentConfig, LinkMeasurement, Measurements};
 use rigidity::Vec3;
+use scenario::Scenario;
 
 // Each test binary compiles this module and uses a part of it.
 #[allow(dead_code)]
@@ -39,4 +40,21 @@ pub fn measurements(
         }
     }
     m
+}
+
+#[allow(dead_code)]
+/// Agent `i` of `scenario` from the position guess `guess`, with eigenvector guesses that
+/// differ from agent to agent and from each other (none an eigenvector).
+pub fn agent(scenario: &Scenario, i: usize, guess: Vec3) -> Agent {
+    let v = Vec3::new(
+        1.0 + 0.3 * i as f64,
+        -0.7 + 0.2 * i as f64,
+        0.4 - 0.5 * i as f64,
+    );
+    Agent::new(
+        AgentConfig::from_scenario(scenario, i),
+        guess,
+        v,
+        Vec3::new(v.z, -v.x, 0.5 * v.y),
+    )
 }
