@@ -20,7 +20,7 @@
 //!    `k_anc = 20·k_pos`, each agent's range term scaled to its own links
 //!    (`estimator.position_scaling = "local"`; `"uniform"` on a radio): the stiff modes'
 //!    step `(1 − β_pos)·(2·k_pos·D²·(n − 1) + k_anc)·dt` at 0.57 (stable below 2). No
-//!    momentum `β_pos` is derived ([`POSITION_MOMENTUM`]); a given one keeps that step.
+//!    momentum `β_pos` is derived (`β_pos = 0`, see [`derive`]); a given one keeps that step.
 //!
 //! `λ7` and `λmax` are those of the start framework weighted without obstacles: obstacles
 //! only lower weights, so both are upper bounds of the real ones and the derived `k2` is
@@ -72,13 +72,6 @@ pub const LAMBDA7_HEADROOM: f64 = 2.0;
 pub const POSITION_STEP: f64 = 0.57;
 /// `k_anc / k_pos`.
 pub const ANCHOR_OVER_RANGE: f64 = 20.0;
-/// Derived momentum `β_pos` of the position estimator: none. A momentum makes a nearly
-/// flexible team's soft deformations converge at the plain rate over `1 − β_pos` (on the
-/// generated suite 0.8 cut the position error 3–5×), but the estimate it feeds the
-/// controller lags: on `configs/lattice-12.toml` 0.8 and 0.5 doubled the oscillation
-/// (0.05 → 0.10 median, 0.22 → 0.33 worst robot) and e_λ (0.64 → 1.4 %)
-/// (docs/results/2026-12-25-position-soft-modes.md). A config may give one.
-pub const POSITION_MOMENTUM: f64 = 0.0;
 
 /// The gain keys that `"auto"` derives, as config paths.
 pub const DERIVED_KEYS: [&str; 10] = [
@@ -121,12 +114,10 @@ pub struct Derivation {
     pub momentum: f64,
     /// Which bound set `k2`.
     pub k2_set_by: K2Rule,
+    /// Without momentum: a config that gives `estimator.position_momentum` β has both
+    /// divided by `1 − β`.
     pub position_gain: f64,
     pub anchor_gain: f64,
-    pub position_momentum: f64,
-    /// `position_gain` without the momentum (`k_pos·(1 − β_pos)`): what a config that
-    /// gives a momentum has its gains derived from.
-    pub plain_position_gain: f64,
     /// `"local"` on the ideal channel; `"uniform"` on a radio.
     pub position_scaling: PositionScaling,
 }
@@ -140,7 +131,13 @@ impl Derivation {
             "consensus.k_i" => self.k_i,
             "estimator.position_gain" => self.position_gain,
             "estimator.anchor_gain" => self.anchor_gain,
-            "estimator.position_momentum" => self.position_momentum,
+            // A momentum makes a nearly flexible team's soft deformations converge at the
+            // plain rate over 1 − β (on the generated suite 0.8 cut the position error
+            // 3–5×), but the estimate it feeds the controller lags: on
+            // `configs/lattice-12.toml` 0.8 and 0.5 doubled the oscillation (0.05 → 0.10
+            // median, 0.22 → 0.33 worst robot) and e_λ (0.64 → 1.4 %)
+            // (docs/results/2026-12-25-position-soft-modes.md). None is derived.
+            "estimator.position_momentum" => 0.0,
             "estimator.projected.k1" => self.k1,
             "estimator.projected.k2" => self.k2,
             "estimator.projected.k3" => self.k3,
@@ -238,17 +235,16 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         set_by: k2_set_by,
     } = power_iteration(k1, [lambda7, lambda8, lambda_max], dt, coupling_step);
     let range = scenario.weights.sensing_range;
-    let plain_position_gain =
+    let position_gain =
         POSITION_STEP / ((2.0 * range * range * (n - 1) as f64 + ANCHOR_OVER_RANGE) * dt);
     // On a radio the neighbours' estimates arrive late, and a larger gain on the late
     // part is a larger `a τ` (the power iteration's coupling bound): the local scaling is
     // not derived there (docs/results/2026-12-25-position-soft-modes.md).
-    let (position_momentum, position_scaling) = if scenario.channel().is_ideal() {
-        (POSITION_MOMENTUM, PositionScaling::Local)
+    let position_scaling = if scenario.channel().is_ideal() {
+        PositionScaling::Local
     } else {
-        (0.0, PositionScaling::Uniform)
+        PositionScaling::Uniform
     };
-    let position_gain = plain_position_gain / (1.0 - position_momentum);
     Some(Derivation {
         n,
         dt,
@@ -266,8 +262,6 @@ pub fn derive(scenario: &Scenario) -> Option<Derivation> {
         k2_set_by,
         position_gain,
         anchor_gain: ANCHOR_OVER_RANGE * position_gain,
-        position_momentum,
-        plain_position_gain,
         position_scaling,
     })
 }
@@ -342,17 +336,9 @@ pub(crate) fn apply(scenario: &mut Scenario, given: impl Fn(&str) -> bool) {
     set("consensus.k_p", &mut c.k_p);
     set("consensus.k_i", &mut c.k_i);
     let e = &mut scenario.estimator;
-    // A given gain keeps its plain meaning: no momentum unless the config gives one. The
-    // derived gains hold the stiff modes' step whatever the momentum.
-    if !given("estimator.position_momentum") {
-        e.position_momentum = if given("estimator.position_gain") || given("estimator.anchor_gain")
-        {
-            0.0
-        } else {
-            d.position_momentum
-        };
-    }
-    let position_gain = d.plain_position_gain / (1.0 - e.position_momentum);
+    // No momentum is derived (a given gain keeps its plain meaning); a given one divides
+    // the derived gains by 1 − β, which keeps the stiff modes' step.
+    let position_gain = d.position_gain / (1.0 - e.position_momentum);
     if !given("estimator.position_gain") {
         e.position_gain = position_gain;
     }

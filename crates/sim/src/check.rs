@@ -220,7 +220,7 @@ fn gains_lines(scenario: &Scenario, report: &StartReport) -> Vec<(&'static str, 
                 if (d - value).abs() > 1e-9 * d.abs()
                     && key.starts_with("estimator.")
                     && key.ends_with("_gain")
-                    && e.position_momentum != scenario::gains::POSITION_MOMENTUM =>
+                    && e.position_momentum != 0.0 =>
             {
                 format!(" (for the position_momentum in use; auto {})", round(d))
             }
